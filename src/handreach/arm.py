@@ -1,0 +1,50 @@
+"""The two-link arm, friendly API over ``handreach.core.arm``.
+
+State (theta1, theta2, dtheta1, dtheta2) in rad and rad/s; theta1 is link 1's
+angle from +x, theta2 the elbow's clockwise flexion from link 1 (SPEC.md).
+Positions are in the sensor's frame [m], whose origin is the sensor's
+bottom-left corner; the shoulder is at (-0.12, 0).
+
+Every function takes an optional ``params`` vector (``Config.arm_params()``);
+the default is Table 1.
+"""
+import numpy as np
+
+from .core import arm as _core
+from .core.arm import ARM_PARAMS, make_arm_params  # noqa: F401  (re-exported)
+
+
+def _params(params):
+    return ARM_PARAMS if params is None else np.asarray(params, dtype=float)
+
+
+def step(state, torque, dt, params=None):
+    """One RK4 step of ``state`` under constant ``torque`` (tau1, tau2) [N m] for ``dt`` [s].
+
+    No clipping, no joint limits. Returns a new array.
+    """
+    state = np.asarray(state, dtype=float)
+    out = np.empty(4)
+    _core.rk4_step(state, float(torque[0]), float(torque[1]), float(dt), _params(params), out)
+    return out
+
+
+def hand_position(state, params=None):
+    """Hand (x, y) [m] for a state (only the angles are used)."""
+    return _core.hand_position(float(state[0]), float(state[1]), _params(params))
+
+
+def hand_velocity(state, params=None):
+    """Hand velocity (vx, vy) [m/s] for a state."""
+    return _core.hand_velocity(float(state[0]), float(state[1]), float(state[2]), float(state[3]),
+                               _params(params))
+
+
+def joint_angles(x, y, params=None):
+    """Inverse kinematics: (theta1, theta2) with theta2 in [0, pi]; NaNs out of reach."""
+    return _core.joint_angles(float(x), float(y), _params(params))
+
+
+def kinetic_energy(state, params=None):
+    """Kinetic energy [J] of a state."""
+    return _core.kinetic_energy(np.asarray(state, dtype=float), _params(params))

@@ -1,0 +1,258 @@
+"""One typed config, from TOML or the CLI to the compiled core, saved beside every run.
+
+Every field carries its unit, its allowed range and a line of doc. Defaults are
+the paper's values (Table 1, §2.1, §2.3) and, where the paper is silent, values
+found to learn (docs/tuning.md). ``Config.task_params()`` builds the plain
+tuple the numba core takes; ``Config.arm_params()`` the arm parameter vector.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .core import arm as arm_core
+from .core import sensor as sensor_core
+from .core import task as task_core
+from .errors import HandreachError
+
+
+def setting(default, unit, low=None, high=None, doc="", choices=None):
+    """A config field with its unit, inclusive bounds (or choices) and doc."""
+    return field(default=default, metadata=dict(unit=unit, low=low, high=high, doc=doc, choices=choices))
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """Table 1. Inertias are those of uniform rods about their joints (I = M l^2 / 3)."""
+    mass1: float = setting(2.0, "kg", 0.01, 100.0, "mass of link 1")
+    mass2: float = setting(2.0, "kg", 0.01, 100.0, "mass of link 2")
+    length1: float = setting(0.3, "m", 0.05, 2.0, "length of link 1")
+    length2: float = setting(0.3, "m", 0.05, 2.0, "length of link 2")
+    friction1: float = setting(0.4, "N m s", 0.0, 10.0, "viscous friction B1 at the shoulder")
+    friction2: float = setting(0.2, "N m s", 0.0, 10.0, "viscous friction B2 at the elbow")
+    tau_max1: float = setting(8.0, "N m", 0.01, 1000.0, "torque limit of joint 1")
+    tau_max2: float = setting(4.0, "N m", 0.01, 1000.0, "torque limit of joint 2")
+    base_x: float = setting(-0.12, "m", -1.0, 1.0, "shoulder x in sensor coordinates")
+    base_y: float = setting(0.0, "m", -1.0, 1.0, "shoulder y in sensor coordinates")
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """§2.1: sensor, reward, penalty, limits, ranges."""
+    dt: float = setting(0.02, "s", 0.001, 0.1, "RK4 step while learning")
+    eval_dt: float = setting(0.01, "s", 0.001, 0.1, "RK4 step when evaluating after learning")
+    max_time: float = setting(4.0, "s", 0.1, 60.0, "a trial that has not reached by then times out (paper: 'many' steps)")
+    touch_size: float = setting(0.06, "m", 0.0, 0.3, "hand and target squares touch when |dx| and |dy| are below this")
+    speed_limit: float = setting(0.06 * math.sqrt(8.0), "m/s", 0.0, 10.0, "hand speed below which touching is rewarded")
+    velocity_limit: float = setting(math.pi, "rad/s", 0.1, 100.0, "joint velocities are clipped to +-this")
+    reward: float = setting(0.4, "value", 0.0, 0.5, "reward on reaching, and V_max")
+    penalty: float = setting(-0.4, "value", -0.5, 0.0, "penalty at a joint limit, and V_min")
+    target_low: float = setting(0.03, "m", 0.0, 0.3, "targets are uniform in (target_low, target_high)^2")
+    target_high: float = setting(0.27, "m", 0.0, 0.3, "see target_low")
+    start_low: float = setting(-0.09, "m", -0.5, 0.5, "widest start range: [start_low, start_high]^2 within reach")
+    start_high: float = setting(0.39, "m", -0.5, 0.8, "see start_low")
+    localization: str = setting("triangle", "-", doc="receptive-field shape coding angles and velocities",
+                                choices=("triangle", "gaussian"))
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """§2.3: the network and Temporal-Smoothing learning with the Adaptive Slope Method."""
+    hidden: int = setting(20, "neurons", 1, 1000, "hidden neurons")
+    learning_rate: float = setting(0.5, "-", 1e-6, 10.0, "back-propagation rate")
+    eta: float = setting(1.0, "-", 0.0, 10.0, "critic training constant of eq. (5)")
+    zeta: float = setting(1.0, "-", 0.0, 1000.0, "actor training constant of eq. (6)")
+    beta: float = setting(0.9996, "-", 0.0, 1.0, "attenuation of N_max in eq. (4)")
+    actor_rule: str = setting("printed", "-", doc="m_s = m + zeta rnd dV ('printed') or zeta rnd (dV - dV_ideal) ('td')",
+                              choices=("printed", "td"))
+    n_max_start: float = setting(100.0, "steps", 1.0, 1e6, "N_max before the first success")
+    init_range: float = setting(1.0, "-", 0.0, 10.0, "input->hidden weights start uniform in +-this; hidden->output at 0")
+    amplitude_max: float = setting(1.0, "-", 0.0, 10.0, "exploration amplitude A while the relative gain is <= 0")
+    amplitude_min: float = setting(0.05, "-", 0.0, 10.0, "floor of A; A = clip(A_max (1 - gain), A_min, A_max)")
+    gain_rate: float = setting(0.01, "1/step", 0.0, 1.0, "rate of the running mean of dV / dV_ideal")
+
+
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """§2.1: the start range widens with progress; after a timeout the target moves toward the hand."""
+    radius_start: float = setting(0.1, "m", 0.07, 1.0, "first half-width of the start square around the target (> touch_size)")
+    radius_max: float = setting(0.36, "m", 0.07, 1.0, "half-width at which the start range is the full range")
+    radius_growth: float = setting(1.05, "-", 1.0, 10.0, "factor applied to the half-width at each widening")
+    block: int = setting(100, "trials", 1, 1_000_000, "fresh trials per curriculum decision")
+    threshold: float = setting(0.8, "-", 0.0, 1.0, "success fraction over a block that widens the range")
+    target_pull: float = setting(0.25, "-", 0.0, 1.0, "after a timeout, the retried target moves this fraction toward the start")
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """The run: budget, seed, logging and checkpoints."""
+    trials: int = setting(1_000_000, "trials", 1, 10**9, "learning budget (paper: 1,000,000)")
+    seed: int = setting(0, "-", 0, 2**63 - 1, "seeds initial weights, targets, starts and exploration")
+    log_block: int = setting(10_000, "trials", 1, 10**9, "trials per row of learning.csv")
+    checkpoint_every: int = setting(100_000, "trials", 1, 10**9, "trials between periodic checkpoints")
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """Evaluation of the learned policy without exploration."""
+    n: int = setting(1000, "pairs", 1, 10**7, "random start/target pairs when no pairs file is given")
+    seed: int = setting(12345, "-", 0, 2**63 - 1, "seed of the random evaluation pairs")
+
+
+SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
+                curriculum=CurriculumConfig, training=TrainingConfig, evaluation=EvaluationConfig)
+
+
+@dataclass(frozen=True)
+class Config:
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+
+    # ---- building -------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "config") -> "Config":
+        """Validate a nested dict ({section: {key: value}}) over the defaults."""
+        if not isinstance(data, dict):
+            raise HandreachError(f"{source}: expected a table of sections {sorted(SECTIONS)}")
+        sections = {}
+        for name in data:
+            if name not in SECTIONS:
+                raise HandreachError(f"{source}: unknown section [{name}]; allowed: {', '.join(SECTIONS)}")
+        for name, section_cls in SECTIONS.items():
+            values = data.get(name, {})
+            if not isinstance(values, dict):
+                raise HandreachError(f"{source}: [{name}] must be a table of keys")
+            sections[name] = _build_section(section_cls, name, values, source)
+        config = cls(**sections)
+        config._check_relations(source)
+        return config
+
+    @classmethod
+    def load(cls, path, source: str | None = None) -> "Config":
+        path = Path(path)
+        source = source or str(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise HandreachError(f"{source}: cannot read config ({exc.strerror})") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise HandreachError(f"{source}: not valid TOML ({exc})") from None
+        return cls.from_dict(data, source)
+
+    def replace(self, section: str, **values) -> "Config":
+        """A copy with some keys of one section changed, validated like a file."""
+        data = self.to_dict()
+        data[section].update(values)
+        return Config.from_dict(data, source="override")
+
+    # ---- writing --------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+
+    def to_toml(self) -> str:
+        """The whole resolved config, with units and allowed ranges as comments."""
+        lines = ["# handreach config: every setting, resolved. Units and allowed values in comments.", ""]
+        for name, section_cls in SECTIONS.items():
+            lines.append(f"[{name}]")
+            section = getattr(self, name)
+            for f in dataclasses.fields(section_cls):
+                value = getattr(section, f.name)
+                lines.append(f"{f.name} = {_toml_value(value)}  # {_describe(f)}")
+            lines.append("")
+        return "\n".join(lines)
+
+    # ---- to the core ----------------------------------------------------
+    @property
+    def max_steps(self) -> int:
+        return max(1, int(round(self.task.max_time / self.task.dt)))
+
+    def eval_max_steps(self, dt: float) -> int:
+        return max(1, int(round(self.task.max_time / dt)))
+
+    def arm_params(self):
+        a = self.arm
+        return arm_core.make_arm_params(a.mass1, a.mass2, a.length1, a.length2, a.friction1, a.friction2,
+                                        a.tau_max1, a.tau_max2, a.base_x, a.base_y)
+
+    def task_params(self) -> task_core.TaskParams:
+        t, lr, c = self.task, self.learner, self.curriculum
+        return task_core.TaskParams(
+            dt=t.dt, max_steps=self.max_steps, touch_size=t.touch_size, speed_limit=t.speed_limit,
+            velocity_limit=t.velocity_limit, value_max=t.reward, value_min=t.penalty,
+            target_low=t.target_low, target_high=t.target_high, start_low=t.start_low, start_high=t.start_high,
+            localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
+            learning_rate=lr.learning_rate, eta=lr.eta, zeta=lr.zeta, beta=lr.beta,
+            actor_rule=task_core.PRINTED if lr.actor_rule == "printed" else task_core.TD_ERROR,
+            amplitude_max=lr.amplitude_max, amplitude_min=lr.amplitude_min, gain_rate=lr.gain_rate,
+            radius_start=c.radius_start, radius_max=c.radius_max, radius_growth=c.radius_growth,
+            curriculum_block=c.block, curriculum_threshold=c.threshold, target_pull=c.target_pull)
+
+    def _check_relations(self, source):
+        t, c = self.task, self.curriculum
+        if not t.target_low < t.target_high:
+            raise HandreachError(f"{source}: task.target_low must be below task.target_high")
+        if not t.start_low < t.start_high:
+            raise HandreachError(f"{source}: task.start_low must be below task.start_high")
+        if not c.radius_start <= c.radius_max:
+            raise HandreachError(f"{source}: curriculum.radius_start must not exceed curriculum.radius_max")
+        if not c.radius_start > t.touch_size:
+            raise HandreachError(f"{source}: curriculum.radius_start must exceed task.touch_size "
+                                 f"({t.touch_size}), or no start would be apart from the target")
+        if self.learner.amplitude_min > self.learner.amplitude_max:
+            raise HandreachError(f"{source}: learner.amplitude_min must not exceed learner.amplitude_max")
+
+
+def _describe(f) -> str:
+    m = f.metadata
+    allowed = (f"one of {', '.join(m['choices'])}" if m["choices"]
+               else f"{m['low']}..{m['high']}")
+    return f"[{m['unit']}] {allowed}; {m['doc']}"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+def _build_section(section_cls, name, values, source):
+    fields = {f.name: f for f in dataclasses.fields(section_cls)}
+    for key in values:
+        if key not in fields:
+            raise HandreachError(f"{source}: unknown key {name}.{key}; allowed in [{name}]: {', '.join(fields)}")
+    kwargs = {}
+    for key, value in values.items():
+        kwargs[key] = _check_value(f"{name}.{key}", fields[key], value, source)
+    return section_cls(**kwargs)
+
+
+def _check_value(qualified, f, value, source):
+    m = f.metadata
+    kind = f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str}[f.type]
+    if kind is str:
+        if not isinstance(value, str) or value not in m["choices"]:
+            raise HandreachError(f"{source}: {qualified} = {value!r} is not allowed; allowed: {', '.join(m['choices'])}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise HandreachError(f"{source}: {qualified} = {value!r} is not a number; allowed: {m['low']}..{m['high']} [{m['unit']}]")
+    if kind is int:
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise HandreachError(f"{source}: {qualified} = {value!r} must be a whole number in {m['low']}..{m['high']}")
+            value = int(value)
+    else:
+        value = float(value)
+    if not math.isfinite(value) or not (m["low"] <= value <= m["high"]):
+        raise HandreachError(f"{source}: {qualified} = {value!r} is out of range; allowed: {m['low']}..{m['high']} [{m['unit']}]")
+    return value

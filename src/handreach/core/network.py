@@ -1,0 +1,104 @@
+"""The one layered network (paper §2.1): inputs -> hidden -> 3 outputs.
+
+Every hidden and output neuron is a sigmoid shifted to the range (-0.5, 0.5).
+Output 0 is the critic V; outputs 1 and 2 are the motion signals m1, m2.
+
+Weights are stored input-major so that a sparse input touches contiguous rows:
+  w_in  shape (n_inputs + 1, n_hidden), last row = hidden biases
+  w_out shape (n_hidden + 1, 3),        last row = output biases
+
+The inputs are mostly zeros (at most two of ten localised fields and a few
+visual cells are active), so forward and backward passes loop only over the
+non-zero inputs; ``active`` holds their indices and ``n_active`` their count.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from . import rng as rng_core
+
+N_OUTPUTS = 3
+VALUE, MOTION1, MOTION2 = 0, 1, 2
+
+
+@njit(cache=True)
+def sigmoid(u):
+    return 1.0 / (1.0 + math.exp(-u)) - 0.5
+
+
+@njit(cache=True)
+def init_weights(n_inputs, n_hidden, init_range, rng):
+    """Input->hidden weights uniform in +-init_range; hidden->output weights zero.
+
+    Zero output weights make the first critic and motion outputs exactly 0, so
+    the agent starts unbiased.
+    """
+    w_in = np.empty((n_inputs + 1, n_hidden))
+    for i in range(n_inputs + 1):
+        for j in range(n_hidden):
+            w_in[i, j] = rng_core.uniform_range(rng, -init_range, init_range)
+    w_out = np.zeros((n_hidden + 1, N_OUTPUTS))
+    return w_in, w_out
+
+
+@njit(cache=True)
+def forward(x, w_in, w_out, active, hidden, out):
+    """Forward pass; fills ``active`` (non-zero input indices), ``hidden`` and ``out``.
+
+    Returns n_active.
+    """
+    n_inputs = x.shape[0]
+    n_hidden = hidden.shape[0]
+    n_active = 0
+    for i in range(n_inputs):
+        if x[i] != 0.0:
+            active[n_active] = i
+            n_active += 1
+    for j in range(n_hidden):
+        hidden[j] = w_in[n_inputs, j]
+    for a in range(n_active):
+        i = active[a]
+        xi = x[i]
+        for j in range(n_hidden):
+            hidden[j] += w_in[i, j] * xi
+    for j in range(n_hidden):
+        hidden[j] = sigmoid(hidden[j])
+    for k in range(N_OUTPUTS):
+        u = w_out[n_hidden, k]
+        for j in range(n_hidden):
+            u += w_out[j, k] * hidden[j]
+        out[k] = sigmoid(u)
+    return n_active
+
+
+@njit(cache=True)
+def backprop(x, active, n_active, hidden, out, target, lr, w_in, w_out, delta_hidden):
+    """One step of error back-propagation on squared error toward ``target``.
+
+    Uses the activations of the forward pass given (``hidden``, ``out``); the
+    hidden deltas are computed with the output weights before they change.
+    """
+    n_inputs = x.shape[0]
+    n_hidden = hidden.shape[0]
+    d0 = (target[0] - out[0]) * (0.5 + out[0]) * (0.5 - out[0])
+    d1 = (target[1] - out[1]) * (0.5 + out[1]) * (0.5 - out[1])
+    d2 = (target[2] - out[2]) * (0.5 + out[2]) * (0.5 - out[2])
+    for j in range(n_hidden):
+        back = w_out[j, 0] * d0 + w_out[j, 1] * d1 + w_out[j, 2] * d2
+        delta_hidden[j] = lr * back * (0.5 + hidden[j]) * (0.5 - hidden[j])
+    for j in range(n_hidden):
+        hj = lr * hidden[j]
+        w_out[j, 0] += hj * d0
+        w_out[j, 1] += hj * d1
+        w_out[j, 2] += hj * d2
+    w_out[n_hidden, 0] += lr * d0
+    w_out[n_hidden, 1] += lr * d1
+    w_out[n_hidden, 2] += lr * d2
+    for a in range(n_active):
+        i = active[a]
+        xi = x[i]
+        for j in range(n_hidden):
+            w_in[i, j] += delta_hidden[j] * xi
+    for j in range(n_hidden):
+        w_in[n_inputs, j] += delta_hidden[j]

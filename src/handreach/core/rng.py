@@ -1,0 +1,51 @@
+"""xoshiro256** pseudo-random generator as plain numba functions.
+
+Its whole state is four uint64 words in an array, so a run's random stream is
+saved in a checkpoint and resumed exactly, with no pickle and no dependence on
+numba's internal generator.
+"""
+import numpy as np
+from numba import njit, uint64
+
+
+@njit(cache=True)
+def _rotl(x, k):
+    return (x << uint64(k)) | (x >> uint64(64 - k))
+
+
+@njit(cache=True)
+def next_uint64(s):
+    result = _rotl(s[1] * uint64(5), 7) * uint64(9)
+    t = s[1] << uint64(17)
+    s[2] ^= s[0]
+    s[3] ^= s[1]
+    s[1] ^= s[2]
+    s[0] ^= s[3]
+    s[2] ^= t
+    s[3] = _rotl(s[3], 45)
+    return result
+
+
+@njit(cache=True)
+def uniform(s):
+    """A double uniform on [0, 1) from the top 53 bits."""
+    return float(next_uint64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def uniform_range(s, low, high):
+    return low + (high - low) * uniform(s)
+
+
+def seed_state(seed):
+    """Expand an integer seed into the 4-word state with splitmix64 (as the xoshiro authors advise)."""
+    mask = (1 << 64) - 1
+    x = int(seed) & mask
+    words = []
+    for _ in range(4):
+        x = (x + 0x9E3779B97F4A7C15) & mask
+        z = x
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        words.append(z ^ (z >> 31))
+    return np.array(words, dtype=np.uint64)

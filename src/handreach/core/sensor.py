@@ -1,0 +1,82 @@
+"""The 5 x 5 visual sensor and the localisation of continuous inputs (paper §2.1).
+
+Sensor geometry (SPEC.md): cells of 0.06 x 0.06 m covering 0 <= x, y <= 0.3,
+origin at the bottom-left corner. Hand and target are squares of side 0.06 m
+centred on their points; a cell's output is (area covered by target + area
+covered by hand) / cell area, clipped at 1.
+
+Network input vector (65 values, ``N_INPUTS``):
+  [0:25]  visual cells, flattened as ix * 5 + iy (ix along x, iy along y)
+  [25:35] theta1 localised over [0, pi]
+  [35:45] theta2 localised over [0, pi]
+  [45:55] dtheta1 localised over [-pi, pi]
+  [55:65] dtheta2 localised over [-pi, pi]
+"""
+import math
+
+from numba import njit
+
+N_CELLS = 5
+CELL_SIZE = 0.06      # m
+OBJECT_SIZE = 0.06    # m, side of the hand and target squares
+N_LOCAL = 10          # signals per localised variable
+N_VISUAL = N_CELLS * N_CELLS
+N_INPUTS = N_VISUAL + 4 * N_LOCAL
+
+ANGLE_LOW, ANGLE_HIGH = 0.0, math.pi
+VELOCITY_LOW, VELOCITY_HIGH = -math.pi, math.pi
+
+# Localisation shapes (config ``localization``).
+TRIANGLE = 0
+GAUSSIAN = 1
+
+
+@njit(cache=True)
+def _overlap(a_lo, a_hi, b_lo, b_hi):
+    return max(0.0, min(a_hi, b_hi) - max(a_lo, b_lo))
+
+
+@njit(cache=True)
+def visual_cells(hand_x, hand_y, target_x, target_y, out, offset):
+    """Write the 25 cell outputs into ``out[offset:offset + 25]`` (index ix * 5 + iy)."""
+    half = 0.5 * OBJECT_SIZE
+    area = CELL_SIZE * CELL_SIZE
+    for ix in range(N_CELLS):
+        x0 = ix * CELL_SIZE
+        x1 = x0 + CELL_SIZE
+        ox_h = _overlap(x0, x1, hand_x - half, hand_x + half)
+        ox_t = _overlap(x0, x1, target_x - half, target_x + half)
+        for iy in range(N_CELLS):
+            y0 = iy * CELL_SIZE
+            y1 = y0 + CELL_SIZE
+            covered = (ox_h * _overlap(y0, y1, hand_y - half, hand_y + half)
+                       + ox_t * _overlap(y0, y1, target_y - half, target_y + half))
+            out[offset + ix * N_CELLS + iy] = min(1.0, covered / area)
+
+
+@njit(cache=True)
+def localize_into(value, low, high, n, shape, out, offset):
+    """Code ``value`` into ``n`` overlapping receptive fields evenly spaced on [low, high].
+
+    TRIANGLE: out_k = max(0, 1 - |v - c_k| / spacing), so at most two fields are
+    active and they sum to 1 inside the range. GAUSSIAN: exp(-((v - c_k)/spacing)^2 / 2).
+    Values outside the range are clipped to it first.
+    """
+    spacing = (high - low) / (n - 1)
+    v = min(max(value, low), high)
+    for k in range(n):
+        d = (v - (low + k * spacing)) / spacing
+        if shape == TRIANGLE:
+            out[offset + k] = max(0.0, 1.0 - abs(d))
+        else:
+            out[offset + k] = math.exp(-0.5 * d * d)
+
+
+@njit(cache=True)
+def encode_inputs(state, hand_x, hand_y, target_x, target_y, shape, out):
+    """Fill the 65 network inputs for a state (see module docstring for the layout)."""
+    visual_cells(hand_x, hand_y, target_x, target_y, out, 0)
+    localize_into(state[0], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL)
+    localize_into(state[1], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL + N_LOCAL)
+    localize_into(state[2], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 2 * N_LOCAL)
+    localize_into(state[3], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 3 * N_LOCAL)

@@ -1,0 +1,98 @@
+"""A trained policy loaded from a run folder, and the reaches it makes.
+
+``Policy.reach`` runs the compiled greedy rollout (``core.rollout``), the same
+arm, sensor, coding and network as training, without exploration or learning.
+Figures, evaluation and the comparison with human models all use it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .core import arm as arm_core
+from .core import network as network_core
+from .core import rollout as rollout_core
+from .core.task import OUTCOME_NAMES
+from .runs import load_checkpoint, load_config
+
+
+@dataclass
+class Reach:
+    """One greedy reach from rest. Arrays have n + 1 rows (states) or n rows (actions)."""
+    start: tuple            # hand start (x, y) [m]
+    target: tuple           # target (x, y) [m]
+    dt: float               # s
+    outcome: str            # 'reached', 'penalty' or 'timeout'
+    t: np.ndarray           # (n+1,) s
+    states: np.ndarray      # (n+1, 4) theta1, theta2 [rad], dtheta1, dtheta2 [rad/s]
+    hand: np.ndarray        # (n+1, 2) m
+    hand_velocity: np.ndarray  # (n+1, 2) m/s
+    torques: np.ndarray     # (n, 2) N m, applied over [t_k, t_k+1)
+    values: np.ndarray      # (n,) critic output V at each state acted on
+
+    @property
+    def speed(self) -> np.ndarray:
+        """Tangential hand speed [m/s], (n+1,)."""
+        return np.hypot(self.hand_velocity[:, 0], self.hand_velocity[:, 1])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def reached(self) -> bool:
+        return self.outcome == "reached"
+
+
+class Policy:
+    """The learned network of a run, with the run's config and arm."""
+
+    def __init__(self, config: Config, w_in: np.ndarray, w_out: np.ndarray):
+        self.config = config
+        self.w_in = np.ascontiguousarray(w_in, dtype=np.float64)
+        self.w_out = np.ascontiguousarray(w_out, dtype=np.float64)
+        self.arm_params = config.arm_params()
+        self.task_params = config.task_params()
+
+    @classmethod
+    def load(cls, run_dir) -> "Policy":
+        """Raises HandreachError with a one-line message if the run is missing or corrupt."""
+        config = load_config(run_dir)
+        ckpt = load_checkpoint(run_dir, config)
+        policy = cls(config, ckpt.w_in, ckpt.w_out)
+        policy.run_dir = Path(run_dir)
+        return policy
+
+    def reach(self, start, target, dt=None, max_time=None) -> Reach:
+        """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt)."""
+        dt = self.config.task.eval_dt if dt is None else float(dt)
+        max_time = self.config.task.max_time if max_time is None else float(max_time)
+        max_steps = max(1, int(round(max_time / dt)))
+        states = np.zeros((max_steps + 1, 4))
+        torques = np.zeros((max_steps, 2))
+        values = np.zeros(max_steps)
+        outcome, n = rollout_core.rollout(float(start[0]), float(start[1]), float(target[0]), float(target[1]),
+                                          dt, max_steps, self.w_in, self.w_out, self.task_params,
+                                          self.arm_params, states, torques, values)
+        states = states[:n + 1].copy()
+        p = self.arm_params
+        hand = np.array([arm_core.hand_position(s[0], s[1], p) for s in states])
+        vel = np.array([arm_core.hand_velocity(s[0], s[1], s[2], s[3], p) for s in states])
+        return Reach(start=(float(start[0]), float(start[1])), target=(float(target[0]), float(target[1])),
+                     dt=dt, outcome=OUTCOME_NAMES[outcome], t=np.arange(n + 1) * dt, states=states,
+                     hand=hand, hand_velocity=vel, torques=torques[:n].copy(), values=values[:n].copy())
+
+    def outputs(self, state, target):
+        """Network outputs (V, m1, m2) at an arm state for a target."""
+        n_inputs = self.w_in.shape[0] - 1
+        x = np.zeros(n_inputs)
+        active = np.zeros(n_inputs, np.int64)
+        hidden = np.zeros(self.w_in.shape[1])
+        out = np.zeros(network_core.N_OUTPUTS)
+        rollout_core.network_outputs(np.asarray(state, dtype=float), float(target[0]), float(target[1]),
+                                     self.w_in, self.w_out, self.task_params.localization, self.arm_params,
+                                     x, active, hidden, out)
+        return float(out[0]), float(out[1]), float(out[2])

@@ -1,0 +1,107 @@
+"""The run folder written by ``handreach train``, and its checkpoint.
+
+RUN/
+  config.toml      the whole resolved config
+  checkpoint.npz   weights, learner state, random state, partial block statistics (no pickle)
+  learning.csv     one row per block of trials
+  train.json       trials, steps, wall seconds, microseconds per learning step
+
+Every file is written atomically (``handreach.files``).
+"""
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .core import learner as learner_core
+from .core import sensor as sensor_core
+from .errors import HandreachError
+from .files import atomic_savez, atomic_write_text
+
+CONFIG_FILE = "config.toml"
+CHECKPOINT_FILE = "checkpoint.npz"
+LEARNING_FILE = "learning.csv"
+TRAIN_FILE = "train.json"
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass
+class Checkpoint:
+    """Everything a resumed run needs, besides the config."""
+    w_in: np.ndarray           # (n_inputs + 1, hidden)
+    w_out: np.ndarray          # (hidden + 1, 3)
+    learner_state: np.ndarray  # core.learner indices N_MAX ... STEPS
+    rng_state: np.ndarray      # 4 x uint64, xoshiro256**
+    block_stats: np.ndarray    # statistics of the block of trials in progress
+
+    @property
+    def trials(self) -> int:
+        return int(self.learner_state[learner_core.TRIALS])
+
+    @property
+    def steps(self) -> int:
+        return int(self.learner_state[learner_core.STEPS])
+
+
+def save_checkpoint(run_dir, ckpt: Checkpoint):
+    atomic_savez(Path(run_dir) / CHECKPOINT_FILE, format=np.array(CHECKPOINT_FORMAT),
+                 w_in=ckpt.w_in, w_out=ckpt.w_out, learner_state=ckpt.learner_state,
+                 rng_state=ckpt.rng_state, block_stats=ckpt.block_stats)
+
+
+def load_checkpoint(run_dir, config: Config) -> Checkpoint:
+    """Load and check a checkpoint against the config; a clear error if missing or corrupt."""
+    path = Path(run_dir) / CHECKPOINT_FILE
+    if not path.is_file():
+        raise HandreachError(f"{path}: no checkpoint here (is {run_dir} a folder written by 'handreach train'?)")
+    hidden = config.learner.hidden
+    expected = {
+        "format": ((), np.integer),
+        "w_in": ((sensor_core.N_INPUTS + 1, hidden), np.floating),
+        "w_out": ((hidden + 1, 3), np.floating),
+        "learner_state": ((learner_core.N_LEARNER_STATE,), np.floating),
+        "rng_state": ((4,), np.unsignedinteger),
+        "block_stats": ((learner_core.N_STATS,), np.floating),
+    }
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {}
+            for key, (shape, kind) in expected.items():
+                if key not in data.files:
+                    raise HandreachError(f"{path}: corrupt checkpoint (no '{key}' array)")
+                value = data[key]
+                if value.shape != shape or not np.issubdtype(value.dtype, kind):
+                    raise HandreachError(f"{path}: corrupt checkpoint ('{key}' is {value.dtype}{list(value.shape)}, "
+                                         f"expected shape {list(shape)} for hidden = {hidden})")
+                arrays[key] = value.copy()
+    except HandreachError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        raise HandreachError(f"{path}: corrupt checkpoint ({type(exc).__name__}: {exc})") from None
+    if int(arrays.pop("format")) != CHECKPOINT_FORMAT:
+        raise HandreachError(f"{path}: checkpoint format is not {CHECKPOINT_FORMAT}")
+    for key in ("w_in", "w_out", "learner_state", "block_stats"):
+        if not np.all(np.isfinite(arrays[key])):
+            raise HandreachError(f"{path}: corrupt checkpoint ('{key}' holds NaN or infinity)")
+    ckpt = Checkpoint(w_in=arrays["w_in"].astype(np.float64), w_out=arrays["w_out"].astype(np.float64),
+                      learner_state=arrays["learner_state"].astype(np.float64),
+                      rng_state=arrays["rng_state"].astype(np.uint64),
+                      block_stats=arrays["block_stats"].astype(np.float64))
+    return ckpt
+
+
+def load_config(run_dir) -> Config:
+    path = Path(run_dir) / CONFIG_FILE
+    if not Path(run_dir).is_dir():
+        raise HandreachError(f"{run_dir}: no such run folder")
+    if not path.is_file():
+        raise HandreachError(f"{path}: missing (is {run_dir} a folder written by 'handreach train'?)")
+    return Config.load(path)
+
+
+def save_config(run_dir, config: Config):
+    atomic_write_text(Path(run_dir) / CONFIG_FILE, config.to_toml())

@@ -1,0 +1,32 @@
+"""The visual sensor and input coding, friendly API over ``handreach.core.sensor``."""
+import numpy as np
+
+from .core import sensor as _core
+from .core.sensor import GAUSSIAN, N_CELLS, N_INPUTS, TRIANGLE  # noqa: F401  (re-exported)
+
+_SHAPES = {"triangle": _core.TRIANGLE, "gaussian": _core.GAUSSIAN}
+
+
+def visual(hand_xy, target_xy):
+    """The 5 x 5 cell outputs, indexed ``[ix, iy]`` from the bottom-left cell."""
+    out = np.empty(_core.N_VISUAL)
+    _core.visual_cells(float(hand_xy[0]), float(hand_xy[1]), float(target_xy[0]), float(target_xy[1]), out, 0)
+    return out.reshape(_core.N_CELLS, _core.N_CELLS)
+
+
+def localize(value, low, high, n=10, shape="triangle"):
+    """``value`` coded into ``n`` receptive fields evenly spaced over [low, high]."""
+    out = np.empty(int(n))
+    _core.localize_into(float(value), float(low), float(high), int(n), _SHAPES[shape], out, 0)
+    return out
+
+
+def network_inputs(state, target_xy, params=None, shape="triangle"):
+    """The 65 network inputs for an arm state and a target (layout in ``handreach.core.sensor``)."""
+    from .core import arm as arm_core
+    p = arm_core.ARM_PARAMS if params is None else np.asarray(params, dtype=float)
+    state = np.asarray(state, dtype=float)
+    hx, hy = arm_core.hand_position(state[0], state[1], p)
+    out = np.empty(_core.N_INPUTS)
+    _core.encode_inputs(state, hx, hy, float(target_xy[0]), float(target_xy[1]), _SHAPES[shape], out)
+    return out
