@@ -84,7 +84,10 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, buf
 
     if flags[HAS_PREV]:
         dv = out[0] - out_p[0]
-        target[0] = out_p[0] - hp.eta * (dv_ideal - dv)
+        # V_max and V_min are the limits of the value (§2.3): the training signal stays
+        # inside them, or a flat value curve would be pushed down into the sigmoid's
+        # saturation, where neither critic nor actor can learn any more.
+        target[0] = min(hp.value_max, max(hp.value_min, out_p[0] - hp.eta * (dv_ideal - dv)))
         a = hp.zeta * _actor_signal(dv, dv_ideal, hp.actor_rule)
         target[1] = out_p[1] + a * rnd_p[0]
         target[2] = out_p[2] + a * rnd_p[1]

@@ -1,0 +1,39 @@
+"""handreach reproduce [--out RUN]: the paper's settings, 1,000,000 trials, evaluation, summary."""
+from __future__ import annotations
+
+import time
+
+
+def add_parser(sub):
+    p = sub.add_parser("reproduce", help="the paper end to end: train 1,000,000 trials, evaluate, summarise",
+                       description="Train with the paper's settings (the default config), evaluate on 1,000 "
+                                   "random pairs at dt 0.01 s, and print a summary. Resumes if RUN holds a "
+                                   "partial reproduce run.")
+    p.add_argument("--out", default="runs/reproduce", metavar="RUN", help="run folder (default: runs/reproduce)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
+    p.add_argument("--trials", type=int, metavar="N", help="override the 1,000,000-trial budget")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from ..config import Config
+    from ..runs import CHECKPOINT_FILE
+    from ..train import train
+    from .evaluate import evaluate_run, format_summary
+
+    t0 = time.perf_counter()
+    config = Config().replace("training", seed=args.seed)
+    resume = (Path(args.out) / CHECKPOINT_FILE).exists()
+    summary = train(args.out, None if resume else config, resume=resume, trials=args.trials,
+                    progress=not args.quiet)
+    train_seconds = time.perf_counter() - t0
+    evaluation, json_path, _ = evaluate_run(args.out)
+    print(f"trained {summary['trials']:,} trials ({summary['steps']:,} steps) in {train_seconds:.1f} s, "
+          f"{summary['us_per_step']:.2f} us per learning step" if summary["us_per_step"] else
+          f"run already trained: {summary['trials']:,} trials")
+    print(format_summary(evaluation))
+    print(f"reproduce took {time.perf_counter() - t0:.1f} s in all -> {args.out}")
+    return 0

@@ -1,0 +1,47 @@
+"""handreach train --out RUN [--config FILE] [--trials N] [--seed S] [--resume]"""
+from __future__ import annotations
+
+import sys
+
+from ..config import Config
+from ..errors import HandreachError
+
+
+def add_parser(sub):
+    p = sub.add_parser("train", help="learn to reach (the paper's learner); writes a run folder",
+                       description="Train the paper's agent into the run folder RUN. "
+                                   "Ctrl-C saves a checkpoint; --resume continues from it.")
+    p.add_argument("--out", required=True, metavar="RUN", help="run folder (new or empty; or existing with --resume)")
+    p.add_argument("--config", metavar="FILE", help="TOML config (defaults: the paper's settings)")
+    p.add_argument("--trials", type=int, metavar="N", help="total trials of the run (overrides training.trials)")
+    p.add_argument("--seed", type=int, metavar="S", help="overrides training.seed")
+    p.add_argument("--resume", action="store_true", help="continue the run in RUN from its checkpoint")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def config_from_args(args) -> Config | None:
+    """The config of --config with --seed applied, or None when neither is given."""
+    if args.config is None and args.seed is None:
+        return None
+    config = Config.load(args.config) if args.config else Config()
+    if args.seed is not None:
+        config = config.replace("training", seed=args.seed)
+    return config
+
+
+def run(args) -> int:
+    from ..train import train
+    if args.trials is not None and args.trials < 1:
+        raise HandreachError(f"--trials {args.trials}: must be at least 1")
+    try:
+        summary = train(args.out, config_from_args(args), resume=args.resume, trials=args.trials,
+                        progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"handreach train: interrupted; checkpoint saved, continue with "
+              f"'handreach train --out {args.out} --resume'", file=sys.stderr)
+        return 130
+    print(f"trained {summary['trials']:,} trials, {summary['steps']:,} steps in {summary['wall_seconds']:.1f} s "
+          f"({summary['us_per_step']:.2f} us per learning step) -> {args.out}" if summary["us_per_step"]
+          else f"run {args.out} already has {summary['trials']:,} trials")
+    return 0

@@ -1,0 +1,136 @@
+"""``HandReach-v0`` for many arms at once: a ``gymnasium.vector.VectorEnv`` that
+steps every arm in one compiled call (``_kernels.step_arms``)."""
+from __future__ import annotations
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..core import rng as rng_core
+from ..core.sensor import N_INPUTS
+from ..errors import HandreachError
+from . import _kernels
+from .hand_reach import action_space, observation_space, resolve_settings, start_state, target_point
+
+
+class HandReachVectorEnv(VectorEnv):
+    """``num_envs`` independent copies of ``HandReachEnv`` (same spaces, units,
+    reward and settings; see its docstring) stepped in one compiled call.
+
+    Arm i behaves exactly as a ``HandReachEnv`` reset with seed ``seed + i``
+    inside ``gymnasium.vector.SyncVectorEnv``: each arm has its own
+    ``np.random.Generator`` (``self.np_random_arms[i]``), and autoreset is
+    Gymnasium's default next-step mode (``metadata["autoreset_mode"]``): the step
+    after an arm terminates or truncates resets it, ignores its action, and
+    returns its first observation with reward 0 and both flags false.
+
+    ``reset(seed=s)`` seeds arm i with s + i (a list gives one seed per arm);
+    ``options`` may hold ``"reset_mask"`` (bool array, (num_envs,)) to reset only
+    some arms, and ``"start"`` / ``"target"`` arrays (num_envs, 2) [m] to set
+    the pairs. Infos are empty dicts (outcomes follow from the reward's sign
+    and the flags).
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, config=None, *, obs_mode: str = "inputs",
+                 start_radius: float | None = None, dt: float | None = None, render_mode=None):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise HandreachError(f"num_envs = {num_envs!r}: must be a whole number of at least 1")
+        if render_mode is not None:
+            raise HandreachError(f"render_mode = {render_mode!r} is not supported; allowed: None")
+        self.config, self._mode, self.start_radius = resolve_settings(config, obs_mode, start_radius, dt)
+        self.obs_mode = obs_mode
+        self.num_envs = int(num_envs)
+        self.dt = self.config.task.dt
+        self.max_steps = self.config.max_steps
+        self._hp = self.config.task_params()
+        self._p = self.config.arm_params()
+        self.single_observation_space = observation_space(self.config, self._mode)
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        n = self.num_envs
+        self.np_random_arms = [None] * n
+        self._states = np.zeros((n, 4))
+        self._targets = np.zeros((n, 2))
+        self._steps = np.zeros(n, np.int64)
+        self._obs = np.zeros((n,) + self.single_observation_space.shape, np.float32)
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, np.bool_)
+        self._truncated = np.zeros(n, np.bool_)
+        self._autoreset = np.zeros(n, np.bool_)
+        self._rngs = np.zeros((n, 4), np.uint64)
+
+    @property
+    def states(self) -> np.ndarray:
+        """(num_envs, 4): theta1, theta2 [rad], dtheta1, dtheta2 [rad/s], a copy."""
+        return self._states.copy()
+
+    @property
+    def targets(self) -> np.ndarray:
+        """(num_envs, 2) [m], a copy."""
+        return self._targets.copy()
+
+    def _draw_rngs(self, mask):
+        """One integer from each masked arm's generator seeds its xoshiro state, as in ``HandReachEnv.reset``."""
+        for i in np.flatnonzero(mask):
+            if self.np_random_arms[i] is None:
+                self.np_random_arms[i], _ = seeding.np_random(None)
+            self._rngs[i] = rng_core.seed_state(int(self.np_random_arms[i].integers(2**63)))
+
+    def reset(self, *, seed=None, options=None):
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise HandreachError(f"reset seed: a list of {len(seeds)} seeds for {n} arms")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        mask = np.ones(n, np.bool_) if mask is None else np.asarray(mask)
+        if mask.shape != (n,) or mask.dtype != np.bool_:
+            raise HandreachError(f"options['reset_mask']: expected a bool array of shape ({n},)")
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None or self.np_random_arms[i] is None:
+                self.np_random_arms[i], _ = seeding.np_random(seeds[i])
+        if ("start" in options) != ("target" in options):
+            raise HandreachError("reset options: give both 'start' and 'target' arrays (num_envs, 2) in m, or neither")
+        if "start" in options:
+            starts = np.asarray(options["start"], dtype=float)
+            targets = np.asarray(options["target"], dtype=float)
+            if starts.shape != (n, 2) or targets.shape != (n, 2):
+                raise HandreachError(f"options 'start' and 'target': expected arrays of shape ({n}, 2) in m")
+            for i in np.flatnonzero(mask):
+                self._states[i] = start_state(starts[i], self.config)
+                self._targets[i] = target_point(targets[i])
+            self._steps[mask] = 0
+            x = np.zeros(N_INPUTS)
+            for i in np.flatnonzero(mask):
+                _kernels.observe(self._states[i], self._targets[i, 0], self._targets[i, 1], self._mode,
+                                 self._hp.localization, self._p, x, self._obs[i])
+        else:
+            self._draw_rngs(mask)
+            _kernels.reset_arms(mask, self._rngs, self.start_radius, self._mode, self._hp, self._p,
+                                self._states, self._targets, self._steps, self._obs)
+        self._terminated[mask] = False
+        self._truncated[mask] = False
+        self._autoreset[mask] = False
+        return self._obs.copy(), {}
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 2) or not np.all(np.isfinite(a)):
+            raise HandreachError(f"actions: expected ({self.num_envs}, 2) finite values in [-1, 1], "
+                                 f"got shape {a.shape}")
+        self._draw_rngs(self._autoreset)
+        _kernels.step_arms(a, self._autoreset, self._rngs, self.start_radius, self._mode, self.dt,
+                           self.max_steps, self._hp, self._p, self._states, self._targets, self._steps,
+                           self._obs, self._rewards, self._terminated, self._truncated)
+        self._autoreset = self._terminated | self._truncated
+        return (self._obs.copy(), self._rewards.copy(), self._terminated.copy(), self._truncated.copy(), {})

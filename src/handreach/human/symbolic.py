@@ -1,0 +1,72 @@
+"""The arm's equations in CasADi symbols, for the optimal-control solvers.
+
+CasADi needs a symbolic form of the dynamics, so ``accelerations`` below is a
+line-by-line transcription of ``handreach.core.arm.accelerations`` (the one
+re-implementation the project allows), and ``hand_position`` /
+``hand_velocity`` transcribe the core's kinematics for the terminal constraints
+of the minimum-time reach. tests/test_torque_change.py checks all three against
+the core at random states to 1e-12; every solution is also re-simulated with
+the core itself (``simulate.resimulate``), so a slip here could not pass unseen.
+
+Works on any CasADi type (SX, MX, DM) and, for the tests, plain floats.
+"""
+from __future__ import annotations
+
+from ..core.arm import B1, B2, BASE_X, BASE_Y, I1, I2, L1, L2, M2, S2
+from ..errors import HandreachError
+
+
+def casadi():
+    """The casadi module, or a one-line error saying how to install it."""
+    try:
+        import casadi as ca
+    except ImportError:
+        raise HandreachError("the human-model solvers need casadi: pip install 'handreach[human]' "
+                             "(casadi>=3.6)") from None
+    return ca
+
+
+def accelerations(th2, dth1, dth2, tau1, tau2, p):
+    """(ddtheta1, ddtheta2) [rad/s^2]; same equations and sign conventions as the core."""
+    ca = casadi()
+    c = ca.cos(th2)
+    s_phi = -ca.sin(th2)
+    dphi = -dth2
+    k = p[M2] * p[L1] * p[S2]
+    m11 = p[I1] + p[I2] + p[M2] * p[L1] * p[L1] + 2.0 * k * c
+    m12 = p[I2] + k * c
+    m22 = p[I2]
+    h = k * s_phi
+    r1 = tau1 + h * (2.0 * dth1 * dphi + dphi * dphi) - p[B1] * dth1
+    r2 = -tau2 - h * dth1 * dth1 - p[B2] * dphi
+    det = m11 * m22 - m12 * m12
+    ddth1 = (m22 * r1 - m12 * r2) / det
+    ddphi = (m11 * r2 - m12 * r1) / det
+    return ddth1, -ddphi
+
+
+def hand_position(th1, th2, p):
+    """Hand (x, y) [m], as ``core.arm.hand_position``."""
+    ca = casadi()
+    return (p[BASE_X] + p[L1] * ca.cos(th1) + p[L2] * ca.cos(th1 - th2),
+            p[BASE_Y] + p[L1] * ca.sin(th1) + p[L2] * ca.sin(th1 - th2))
+
+
+def hand_velocity(th1, th2, dth1, dth2, p):
+    """Hand velocity (vx, vy) [m/s], as ``core.arm.hand_velocity``."""
+    ca = casadi()
+    d12 = dth1 - dth2
+    return (-p[L1] * ca.sin(th1) * dth1 - p[L2] * ca.sin(th1 - th2) * d12,
+            p[L1] * ca.cos(th1) * dth1 + p[L2] * ca.cos(th1 - th2) * d12)
+
+
+def rk4_interval(f, x, u, h, substeps):
+    """Classical RK4 over one interval of length h in ``substeps`` equal steps, u held."""
+    dt = h / substeps
+    for _ in range(substeps):
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * dt * k1, u)
+        k3 = f(x + 0.5 * dt * k2, u)
+        k4 = f(x + dt * k3, u)
+        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x

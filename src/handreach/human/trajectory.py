@@ -1,0 +1,104 @@
+"""What every model returns, and the core-based tools they share: simulation
+of a torque history with the core's RK4, and inverse dynamics.
+
+A model that fails (no convergence, an infeasible pair, a re-simulation that
+misses the target) returns a ``Trajectory`` whose ``status`` says why and whose
+arrays are empty, so no number of it can be mistaken for a result.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from ..core import arm as arm_core
+
+OK = "ok"
+
+
+@dataclass
+class Trajectory:
+    """One model reach. Arrays have one row per sample time ``t`` [s]."""
+    model: str                  # 'minimum_jerk', 'minimum_torque_change', 'minimum_time', ...
+    status: str                 # 'ok', or the reason there is no trajectory
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))            # (n,) s
+    states: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # (n, 4) rad, rad/s
+    hand: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))    # (n, 2) m
+    hand_velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (n, 2) m/s
+    torques: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (n, 2) N m at t (last row repeats)
+    info: dict = field(default_factory=dict)  # solver and check numbers (JSON-ready)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+    @property
+    def speed(self) -> np.ndarray:
+        """Tangential hand speed [m/s]."""
+        return np.hypot(self.hand_velocity[:, 0], self.hand_velocity[:, 1])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if self.t.size else float("nan")
+
+    @property
+    def dt(self) -> float:
+        """Sample step [s] (the samples are evenly spaced)."""
+        return float(self.t[1] - self.t[0]) if self.t.size > 1 else float("nan")
+
+
+def failed(model: str, reason: str, **info) -> Trajectory:
+    return Trajectory(model=model, status=reason, info=dict(info))
+
+
+def from_states(model, t, states, torques, p, info=None) -> Trajectory:
+    """A Trajectory with hand position and velocity from the core's kinematics."""
+    hand = np.array([arm_core.hand_position(s[0], s[1], p) for s in states])
+    vel = np.array([arm_core.hand_velocity(s[0], s[1], s[2], s[3], p) for s in states])
+    return Trajectory(model=model, status=OK, t=np.asarray(t, float), states=np.asarray(states, float),
+                      hand=hand, hand_velocity=vel, torques=np.asarray(torques, float), info=dict(info or {}))
+
+
+@njit(cache=True)
+def simulate_torques(state0, torques, dt, p):
+    """States (n+1, 4) of the bare arm (core RK4, no clipping) under torques (n, 2),
+    each held for one step ``dt`` [s]."""
+    n = torques.shape[0]
+    states = np.empty((n + 1, 4))
+    states[0, :] = state0
+    out = np.empty(4)
+    for k in range(n):
+        arm_core.rk4_step(states[k], torques[k, 0], torques[k, 1], dt, p, out)
+        states[k + 1, :] = out
+    return states
+
+
+def fine_steps(interval, max_dt):
+    """Sub-steps per solver interval so that the re-simulation step is at most ``max_dt``."""
+    return max(1, int(math.ceil(interval / max_dt - 1e-9)))
+
+
+def inverse_dynamics(states, accelerations, p):
+    """Torques (n, 2) [N m] that give ``accelerations`` (n, 2) [rad/s^2] at ``states`` (n, 4).
+
+    The core's forward dynamics are affine in the torque, a(tau) = a(0) + M^-1 tau,
+    so M^-1 is read off the core with unit torques and inverted: no second copy
+    of the equations of motion.
+    """
+    taus = np.empty((len(states), 2))
+    for i, (s, acc) in enumerate(zip(states, accelerations)):
+        a0 = np.array(arm_core.accelerations(s[1], s[2], s[3], 0.0, 0.0, p))
+        m_inv = np.column_stack([np.array(arm_core.accelerations(s[1], s[2], s[3], 1.0, 0.0, p)) - a0,
+                                 np.array(arm_core.accelerations(s[1], s[2], s[3], 0.0, 1.0, p)) - a0])
+        taus[i] = np.linalg.solve(m_inv, np.asarray(acc) - a0)
+    return taus
+
+
+def torque_change_cost(t, torques) -> float:
+    """Uno et al.'s cost, integral of |dtau/dt|^2 dt [N^2 m^2 / s], from sampled torques
+    (second-order finite differences, trapezoidal rule)."""
+    t = np.asarray(t, float)
+    rate = np.gradient(np.asarray(torques, float), t, axis=0, edge_order=2)
+    return float(np.trapezoid(np.sum(rate * rate, axis=1), t))

@@ -1,0 +1,121 @@
+"""Bad input: a one-line error naming the culprit, a non-zero exit, nothing half-written."""
+import shutil
+
+import numpy as np
+import pytest
+
+from handreach.cli import main
+
+
+def _fails(capsys, argv, *words):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code != 0
+    assert len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+    return err
+
+
+def test_unknown_config_key(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[learner]\nspeed = 1\n")
+    _fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)], "learner.speed", "allowed")
+    assert not (tmp_path / "r").exists()
+
+
+def test_out_of_range_config_value(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[task]\ndt = 5.0\n")
+    _fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)], "task.dt", "0.001..0.1")
+    assert not (tmp_path / "r").exists()
+
+
+def test_resume_on_an_empty_folder(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    _fails(capsys, ["train", "--out", str(tmp_path / "empty"), "--resume"], "holds no run")
+    assert list((tmp_path / "empty").iterdir()) == []
+
+
+def test_resume_on_a_missing_folder(tmp_path, capsys):
+    _fails(capsys, ["train", "--out", str(tmp_path / "nope"), "--resume"], "does not exist")
+
+
+def test_train_into_a_folder_with_a_different_run(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    _fails(capsys, ["train", "--out", str(run), "--seed", "99", "--trials", "10"], "different run", "training.seed")
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+
+
+def test_train_into_a_folder_with_the_same_run_needs_resume(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    _fails(capsys, ["train", "--out", str(run), "--config", str(tiny_run / "config.toml")], "--resume")
+
+
+def test_train_into_a_non_empty_folder(tmp_path, capsys):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "notes.txt").write_text("mine")
+    _fails(capsys, ["train", "--out", str(tmp_path / "full")], "not empty")
+
+
+def test_missing_checkpoint(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (run / "checkpoint.npz").unlink()
+    _fails(capsys, ["evaluate", str(run)], "checkpoint.npz", "no checkpoint")
+    _fails(capsys, ["train", "--out", str(run), "--resume"], "checkpoint.npz")
+    assert not (run / "evaluation.json").exists()
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "wrong_shape", "nan", "pickle"])
+def test_corrupt_checkpoint(tiny_run, tmp_path, capsys, damage):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    path = run / "checkpoint.npz"
+    good = dict(np.load(path))
+    if damage == "truncate":
+        path.write_bytes(path.read_bytes()[:200])
+    elif damage == "garbage":
+        path.write_bytes(b"not a zip file at all")
+    elif damage == "wrong_shape":
+        good["w_out"] = np.zeros((5, 3))
+        np.savez(path, **good)
+    elif damage == "nan":
+        good["w_in"][0, 0] = np.nan
+        np.savez(path, **good)
+    else:  # an object array needs pickle to load: must be refused, never unpickled
+        good["w_in"] = np.array([object()], dtype=object)
+        np.savez(path, **good)
+    before = path.read_bytes()
+    _fails(capsys, ["evaluate", str(run)], "checkpoint.npz", "corrupt")
+    _fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "corrupt")
+    assert path.read_bytes() == before
+    assert not (run / "evaluation.json").exists()
+
+
+def test_evaluate_a_folder_that_is_not_a_run(tmp_path, capsys):
+    _fails(capsys, ["evaluate", str(tmp_path / "nothing")], "no such run folder")
+
+
+@pytest.mark.parametrize("text, words", [
+    ("hand_x,hand_y,target_x\n0.1,0.1,0.2\n", ["missing column", "target_y"]),
+    ("hand_x,hand_y,target_x,target_y\n0.1,abc,0.2,0.2\n", ["line 2", "hand_y", "not a number"]),
+    ("hand_x,hand_y,target_x,target_y\n0.1,0.1,0.2,0.2\n0.1,0.1,0.2,\n", ["line 3", "target_y"]),
+    ("hand_x,hand_y,target_x,target_y\n0.6,0.6,0.2,0.2\n", ["line 2", "out of reach"]),
+    ("hand_x,hand_y,target_x,target_y\n0.1,0.1,0.5,0.2\n", ["line 2", "outside the visual field"]),
+    ("hand_x,hand_y,target_x,target_y\n0.1,nan,0.2,0.2\n", ["line 2", "finite"]),
+    ("hand_x,hand_y,target_x,target_y\n", ["no pairs"]),
+])
+def test_malformed_pairs_file(tiny_run, tmp_path, capsys, text, words):
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text(text)
+    out = tmp_path / "e.json"
+    _fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(pairs), "--json", str(out)], str(pairs), *words)
+    assert not out.exists() and not (tmp_path / "e.csv").exists()
+
+
+def test_missing_pairs_file(tiny_run, tmp_path, capsys):
+    _fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(tmp_path / "none.csv")], "none.csv", "cannot read")

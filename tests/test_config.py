@@ -1,0 +1,69 @@
+"""The typed config: defaults are the paper's, TOML round trip, and one-line errors."""
+import math
+
+import pytest
+
+from handreach.config import Config
+from handreach.errors import HandreachError
+
+
+def test_defaults_are_the_papers_values():
+    c = Config()
+    assert (c.arm.mass1, c.arm.mass2, c.arm.length1, c.arm.length2) == (2.0, 2.0, 0.3, 0.3)
+    assert (c.arm.friction1, c.arm.friction2, c.arm.tau_max1, c.arm.tau_max2) == (0.4, 0.2, 8.0, 4.0)
+    assert (c.arm.base_x, c.arm.base_y) == (-0.12, 0.0)
+    assert (c.task.dt, c.task.eval_dt) == (0.02, 0.01)
+    assert c.task.speed_limit == pytest.approx(0.06 * math.sqrt(8))
+    assert (c.task.reward, c.task.penalty) == (0.4, -0.4)
+    assert (c.task.target_low, c.task.target_high, c.task.start_low, c.task.start_high) == (0.03, 0.27, -0.09, 0.39)
+    assert c.learner.hidden == 20 and c.learner.beta == 0.9996
+    assert c.training.trials == 1_000_000
+
+
+def test_arm_params_follow_table_1():
+    p = Config().arm_params()
+    from handreach.core import arm
+    assert p[arm.S1] == 0.15 and p[arm.S2] == 0.15
+    assert p[arm.I1] == pytest.approx(2.0 * 0.09 / 3.0) and p[arm.I2] == pytest.approx(0.06)
+
+
+def test_toml_round_trip_is_exact(tmp_path):
+    c = Config().replace("learner", zeta=3.5, actor_rule="td").replace("training", seed=11)
+    path = tmp_path / "c.toml"
+    path.write_text(c.to_toml())
+    assert Config.load(path) == c
+
+
+def test_partial_file_keeps_defaults(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[learner]\nzeta = 2\n")
+    c = Config.load(path)
+    assert c.learner.zeta == 2.0 and isinstance(c.learner.zeta, float)
+    assert c.learner.eta == Config().learner.eta
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[learner]\nzetta = 1\n", ["learner.zetta", "allowed", "zeta"]),
+    ("[learnr]\nzeta = 1\n", ["[learnr]", "allowed", "learner"]),
+    ("[learner]\neta = -1\n", ["learner.eta", "out of range", "0.0..10.0"]),
+    ("[learner]\nhidden = 2.5\n", ["learner.hidden", "whole number"]),
+    ("[learner]\nactor_rule = 'tdd'\n", ["learner.actor_rule", "printed", "td"]),
+    ("[task]\ndt = 'fast'\n", ["task.dt", "not a number"]),
+    ("[task]\ndt = true\n", ["task.dt", "not a number"]),
+    ("[task]\ntarget_low = 0.2\ntarget_high = 0.1\n", ["target_low", "target_high"]),
+    ("[learner\n", ["not valid TOML"]),
+])
+def test_bad_config_gives_one_line_error(tmp_path, text, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(HandreachError) as err:
+        Config.load(path)
+    message = str(err.value)
+    assert "\n" not in message and str(path) in message
+    for w in words:
+        assert w in message
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(HandreachError, match="cannot read"):
+        Config.load(tmp_path / "nope.toml")
