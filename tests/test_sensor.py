@@ -44,15 +44,14 @@ def test_hand_and_target_overlapping_in_part():
     # target fills cell [1, 1]: 0.5 + 1 clips to 1 there.
     v = sensor.visual((0.06, 0.09), (0.09, 0.09))
     np.testing.assert_allclose(v, expected({(0, 1): 0.5, (1, 1): 1.0}), atol=1e-12)
-    # Overlap below 1: hand a quarter into cell [1, 1] corner-wise, target a quarter too.
-    v = sensor.visual((0.09, 0.09), (0.15, 0.15))
-    want = {(1, 1): 0.25 + 0.25, (1, 2): 0.25 + 0.25, (2, 1): 0.25 + 0.25, (2, 2): 0.25 + 0.25}
-    v2 = sensor.visual((0.09 - 0.03, 0.09 - 0.03), (0.15, 0.15))
-    np.testing.assert_allclose(v2, expected({(0, 0): 0.25, (0, 1): 0.25, (1, 0): 0.25, (1, 1): 0.25,
-                                             (2, 2): 1.0}), atol=1e-12)
-    np.testing.assert_allclose(v, expected({(1, 1): 1.0, (1, 2): 0.5, (2, 1): 0.5, (2, 2): 1.0}),
-                               atol=1e-12)
-    assert want  # the sums before clipping, for the reader
+    # Below 1 the areas add. Hand on the corner (0.12, 0.12): a quarter of cells
+    # [1, 1], [1, 2], [2, 1], [2, 2]. Target x in [0.09, 0.15] (0.03 of columns 1
+    # and 2), y in [0.13, 0.19] (0.05 of row 2, 0.01 of row 3).
+    v = sensor.visual((0.12, 0.12), (0.12, 0.16))
+    big, small = 0.03 * 0.05 / 0.0036, 0.03 * 0.01 / 0.0036
+    want = {(1, 1): 0.25, (2, 1): 0.25, (1, 2): 0.25 + big, (2, 2): 0.25 + big,
+            (1, 3): small, (2, 3): small}
+    np.testing.assert_allclose(v, expected(want), atol=1e-12)
 
 
 def test_hand_on_a_cell_corner_covers_four_quarters():

@@ -7,7 +7,7 @@ import sys
 
 from .errors import HandreachError
 
-COMMANDS = ["train", "evaluate", "reproduce"]
+COMMANDS = ["train", "evaluate", "reproduce", "sweep", "baseline"]
 
 
 def build_parser() -> argparse.ArgumentParser:

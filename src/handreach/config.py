@@ -68,6 +68,8 @@ class LearnerConfig:
     beta: float = setting(0.9996, "-", 0.0, 1.0, "attenuation of N_max in eq. (4)")
     actor_rule: str = setting("printed", "-", doc="m_s = m + zeta rnd dV ('printed') or zeta rnd (dV - dV_ideal) ('td')",
                               choices=("printed", "td"))
+    clip_value_signal: bool = setting(True, "-", doc="keep the critic's training signal inside [penalty, reward] "
+                                      "(V_min, V_max: 'the limits of the value'; docs/readings.md)")
     n_max_start: float = setting(100.0, "steps", 1.0, 1e6, "N_max before the first success")
     init_range: float = setting(1.0, "-", 0.0, 10.0, "input->hidden weights start uniform in +-this; hidden->output at 0")
     amplitude_max: float = setting(1.0, "-", 0.0, 10.0, "exploration amplitude A while the relative gain is <= 0")
@@ -154,6 +156,17 @@ class Config:
         data[section].update(values)
         return Config.from_dict(data, source="override")
 
+    def with_overrides(self, assignments, source: str = "--set") -> "Config":
+        """Apply 'section.key=value' strings (values parsed as TOML, bare words as strings)."""
+        data = self.to_dict()
+        for text in assignments:
+            key, value = parse_assignment(text, source)
+            section, _, name = key.partition(".")
+            if section not in SECTIONS:
+                raise HandreachError(f"{source} {text}: unknown section '{section}'; allowed: {', '.join(SECTIONS)}")
+            data[section][name] = value
+        return Config.from_dict(data, source=source)
+
     # ---- writing --------------------------------------------------------
     def to_dict(self) -> dict:
         return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
@@ -192,6 +205,7 @@ class Config:
             localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
             learning_rate=lr.learning_rate, eta=lr.eta, zeta=lr.zeta, beta=lr.beta,
             actor_rule=task_core.PRINTED if lr.actor_rule == "printed" else task_core.TD_ERROR,
+            clip_value_signal=lr.clip_value_signal,
             amplitude_max=lr.amplitude_max, amplitude_min=lr.amplitude_min, gain_rate=lr.gain_rate,
             radius_start=c.radius_start, radius_max=c.radius_max, radius_growth=c.radius_growth,
             curriculum_block=c.block, curriculum_threshold=c.threshold, target_pull=c.target_pull)
@@ -211,10 +225,28 @@ class Config:
             raise HandreachError(f"{source}: learner.amplitude_min must not exceed learner.amplitude_max")
 
 
+def parse_assignment(text: str, source: str = "--set"):
+    """'learner.zeta=2' -> ('learner.zeta', 2.0); the value is read as a TOML value."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or "." not in key:
+        raise HandreachError(f"{source} {text!r}: expected section.key=value, e.g. learner.zeta=2")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word such as td or gaussian
+    return key, value
+
+
 def _describe(f) -> str:
     m = f.metadata
-    allowed = (f"one of {', '.join(m['choices'])}" if m["choices"]
-               else f"{m['low']}..{m['high']}")
+    if f.type in ("bool", bool):
+        allowed = "true or false"
+    elif m["choices"]:
+        allowed = f"one of {', '.join(m['choices'])}"
+    else:
+        allowed = f"{m['low']}..{m['high']}"
     return f"[{m['unit']}] {allowed}; {m['doc']}"
 
 
@@ -239,7 +271,11 @@ def _build_section(section_cls, name, values, source):
 
 def _check_value(qualified, f, value, source):
     m = f.metadata
-    kind = f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str}[f.type]
+    kind = f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str, "bool": bool}[f.type]
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise HandreachError(f"{source}: {qualified} = {value!r} is not allowed; allowed: true, false")
+        return value
     if kind is str:
         if not isinstance(value, str) or value not in m["choices"]:
             raise HandreachError(f"{source}: {qualified} = {value!r} is not allowed; allowed: {', '.join(m['choices'])}")

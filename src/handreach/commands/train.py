@@ -15,16 +15,19 @@ def add_parser(sub):
     p.add_argument("--config", metavar="FILE", help="TOML config (defaults: the paper's settings)")
     p.add_argument("--trials", type=int, metavar="N", help="total trials of the run (overrides training.trials)")
     p.add_argument("--seed", type=int, metavar="S", help="overrides training.seed")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one setting, e.g. --set learner.zeta=2 (repeatable)")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN from its checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
 def config_from_args(args) -> Config | None:
-    """The config of --config with --seed applied, or None when neither is given."""
-    if args.config is None and args.seed is None:
+    """The config of --config with --set and --seed applied, or None when none is given."""
+    if args.config is None and args.seed is None and not args.set:
         return None
     config = Config.load(args.config) if args.config else Config()
+    config = config.with_overrides(args.set)
     if args.seed is not None:
         config = config.replace("training", seed=args.seed)
     return config

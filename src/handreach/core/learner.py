@@ -87,7 +87,9 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, buf
         # V_max and V_min are the limits of the value (§2.3): the training signal stays
         # inside them, or a flat value curve would be pushed down into the sigmoid's
         # saturation, where neither critic nor actor can learn any more.
-        target[0] = min(hp.value_max, max(hp.value_min, out_p[0] - hp.eta * (dv_ideal - dv)))
+        target[0] = out_p[0] - hp.eta * (dv_ideal - dv)
+        if hp.clip_value_signal:
+            target[0] = min(hp.value_max, max(hp.value_min, target[0]))
         a = hp.zeta * _actor_signal(dv, dv_ideal, hp.actor_rule)
         target[1] = out_p[1] + a * rnd_p[0]
         target[2] = out_p[2] + a * rnd_p[1]

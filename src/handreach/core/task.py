@@ -36,6 +36,7 @@ class TaskParams(NamedTuple):
     zeta: float                  # actor training constant (eq. 6)
     beta: float                  # N_max attenuation (eq. 4)
     actor_rule: int              # PRINTED or TD_ERROR
+    clip_value_signal: bool      # keep the critic's training signal inside [value_min, value_max]
     amplitude_max: float         # exploration amplitude when the relative gain is <= 0
     amplitude_min: float         # exploration amplitude floor
     gain_rate: float             # rate of the running mean of dV / dV_ideal

@@ -2,8 +2,9 @@
 of a torque history with the core's RK4, and inverse dynamics.
 
 A model that fails (no convergence, an infeasible pair, a re-simulation that
-misses the target) returns a ``Trajectory`` whose ``status`` says why and whose
-arrays are empty, so no number of it can be mistaken for a result.
+misses the target) returns a ``Trajectory`` whose ``status`` says why; its
+arrays are empty, or kept for diagnosis when the re-simulation missed, and the
+comparison takes no number from a trajectory whose status is not 'ok'.
 """
 from __future__ import annotations
 

@@ -1,0 +1,228 @@
+"""HandReach-v0: Gymnasium's checker, registration, the paper's reward and ends,
+the observation, seeding, and agreement with the training core."""
+import math
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import handreach  # noqa: F401  (registers HandReach-v0)
+from handreach.config import Config
+from handreach.core import arm as arm_core
+from handreach.core import learner as learner_core
+from handreach.errors import HandreachError
+from handreach.evaluate import random_pairs
+from handreach.envs import HandReachEnv
+from handreach.policy import Policy
+from handreach.train import fresh_checkpoint
+
+L1 = L2 = 0.3
+BASE = (-0.12, 0.0)
+TAU_MAX = (8.0, 4.0)
+
+
+def hand_of(th1, th2):
+    """Forward kinematics written out from SPEC.md (independent of the core)."""
+    return (BASE[0] + L1 * math.cos(th1) + L2 * math.cos(th1 - th2),
+            BASE[1] + L1 * math.sin(th1) + L2 * math.sin(th1 - th2))
+
+
+@pytest.fixture(scope="module")
+def policy():
+    """A briefly trained network (20,000 trials): it reaches some pairs and fails others."""
+    config = Config()
+    ckpt = fresh_checkpoint(config)
+    stats = np.zeros(learner_core.N_STATS)
+    learner_core.run_trials(20_000, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state,
+                            config.task_params(), config.arm_params(), stats)
+    return Policy(config, ckpt.w_in, ckpt.w_out)
+
+
+@pytest.mark.parametrize("obs_mode", ["inputs", "raw"])
+def test_passes_gymnasium_check_env_without_warnings(obs_mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gymnasium.make("HandReach-v0", obs_mode=obs_mode).unwrapped)
+
+
+def test_registered_on_import_and_by_module_prefix():
+    env = gymnasium.make("HandReach-v0")
+    assert isinstance(env.unwrapped, HandReachEnv)
+    env = gymnasium.make("handreach:HandReach-v0", obs_mode="raw", dt=0.01)
+    assert env.unwrapped.obs_mode == "raw" and env.unwrapped.dt == 0.01
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+
+
+def test_spaces():
+    env = HandReachEnv()
+    assert env.observation_space.shape == (65,) and env.observation_space.dtype == np.float32
+    assert env.observation_space.low.min() == 0.0 and env.observation_space.high.max() == 1.0
+    assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
+    assert env.action_space.low.tolist() == [-1.0, -1.0] and env.action_space.high.tolist() == [1.0, 1.0]
+    assert HandReachEnv(obs_mode="raw").observation_space.shape == (8,)
+
+
+def test_observation_at_a_known_pair():
+    env = HandReachEnv()
+    obs, info = env.reset(options={"start": (0.06, 0.06), "target": (0.24, 0.24)})
+    assert obs.dtype == np.float32
+    cells = obs[:25].reshape(5, 5)   # [ix, iy]
+    # Each square (side 0.06 m) centred on a cell corner covers a quarter of four cells.
+    expected = np.zeros((5, 5))
+    expected[0:2, 0:2] = 0.25        # hand over [0.03, 0.09]^2
+    expected[3:5, 3:5] = 0.25        # target over [0.21, 0.27]^2
+    np.testing.assert_allclose(cells, expected, atol=1e-6)
+    # Triangular fields: each angle's 10 signals sum to 1; at rest both velocities sit
+    # midway between the fields centred on -pi/9 and +pi/9.
+    assert obs[25:35].sum() == pytest.approx(1.0, abs=1e-6)
+    assert obs[35:45].sum() == pytest.approx(1.0, abs=1e-6)
+    for block in (obs[45:55], obs[55:65]):
+        np.testing.assert_allclose(block, [0, 0, 0, 0, 0.5, 0.5, 0, 0, 0, 0], atol=1e-6)
+    assert info["start"] == pytest.approx((0.06, 0.06)) and info["target"] == (0.24, 0.24)
+
+
+def test_raw_observation_is_the_state():
+    env = HandReachEnv(obs_mode="raw")
+    obs, _ = env.reset(options={"start": (0.1, 0.2), "target": (0.2, 0.1)})
+    th1, th2 = obs[0], obs[1]
+    assert hand_of(float(th1), float(th2)) == pytest.approx((0.1, 0.2), abs=1e-6)
+    np.testing.assert_allclose(obs[2:], [0.0, 0.0, 0.1, 0.2, 0.2, 0.1], atol=1e-6)
+
+
+def test_touching_slowly_is_rewarded_and_terminates():
+    env = HandReachEnv()
+    env.reset(options={"start": (0.15, 0.15), "target": (0.17, 0.14)})  # squares overlap, at rest
+    _, reward, terminated, truncated, info = env.step(np.zeros(2))
+    assert (reward, terminated, truncated, info["outcome"]) == (0.4, True, False, "reached")
+
+
+def test_joint_limit_is_penalised_and_terminates():
+    env = HandReachEnv()
+    env.reset(options={"start": hand_of(1.0, 0.02), "target": (0.15, 0.15)})  # elbow almost straight
+    for n in range(1, 50):
+        _, reward, terminated, truncated, info = env.step(np.array([0.0, -1.0]))  # straighten further
+        if terminated:
+            break
+        assert reward == 0.0
+    assert (reward, truncated, info["outcome"]) == (-0.4, False, "penalty")
+    assert env.state[1] < 0.0
+
+
+def test_truncated_after_max_time_over_dt():
+    for dt, limit in ((0.02, 200), (0.01, 400)):
+        env = HandReachEnv(dt=dt)
+        env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
+        start = env.state
+        for n in range(1, limit + 1):
+            _, reward, terminated, truncated, info = env.step(np.zeros(2))
+            assert reward == 0.0 and not terminated
+            assert truncated == (n == limit)
+        assert info["outcome"] == "timeout"
+        np.testing.assert_array_equal(env.state, start)   # no torque at rest: the arm stays put
+
+
+def test_actions_clip_and_scale_to_tau_max_like_the_core_step():
+    """A fixed action sequence gives the states of the core's RK4 step plus velocity clipping."""
+    config = Config()
+    p = config.arm_params()
+    env = HandReachEnv(config)
+    env.reset(options={"start": (0.05, 0.25), "target": (0.25, 0.05)})
+    state = env.state
+    out = np.empty(4)
+    actions = np.random.default_rng(1).uniform(-1.5, 1.5, size=(200, 2))
+    for a in actions:
+        tau = np.clip(a, -1.0, 1.0) * TAU_MAX
+        arm_core.rk4_step(state, tau[0], tau[1], 0.02, p, out)
+        state = np.concatenate([out[:2], np.clip(out[2:], -math.pi, math.pi)])
+        _, _, terminated, truncated, _ = env.step(a)
+        np.testing.assert_array_equal(env.state, state)
+        if terminated or truncated:
+            break
+    assert terminated or truncated
+
+
+@pytest.mark.parametrize("dt", [0.02, 0.01])
+def test_network_driven_env_matches_policy_reach(policy, dt):
+    """Actions a = 2 clip(m, -0.5, 0.5) from the network reproduce core.rollout exactly."""
+    env = HandReachEnv(policy.config, dt=dt)
+    outcomes = set()
+    for hx, hy, tx, ty in random_pairs(policy.config, 12, seed=3):
+        reach = policy.reach((hx, hy), (tx, ty), dt=dt)
+        env.reset(options={"start": (hx, hy), "target": (tx, ty)})
+        states = [env.state]
+        while True:
+            _, m1, m2 = policy.outputs(env.state, (tx, ty))
+            action = 2.0 * np.clip([m1, m2], -0.5, 0.5)
+            _, reward, terminated, truncated, info = env.step(action)
+            states.append(env.state)
+            if terminated or truncated:
+                break
+        np.testing.assert_array_equal(np.array(states), reach.states)
+        assert info["outcome"] == reach.outcome
+        assert reward == {"reached": 0.4, "penalty": -0.4, "timeout": 0.0}[reach.outcome]
+        outcomes.add(reach.outcome)
+    assert "reached" in outcomes and len(outcomes) >= 2
+
+
+def test_same_seed_same_episodes_and_np_random_is_the_only_source():
+    def run(env, seed):
+        obs, _ = env.reset(seed=seed)
+        seq = [obs]
+        actions = np.random.default_rng(0).uniform(-1, 1, size=(300, 2))
+        for a in actions:
+            obs, r, term, trunc, _ = env.step(a)
+            seq.append(obs)
+            if term or trunc:
+                seq.append(env.reset()[0])   # unseeded: continues the seeded stream
+        return np.array(seq)
+
+    a, b, c = run(HandReachEnv(), 5), run(HandReachEnv(), 5), run(HandReachEnv(), 6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a[0], c[0])
+    e1, e2 = HandReachEnv(), HandReachEnv()
+    e1.np_random = np.random.default_rng(42)
+    e2.np_random = np.random.default_rng(42)
+    assert e1.reset()[1] == e2.reset()[1]
+
+
+def test_start_range_setting():
+    env = HandReachEnv(start_radius=0.08)
+    env.reset(seed=0)
+    for _ in range(200):
+        _, info = env.reset()
+        (sx, sy), (tx, ty) = info["start"], info["target"]
+        assert abs(sx - tx) <= 0.08 + 1e-9 and abs(sy - ty) <= 0.08 + 1e-9
+        assert not (abs(sx - tx) < 0.06 and abs(sy - ty) < 0.06)   # never starts touching
+        assert 0.03 < tx < 0.27 and 0.03 < ty < 0.27
+    far = 0.0
+    env = HandReachEnv()
+    env.reset(seed=0)
+    for _ in range(200):
+        (sx, sy), (tx, ty) = (lambda i: (i["start"], i["target"]))(env.reset()[1])
+        assert -0.09 <= sx <= 0.39 and -0.09 <= sy <= 0.39
+        assert (sx + 0.12) ** 2 + sy ** 2 <= 0.6 ** 2 + 1e-12
+        far = max(far, abs(sx - tx), abs(sy - ty))
+    assert far > 0.2
+
+
+@pytest.mark.parametrize("kwargs", [dict(obs_mode="pixels"), dict(start_radius=0.05), dict(start_radius=float("nan")),
+                                    dict(dt=0.5), dict(render_mode="human")])
+def test_bad_settings_raise(kwargs):
+    with pytest.raises(HandreachError):
+        HandReachEnv(**kwargs)
+
+
+def test_bad_reset_options_and_actions_raise():
+    env = HandReachEnv()
+    with pytest.raises(HandreachError, match="both"):
+        env.reset(options={"start": (0.1, 0.1)})
+    with pytest.raises(HandreachError, match="out of reach"):
+        env.reset(options={"start": (0.9, 0.9), "target": (0.1, 0.1)})
+    env.reset(seed=0)
+    with pytest.raises(HandreachError):
+        env.step(np.array([np.nan, 0.0]))
