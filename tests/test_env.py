@@ -1,6 +1,8 @@
 """HandReach-v0: Gymnasium's checker, registration, the paper's reward and ends,
 the observation, seeding, and agreement with the training core."""
 import math
+import subprocess
+import sys
 import warnings
 
 import gymnasium
@@ -56,6 +58,14 @@ def test_registered_on_import_and_by_module_prefix():
         warnings.simplefilter("error")
         env.reset(seed=0)
         env.step(env.action_space.sample())
+
+
+def test_module_prefix_needs_no_import_and_import_stays_light():
+    code = ("import sys, gymnasium\n"
+            "env = gymnasium.make('handreach:HandReach-v0')\n"
+            "assert type(env.unwrapped).__name__ == 'HandReachEnv'\n"
+            "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_spaces():

@@ -97,6 +97,26 @@ def test_ts_update_of_the_previous_step(rule):
     assert ls[N_MAX] == 50.0
 
 
+@pytest.mark.parametrize("clip", [True, False])
+def test_critic_signal_is_kept_within_the_value_limits(clip):
+    """With clip_value_signal the critic's signal of eq. (5) is clipped to [V_min, V_max] = [-0.4, 0.4]."""
+    hp = HP._replace(eta=30.0, clip_value_signal=clip)
+    w_in, w_out = net(0, 0.5)
+    ls = learner_state(n_max=2.0, gain=0.4)        # dV_ideal = 0.4: far too steep
+    buf = learner.make_buffers(N_IN, N_HID)
+    target = (0.22, 0.2)
+    state = at_rest(0.08, 0.1)
+    o0 = outputs(state, target, w_in, w_out)
+    w_out1 = w_out.copy()
+    learner.learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, hp, P, buf)
+    o1 = outputs(state, target, w_in, w_out)
+    learner.learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, hp, P, buf)
+    raw = o0[0] - 30.0 * (0.8 / 2.0 - (o1[0] - o0[0]))
+    assert abs(raw) > 0.4
+    want = min(0.4, max(-0.4, raw)) if clip else raw
+    assert read_targets(w_out, w_out1, o0, hp)[0] == pytest.approx(want, abs=1e-10)
+
+
 @pytest.mark.parametrize("rule", [task.PRINTED, task.TD_ERROR])
 def test_terminal_training_on_reaching(rule):
     hp = HP._replace(actor_rule=rule)
@@ -132,6 +152,12 @@ def test_terminal_training_on_a_joint_limit_and_no_carry_over():
     assert amplitude == 1.0                    # gain 0 -> A_max; rnd = 0 at draw 0.5
     np.testing.assert_allclose(read_targets(before, w_out1, o, hp), [-0.4, o[1], o[2]], rtol=0, atol=1e-10)
     # After a terminal step nothing is remembered: the next step trains nothing.
+    state = at_rest(0.1, 0.1)
+    learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf)
+    assert buf[13][HAS_PREV] == 1
+    state[:] = (1.0, 0.01, 0.0, -math.pi)
+    result, _ = learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf)
+    assert result == task.PENALTY and buf[13][HAS_PREV] == 0
     w_in3, w_out3 = w_in2.copy(), w_out1.copy()
     state = at_rest(0.1, 0.1)
     learner.learning_step(state, *target, 0.5, 0.5, w_in3, w_out3, ls, hp, P, buf)

@@ -80,3 +80,13 @@ def test_network_input_layout():
     want[4] = want[5] = 0.5
     np.testing.assert_allclose(x[45:55], want, atol=1e-12)
     np.testing.assert_allclose(x[55:65], one_hot(0), atol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs", [dict(n=1), dict(n=0), dict(n=2.5), dict(low=1.0, high=1.0),
+                                    dict(low=2.0, high=1.0), dict(shape="box")])
+def test_bad_arguments_raise_a_one_line_error(kwargs):
+    from handreach.errors import HandreachError
+    args = dict(value=0.5, low=0.0, high=1.0, n=10) | kwargs
+    with pytest.raises(HandreachError) as info:
+        sensor.localize(**args)
+    assert "\n" not in str(info.value) and "allowed" in str(info.value)

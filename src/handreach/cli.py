@@ -7,7 +7,7 @@ import sys
 
 from .errors import HandreachError
 
-COMMANDS = ["train", "evaluate", "reproduce", "sweep", "baseline"]
+COMMANDS = ["train", "evaluate", "reproduce", "sweep", "baseline", "compare", "figures", "report"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -150,8 +150,13 @@ class Config:
             raise HandreachError(f"{source}: not valid TOML ({exc})") from None
         return cls.from_dict(data, source)
 
-    def replace(self, section: str, **values) -> "Config":
-        """A copy with some keys of one section changed, validated like a file."""
+    def replace(self, section: str, name: str | None = None, value=None, **values) -> "Config":
+        """A copy with some keys of one section changed, validated like a file:
+        ``replace("learner", zeta=2)`` or ``replace("learner", "zeta", value=2)``."""
+        if section not in SECTIONS:
+            raise HandreachError(f"unknown section '{section}'; allowed: {', '.join(SECTIONS)}")
+        if name is not None:
+            values[name] = value
         data = self.to_dict()
         data[section].update(values)
         return Config.from_dict(data, source="override")

@@ -85,14 +85,15 @@ def _reachable_start(x, y, hp, p):
 
 
 def reach_row(index: int, reach) -> dict:
-    """The per-reach CSV row: pair, outcome, time and movement metrics."""
-    speed = reach.speed
-    peaks = metrics.speed_peaks(speed, reach.dt)
+    """The per-reach CSV row: pair, outcome, time and movement metrics (docs/metrics.md)."""
+    m = metrics.movement_metrics(reach.t, reach.hand, reach.speed)
     return dict(
         index=index, hand_x=reach.start[0], hand_y=reach.start[1],
         target_x=reach.target[0], target_y=reach.target[1], outcome=reach.outcome,
-        time_s=reach.duration, path_length_ratio=metrics.path_length_ratio(reach.hand),
-        n_peaks=int(peaks.size), peak_speed=float(np.max(speed)),
+        time_s=reach.duration, path_length_ratio=m["path_length_ratio"],
+        n_peaks=m["n_peaks"], peak_speed=m["peak_speed"],
+        deviation_ratio=m["deviation_ratio"], time_to_peak_ratio=m["time_to_peak_ratio"],
+        bell_rmse=m["bell_rmse"], straight=int(m["straight"]), bell_shaped=int(m["bell_shaped"]),
     )
 
 
@@ -112,7 +113,8 @@ def _stats(values):
 
 
 def summarize(rows: list, dt: float) -> dict:
-    """Rates over all reaches; movement metrics over the successful ones."""
+    """Rates over all reaches; movement metrics over the successful ones: for each
+    of ``metrics.METRIC_NAMES`` its mean, median and 90th percentile."""
     n = len(rows)
     outcomes = [r["outcome"] for r in rows]
     reached = [r for r in rows if r["outcome"] == "reached"]
@@ -125,7 +127,15 @@ def summarize(rows: list, dt: float) -> dict:
         path_length_ratio=_stats([r["path_length_ratio"] for r in reached]),
         single_peak_fraction=(sum(r["n_peaks"] == 1 for r in reached) / len(reached)) if reached else None,
         peak_speed_mean=float(np.mean([r["peak_speed"] for r in reached])) if reached else None,
+        straight_fraction=_fraction(reached, "straight"),
+        bell_shaped_fraction=_fraction(reached, "bell_shaped"),
+        **{name: _stats([r[name] for r in reached]) for name in metrics.METRIC_NAMES
+           if name != "path_length_ratio"},
     )
+
+
+def _fraction(rows, key):
+    return sum(r[key] for r in rows) / len(rows) if rows else None
 
 
 def write_rows_csv(path, rows: list):

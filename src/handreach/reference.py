@@ -185,6 +185,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, mem
     1. observe s(t), forward: V(t), m(t);
     2. if a step came before in this trial, train it toward
          V_s(t-1) = V(t-1) - eta (dV_ideal - dV(t))              (eq. 5)
+                    (clipped to [V_min, V_max] if ``clip_value_signal``)
          m_s(t-1) = m(t-1) + zeta rnd(t-1) dV(t)                  (eq. 6, 'printed')
                     (dV(t) - dV_ideal in place of dV(t) for 'td'),
        dV_ideal = (V_max - V_min) / N_max, dV(t) = V(t) - V(t-1);
@@ -204,8 +205,10 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, mem
 
     if memory.has_prev:
         dv = out[0] - memory.out[0]
-        target = np.concatenate([[memory.out[0] - hp.eta * (dv_ideal - dv)],
-                                 memory.out[1:] + hp.zeta * actor_signal(dv) * memory.rnd])
+        critic = memory.out[0] - hp.eta * (dv_ideal - dv)
+        if hp.clip_value_signal:
+            critic = float(np.clip(critic, hp.value_min, hp.value_max))
+        target = np.concatenate([[critic], memory.out[1:] + hp.zeta * actor_signal(dv) * memory.rnd])
         backprop(memory.x, memory.hidden, memory.out, target, hp.learning_rate, w_in, w_out)
         ls[GAIN] += hp.gain_rate * (dv / dv_ideal - ls[GAIN])
 

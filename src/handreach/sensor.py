@@ -2,6 +2,7 @@
 import numpy as np
 
 from .core import sensor as _core
+from .errors import HandreachError
 from .core.sensor import GAUSSIAN, N_CELLS, N_INPUTS, TRIANGLE  # noqa: F401  (re-exported)
 
 _SHAPES = {"triangle": _core.TRIANGLE, "gaussian": _core.GAUSSIAN}
@@ -16,6 +17,12 @@ def visual(hand_xy, target_xy):
 
 def localize(value, low, high, n=10, shape="triangle"):
     """``value`` coded into ``n`` receptive fields evenly spaced over [low, high]."""
+    if shape not in _SHAPES:
+        raise HandreachError(f"localize: shape {shape!r} is not allowed; allowed: {', '.join(_SHAPES)}")
+    if int(n) != n or n < 2:
+        raise HandreachError(f"localize: n = {n!r} is not allowed; allowed: a whole number >= 2")
+    if not float(low) < float(high):
+        raise HandreachError(f"localize: low = {low!r}, high = {high!r}; allowed: low < high")
     out = np.empty(int(n))
     _core.localize_into(float(value), float(low), float(high), int(n), _SHAPES[shape], out, 0)
     return out

@@ -39,7 +39,7 @@ def plan(base: Config, key, values, seeds, trials):
     """The (folder name, config) of every run, validated before any is started."""
     runs = []
     for value in values:
-        config = base if key is None else base.with_overrides([f"{key}={_toml(value)}"], source="--vary")
+        config = base if key is None else base.replace(*_split_key(key), value=value)
         for seed in seeds:
             c = config.replace("training", seed=seed, **({"trials": trials} if trials else {}))
             name = ("base" if key is None else f"{key}={value}") + f"/seed{seed}"
@@ -47,8 +47,9 @@ def plan(base: Config, key, values, seeds, trials):
     return runs
 
 
-def _toml(value):
-    return f'"{value}"' if isinstance(value, str) else repr(value)
+def _split_key(key):
+    section, _, name = key.partition(".")
+    return section, name
 
 
 def run_one(out: str, config_toml: str, n_eval: int) -> dict:

@@ -1,4 +1,4 @@
-"""handreach reproduce [--out RUN]: the paper's settings, 1,000,000 trials, evaluation, summary."""
+"""handreach reproduce [--out RUN]: the paper's settings, 1,000,000 trials, evaluation, summary, report."""
 from __future__ import annotations
 
 import time
@@ -35,5 +35,8 @@ def run(args) -> int:
           f"{summary['us_per_step']:.2f} us per learning step" if summary["us_per_step"] else
           f"run already trained: {summary['trials']:,} trials")
     print(format_summary(evaluation))
+    from ..report import write_report
+    md_path, html_path = write_report(args.out)
+    print(f"report -> {md_path}, {html_path}")
     print(f"reproduce took {time.perf_counter() - t0:.1f} s in all -> {args.out}")
     return 0

@@ -35,7 +35,7 @@ import numpy as np
 from ..core import arm as arm_core
 from ..core import task as task_core
 from . import symbolic
-from .trajectory import failed, fine_steps, from_states, simulate_torques
+from .trajectory import failed, fine_steps, from_states, simulate_torques, solver_failure
 
 MODEL = "minimum_time"
 ENDS = ("touch", "rest")
@@ -108,10 +108,7 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     try:
         opti.solve()
     except RuntimeError:
-        stats = opti.stats()
-        return failed(model, f"no convergence ({stats.get('return_status', 'solver error')})",
-                      return_status=stats.get("return_status"), iterations=stats.get("iter_count"),
-                      solve_s=time.perf_counter() - t0)
+        return solver_failure(model, opti.stats(), time.perf_counter() - t0)
     solve_s = time.perf_counter() - t0
     stats = opti.stats()
     duration = float(opti.value(T))

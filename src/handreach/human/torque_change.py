@@ -10,7 +10,9 @@ Problem (docs/human-models.md):
                both ends, the boundary conditions of minimum jerk) or tau free at
                both ends (then optimality makes dtau/dt = 0 there),
                no torque, velocity or joint limits (as Uno et al.; the solution's
-               max |tau|/tau_max is reported).
+               max |tau|/tau_max and max |dtheta| are reported), unless
+               ``limits=True``: then |tau_i| <= tau_max_i, |dtheta_i| <=
+               velocity_limit and 0 <= theta_i <= pi at the nodes, the task's limits.
 
 State (theta1, theta2, dtheta1, dtheta2, tau1, tau2), control u = dtau/dt held
 constant over each of N equal intervals (so tau is piecewise linear and
@@ -33,14 +35,14 @@ import numpy as np
 
 from ..core import arm as arm_core
 from . import minimum_jerk, symbolic
-from .trajectory import failed, fine_steps, from_states, simulate_torques
+from .trajectory import failed, fine_steps, from_states, simulate_torques, solver_failure
 
 MODEL = "minimum_torque_change"
 BOUNDARY_TORQUES = ("zero", "free")
 
 
-def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="zero",
-          tol=1e-8, max_iter=500, resim_dt=1e-4, end_tol=1e-4, rest_tol=1e-3):
+def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="zero", limits=False,
+          velocity_limit=math.pi, tol=1e-8, max_iter=500, resim_dt=1e-4, end_tol=1e-4, rest_tol=1e-3):
     """The minimum-torque-change reach from rest at ``start`` to rest at ``end`` [m]
     in ``duration`` [s]. Returns a ``Trajectory`` (re-simulated by the core) whose
     info holds the cost, the solver's return status, iterations and time, the
@@ -86,6 +88,12 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
     if boundary_torque == "zero":
         opti.subject_to(X[4:, 0] == 0)
         opti.subject_to(X[4:, n] == 0)
+    if limits:
+        tau_max = [float(p[arm_core.TAU_MAX1]), float(p[arm_core.TAU_MAX2])]
+        opti.subject_to(opti.bounded(0.0, ca.vec(X[:2, :]), math.pi))
+        opti.subject_to(opti.bounded(-velocity_limit, ca.vec(X[2:4, :]), velocity_limit))
+        for i in range(2):
+            opti.subject_to(opti.bounded(-tau_max[i], X[4 + i, :], tau_max[i]))
     opti.set_initial(X, x_guess.T)
     opti.set_initial(U, u_guess.T)
     opti.solver("ipopt", {"print_time": False},
@@ -94,10 +102,7 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
     try:
         opti.solve()
     except RuntimeError:
-        stats = opti.stats()
-        return failed(MODEL, f"no convergence ({stats.get('return_status', 'solver error')})",
-                      return_status=stats.get("return_status"), iterations=stats.get("iter_count"),
-                      solve_s=time.perf_counter() - t0)
+        return solver_failure(MODEL, opti.stats(), time.perf_counter() - t0)
     solve_s = time.perf_counter() - t0
     stats = opti.stats()
     xs = np.array(opti.value(X)).T            # (n+1, 6) nodes
@@ -115,13 +120,13 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
     end_error = float(np.hypot(*(traj.hand[-1] - np.asarray(end, float))))
     end_joint_speed = float(np.max(np.abs(states[-1, 2:])))
     node_error = float(np.max(np.abs(states[::k, :4] - xs[:, :4])))
-    limits = np.array([p[arm_core.TAU_MAX1], p[arm_core.TAU_MAX2]])
+    tau_limits = np.array([p[arm_core.TAU_MAX1], p[arm_core.TAU_MAX2]])
     traj.info = dict(
-        cost=float(h * np.sum(us**2)), boundary_torque=boundary_torque,
+        cost=float(h * np.sum(us**2)), boundary_torque=boundary_torque, limits=bool(limits),
         return_status=stats.get("return_status"), iterations=stats.get("iter_count"), solve_s=solve_s,
         intervals=n, substeps=substeps, tol=tol, resim_dt=dt,
         end_error_m=end_error, end_joint_speed=end_joint_speed, node_error=node_error,
-        max_torque_ratio=float(np.max(np.abs(xs[:, 4:]) / limits)),
+        max_torque_ratio=float(np.max(np.abs(xs[:, 4:]) / tau_limits)),
         max_joint_speed=float(np.max(np.abs(states[:, 2:]))),
         joint_range=[float(np.min(states[:, :2])), float(np.max(states[:, :2]))])
     if end_error > end_tol or end_joint_speed > rest_tol:

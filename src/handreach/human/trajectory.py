@@ -54,6 +54,17 @@ def failed(model: str, reason: str, **info) -> Trajectory:
     return Trajectory(model=model, status=reason, info=dict(info))
 
 
+INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected", "Restoration_Failed")
+
+
+def solver_failure(model, stats, solve_s) -> Trajectory:
+    """The failed Trajectory for an IPOPT run that did not succeed, named by its return status."""
+    status = stats.get("return_status", "solver error")
+    kind = "infeasible" if status in INFEASIBLE_STATUSES else "no convergence"
+    return failed(model, f"{kind} (IPOPT: {status})", return_status=status,
+                  iterations=stats.get("iter_count"), solve_s=solve_s)
+
+
 def from_states(model, t, states, torques, p, info=None) -> Trajectory:
     """A Trajectory with hand position and velocity from the core's kinematics."""
     hand = np.array([arm_core.hand_position(s[0], s[1], p) for s in states])

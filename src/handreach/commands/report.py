@@ -1,0 +1,25 @@
+"""handreach report RUN [--n N]"""
+from __future__ import annotations
+
+import sys
+import time
+
+
+def add_parser(sub):
+    p = sub.add_parser("report", help="write RUN/report.md and RUN/report.html: metrics, figures, config",
+                       description="Evaluate the run on the 12 Fig. 3 pairs and on N random pairs, draw every "
+                                   "figure into RUN/figures, and write RUN/report.md (relative image links) and "
+                                   "RUN/report.html (self-contained). Includes RUN/compare/compare.md if present.")
+    p.add_argument("run_dir", metavar="RUN", help="run folder written by 'handreach train'")
+    p.add_argument("--n", type=int, metavar="N", help="random pairs (default: evaluation.n of the config)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from ..report import write_report
+    t0 = time.perf_counter()
+    progress = None if args.quiet else (lambda message: print(message, file=sys.stderr, flush=True))
+    md_path, html_path = write_report(args.run_dir, n=args.n, progress=progress)
+    print(f"report -> {md_path}, {html_path} ({time.perf_counter() - t0:.1f} s)")
+    return 0

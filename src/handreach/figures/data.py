@@ -1,0 +1,239 @@
+"""The numbers behind every figure, computed apart from the drawing (no matplotlib here).
+
+Every reach comes from ``Policy.reach`` (the compiled greedy rollout, the same
+arm, sensor, coding and network as training, dt = task.eval_dt), every network
+output from ``Policy.outputs``, every kinematic and dynamic quantity from
+``handreach.core.arm``. Units: m, s, rad, N m.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import metrics
+from ..core import arm as arm_core
+from ..core import sensor as sensor_core
+from ..core import task as task_core
+from ..errors import HandreachError
+from ..evaluate import random_pairs, reach_row
+from ..pairs import FIG3_POINTS, fig3_pairs
+from ..runs import LEARNING_FILE
+
+SENSOR_SIZE = sensor_core.N_CELLS * sensor_core.CELL_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
+FIG5_PAIR = ((0.06, 0.06), (0.24, 0.24))                    # paper: Fig. 3 (3) 2
+FIG6_TARGET = (0.24, 0.24)
+# Fig. 7: starts outside the visual field, each with a target inside; the first one reached is drawn.
+FIG7_CANDIDATES = (((0.33, -0.06), (0.06, 0.24)), ((-0.06, 0.33), (0.24, 0.06)),
+                   ((0.36, 0.15), (0.06, 0.15)), ((0.15, 0.36), (0.15, 0.06)),
+                   ((-0.06, 0.06), (0.24, 0.24)))
+ANIMATION_PAIRS = (((0.06, 0.06), (0.24, 0.24)), ((0.24, 0.06), (0.06, 0.24)), ((0.33, -0.06), (0.06, 0.24)))
+
+
+def _pair(row):
+    return (float(row[0]), float(row[1])), (float(row[2]), float(row[3]))
+
+
+def elbow_position(th1: float, p: np.ndarray):
+    """Elbow (x, y) [m]: the core's forward kinematics of an arm whose link 2 has length 0."""
+    q = p.copy()
+    q[arm_core.L2] = 0.0
+    return arm_core.hand_position(th1, 0.0, q)
+
+
+def fig3_data(policy) -> dict:
+    """The 12 reaches of Fig. 3 (``pairs.fig3_pairs`` order: by start, then target) and their metrics."""
+    reaches = [policy.reach(*_pair(row)) for row in fig3_pairs()]
+    hp = policy.task_params
+    return dict(points=FIG3_POINTS, reaches=reaches,
+                metrics=[metrics.movement_metrics(r.t, r.hand, r.speed) for r in reaches],
+                speed_limit=hp.speed_limit, touch_size=hp.touch_size)
+
+
+def fig4_data(policy) -> dict:
+    """Joint angles, elbow and hand of the arm with its hand at each Fig. 3 point."""
+    p = policy.arm_params
+    angles, elbows, hands = [], [], []
+    for x, y in FIG3_POINTS:
+        th1, th2 = arm_core.joint_angles(x, y, p)
+        angles.append((th1, th2))
+        elbows.append(elbow_position(th1, p))
+        hands.append(arm_core.hand_position(th1, th2, p))
+    return dict(points=FIG3_POINTS, base=(float(p[arm_core.BASE_X]), float(p[arm_core.BASE_Y])),
+                angles=np.array(angles), elbows=np.array(elbows), hands=np.array(hands))
+
+
+def fig5_data(policy) -> dict:
+    """Torques [N m] (held over [t_k, t_k+1)) and joint velocities [rad/s] of the Fig. 5 reach."""
+    reach = policy.reach(*FIG5_PAIR)
+    p = policy.arm_params
+    return dict(reach=reach, t=reach.t, torques=reach.torques, velocities=reach.states[:, 2:4],
+                tau_max=(float(p[arm_core.TAU_MAX1]), float(p[arm_core.TAU_MAX2])))
+
+
+def fig6_data(policy, target=FIG6_TARGET, step=0.01, arrow_step=0.03) -> dict:
+    """Value V and hand motion vector over hand locations, joint velocities 0.
+
+    Hand locations cover the full start range on a grid of ``step`` [m] (value)
+    and ``arrow_step`` [m] (vectors); a location is skipped (NaN) when it is out of
+    reach or its joint angles (inverse kinematics) leave [0, pi]. The motion vector
+    is the hand acceleration [m/s^2] the torque output causes at rest:
+    tau = motion_to_torque(m, 0, tau_max), ddtheta = arm accelerations at zero
+    velocity, a = J(theta) ddtheta (at rest the J-dot term vanishes, and J times a
+    joint rate is ``hand_velocity``).
+    """
+    hp = policy.task_params
+    low, high = hp.start_low, hp.start_high
+    xs = np.arange(low, high + step / 2, step)
+    value = np.full((xs.size, xs.size), np.nan)          # [iy, ix]
+    for iy, y in enumerate(xs):
+        for ix, x in enumerate(xs):
+            out = location_outputs(policy, x, y, target)
+            if out is not None:
+                value[iy, ix] = out["value"]
+    qs = np.arange(low, high + arrow_step / 2, arrow_step)
+    accel = np.full((qs.size, qs.size, 2), np.nan)       # [iy, ix, (ax, ay)]
+    for iy, y in enumerate(qs):
+        for ix, x in enumerate(qs):
+            out = location_outputs(policy, x, y, target)
+            if out is not None:
+                accel[iy, ix] = out["hand_acceleration"]
+    return dict(x=xs, y=xs, value=value, qx=qs, qy=qs, accel=accel, target=tuple(target),
+                touch_size=hp.touch_size, sensor_size=SENSOR_SIZE)
+
+
+def location_outputs(policy, x, y, target):
+    """Network outputs, torques and the hand acceleration with the hand at rest at (x, y); None if invalid."""
+    p = policy.arm_params
+    th1, th2 = arm_core.joint_angles(float(x), float(y), p)
+    if math.isnan(th1) or not (0.0 <= th1 <= math.pi and 0.0 <= th2 <= math.pi):
+        return None
+    v, m1, m2 = policy.outputs((th1, th2, 0.0, 0.0), target)
+    tau1 = task_core.motion_to_torque(m1, 0.0, p[arm_core.TAU_MAX1])
+    tau2 = task_core.motion_to_torque(m2, 0.0, p[arm_core.TAU_MAX2])
+    dd1, dd2 = arm_core.accelerations(th2, 0.0, 0.0, tau1, tau2, p)
+    ax, ay = arm_core.hand_velocity(th1, th2, dd1, dd2, p)
+    return dict(angles=(th1, th2), value=v, motion=(m1, m2), torques=(tau1, tau2),
+                joint_accelerations=(dd1, dd2), hand_acceleration=(ax, ay))
+
+
+def _inside_sensor(x, y):
+    return 0.0 <= x <= SENSOR_SIZE and 0.0 <= y <= SENSOR_SIZE
+
+
+def fig7_data(policy, candidates=FIG7_CANDIDATES) -> dict:
+    """The first candidate reach from outside the visual field that is reached (else the first valid one)."""
+    hp, p = policy.task_params, policy.arm_params
+    tried = []
+    for start, target in candidates:
+        if _inside_sensor(*start) or not task_core.valid_start(start[0], start[1], target[0], target[1], hp, p):
+            continue
+        reach = policy.reach(start, target)
+        tried.append(reach)
+        if reach.reached:
+            break
+    if not tried:
+        raise HandreachError("fig7: none of the candidate starts outside the visual field is a valid start "
+                             "for this run's arm and start range")
+    chosen = next((r for r in tried if r.reached), tried[0])
+    return dict(reach=chosen, reached=chosen.reached, tried=len(tried),
+                metrics=metrics.movement_metrics(chosen.t, chosen.hand, chosen.speed),
+                speed_limit=hp.speed_limit, touch_size=hp.touch_size, arm=arm_pose(chosen.states[0], p))
+
+
+def arm_pose(state, p):
+    """(base, elbow, hand) points [m] of the arm at a state."""
+    return np.array([(p[arm_core.BASE_X], p[arm_core.BASE_Y]), elbow_position(state[0], p),
+                     arm_core.hand_position(state[0], state[1], p)])
+
+
+def pick_fig8(rows: list) -> dict | None:
+    """Among evaluation rows that reached with at least 2 speed peaks, the least
+    straight one (largest path-length ratio; ties: most peaks); None if there is none.
+
+    The path-length ratio ranks first because a hand that hovers near the speed
+    limit can chatter from step to step, which adds peaks without any detour.
+    """
+    candidates = [r for r in rows if r["outcome"] == "reached" and r["n_peaks"] >= 2]
+    if not candidates:
+        return None
+    return max(candidates, key=lambda r: (r["path_length_ratio"], r["n_peaks"]))
+
+
+def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
+    """A reach that is not straight and has several speed peaks, searched among random pairs.
+
+    Pairs: ``evaluate.random_pairs`` with ``n_pairs`` and ``seed`` (defaults:
+    evaluation.n and evaluation.seed of the run's config). ``rows``, the rows of an
+    evaluation of exactly those pairs, saves reaching them again.
+    """
+    config = policy.config
+    n_pairs = config.evaluation.n if n_pairs is None else int(n_pairs)
+    seed = config.evaluation.seed if seed is None else int(seed)
+    if rows is None:
+        pairs = random_pairs(config, n_pairs, seed)
+        rows = [reach_row(i, policy.reach(*_pair(row))) for i, row in enumerate(pairs)]
+    chosen = pick_fig8(rows)
+    data = dict(n_pairs=len(rows), seed=seed, found=chosen is not None, reach=None, metrics=None, row=chosen,
+                speed_limit=policy.task_params.speed_limit, touch_size=policy.task_params.touch_size)
+    if chosen is not None:
+        reach = policy.reach((chosen["hand_x"], chosen["hand_y"]), (chosen["target_x"], chosen["target_y"]))
+        data.update(reach=reach, metrics=metrics.movement_metrics(reach.t, reach.hand, reach.speed),
+                    peaks=metrics.speed_peaks(reach.speed, reach.dt),
+                    smooth_speed=metrics.smooth_speed(reach.speed, reach.dt))
+    return data
+
+
+LEARNING_COLUMNS = ("trial_end", "success", "penalty", "timeout", "mean_steps", "mean_steps_success",
+                    "n_max", "amplitude", "start_radius")
+
+
+def learning_data(run_dir) -> dict:
+    """Columns of RUN/learning.csv as float arrays (one value per block of trials)."""
+    path = Path(run_dir) / LEARNING_FILE
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise HandreachError(f"{path}: cannot read the learning log ({exc.strerror})") from None
+    reader = csv.DictReader(text.splitlines())
+    missing = [c for c in LEARNING_COLUMNS if c not in (reader.fieldnames or [])]
+    if missing:
+        raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}")
+    records = list(reader)
+    if not records:
+        raise HandreachError(f"{path}: no rows (has the run done a block of trials?)")
+    try:
+        return {c: np.array([float(r[c]) for r in records]) for c in LEARNING_COLUMNS}
+    except ValueError as exc:
+        raise HandreachError(f"{path}: not a number ({exc})") from None
+
+
+def animation_data(policy, pairs=ANIMATION_PAIRS, frames_per_reach=40, hold=5) -> dict:
+    """Frames of a few reaches: arm pose, hand, target and the 5 x 5 sensor image.
+
+    Each reach is subsampled to at most ``frames_per_reach`` frames (its first and
+    last state always in) and its last frame is held ``hold`` more times. Pairs
+    whose start is not valid for this run are left out.
+    """
+    hp, p = policy.task_params, policy.arm_params
+    frames = []
+    reaches = []
+    for start, target in pairs:
+        if not task_core.valid_start(start[0], start[1], target[0], target[1], hp, p):
+            continue
+        reach = policy.reach(start, target)
+        reaches.append(reach)
+        n = len(reach.t)
+        picks = np.unique(np.linspace(0, n - 1, min(n, frames_per_reach)).round().astype(int))
+        picks = np.concatenate([picks, np.full(hold, n - 1)])
+        for k in picks:
+            hand = (float(reach.hand[k, 0]), float(reach.hand[k, 1]))
+            cells = np.empty(sensor_core.N_VISUAL)
+            sensor_core.visual_cells(hand[0], hand[1], target[0], target[1], cells, 0)
+            frames.append(dict(reach=len(reaches) - 1, t=float(reach.t[k]), arm=arm_pose(reach.states[k], p),
+                               hand=hand, target=tuple(target),
+                               visual=cells.reshape(sensor_core.N_CELLS, sensor_core.N_CELLS)))
+    return dict(frames=frames, reaches=reaches, touch_size=hp.touch_size, sensor_size=SENSOR_SIZE,
+                object_size=sensor_core.OBJECT_SIZE, cell=sensor_core.CELL_SIZE)

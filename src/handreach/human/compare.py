@@ -1,0 +1,258 @@
+"""The learned reach beside the models of human reaching, pair by pair
+(``handreach compare``; definitions in docs/human-models.md).
+
+For each start/target pair the learned policy reaches greedily at the
+evaluation step. If it reached, its movement time T sets the duration of the
+minimum-jerk and minimum-torque-change reaches, which go from rest at the start
+to rest at the end point: the learned hand's final position (``end='reach'``,
+default: where the learned movement stopped, having been rewarded) or the
+target centre (``end='target'``). The minimum-time reaches need no T and are
+solved for every pair: to the paper's reward condition ('touch') and to rest at
+the target ('rest').
+
+Each model gets a status, 'ok' or why not; a row carries a model's numbers
+only when its status is 'ok' (else the cells are empty / null).
+
+Metrics per curve: path-length ratio and speed peaks (``handreach.metrics``),
+the largest perpendicular deviation from the start-end chord, peak speed and
+its time as a fraction of the duration. Against the learned curve: speed RMSE
+on normalised time (both over their own duration, 101 samples), speed RMSE on
+absolute time (each curve 0 after its own end), and the hand-position RMSE on
+normalised time. "Time over minimum time" = learned T / minimum time.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import metrics
+from . import minimum_jerk, minimum_time, torque_change
+from .trajectory import failed
+
+END_MODES = ("reach", "target")
+NORMALISED_SAMPLES = 101
+
+# Column prefixes of the models, in table order.
+MODELS = (("mj", minimum_jerk.MODEL), ("mtc", torque_change.MODEL),
+          ("mt", minimum_time.MODEL), ("mtr", minimum_time.MODEL + "_rest"))
+MODEL_LABELS = dict(mj="minimum jerk", mtc="minimum torque change",
+                    mt="minimum time (reward condition)", mtr="minimum time (to rest at target)")
+CURVE_METRICS = ("duration_s", "path_length_ratio", "max_deviation_m", "n_peaks", "peak_speed", "peak_time_frac")
+VERSUS_METRICS = ("speed_rmse_norm", "speed_rmse_abs", "path_rmse_m")
+MODEL_EXTRAS = dict(mj=("torque_change_cost", "max_torque_ratio", "max_joint_speed"),
+                    mtc=("torque_change_cost", "max_torque_ratio", "max_joint_speed", "end_error_m"),
+                    mt=("end_error_m", "max_joint_speed", "time_over_min"),
+                    mtr=("end_error_m", "max_joint_speed", "time_over_min"))
+
+
+def columns() -> list:
+    """The CSV columns, in order."""
+    cols = ["index", "source", "hand_x", "hand_y", "target_x", "target_y", "outcome", "end_x", "end_y",
+            "distance_m", "end_speed", *CURVE_METRICS]
+    for prefix, _ in MODELS:
+        cols.append(f"{prefix}_status")
+        cols += [f"{prefix}_{m}" for m in CURVE_METRICS + VERSUS_METRICS + MODEL_EXTRAS[prefix]]
+    return cols
+
+
+# ---- metrics of one curve and of two curves -----------------------------------------------
+
+def max_deviation(hand: np.ndarray) -> float:
+    """Largest perpendicular distance [m] of the path from the chord joining its ends."""
+    hand = np.asarray(hand, float)
+    chord = hand[-1] - hand[0]
+    length = float(np.hypot(*chord))
+    if length == 0.0:
+        return float("nan")
+    rel = hand - hand[0]
+    return float(np.max(np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0])) / length)
+
+
+def curve_metrics(t, hand, speed, dt) -> dict:
+    """The shape numbers of one reach (see module doc)."""
+    speed = np.asarray(speed, float)
+    peak = int(np.argmax(speed))
+    duration = float(t[-1])
+    return dict(duration_s=duration, path_length_ratio=metrics.path_length_ratio(np.asarray(hand, float)),
+                max_deviation_m=max_deviation(hand), n_peaks=int(metrics.speed_peaks(speed, dt).size),
+                peak_speed=float(speed[peak]), peak_time_frac=float(t[peak]) / duration if duration > 0 else math.nan)
+
+
+def speed_rmse_normalised(t_a, v_a, t_b, v_b, samples=NORMALISED_SAMPLES) -> float:
+    """RMSE [m/s] of two speed curves each resampled onto s = t / own duration in [0, 1]."""
+    s = np.linspace(0.0, 1.0, samples)
+    a = np.interp(s * t_a[-1], t_a, v_a)
+    b = np.interp(s * t_b[-1], t_b, v_b)
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
+def speed_rmse_absolute(t_a, v_a, t_b, v_b, dt) -> float:
+    """RMSE [m/s] on absolute time over [0, the longer duration], step ``dt``; each
+    curve is 0 after its own end (the movement is over)."""
+    t = np.arange(0.0, max(t_a[-1], t_b[-1]) + 0.5 * dt, dt)
+    a = np.interp(t, t_a, v_a, right=0.0)
+    b = np.interp(t, t_b, v_b, right=0.0)
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
+def path_rmse_normalised(t_a, x_a, t_b, x_b, samples=NORMALISED_SAMPLES) -> float:
+    """RMSE [m] of the hand-position difference at equal normalised times s in [0, 1]."""
+    s = np.linspace(0.0, 1.0, samples)
+    a = np.column_stack([np.interp(s * t_a[-1], t_a, x_a[:, i]) for i in range(2)])
+    b = np.column_stack([np.interp(s * t_b[-1], t_b, x_b[:, i]) for i in range(2)])
+    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+
+# ---- one pair -------------------------------------------------------------------------------
+
+def solve_models(reach, p, hp, end="reach", intervals=60, mtc_limits=False, mtc_kwargs=None,
+                 mt_kwargs=None) -> dict:
+    """The four model trajectories for one learned ``Reach`` ({prefix: Trajectory}).
+    ``mtc_limits``: the minimum-torque-change reach also obeys the task's torque,
+    velocity and joint limits (Uno et al. pose it without)."""
+    if end not in END_MODES:
+        raise ValueError(f"end = {end!r}; allowed: {', '.join(END_MODES)}")
+    start, target = reach.start, reach.target
+    models = {}
+    if reach.reached:
+        end_point = tuple(reach.hand[-1]) if end == "reach" else target
+        models["mj"] = minimum_jerk.minimum_jerk_reach(start, end_point, reach.duration, p)
+        models["mtc"] = _guarded(torque_change.MODEL, torque_change.solve, start, end_point, reach.duration, p,
+                                 intervals=intervals, limits=mtc_limits, velocity_limit=hp.velocity_limit,
+                                 **(mtc_kwargs or {}))
+    else:
+        reason = f"skipped: the learned reach did not reach ({reach.outcome}), so it gives no movement time"
+        models["mj"] = failed(minimum_jerk.MODEL, reason)
+        models["mtc"] = failed(torque_change.MODEL, reason)
+    models["mt"] = _guarded(minimum_time.MODEL, minimum_time.solve, start, target, p, hp, end="touch",
+                            intervals=intervals, **(mt_kwargs or {}))
+    models["mtr"] = _guarded(minimum_time.MODEL + "_rest", minimum_time.solve, start, target, p, hp, end="rest",
+                             intervals=intervals, **(mt_kwargs or {}))
+    return models
+
+
+def _guarded(model, fn, *args, **kwargs):
+    """A solver error becomes that pair's status, not a crash."""
+    try:
+        return fn(*args, **kwargs)
+    except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        return failed(model, f"error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+
+
+def pair_row(index, source, reach, models, end="reach") -> dict:
+    """The CSV/JSON row of one pair (see ``columns``); None where there is no number.
+    ``distance_m`` is from the start to the models' end point (``end``, as in ``solve_models``)."""
+    row = dict.fromkeys(columns())
+    row.update(index=index, source=source, hand_x=reach.start[0], hand_y=reach.start[1],
+               target_x=reach.target[0], target_y=reach.target[1], outcome=reach.outcome)
+    learned_t, learned_speed = reach.t, reach.speed
+    if reach.reached:
+        end_point = reach.hand[-1] if end == "reach" else reach.target
+        row.update(end_x=float(reach.hand[-1, 0]), end_y=float(reach.hand[-1, 1]),
+                   distance_m=float(np.hypot(*(np.asarray(end_point) - np.asarray(reach.start)))),
+                   end_speed=float(learned_speed[-1]),
+                   **curve_metrics(learned_t, reach.hand, learned_speed, reach.dt))
+    for prefix, _ in MODELS:
+        traj = models[prefix]
+        row[f"{prefix}_status"] = traj.status
+        if not traj.ok:
+            continue
+        for key, value in curve_metrics(traj.t, traj.hand, traj.speed, traj.dt).items():
+            row[f"{prefix}_{key}"] = value
+        info = traj.info
+        if prefix in ("mj", "mtc"):
+            row[f"{prefix}_torque_change_cost"] = info.get("torque_change_cost", info.get("cost"))
+            row[f"{prefix}_max_torque_ratio"] = info.get("max_torque_ratio")
+        if prefix != "mj":
+            row[f"{prefix}_end_error_m"] = info.get("end_error_m")
+        row[f"{prefix}_max_joint_speed"] = info.get("max_joint_speed")
+        if reach.reached:
+            row[f"{prefix}_speed_rmse_norm"] = speed_rmse_normalised(learned_t, learned_speed, traj.t, traj.speed)
+            row[f"{prefix}_speed_rmse_abs"] = speed_rmse_absolute(learned_t, learned_speed, traj.t, traj.speed,
+                                                                  reach.dt)
+            row[f"{prefix}_path_rmse_m"] = path_rmse_normalised(learned_t, reach.hand, traj.t, traj.hand)
+            if prefix in ("mt", "mtr"):
+                row[f"{prefix}_time_over_min"] = reach.duration / traj.duration
+    return row
+
+
+def summarize(rows: list) -> dict:
+    """Counts and means over the pairs: learned curve numbers over reached pairs; each
+    model's numbers over the pairs where it is 'ok'."""
+    reached = [r for r in rows if r["outcome"] == "reached"]
+    summary = dict(n=len(rows), reached=len(reached),
+                   learned={m: _mean([r[m] for r in reached]) for m in CURVE_METRICS})
+    for prefix, name in MODELS:
+        ok = [r for r in rows if r[f"{prefix}_status"] == "ok"]
+        keys = CURVE_METRICS + VERSUS_METRICS + MODEL_EXTRAS[prefix]
+        summary[prefix] = dict(model=name, ok=len(ok),
+                               failures={r["index"]: r[f"{prefix}_status"] for r in rows
+                                         if r[f"{prefix}_status"] != "ok"},
+                               mean={k: _mean([r[f"{prefix}_{k}"] for r in ok]) for k in keys})
+    return summary
+
+
+def _mean(values):
+    values = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    return float(np.mean(values)) if values else None
+
+
+# ---- the markdown table -----------------------------------------------------------------------
+
+def markdown(rows: list, summary: dict, header: str = "") -> str:
+    """A table the report can include: one row per pair, then the means."""
+    def f(v, digits=3):
+        if v is None:
+            return "—"
+        if isinstance(v, (int, np.integer)):
+            return str(v)
+        return f"{v:.{digits}f}"
+
+    lines = [header] if header else []
+    lines += [
+        "| # | start → target | outcome | T [s] | PLR | dev [mm] | peaks | v_peak [m/s] "
+        "| RMSE_v MJ | RMSE_v MTC | RMSE_v MT | path RMSE MJ [mm] | path RMSE MTC [mm] "
+        "| PLR MTC | max θ̇ MTC [rad/s] | T_min [s] | T / T_min | T_min rest [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        mm = (lambda v: None if v is None else 1000.0 * v)
+        lines.append(
+            f"| {r['index']} | ({r['hand_x']:.2f}, {r['hand_y']:.2f}) → ({r['target_x']:.2f}, {r['target_y']:.2f}) "
+            f"| {r['outcome']} | {f(r['duration_s'], 2)} | {f(r['path_length_ratio'])} "
+            f"| {f(mm(r['max_deviation_m']), 1)} | {f(r['n_peaks'])} | {f(r['peak_speed'])} "
+            f"| {f(r['mj_speed_rmse_norm'])} | {f(r['mtc_speed_rmse_norm'])} | {f(r['mt_speed_rmse_norm'])} "
+            f"| {f(mm(r['mj_path_rmse_m']), 1)} | {f(mm(r['mtc_path_rmse_m']), 1)} "
+            f"| {f(r['mtc_path_length_ratio'])} | {f(r['mtc_max_joint_speed'], 2)} | {f(r['mt_duration_s'])} "
+            f"| {f(r['mt_time_over_min'], 2)} "
+            f"| {f(r['mtr_duration_s'])} |")
+    learned = summary["learned"]
+    lines.append(
+        f"| mean | | {summary['reached']}/{summary['n']} reached | {f(learned['duration_s'], 2)} "
+        f"| {f(learned['path_length_ratio'])} | {f(None if learned['max_deviation_m'] is None else 1000 * learned['max_deviation_m'], 1)} "
+        f"| {f(learned['n_peaks'], 2)} | {f(learned['peak_speed'])} "
+        f"| {f(summary['mj']['mean']['speed_rmse_norm'])} | {f(summary['mtc']['mean']['speed_rmse_norm'])} "
+        f"| {f(summary['mt']['mean']['speed_rmse_norm'])} "
+        f"| {f(_mm(summary['mj']['mean']['path_rmse_m']), 1)} | {f(_mm(summary['mtc']['mean']['path_rmse_m']), 1)} "
+        f"| {f(summary['mtc']['mean']['path_length_ratio'])} | {f(summary['mtc']['mean']['max_joint_speed'], 2)} "
+        f"| {f(summary['mt']['mean']['duration_s'])} "
+        f"| {f(summary['mt']['mean']['time_over_min'], 2)} | {f(summary['mtr']['mean']['duration_s'])} |")
+    lines.append("")
+    lines.append("PLR: path-length ratio; dev: largest perpendicular deviation from the start-end chord; "
+                 "peaks: speed peaks (docs/metrics.md); RMSE_v: speed-curve RMSE [m/s] against each model on "
+                 "normalised time; path RMSE: hand-position RMSE on normalised time; MJ / MTC: minimum jerk / "
+                 "minimum torque change over the learned T; max θ̇ MTC: its largest joint speed (the task clips at "
+                 "π = 3.14 rad/s; the model has no limits unless --mtc-limits); T_min: minimum time to the reward condition; "
+                 "T_min rest: to rest at the target. Definitions: docs/human-models.md.")
+    failures = [(prefix, i, s) for prefix, _ in MODELS for i, s in summary[prefix]["failures"].items()]
+    if failures:
+        lines.append("")
+        lines.append("Models without a result:")
+        for prefix, i, s in failures:
+            lines.append(f"- pair {i}, {MODEL_LABELS[prefix]}: {s}")
+    return "\n".join(lines) + "\n"
+
+
+def _mm(v):
+    return None if v is None else 1000.0 * v

@@ -1,0 +1,239 @@
+"""Every figure from a tiny trained run: the files, and the numbers behind each plot."""
+import csv
+import math
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from handreach import arm
+from handreach.cli import main
+from handreach.figures import FIGURES, make_figures
+from handreach.figures import data as fd
+from handreach.figures import draw
+from handreach.policy import Policy
+
+POINTS = [(0.06, 0.06), (0.24, 0.06), (0.06, 0.24), (0.24, 0.24)]
+BASE = (-0.12, 0.0)
+
+
+@pytest.fixture(scope="module")
+def drawn(tiny_run, tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    return out, make_figures(tiny_run, out, pdf=True)
+
+
+@pytest.fixture(scope="module")
+def policy(tiny_run):
+    return Policy.load(tiny_run)
+
+
+@pytest.fixture(scope="module")
+def trained(trained_run):
+    return Policy.load(trained_run)
+
+
+def test_every_figure_is_written(drawn):
+    out, results = drawn
+    assert list(results) == list(FIGURES)
+    for name, (file_name, _) in FIGURES.items():
+        path = out / file_name
+        assert path.is_file() and path.stat().st_size > 1000, name
+        with Image.open(path) as image:
+            assert image.format == ("GIF" if name == "animation" else "PNG")
+        if name != "animation":
+            assert path.with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]   # no temporary file left
+
+
+def test_fig3_reaches_the_twelve_combinations(drawn):
+    data = drawn[1]["fig3"]["data"]
+    pairs = [(r.start, r.target) for r in data["reaches"]]
+    assert sorted(pairs) == sorted((s, t) for s in POINTS for t in POINTS if s != t)
+    assert len(pairs) == 12
+    for reach in data["reaches"]:
+        assert reach.hand[0] == pytest.approx(reach.start, abs=1e-12)   # starts at rest at its start
+        assert reach.speed[0] == 0.0
+        assert reach.dt == 0.01
+        if reach.reached:
+            # The task's reward condition, checked here from its definition.
+            assert abs(reach.hand[-1, 0] - reach.target[0]) < 0.06 and abs(reach.hand[-1, 1] - reach.target[1]) < 0.06
+            assert reach.speed[-1] < 0.06 * math.sqrt(8)
+    assert data["speed_limit"] == pytest.approx(0.06 * math.sqrt(8))
+    assert data["touch_size"] == 0.06
+
+
+def test_fig3_is_the_policy_s_own_reach(drawn, policy):
+    reach = drawn[1]["fig3"]["data"]["reaches"][2]
+    again = policy.reach(reach.start, reach.target)
+    assert np.array_equal(reach.hand, again.hand) and reach.outcome == again.outcome
+
+
+def test_fig4_arm_geometry(drawn):
+    data = drawn[1]["fig4"]["data"]
+    assert data["base"] == pytest.approx(BASE)
+    for point, elbow, hand, (th1, th2) in zip(POINTS, data["elbows"], data["hands"], data["angles"]):
+        assert hand == pytest.approx(point, abs=1e-12)
+        assert math.dist(BASE, elbow) == pytest.approx(0.3)
+        assert math.dist(elbow, hand) == pytest.approx(0.3)
+        assert 0 < th1 < math.pi and 0 < th2 < math.pi
+        assert elbow == pytest.approx((BASE[0] + 0.3 * math.cos(th1), 0.3 * math.sin(th1)))
+
+
+def test_fig5_torques_and_velocities(drawn):
+    data = drawn[1]["fig5"]["data"]
+    reach = data["reach"]
+    assert reach.start == (0.06, 0.06) and reach.target == (0.24, 0.24)
+    assert data["torques"].shape == (len(data["t"]) - 1, 2)
+    assert data["velocities"].shape == (len(data["t"]), 2)
+    assert np.all(np.abs(data["torques"][:, 0]) <= 8.0) and np.all(np.abs(data["torques"][:, 1]) <= 4.0)
+    assert np.all(np.abs(data["velocities"]) <= math.pi + 1e-12)   # clipped joint velocities
+    assert np.all(data["velocities"][0] == 0.0)
+
+
+def test_fig6_value_map_and_motion_vectors(drawn, policy):
+    data = drawn[1]["fig6"]["data"]
+    xs, ys, value = data["x"], data["y"], data["value"]
+    assert data["target"] == (0.24, 0.24)
+    assert xs[0] == pytest.approx(-0.09) and xs[-1] == pytest.approx(0.39)
+    for iy, y in enumerate(ys):
+        for ix, x in enumerate(xs):
+            if math.dist(BASE, (x, y)) > 0.6:
+                assert math.isnan(value[iy, ix])               # out of reach
+            if 0 <= x <= 0.3 and 0 <= y <= 0.3:
+                assert np.isfinite(value[iy, ix])              # the whole visual field is reachable
+    # One location checked from scratch: the value is the network's at rest there.
+    ix, iy = 20, 30
+    th1, th2 = arm.joint_angles(xs[ix], ys[iy])
+    assert value[iy, ix] == pytest.approx(policy.outputs((th1, th2, 0.0, 0.0), (0.24, 0.24))[0])
+
+
+@pytest.mark.parametrize("point", [(0.06, 0.06), (0.3, -0.06), (0.15, 0.3)])
+def test_fig6_motion_vector_is_the_hand_acceleration_at_rest(policy, point):
+    out = fd.location_outputs(policy, *point, (0.24, 0.24))
+    th1, th2 = arm.joint_angles(*point)
+    m1, m2 = out["motion"]
+    torques = (8.0 * 2 * np.clip(m1, -0.5, 0.5), 4.0 * 2 * np.clip(m2, -0.5, 0.5))
+    assert out["torques"] == pytest.approx(torques)
+    # Independent check: a tiny RK4 step from rest moves the hand by a h^2 / 2.
+    h = 1e-4
+    after = arm.step((th1, th2, 0.0, 0.0), torques, h)
+    moved = np.subtract(arm.hand_position(after), arm.hand_position((th1, th2)))
+    assert out["hand_acceleration"] == pytest.approx(2 * moved / h**2, rel=1e-3, abs=1e-3)
+
+
+def test_fig6_learned_value_peaks_at_the_target_and_the_hand_moves_toward_it(trained):
+    data = fd.fig6_data(trained)
+    xs, value = data["x"], data["value"]
+    inside = (xs >= 0) & (xs <= 0.3)
+    at_target = value[np.argmin(abs(xs - 0.24)), np.argmin(abs(xs - 0.24))]
+    assert at_target > np.nanmean(value[np.ix_(inside, inside)])
+    toward = total = 0
+    for iy, y in enumerate(data["qy"]):
+        for ix, x in enumerate(data["qx"]):
+            if 0 <= x <= 0.3 and 0 <= y <= 0.3 and max(abs(x - 0.24), abs(y - 0.24)) >= 0.06:
+                total += 1
+                toward += float(np.dot(data["accel"][iy, ix], (0.24 - x, 0.24 - y))) > 0
+    assert total > 50 and toward >= 0.9 * total
+
+
+def test_fig7_starts_outside_the_visual_field(drawn, trained):
+    for data in (drawn[1]["fig7"]["data"], fd.fig7_data(trained)):
+        x, y = data["reach"].start
+        assert not (0 <= x <= 0.3 and 0 <= y <= 0.3)
+        assert data["arm"][2] == pytest.approx(data["reach"].start, abs=1e-12)
+    assert fd.fig7_data(trained)["reached"]
+
+
+def _row(i, outcome, n_peaks, ratio):
+    return dict(index=i, outcome=outcome, n_peaks=n_peaks, path_length_ratio=ratio)
+
+
+def test_fig8_picks_the_least_straight_reach_with_several_peaks():
+    rows = [_row(0, "reached", 1, 3.0), _row(1, "timeout", 4, 5.0), _row(2, "reached", 2, 1.2),
+            _row(3, "reached", 3, 1.1), _row(4, "reached", 2, 1.5)]
+    assert fd.pick_fig8(rows)["index"] == 4
+    assert fd.pick_fig8(rows[:2]) is None
+
+
+def test_fig8_found_in_a_trained_run(trained):
+    data = fd.fig8_data(trained, n_pairs=200)
+    assert data["found"] and data["n_pairs"] == 200
+    reach = data["reach"]
+    assert reach.reached
+    from handreach import metrics
+    assert metrics.speed_peaks(reach.speed, reach.dt).size >= 2
+    assert data["metrics"]["path_length_ratio"] == pytest.approx(data["row"]["path_length_ratio"])
+
+
+def test_fig8_says_none_found(policy, tmp_path):
+    data = fd.fig8_data(policy, rows=[_row(0, "timeout", 3, 2.0), _row(1, "reached", 1, 1.0)])
+    assert not data["found"] and data["reach"] is None
+    fig = draw.draw_fig8(data)
+    texts = " ".join(t.get_text() for ax in fig.axes for t in ax.texts)
+    assert "none found among 2 pairs" in texts
+    assert draw.save(fig, tmp_path / "fig8.png")[0].is_file()
+
+
+def test_learning_curves_are_the_log(drawn, tiny_run):
+    data = drawn[1]["learning"]["data"]
+    with open(tiny_run / "learning.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(v) for v in data["trial_end"]] == [int(r["trial_end"]) for r in rows] == [1000, 2000, 3000]
+    for key in ("success", "penalty", "timeout", "mean_steps", "n_max", "amplitude", "start_radius"):
+        assert data[key].tolist() == [float(r[key]) for r in rows]
+    assert np.allclose(data["success"] + data["penalty"] + data["timeout"], 1.0)
+
+
+def test_animation_frames(drawn):
+    data = drawn[1]["animation"]["data"]
+    frames = data["frames"]
+    assert 2 <= len(data["reaches"]) <= 3 and len(frames) <= 3 * 45
+    for frame in frames:
+        # The whole target is in view (one cell's worth); the hand adds at most one more.
+        assert 1.0 - 1e-9 <= frame["visual"].sum() <= 2.0 + 1e-9
+        assert frame["arm"][0] == pytest.approx(BASE)
+        assert frame["arm"][2] == pytest.approx(frame["hand"])
+    with Image.open(drawn[0] / "animation.gif") as gif:
+        assert gif.n_frames >= len(data["reaches"])   # Pillow merges the held last frames
+
+
+def test_cli_draws_only_the_named_figures(tiny_run, tmp_path, capsys):
+    out = tmp_path / "some" / "figs"
+    assert main(["figures", str(tiny_run), "--out", str(out), "--only", "fig4,fig5"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["fig4.png", "fig5.png"]
+    assert "fig4:" in capsys.readouterr().out
+
+
+def _fails(capsys, argv, *words):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+
+
+def test_unknown_figure_name(tiny_run, tmp_path, capsys):
+    _fails(capsys, ["figures", str(tiny_run), "--out", str(tmp_path / "o"), "--only", "fig3,fig9"],
+           "'fig9'", "allowed: fig3, fig4, fig5, fig6, fig7, fig8, learning, animation")
+    assert not (tmp_path / "o").exists()
+
+
+def test_output_folder_that_cannot_be_written(tiny_run, tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    _fails(capsys, ["figures", str(tiny_run), "--out", str(blocker / "figs")], "--out", "cannot write")
+
+
+def test_run_without_checkpoint(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.toml").write_text((tiny_run / "config.toml").read_text())
+    _fails(capsys, ["figures", str(run)], "checkpoint.npz", "no checkpoint")
+    assert list(run.iterdir()) == [run / "config.toml"]
+
+
+def test_missing_run_folder(tmp_path, capsys):
+    _fails(capsys, ["figures", str(tmp_path / "nope")], "no such run folder")
+    assert not (tmp_path / "nope").exists()
