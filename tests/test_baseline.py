@@ -88,3 +88,12 @@ def test_batched_reaches_follow_the_single_env():
     summary, rows = evaluate_model(Constant([0.0, 0.0]), config, pairs)
     assert summary["success_rate"] == 0.5 and summary["timeout_rate"] == 0.5
     assert rows[0]["time_s"] == pytest.approx(0.01)
+
+
+def test_missing_extra_names_the_install_command(monkeypatch, tmp_path, capsys):
+    import sys
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)   # as if not installed
+    assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "x"), "--n-eval", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'handreach[sb3]'" in err and "stable_baselines3" in err
+    assert not (tmp_path / "x").exists()

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from handreach import metrics
 from handreach.human import compare
 from handreach.pairs import FIG3_POINTS, fig3_pairs
 
@@ -25,10 +26,10 @@ def test_fig3_pairs_are_the_twelve_combinations():
 
 def test_max_deviation_of_known_paths():
     line = np.column_stack([np.linspace(0, 0.2, 50), np.linspace(0, 0.1, 50)])
-    assert compare.max_deviation(line) == pytest.approx(0.0, abs=1e-15)
+    assert metrics.max_deviation(line) == pytest.approx(0.0, abs=1e-15)
     a = np.linspace(0, math.pi, 2001)
     half_circle = np.column_stack([0.05 * np.cos(a), 0.05 * np.sin(a)])   # chord is the diameter
-    assert compare.max_deviation(half_circle) == pytest.approx(0.05, rel=1e-6)
+    assert metrics.max_deviation(half_circle) == pytest.approx(0.05, rel=1e-6)
 
 
 def test_speed_rmse_on_normalised_and_absolute_time():

@@ -4,7 +4,7 @@ import pytest
 
 from handreach.core.arm import ARM_PARAMS as P
 from handreach.human import minimum_jerk
-from handreach.human.compare import max_deviation
+from handreach.metrics import max_deviation
 from handreach.human.trajectory import simulate_torques
 from handreach.metrics import path_length_ratio
 

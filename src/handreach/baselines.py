@@ -152,7 +152,8 @@ def check_out(out: Path):
         raise HandreachError(f"--out {out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()):
         if (out / BASELINE_FILE).is_file():
-            raise HandreachError(f"--out {out}: already holds a baseline ({BASELINE_FILE}); choose a new or empty folder")
+            raise HandreachError(f"--out {out}: already holds a baseline ({BASELINE_FILE}); "
+                                 f"choose a new or empty folder")
         raise HandreachError(f"--out {out}: is not empty; choose a new or empty folder")
 
 

@@ -65,10 +65,9 @@ def speed_peaks(speed: np.ndarray, dt: float) -> np.ndarray:
     return peaks - 1
 
 
-
-def max_deviation_ratio(hand: np.ndarray) -> float:
-    """Largest perpendicular distance of the hand path from the straight line through
-    its start and end, over the length of that chord (0 for a straight path)."""
+def max_deviation(hand: np.ndarray) -> float:
+    """Largest perpendicular distance [m] of the hand path from the straight line
+    through its start and end."""
     hand = np.asarray(hand, dtype=float)
     chord = hand[-1] - hand[0]
     length = float(np.hypot(*chord))
@@ -76,7 +75,14 @@ def max_deviation_ratio(hand: np.ndarray) -> float:
         return float("nan")
     rel = hand - hand[0]
     cross = rel[:, 0] * chord[1] - rel[:, 1] * chord[0]   # |cross| / length = distance to the line
-    return float(np.max(np.abs(cross))) / length ** 2
+    return float(np.max(np.abs(cross))) / length
+
+
+def max_deviation_ratio(hand: np.ndarray) -> float:
+    """``max_deviation`` over the length of the chord (0 for a straight path)."""
+    hand = np.asarray(hand, dtype=float)
+    length = float(np.hypot(*(hand[-1] - hand[0])))
+    return max_deviation(hand) / length if length > 0 else float("nan")
 
 
 def minimum_jerk_bell(s: np.ndarray) -> np.ndarray:
@@ -107,9 +113,8 @@ def bell_fit(t: np.ndarray, speed: np.ndarray) -> dict:
     speed = np.asarray(speed, dtype=float)
     duration = t[-1] - t[0] if t.size else 0.0
     top = float(np.max(speed)) if speed.size else 0.0
-    nan = dict(rmse=float("nan"), duration=float("nan"), amplitude=float("nan"), duration_ratio=float("nan"))
     if duration <= 0 or top <= 0:
-        return nan
+        return dict(rmse=float("nan"), duration=float("nan"), amplitude=float("nan"), duration_ratio=float("nan"))
     rel = t - t[0]
 
     def residual(ratios):
@@ -132,7 +137,7 @@ def bell_fit(t: np.ndarray, speed: np.ndarray) -> dict:
     if refined.fun < errors[i]:
         best = float(refined.x)
     rmse, amplitude = (float(v[0]) for v in residual(best))
-    return dict(rmse=rmse, duration=best * duration, amplitude=amplitude, duration_ratio=best)
+    return dict(rmse=rmse, duration=float(best * duration), amplitude=amplitude, duration_ratio=best)
 
 
 def bell_rmse(t: np.ndarray, speed: np.ndarray) -> float:

@@ -15,7 +15,8 @@ def add_parser(sub):
     p.add_argument("--steps", required=True, type=int, metavar="N", help="environment steps of training")
     p.add_argument("--out", required=True, metavar="DIR", help="new or empty folder for the model and evaluation")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the model and environments (default 0)")
-    p.add_argument("--n-eval", type=int, metavar="N", help="random evaluation pairs (default: evaluation.n of the config)")
+    p.add_argument("--n-eval", type=int, metavar="N",
+                   help="random evaluation pairs (default: evaluation.n of the config)")
     p.add_argument("--pairs", metavar="CSV", help="evaluation pairs file with columns hand_x,hand_y,target_x,target_y")
     p.add_argument("--config", metavar="FILE", help="TOML config (defaults: the paper's settings)")
     p.add_argument("--start-radius", type=float, metavar="M",

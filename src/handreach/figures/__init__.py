@@ -69,8 +69,8 @@ def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_row
     from . import data as fd
 
     names = list(FIGURES) if names is None else parse_names(",".join(names))
+    policy = policy or Policy.load(run_dir)   # first: a missing run must not get a figures folder
     out = check_writable(Path(out) if out is not None else Path(run_dir) / FIGURE_DIR)
-    policy = policy or Policy.load(run_dir)
     if "learning" in names:
         learning = fd.learning_data(run_dir)  # read early: a bad log fails before the slow figures
     from . import draw

@@ -58,25 +58,12 @@ def columns() -> list:
 
 # ---- metrics of one curve and of two curves -----------------------------------------------
 
-def max_deviation(hand: np.ndarray) -> float:
-    """Largest perpendicular distance [m] of the path from the chord joining its ends."""
-    hand = np.asarray(hand, float)
-    chord = hand[-1] - hand[0]
-    length = float(np.hypot(*chord))
-    if length == 0.0:
-        return float("nan")
-    rel = hand - hand[0]
-    return float(np.max(np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0])) / length)
-
-
 def curve_metrics(t, hand, speed, dt) -> dict:
     """The shape numbers of one reach (see module doc)."""
     speed = np.asarray(speed, float)
-    peak = int(np.argmax(speed))
-    duration = float(t[-1])
-    return dict(duration_s=duration, path_length_ratio=metrics.path_length_ratio(np.asarray(hand, float)),
-                max_deviation_m=max_deviation(hand), n_peaks=int(metrics.speed_peaks(speed, dt).size),
-                peak_speed=float(speed[peak]), peak_time_frac=float(t[peak]) / duration if duration > 0 else math.nan)
+    return dict(duration_s=float(t[-1]), path_length_ratio=metrics.path_length_ratio(np.asarray(hand, float)),
+                max_deviation_m=metrics.max_deviation(hand), n_peaks=int(metrics.speed_peaks(speed, dt).size),
+                peak_speed=float(np.max(speed)), peak_time_frac=metrics.time_to_peak_ratio(t, speed))
 
 
 def speed_rmse_normalised(t_a, v_a, t_b, v_b, samples=NORMALISED_SAMPLES) -> float:
