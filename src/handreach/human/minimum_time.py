@@ -28,14 +28,13 @@ joint limit, or the status says what went wrong.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from ..core import arm as arm_core
 from ..core import task as task_core
 from . import symbolic
-from .trajectory import failed, fine_steps, from_states, simulate_torques, solver_failure
+from .trajectory import failed, fine_steps, from_states, simulate_torques, solve_with_ipopt
 
 MODEL = "minimum_time"
 ENDS = ("touch", "rest")
@@ -102,15 +101,9 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     opti.set_initial(X, x_guess.T)
     opti.set_initial(U, 0.0)
     opti.set_initial(T, duration_guess)
-    opti.solver("ipopt", {"print_time": False},
-                {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": int(max_iter)})
-    t0 = time.perf_counter()
-    try:
-        opti.solve()
-    except RuntimeError:
-        return solver_failure(model, opti.stats(), time.perf_counter() - t0)
-    solve_s = time.perf_counter() - t0
-    stats = opti.stats()
+    failure, stats, solve_s = solve_with_ipopt(opti, model, tol, max_iter)
+    if failure is not None:
+        return failure
     duration = float(opti.value(T))
     xs = np.array(opti.value(X)).T
     us = np.array(opti.value(U)).reshape(2, n).T

@@ -29,13 +29,12 @@ end point and ``rest_tol`` of rest, or the status says by how much it missed.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from ..core import arm as arm_core
 from . import minimum_jerk, symbolic
-from .trajectory import failed, fine_steps, from_states, simulate_torques, solver_failure
+from .trajectory import failed, fine_steps, from_states, simulate_torques, solve_with_ipopt
 
 MODEL = "minimum_torque_change"
 BOUNDARY_TORQUES = ("zero", "free")
@@ -96,15 +95,9 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
             opti.subject_to(opti.bounded(-tau_max[i], X[4 + i, :], tau_max[i]))
     opti.set_initial(X, x_guess.T)
     opti.set_initial(U, u_guess.T)
-    opti.solver("ipopt", {"print_time": False},
-                {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": int(max_iter)})
-    t0 = time.perf_counter()
-    try:
-        opti.solve()
-    except RuntimeError:
-        return solver_failure(MODEL, opti.stats(), time.perf_counter() - t0)
-    solve_s = time.perf_counter() - t0
-    stats = opti.stats()
+    failure, stats, solve_s = solve_with_ipopt(opti, MODEL, tol, max_iter)
+    if failure is not None:
+        return failure
     xs = np.array(opti.value(X)).T            # (n+1, 6) nodes
     us = np.array(opti.value(U)).reshape(2, n).T  # (n, 2)
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import time
+
 import numpy as np
 from numba import njit
 
@@ -63,6 +65,23 @@ def solver_failure(model, stats, solve_s) -> Trajectory:
     kind = "infeasible" if status in INFEASIBLE_STATUSES else "no convergence"
     return failed(model, f"{kind} (IPOPT: {status})", return_status=status,
                   iterations=stats.get("iter_count"), solve_s=solve_s)
+
+
+def solve_with_ipopt(opti, model, tol, max_iter):
+    """Run IPOPT on a CasADi Opti problem, quietly.
+
+    Returns (failure, stats, solve_s): ``failure`` is the failed Trajectory named by
+    IPOPT's status when it did not succeed, else None.
+    """
+    opti.solver("ipopt", {"print_time": False},
+                {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": int(max_iter)})
+    t0 = time.perf_counter()
+    try:
+        opti.solve()
+    except RuntimeError:
+        solve_s = time.perf_counter() - t0
+        return solver_failure(model, opti.stats(), solve_s), opti.stats(), solve_s
+    return None, opti.stats(), time.perf_counter() - t0
 
 
 def from_states(model, t, states, torques, p, info=None) -> Trajectory:
