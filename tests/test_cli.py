@@ -59,3 +59,14 @@ def test_reproduce_on_a_tiny_budget(tmp_path, capsys):
     assert "success" in text and "reproduce took" in text
     assert (out / "evaluation.json").is_file()
     assert json.loads((out / "evaluation.json").read_text())["n"] == 1000
+
+
+def test_reproduce_resumes_its_own_run_and_refuses_another_seed(tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--out", str(out), "--trials", "300", "--quiet"]) == 0
+    assert main(["reproduce", "--out", str(out), "--trials", "600", "--quiet"]) == 0
+    assert json.loads((out / "train.json").read_text())["trials"] == 600
+    capsys.readouterr()
+    assert main(["reproduce", "--out", str(out), "--trials", "900", "--seed", "5", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "training.seed" in err and len(err.strip().splitlines()) == 1

@@ -11,7 +11,10 @@ COMMANDS = ["train", "evaluate", "reproduce", "sweep", "baseline", "compare", "f
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="handreach", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="handreach",
+        description="A two-link arm that learns to reach by reinforcement learning (Shibata, Sugisaka & Ito): "
+                    "train, evaluate, draw the paper's figures, compare with human reaching models.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"handreach.commands.{name}").add_parser(sub)

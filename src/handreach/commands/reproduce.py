@@ -5,10 +5,10 @@ import time
 
 
 def add_parser(sub):
-    p = sub.add_parser("reproduce", help="the paper end to end: train 1,000,000 trials, evaluate, summarise",
+    p = sub.add_parser("reproduce", help="the paper end to end: train 1,000,000 trials, evaluate, report",
                        description="Train with the paper's settings (the default config), evaluate on 1,000 "
-                                   "random pairs at dt 0.01 s, and print a summary. Resumes if RUN holds a "
-                                   "partial reproduce run.")
+                                   "random pairs at dt 0.01 s, write RUN/report.md and report.html, and print a "
+                                   "summary. Resumes if RUN holds a partial reproduce run of the same seed.")
     p.add_argument("--out", default="runs/reproduce", metavar="RUN", help="run folder (default: runs/reproduce)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
     p.add_argument("--trials", type=int, metavar="N", help="override the 1,000,000-trial budget")
@@ -20,6 +20,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..config import Config
+    from ..report import write_report
     from ..runs import CHECKPOINT_FILE
     from ..train import train
     from .evaluate import evaluate_run, format_summary
@@ -27,7 +28,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     config = Config().replace("training", seed=args.seed)
     resume = (Path(args.out) / CHECKPOINT_FILE).exists()
-    summary = train(args.out, None if resume else config, resume=resume, trials=args.trials,
+    summary = train(args.out, config, resume=resume, trials=args.trials,
                     progress=not args.quiet)
     train_seconds = time.perf_counter() - t0
     evaluation, json_path, _ = evaluate_run(args.out)
@@ -35,7 +36,6 @@ def run(args) -> int:
           f"{summary['us_per_step']:.2f} us per learning step" if summary["us_per_step"] else
           f"run already trained: {summary['trials']:,} trials")
     print(format_summary(evaluation))
-    from ..report import write_report
     md_path, html_path = write_report(args.out)
     print(f"report -> {md_path}, {html_path}")
     print(f"reproduce took {time.perf_counter() - t0:.1f} s in all -> {args.out}")
