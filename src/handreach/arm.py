@@ -40,6 +40,15 @@ def hand_velocity(state, params=None):
                                _params(params))
 
 
+def hand_kinematics(states, params=None):
+    """Hand positions (n, 2) [m] and velocities (n, 2) [m/s] along an (n, 4) array of states."""
+    p = _params(params)
+    states = np.asarray(states, dtype=float)
+    hand = np.array([_core.hand_position(s[0], s[1], p) for s in states]).reshape(-1, 2)
+    velocity = np.array([_core.hand_velocity(s[0], s[1], s[2], s[3], p) for s in states]).reshape(-1, 2)
+    return hand, velocity
+
+
 def joint_angles(x, y, params=None):
     """Inverse kinematics: (theta1, theta2) with theta2 in [0, pi]; NaNs out of reach."""
     return _core.joint_angles(float(x), float(y), _params(params))

@@ -111,15 +111,8 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float) -> list[R
     reaches = []
     for i in range(n):
         m = lengths[i]
-        s = states[:m + 1, i].copy()
-        hand = np.array([arm_core.hand_position(r[0], r[1], p) for r in s])
-        vel = np.array([arm_core.hand_velocity(r[0], r[1], r[2], r[3], p) for r in s])
-        start = (float(pairs[i, 0]), float(pairs[i, 1]))
-        target = (float(pairs[i, 2]), float(pairs[i, 3]))
-        reaches.append(Reach(start=start, target=target, dt=dt,
-                             outcome=OUTCOME_NAMES[outcomes[i]], t=np.arange(m + 1) * dt, states=s,
-                             hand=hand, hand_velocity=vel, torques=torques[:m, i].copy(),
-                             values=np.full(m, np.nan)))
+        reaches.append(Reach.from_states(pairs[i, :2], pairs[i, 2:], dt, OUTCOME_NAMES[outcomes[i]],
+                                         states[:m + 1, i].copy(), torques[:m, i].copy(), np.full(m, np.nan), p))
     return reaches
 
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .arm import hand_kinematics
 from .config import Config
-from .core import arm as arm_core
 from .core import network as network_core
 from .core import rollout as rollout_core
 from .core.task import OUTCOME_NAMES
@@ -32,6 +32,16 @@ class Reach:
     hand_velocity: np.ndarray  # (n+1, 2) m/s
     torques: np.ndarray     # (n, 2) N m, applied over [t_k, t_k+1)
     values: np.ndarray      # (n,) critic output V at each state acted on
+
+    @classmethod
+    def from_states(cls, start, target, dt, outcome, states, torques, values, params) -> "Reach":
+        """A reach from its states, with the hand's path and velocity from the core's kinematics."""
+        states = np.asarray(states, dtype=float)
+        hand, velocity = hand_kinematics(states, params)
+        return cls(start=(float(start[0]), float(start[1])), target=(float(target[0]), float(target[1])),
+                   dt=dt, outcome=outcome, t=np.arange(len(states)) * dt, states=states,
+                   hand=hand, hand_velocity=velocity, torques=np.asarray(torques, dtype=float),
+                   values=np.asarray(values, dtype=float))
 
     @property
     def speed(self) -> np.ndarray:
@@ -77,13 +87,8 @@ class Policy:
         outcome, n = rollout_core.rollout(float(start[0]), float(start[1]), float(target[0]), float(target[1]),
                                           dt, max_steps, self.w_in, self.w_out, self.task_params,
                                           self.arm_params, states, torques, values)
-        states = states[:n + 1].copy()
-        p = self.arm_params
-        hand = np.array([arm_core.hand_position(s[0], s[1], p) for s in states])
-        vel = np.array([arm_core.hand_velocity(s[0], s[1], s[2], s[3], p) for s in states])
-        return Reach(start=(float(start[0]), float(start[1])), target=(float(target[0]), float(target[1])),
-                     dt=dt, outcome=OUTCOME_NAMES[outcome], t=np.arange(n + 1) * dt, states=states,
-                     hand=hand, hand_velocity=vel, torques=torques[:n].copy(), values=values[:n].copy())
+        return Reach.from_states(start, target, dt, OUTCOME_NAMES[outcome], states[:n + 1].copy(),
+                                 torques[:n].copy(), values[:n].copy(), self.arm_params)
 
     def outputs(self, state, target):
         """Network outputs (V, m1, m2) at an arm state for a target."""

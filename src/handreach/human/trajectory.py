@@ -16,6 +16,7 @@ import time
 import numpy as np
 from numba import njit
 
+from ..arm import hand_kinematics
 from ..core import arm as arm_core
 
 OK = "ok"
@@ -86,8 +87,7 @@ def solve_with_ipopt(opti, model, tol, max_iter):
 
 def from_states(model, t, states, torques, p, info=None) -> Trajectory:
     """A Trajectory with hand position and velocity from the core's kinematics."""
-    hand = np.array([arm_core.hand_position(s[0], s[1], p) for s in states])
-    vel = np.array([arm_core.hand_velocity(s[0], s[1], s[2], s[3], p) for s in states])
+    hand, vel = hand_kinematics(states, p)
     return Trajectory(model=model, status=OK, t=np.asarray(t, float), states=np.asarray(states, float),
                       hand=hand, hand_velocity=vel, torques=np.asarray(torques, float), info=dict(info or {}))
 
