@@ -18,7 +18,8 @@ from .errors import HandreachError
 from .files import atomic_write_text
 
 COLUMNS = ("value", "seed", "success_rate", "penalty_rate", "timeout_rate", "mean_time_s",
-           "path_length_ratio_median", "single_peak_fraction", "final_block_success", "trials", "wall_seconds")
+           "path_length_ratio_median", "single_peak_fraction", "straight_fraction", "bell_shaped_fraction",
+           "final_block_success", "trials", "wall_seconds")
 
 
 def parse_vary(text: str | None):
@@ -69,7 +70,9 @@ def run_one(out: str, config_toml: str, n_eval: int) -> dict:
     return dict(success_rate=summary["success_rate"], penalty_rate=summary["penalty_rate"],
                 timeout_rate=summary["timeout_rate"], mean_time_s=summary["mean_time_s"],
                 path_length_ratio_median=summary["path_length_ratio"]["median"],
-                single_peak_fraction=summary["single_peak_fraction"], final_block_success=float(last[2]),
+                single_peak_fraction=summary["single_peak_fraction"],
+                straight_fraction=summary["straight_fraction"], bell_shaped_fraction=summary["bell_shaped_fraction"],
+                final_block_success=float(last[2]),
                 trials=info["trials"], wall_seconds=info["wall_seconds"])
 
 
@@ -98,17 +101,20 @@ def _cell(v):
 
 
 def summary_markdown(key, rows) -> str:
-    """Per value: success rate over the seeds (mean, min, max) and movement summaries."""
-    head = f"| {key or 'config'} | seeds | success mean | success min | success max | mean time s | path ratio median |"
-    lines = [head, "|" + "---|" * 7]
+    """Per value: success rate over the seeds (mean, min, max) and the means of the movement summaries."""
+    head = (f"| {key or 'config'} | seeds | success mean | success min | success max | mean time s | "
+            f"path ratio median | straight | bell-shaped |")
+    lines = [head, "|" + "---|" * 9]
     for value in dict.fromkeys(r["value"] for r in rows):
         group = [r for r in rows if r["value"] == value]
         s = [r["success_rate"] for r in group]
-        times = [r["mean_time_s"] for r in group if r["mean_time_s"] is not None]
-        ratios = [r["path_length_ratio_median"] for r in group if r["path_length_ratio_median"] is not None]
+
+        def mean_of(name):
+            return _mean([r[name] for r in group if r[name] is not None])
         lines.append(f"| {'base' if value is None else value} | {len(group)} | {100 * statistics.mean(s):.1f}% | "
-                     f"{100 * min(s):.1f}% | {100 * max(s):.1f}% | "
-                     f"{_mean(times):.3f} | {_mean(ratios):.3f} |")
+                     f"{100 * min(s):.1f}% | {100 * max(s):.1f}% | {mean_of('mean_time_s'):.3f} | "
+                     f"{mean_of('path_length_ratio_median'):.3f} | {100 * mean_of('straight_fraction'):.1f}% | "
+                     f"{100 * mean_of('bell_shaped_fraction'):.1f}% |")
     return "\n".join(lines) + "\n"
 
 
