@@ -9,6 +9,7 @@ and ``summarize`` turns the per-reach rows into the summary JSON.
 from __future__ import annotations
 
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -18,7 +19,6 @@ from . import metrics
 from .config import Config
 from .core import rng as rng_core
 from .core import task as task_core
-from .core.arm import joint_angles
 from .errors import HandreachError
 from .files import atomic_write_text
 
@@ -52,7 +52,6 @@ def read_pairs(path, config: Config) -> np.ndarray:
     if missing:
         raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}; required: {','.join(PAIR_COLUMNS)}")
     reader.fieldnames = header
-    hp = config.task_params()
     p = config.arm_params()
     rows = []
     for line, record in enumerate(reader, start=2):
@@ -67,7 +66,7 @@ def read_pairs(path, config: Config) -> np.ndarray:
                 raise HandreachError(f"{path}: line {line}: {column} = {raw!r} is not a finite number")
             values.append(value)
         hx, hy, tx, ty = values
-        if not _reachable_start(hx, hy, hp, p):
+        if not task_core.reachable_start(hx, hy, p):
             raise HandreachError(f"{path}: line {line}: hand ({hx}, {hy}) is out of reach "
                                  f"(must be within the arm's reach with both joints inside 0..pi)")
         if not (SENSOR_LOW <= tx <= SENSOR_HIGH and SENSOR_LOW <= ty <= SENSOR_HIGH):
@@ -77,11 +76,6 @@ def read_pairs(path, config: Config) -> np.ndarray:
     if not rows:
         raise HandreachError(f"{path}: no pairs (header only)")
     return np.array(rows)
-
-
-def _reachable_start(x, y, hp, p):
-    th1, th2 = joint_angles(float(x), float(y), p)
-    return (not math.isnan(th1)) and 0.0 < th1 < math.pi and 0.0 < th2 < math.pi
 
 
 def reach_row(index: int, reach) -> dict:
@@ -153,3 +147,32 @@ def _csv_cell(value):
     if isinstance(value, float):
         return repr(value)
     return str(value)
+
+
+def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None):
+    """``handreach evaluate``: reach the pairs with the run's policy and write the summary
+    JSON (default RUN/evaluation.json) and the per-reach CSV beside it.
+
+    Returns (summary, rows, json path, csv path).
+    """
+    from .policy import Policy
+    policy = Policy.load(run_dir)
+    config = policy.config
+    if n is not None and n < 1:
+        raise HandreachError(f"--n {n}: must be at least 1")
+    if dt is not None and not (0.0001 <= dt <= 0.1):
+        raise HandreachError(f"--dt {dt}: allowed 0.0001..0.1 s")
+    dt = config.task.eval_dt if dt is None else dt
+    if pairs_path:
+        pairs = read_pairs(pairs_path, config)
+    else:
+        pairs = random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
+    json_path = Path(json_out) if json_out else Path(run_dir) / "evaluation.json"
+    if not json_path.parent.is_dir():
+        raise HandreachError(f"--json {json_path}: folder {json_path.parent} does not exist")
+    csv_path = json_path.with_suffix(".csv")
+    summary, rows = evaluate_policy(policy.reach, pairs, dt)
+    summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
+    write_rows_csv(csv_path, rows)
+    atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+    return summary, rows, json_path, csv_path

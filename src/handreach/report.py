@@ -42,11 +42,14 @@ METRIC_COLUMNS = (("time_s", "time [s]", 2), ("path_length_ratio", "path ratio",
                   ("bell_rmse", "bell RMSE", 3))
 
 
-def write_report(run_dir, n: int | None = None, progress=None) -> tuple[Path, Path]:
+def write_report(run_dir, n: int | None = None, progress=None,
+                 random_evaluation=None) -> tuple[Path, Path]:
     """Evaluate, draw and write RUN/report.md and RUN/report.html; returns their paths.
 
     ``n``: random evaluation pairs (default: evaluation.n of the run's config, seed evaluation.seed).
     ``progress``: optional callable taking a one-line message.
+    ``random_evaluation``: (summary, rows) of ``evaluate_run`` on those default pairs,
+    when the caller has just made it (``reproduce``), so they are not reached twice.
     """
     from .figures import FIGURE_DIR, FIGURES, check_writable, make_figures
     from .policy import Policy
@@ -61,8 +64,13 @@ def write_report(run_dir, n: int | None = None, progress=None) -> tuple[Path, Pa
         raise HandreachError(f"--n {n}: must be at least 1")
     dt = config.task.eval_dt
 
-    say(f"evaluating {n} random pairs and the 12 Fig. 3 pairs")
-    random_summary, random_rows = evaluate_policy(policy.reach, random_pairs(config, n, config.evaluation.seed), dt)
+    if random_evaluation is not None and random_evaluation[0]["n"] == n and random_evaluation[0]["dt"] == dt:
+        random_summary, random_rows = random_evaluation
+        say("evaluating the 12 Fig. 3 pairs")
+    else:
+        say(f"evaluating {n} random pairs and the 12 Fig. 3 pairs")
+        random_summary, random_rows = evaluate_policy(policy.reach, random_pairs(config, n, config.evaluation.seed),
+                                                      dt)
     _, fig3_rows = evaluate_policy(policy.reach, fig3_pairs(), dt)
     say("drawing the figures")
     figures = make_figures(run_dir, run_dir / FIGURE_DIR, policy=policy, eval_rows=random_rows)

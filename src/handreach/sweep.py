@@ -57,7 +57,7 @@ def run_one(out: str, config_toml: str, n_eval: int) -> dict:
     """Train (or reuse) and evaluate one run; runs in a worker process."""
     import tomllib
 
-    from .commands.evaluate import evaluate_run
+    from .evaluate import evaluate_run
     from .train import train
     config = Config.from_dict(tomllib.loads(config_toml))
     path = Path(out)
@@ -65,7 +65,7 @@ def run_one(out: str, config_toml: str, n_eval: int) -> dict:
     info = json.loads(info_path.read_text()) if info_path.is_file() else {}
     if not (info.get("finished") and info.get("trials") == config.training.trials):
         info = train(path, config, resume=(path / "checkpoint.npz").exists(), progress=False)
-    summary, _, _ = evaluate_run(path, n=n_eval)
+    summary, _, _, _ = evaluate_run(path, n=n_eval)
     last = (path / "learning.csv").read_text().splitlines()[-1].split(",")
     return dict(success_rate=summary["success_rate"], penalty_rate=summary["penalty_rate"],
                 timeout_rate=summary["timeout_rate"], mean_time_s=summary["mean_time_s"],

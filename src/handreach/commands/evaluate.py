@@ -1,10 +1,7 @@
 """handreach evaluate RUN [--pairs CSV] [--n N] [--dt 0.01] [--json OUT]"""
 from __future__ import annotations
 
-import json
-from pathlib import Path
 
-from ..errors import HandreachError
 
 
 def add_parser(sub):
@@ -21,36 +18,11 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    summary, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json)
+    from ..evaluate import evaluate_run
+    summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json)
     print(format_summary(summary))
     print(f"-> {json_path}, {csv_path}")
     return 0
-
-
-def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None):
-    from ..evaluate import evaluate_policy, random_pairs, read_pairs, write_rows_csv
-    from ..files import atomic_write_text
-    from ..policy import Policy
-    policy = Policy.load(run_dir)
-    config = policy.config
-    if n is not None and n < 1:
-        raise HandreachError(f"--n {n}: must be at least 1")
-    if dt is not None and not (0.0001 <= dt <= 0.1):
-        raise HandreachError(f"--dt {dt}: allowed 0.0001..0.1 s")
-    dt = config.task.eval_dt if dt is None else dt
-    if pairs_path:
-        pairs = read_pairs(pairs_path, config)
-    else:
-        pairs = random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
-    json_path = Path(json_out) if json_out else Path(run_dir) / "evaluation.json"
-    if not json_path.parent.is_dir():
-        raise HandreachError(f"--json {json_path}: folder {json_path.parent} does not exist")
-    csv_path = json_path.with_suffix(".csv")
-    summary, rows = evaluate_policy(policy.reach, pairs, dt)
-    summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
-    write_rows_csv(csv_path, rows)
-    atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
-    return summary, json_path, csv_path
 
 
 def format_summary(s: dict) -> str:

@@ -23,7 +23,8 @@ def run(args) -> int:
     from ..report import write_report
     from ..runs import CHECKPOINT_FILE
     from ..train import train
-    from .evaluate import evaluate_run, format_summary
+    from ..evaluate import evaluate_run
+    from .evaluate import format_summary
 
     t0 = time.perf_counter()
     config = Config().replace("training", seed=args.seed)
@@ -31,12 +32,12 @@ def run(args) -> int:
     summary = train(args.out, config, resume=resume, trials=args.trials,
                     progress=not args.quiet)
     train_seconds = time.perf_counter() - t0
-    evaluation, json_path, _ = evaluate_run(args.out)
+    evaluation, rows, _, _ = evaluate_run(args.out)
     print(f"trained {summary['trials']:,} trials ({summary['steps']:,} steps) in {train_seconds:.1f} s, "
           f"{summary['us_per_step']:.2f} us per learning step" if summary["us_per_step"] else
           f"run already trained: {summary['trials']:,} trials")
     print(format_summary(evaluation))
-    md_path, html_path = write_report(args.out)
+    md_path, html_path = write_report(args.out, random_evaluation=(evaluation, rows))
     print(f"report -> {md_path}, {html_path}")
     print(f"reproduce took {time.perf_counter() - t0:.1f} s in all -> {args.out}")
     return 0

@@ -78,18 +78,19 @@ def trial_outcome(state, target_x, target_y, hp, p):
 
 
 @njit(cache=True)
+def reachable_start(x, y, p):
+    """Within the arm's reach, with both joints strictly inside their limits (0, pi)."""
+    th1, th2 = arm_core.joint_angles(x, y, p)   # NaN out of reach: every comparison is then False
+    return 0.0 < th1 < math.pi and 0.0 < th2 < math.pi
+
+
+@njit(cache=True)
 def valid_start(x, y, target_x, target_y, hp, p):
-    """Inside the full start range and the reach circle, joints strictly inside their
-    limits, and not already touching the target."""
+    """Inside the full start range, reachable (``reachable_start``), and not already
+    touching the target."""
     if x < hp.start_low or x > hp.start_high or y < hp.start_low or y > hp.start_high:
         return False
-    dx = x - p[arm_core.BASE_X]
-    dy = y - p[arm_core.BASE_Y]
-    reach = p[arm_core.L1] + p[arm_core.L2]
-    if dx * dx + dy * dy > reach * reach:
-        return False
-    th1, th2 = arm_core.joint_angles(x, y, p)
-    if not (0.0 < th1 < math.pi and 0.0 < th2 < math.pi):
+    if not reachable_start(x, y, p):
         return False
     return not (abs(x - target_x) < hp.touch_size and abs(y - target_y) < hp.touch_size)
 
