@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 from handreach.baselines import evaluate_model, reach_pairs  # noqa: E402
 from handreach.cli import main  # noqa: E402
 from handreach.config import Config  # noqa: E402
-from handreach.evaluate import random_pairs  # noqa: E402
+from handreach.evaluation import random_pairs  # noqa: E402
 
 
 @pytest.mark.parametrize("algo, steps, trained", [("sac", 1100, 1100), ("ppo", 300, 2048)])

@@ -15,10 +15,10 @@ from handreach.config import Config
 from handreach.core import arm as arm_core
 from handreach.core import learner as learner_core
 from handreach.errors import HandreachError
-from handreach.evaluate import random_pairs
+from handreach.evaluation import random_pairs
 from handreach.envs import HandReachEnv
 from handreach.policy import Policy
-from handreach.train import fresh_checkpoint
+from handreach.training import fresh_checkpoint
 
 L1 = L2 = 0.3
 BASE = (-0.12, 0.0)

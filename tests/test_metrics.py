@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from handreach import metrics
-from handreach.evaluate import reach_row, summarize
+from handreach.evaluation import reach_row, summarize
 
 
 def minimum_jerk(start, end, duration, n=101, t0=0.0):

@@ -10,7 +10,7 @@ import pytest
 
 from handreach.config import Config
 from handreach.errors import HandreachError
-from handreach.train import train
+from handreach.training import train
 
 
 def _files(path):

@@ -7,7 +7,7 @@ and are imported only inside the functions that need them.
 Evaluation: every start/target pair is reached from rest by the trained policy
 acting deterministically in the environment at ``task.eval_dt`` (0.01 s, as
 ``handreach evaluate``), all pairs at once in ``HandReachVectorEnv``; the reaches
-go through ``handreach.evaluate.evaluate_policy``, so the metrics are those of
+go through ``handreach.evaluation.evaluate_policy``, so the metrics are those of
 ``handreach evaluate``. SB3 policies have no critic output comparable to the
 paper's V, so ``Reach.values`` is NaN.
 """
@@ -26,7 +26,7 @@ from .config import Config
 from .core import arm as arm_core
 from .core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
 from .errors import HandreachError
-from .evaluate import evaluate_policy, random_pairs, read_pairs, write_rows_csv
+from .evaluation import evaluate_policy, random_pairs, read_pairs, write_rows_csv
 from .files import atomic_savez, atomic_write_bytes, atomic_write_text
 from .policy import Reach
 

@@ -3,7 +3,7 @@
 Fig. 3 shows 12 reaches among four points of the visual field: each point is a
 start (hand at rest there) with each of the other three as the target. Rows are
 (hand_x, hand_y, target_x, target_y) [m], the columns of a pairs CSV
-(``handreach.evaluate.PAIR_COLUMNS``), ordered by start, then by target, both in
+(``handreach.evaluation.PAIR_COLUMNS``), ordered by start, then by target, both in
 the order of ``FIG3_POINTS``.
 """
 from __future__ import annotations

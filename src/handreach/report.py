@@ -3,7 +3,7 @@
 Contents: the training facts (train.json) and learning curve, every figure of
 the paper (``handreach.figures``, written to RUN/figures), the movement metrics
 (``handreach.metrics``, docs/metrics.md) for the 12 Fig. 3 pairs and over random
-pairs (``handreach.evaluate``, the same code as ``handreach evaluate``), the
+pairs (``handreach.evaluation``, the same code as ``handreach evaluate``), the
 comparison with human reaching models when RUN/compare/compare.md exists, and
 the config. The markdown links the images relatively; the HTML embeds them.
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from . import metrics
 from .errors import HandreachError
-from .evaluate import evaluate_policy, random_pairs
+from .evaluation import evaluate_policy, random_pairs
 from .files import atomic_write_text
 from .pairs import fig3_pairs
 from .runs import CONFIG_FILE, TRAIN_FILE

@@ -57,8 +57,8 @@ def run_one(out: str, config_toml: str, n_eval: int) -> dict:
     """Train (or reuse) and evaluate one run; runs in a worker process."""
     import tomllib
 
-    from .evaluate import evaluate_run
-    from .train import train
+    from .evaluation import evaluate_run
+    from .training import train
     config = Config.from_dict(tomllib.loads(config_toml))
     path = Path(out)
     info_path = path / "train.json"

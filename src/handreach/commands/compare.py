@@ -50,7 +50,7 @@ def run(args) -> int:
 def compare_run(run_dir, pairs_path=None, fig3=True, out=None, end="reach", intervals=60, mtc_limits=False,
                 figures=True, progress=True):
     """Run the comparison and write its files; returns (summary, output folder)."""
-    from ..evaluate import read_pairs
+    from ..evaluation import read_pairs
     from ..files import atomic_write_text
     from ..human import compare
     from ..human.symbolic import casadi

@@ -18,7 +18,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..evaluate import evaluate_run
+    from ..evaluation import evaluate_run
     summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json)
     print(format_summary(summary))
     print(f"-> {json_path}, {csv_path}")

@@ -22,8 +22,8 @@ def run(args) -> int:
     from ..config import Config
     from ..report import write_report
     from ..runs import CHECKPOINT_FILE
-    from ..train import train
-    from ..evaluate import evaluate_run
+    from ..training import train
+    from ..evaluation import evaluate_run
     from .evaluate import format_summary
 
     t0 = time.perf_counter()

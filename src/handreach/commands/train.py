@@ -34,7 +34,7 @@ def config_from_args(args) -> Config | None:
 
 
 def run(args) -> int:
-    from ..train import train
+    from ..training import train
     if args.trials is not None and args.trials < 1:
         raise HandreachError(f"--trials {args.trials}: must be at least 1")
     try:

@@ -18,7 +18,7 @@ from ..core import arm as arm_core
 from ..core import sensor as sensor_core
 from ..core import task as task_core
 from ..errors import HandreachError
-from ..evaluate import random_pairs, reach_row
+from ..evaluation import random_pairs, reach_row
 from ..pairs import FIG3_POINTS, fig3_pairs
 from ..runs import LEARNING_FILE
 
