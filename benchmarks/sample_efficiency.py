@@ -42,7 +42,7 @@ def budgets(text):
 def paper_learner(config, trial_budgets, pairs):
     """The compiled TS learner (core.learner.run_trials) in chunks up to each trial budget."""
     ckpt = fresh_checkpoint(config)
-    hp, p = config.task_params(), config.arm_params()
+    hp, p = config.params(), config.arm_params()
     stats = np.zeros(learner_core.N_STATS)
     learner_core.run_trials(0, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state, hp, p, stats)  # compile
     rows, done, wall = [], 0, 0.0

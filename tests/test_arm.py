@@ -81,13 +81,13 @@ STATES = [
 def test_parameters_are_table_1():
     p = arm.ARM_PARAMS
     from handreach.core import arm as core
-    assert p[core.M1] == p[core.M2] == MASS
-    assert p[core.L1] == p[core.L2] == LENGTH
-    assert p[core.S1] == p[core.S2] == COM
-    assert p[core.I1] == pytest.approx(0.06, abs=1e-15) and p[core.I2] == pytest.approx(0.06, abs=1e-15)
-    assert (p[core.B1], p[core.B2]) == (B1, B2)
-    assert (p[core.TAU_MAX1], p[core.TAU_MAX2]) == (8.0, 4.0)
-    assert (p[core.BASE_X], p[core.BASE_Y]) == (-0.12, 0.0)
+    assert p.m1 == p.m2 == MASS
+    assert p.l1 == p.l2 == LENGTH
+    assert p.s1 == p.s2 == COM
+    assert p.i1 == pytest.approx(0.06, abs=1e-15) and p.i2 == pytest.approx(0.06, abs=1e-15)
+    assert (p.b1, p.b2) == (B1, B2)
+    assert (p.tau_max1, p.tau_max2) == (8.0, 4.0)
+    assert (p.base_x, p.base_y) == (-0.12, 0.0)
 
 
 @pytest.mark.parametrize("state", STATES[1:])

@@ -1,25 +1,40 @@
-"""handreach baseline on a tiny budget: files, evaluation pairs and refusals.
+"""handreach baseline on a tiny budget: files, evaluation pairs, the learning curve,
+--set, the progress bar, TensorBoard, refusals, and the folder read back as a reacher.
 
 SAC gets 1,100 steps so that it makes 100 gradient steps (it starts learning after 1,000)."""
+import csv
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from handreach import baselines  # noqa: E402
 from handreach.baselines import evaluate_model, reach_pairs  # noqa: E402
 from handreach.cli import main  # noqa: E402
 from handreach.config import Config  # noqa: E402
-from handreach.evaluation import random_pairs  # noqa: E402
+from handreach.errors import HandreachError  # noqa: E402
+from handreach.evaluation import evaluate_policy, random_pairs  # noqa: E402
+from handreach.reachers import has_value, load_any  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SMALL = ["--n-eval", "16", "--curve-pairs", "8"]
+
+
+def read_curve(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
 
 
 @pytest.mark.parametrize("algo, steps, trained", [("sac", 1100, 1100), ("ppo", 300, 2048)])
 def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trained):
     out = tmp_path / algo
-    assert main(["baseline", "--algo", algo, "--steps", str(steps), "--out", str(out), "--n-eval", "16"]) == 0
+    assert main(["baseline", "--algo", algo, "--steps", str(steps), "--out", str(out), *SMALL]) == 0
     assert {p.name for p in out.iterdir()} == {"model.zip", "policy.npz", "config.toml", "baseline.json",
-                                               "evaluation.json", "evaluation.csv"}
+                                               "evaluation.json", "evaluation.csv", "learning.csv"}
     record = json.loads((out / "baseline.json").read_text())
     assert record["algo"] == algo and record["steps"] == trained   # PPO trains in whole 2048-step rollouts
     summary = json.loads((out / "evaluation.json").read_text())
@@ -34,11 +49,27 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     with np.load(out / "policy.npz", allow_pickle=False) as weights:
         assert len(weights.files) > 0
     assert "success" in capsys.readouterr().out
+    # The learning curve: success against environment steps, from 0 to the steps trained.
+    curve = read_curve(out / "learning.csv")
+    assert list(curve[0]) == list(baselines.CURVE_COLUMNS)
+    steps_col = [int(r["env_steps"]) for r in curve]
+    assert steps_col[0] == 0 and steps_col[-1] == trained and steps_col == sorted(set(steps_col))
+    for r in curve:
+        assert float(r["success"]) + float(r["penalty"]) + float(r["timeout"]) == pytest.approx(1.0)
+        assert 1 <= float(r["mean_steps"]) <= 200             # steps of 0.02 s, at most task.max_time
+    # The folder reads back as a reacher that reproduces evaluation.json (as 'handreach evaluate' would).
+    reacher = load_any(out)
+    assert not has_value(reacher) and reacher.config == Config()
+    again, _ = evaluate_policy(reacher.reach, pairs, reacher.config.task.eval_dt)
+    assert {k: again[k] for k in ("success_rate", "penalty_rate", "mean_time_s")} == \
+        {k: summary[k] for k in ("success_rate", "penalty_rate", "mean_time_s")}
+    assert np.isnan(reacher.reach(pairs[0][:2], pairs[0][2:]).values).all()
 
 
 def test_refuses_a_folder_holding_another_baseline(tmp_path, capsys):
     out = tmp_path / "b"
-    assert main(["baseline", "--algo", "sac", "--steps", "50", "--out", str(out), "--n-eval", "2"]) == 0
+    assert main(["baseline", "--algo", "sac", "--steps", "50", "--out", str(out), "--n-eval", "2",
+                 "--curve-pairs", "2"]) == 0
     assert main(["baseline", "--algo", "ppo", "--steps", "50", "--out", str(out), "--n-eval", "2"]) == 2
     assert "already holds a baseline" in capsys.readouterr().err
     other = tmp_path / "other"
@@ -88,6 +119,110 @@ def test_batched_reaches_follow_the_single_env():
     summary, rows = evaluate_model(Constant([0.0, 0.0]), config, pairs)
     assert summary["success_rate"] == 0.5 and summary["timeout_rate"] == 0.5
     assert rows[0]["time_s"] == pytest.approx(0.01)
+
+
+def test_set_changes_the_algorithm_and_the_config(tmp_path):
+    out = tmp_path / "ppo"
+    assert main(["baseline", "--algo", "ppo", "--steps", "100", "--out", str(out), *SMALL,
+                 "--set", "n_steps=16", "--set", "batch_size=32", "--set", "learning_rate=1e-3",
+                 "--set", "n_envs=2", "--set", "task.max_time=1.0"]) == 0
+    record = json.loads((out / "baseline.json").read_text())
+    assert record["steps"] == 128                                   # whole rollouts of 2 x 16 steps
+    assert record["settings"]["learning_rate"] == 1e-3 and record["settings"]["n_steps"] == 16
+    assert Config.load(out / "config.toml").task.max_time == 1.0
+    assert max(float(r["mean_steps"]) for r in read_curve(out / "learning.csv")) <= 50   # 1 s / 0.02 s
+
+
+def test_set_refuses_unknown_names_and_bad_values(tmp_path, capsys):
+    assert main(["baseline", "--algo", "sac", "--steps", "10", "--out", str(tmp_path / "a"),
+                 "--set", "n_step=3"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown SAC setting 'n_step'" in err and "learning_starts" in err and len(err.splitlines()) == 1
+    assert "policy_kwargs" not in err.split("allowed:")[1]
+    assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "b"),
+                 "--set", "batch_size=0"]) == 2
+    assert "PPO refused" in capsys.readouterr().err
+    assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "c"),
+                 "--set", "learning_rate"]) == 2
+    assert "expected name=value" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+def test_progress_bar_and_tensorboard(tmp_path, capsys):
+    pytest.importorskip("tqdm")
+    pytest.importorskip("rich")
+    pytest.importorskip("tensorboard")
+    out, logs = tmp_path / "ppo", tmp_path / "tb"
+    assert main(["baseline", "--algo", "ppo", "--steps", "100", "--out", str(out), *SMALL, "--set", "n_steps=16",
+                 "--progress", "--tensorboard", str(logs)]) == 0
+    assert list(logs.glob("PPO_1/events.out.tfevents.*"))
+
+
+def test_missing_progress_bar_or_tensorboard_is_a_one_line_error(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "rich", None)        # as if not installed
+    assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "x"), "--progress"]) == 2
+    assert "needs tqdm and rich (rich is missing)" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "tensorboard", None)
+    assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "x"),
+                 "--tensorboard", str(tmp_path / "tb")]) == 2
+    assert "pip install tensorboard" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "tb").exists()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_numpy_policy_acts_as_sb3_predict(algo):
+    model = baselines.make_model(algo, Config(), seed=1, settings=dict(baselines.settings_for(algo), n_envs=1))
+    policy = baselines.NumpyPolicy(algo, baselines._state_dict(model))
+    obs = np.random.default_rng(0).uniform(0, 1, size=(50, 65)).astype(np.float32)
+    np.testing.assert_allclose(policy(obs), model.predict(obs, deterministic=True)[0], atol=1e-5)
+
+
+def test_sb3_success_rate_and_eval_callback_see_is_success():
+    from stable_baselines3.common.callbacks import EvalCallback
+    model = baselines.make_model("ppo", Config(), seed=0, start_radius=0.07,
+                                 settings=dict(baselines.settings_for("ppo"), n_envs=2, n_steps=128, batch_size=64))
+    eval_env = baselines.make_env(Config(), 1, seed=5, start_radius=0.07)
+    callback = EvalCallback(eval_env, n_eval_episodes=4, eval_freq=128, verbose=0)
+    model.learn(256, callback=callback)
+    assert len(model.ep_success_buffer) > 0                        # SB3's rollout/success_rate
+    assert set(np.concatenate(callback.evaluations_successes).tolist()) <= {0.0, 1.0}
+    assert len(callback.evaluations_successes) == 2
+
+
+def test_paper_env_steps_from_learning_csv():
+    """env steps = cumulative trials x mean_steps; checked on a stored 1M-trial run against its train.json."""
+    np.testing.assert_array_equal(baselines.paper_env_steps({"trials": [10, 20], "mean_steps": [50.0, 25.5]}),
+                                  [500.0, 1010.0])
+    run = REPO / "docs" / "results" / "seed0"
+    steps = baselines.paper_env_steps(run / "learning.csv")
+    rows = len(steps)
+    # mean_steps is written with 4 decimals: at most 0.5 steps of rounding per block of 10,000 trials.
+    assert abs(steps[-1] - json.loads((run / "train.json").read_text())["steps"]) <= 0.5 * rows
+    with pytest.raises(HandreachError, match="trials and mean_steps"):
+        baselines.paper_env_steps(run / "train.json")
+
+
+def test_load_reacher_refuses_missing_or_corrupt_files(tmp_path):
+    with pytest.raises(HandreachError, match="no such"):
+        load_any(tmp_path / "nothing")
+    folder = tmp_path / "b"
+    folder.mkdir()
+    (folder / "baseline.json").write_text("{not json")
+    with pytest.raises(HandreachError, match="not valid JSON"):
+        load_any(folder)
+    (folder / "baseline.json").write_text(json.dumps({"algo": "dqn"}))
+    with pytest.raises(HandreachError, match="algo 'dqn'"):
+        load_any(folder)
+    (folder / "baseline.json").write_text(json.dumps({"algo": "ppo"}))
+    (folder / "config.toml").write_text(Config().to_toml())
+    with pytest.raises(HandreachError, match="policy.npz: missing"):
+        load_any(folder)
+    np.savez(folder / "policy.npz", **{"action_net/weight": np.zeros((2, 64))})
+    with pytest.raises(HandreachError, match="not a PPO policy"):
+        load_any(folder)
+    (folder / "policy.npz").write_bytes(b"garbage")
+    with pytest.raises(HandreachError, match="corrupt"):
+        load_any(folder)
 
 
 def test_missing_extra_names_the_install_command(monkeypatch, tmp_path, capsys):

@@ -22,9 +22,8 @@ def test_defaults_are_the_papers_values():
 
 def test_arm_params_follow_table_1():
     p = Config().arm_params()
-    from handreach.core import arm
-    assert p[arm.S1] == 0.15 and p[arm.S2] == 0.15
-    assert p[arm.I1] == pytest.approx(2.0 * 0.09 / 3.0) and p[arm.I2] == pytest.approx(0.06)
+    assert p.s1 == 0.15 and p.s2 == 0.15
+    assert p.i1 == pytest.approx(2.0 * 0.09 / 3.0) and p.i2 == pytest.approx(0.06)
 
 
 def test_toml_round_trip_is_exact(tmp_path):
@@ -67,3 +66,42 @@ def test_bad_config_gives_one_line_error(tmp_path, text, words):
 def test_missing_config_file(tmp_path):
     with pytest.raises(HandreachError, match="cannot read"):
         Config.load(tmp_path / "nope.toml")
+
+
+@pytest.mark.parametrize("sets, words", [
+    # Shoulder 1 m right of the sensor: the nearest target is 0.73 m away, the arm reaches 0.6 m.
+    (["arm.base_x=1.0"], ["target range", "reach", "arm.base_x"]),
+    # Reach 0.2 m from (-0.12, 0): (0.27, 0.27) is 0.47 m away.
+    (["arm.length1=0.1", "arm.length2=0.1"], ["target range", "reach", "arm.length1"]),
+    # Start range [0.45, 0.8]^2: 0.18 m or more from every target, beyond radius_start = 0.1.
+    (["task.start_low=0.45", "task.start_high=0.8"], ["start range", "curriculum.radius_start", "0.45..0.8"]),
+    # Start range [0.5, 0.8]^2 lies wholly outside the reach circle (x + 0.12)^2 + y^2 <= 0.36.
+    (["task.start_low=0.5", "task.start_high=0.8", "curriculum.radius_start=1.0", "curriculum.radius_max=1.0"],
+     ["start range", "valid starts", "0.5..0.8"]),
+])
+def test_settings_that_leave_no_trial_are_refused_at_load_time(sets, words):
+    with pytest.raises(HandreachError) as err:
+        Config().with_overrides(sets)
+    message = str(err.value)
+    assert "\n" not in message
+    for w in words:
+        assert w in message
+
+
+def test_the_defaults_pass_the_geometry_check():
+    assert Config.from_dict({}) == Config()
+
+
+def test_config_with_a_utf8_bom_is_read(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf[learner]\nzeta = 2\n")
+    assert Config.load(path).learner.zeta == 2.0
+
+
+def test_config_with_non_utf8_bytes_is_a_one_line_error(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes("[learner]\n# \xe9ta\nzeta = 2\n".encode("latin-1"))
+    with pytest.raises(HandreachError) as err:
+        Config.load(path)
+    message = str(err.value)
+    assert "\n" not in message and str(path) in message and "UTF-8" in message and "0xe9" in message

@@ -1,9 +1,9 @@
-"""Choice of targets and starts, and the curriculum (paper §2.1, SPEC.md).
+"""Choice of targets and starts, and the curriculum (paper §2.1, docs/readings.md).
 
 - targets uniform in 0.03 < x, y < 0.27 (the whole target square in view);
 - starts in the square of the current half-width around the target, inside the
   widest range -0.09 <= x, y <= 0.39 and the reach circle (x + 0.12)^2 + y^2 <= 0.6^2,
-  with both joints strictly inside (0, pi) and the hand not already on the target;
+  with both joints within [0, pi] and the hand not already on the target;
 - the half-width grows by ``radius_growth`` after a block of fresh trials whose
   success fraction reaches the threshold, never past ``radius_max``, and never shrinks;
 - after a timeout the same start is retried with the target moved a fraction
@@ -24,6 +24,7 @@ from handreach.core.learner import (CUR_SUCCESS, CUR_TRIALS, RADIUS, RETRY, STAR
 CFG = Config()
 P = CFG.arm_params()
 HP = CFG.task_params()
+PARAMS = CFG.params()
 
 
 def check_valid_start(x, y, tx, ty, radius):
@@ -31,7 +32,7 @@ def check_valid_start(x, y, tx, ty, radius):
     assert abs(x - tx) <= radius and abs(y - ty) <= radius
     assert (x + 0.12) ** 2 + y ** 2 <= 0.6 ** 2
     th1, th2 = arm.joint_angles(x, y)
-    assert 0.0 < th1 < math.pi and 0.0 < th2 < math.pi
+    assert 0.0 <= th1 <= math.pi and 0.0 <= th2 <= math.pi
     assert not (abs(x - tx) < 0.06 and abs(y - ty) < 0.06)
     # From rest there, the trial neither ends nor starts rewarded.
     assert task.trial_outcome(np.array([th1, th2, 0.0, 0.0]), tx, ty, HP, P) == task.CONTINUE
@@ -49,7 +50,8 @@ def test_starts_are_valid_and_inside_the_current_range(radius):
     rng = rng_core.seed_state(2)
     for _ in range(400):
         tx, ty = task.sample_target(rng, HP)
-        x, y = task.sample_start(tx, ty, radius, rng, HP, P)
+        x, y, found = task.sample_start(tx, ty, radius, rng, HP, P)
+        assert found
         check_valid_start(x, y, tx, ty, radius)
 
 
@@ -59,7 +61,7 @@ def test_the_widest_range_reaches_out_of_view():
     xy = []
     for _ in range(3000):
         tx, ty = task.sample_target(rng, HP)
-        xy.append(task.sample_start(tx, ty, CFG.curriculum.radius_max, rng, HP, P))
+        xy.append(task.sample_start(tx, ty, CFG.curriculum.radius_max, rng, HP, P)[:2])
     xy = np.array(xy)
     assert (xy[:, 0] < 0.0).any() and (xy[:, 1] > 0.3).any() and (xy[:, 0] > 0.3).any()
     assert xy[:, 0].min() < -0.08 and xy[:, 1].max() > 0.38
@@ -69,18 +71,18 @@ def test_fresh_trial_draws_target_then_start_around_it():
     rng = rng_core.seed_state(4)
     ls = learner.initial_learner_state(100.0, 0.1)
     for _ in range(200):
-        learner.choose_trial(ls, rng, HP, P)
+        learner.choose_trial(ls, rng, PARAMS, P)
         assert 0.03 < ls[TARGET_X] < 0.27 and 0.03 < ls[TARGET_Y] < 0.27
         check_valid_start(ls[START_X], ls[START_Y], ls[TARGET_X], ls[TARGET_Y], 0.1)
 
 
 def block_of(ls, hp, successes):
-    for i in range(hp.curriculum_block):
+    for i in range(hp.curriculum.block):
         learner.finish_trial(task.REACHED if i < successes else task.PENALTY, 30, ls, hp)
 
 
 def test_radius_widens_only_on_a_successful_block():
-    hp = HP._replace(curriculum_block=10, curriculum_threshold=0.8, radius_growth=1.05)
+    hp = CFG.replace("curriculum", block=10, threshold=0.8, radius_growth=1.05).params()
     ls = learner.initial_learner_state(100.0, 0.1)
     block_of(ls, hp, successes=7)
     assert ls[RADIUS] == 0.1 and ls[CUR_TRIALS] == 0 and ls[CUR_SUCCESS] == 0
@@ -96,7 +98,7 @@ def test_radius_widens_only_on_a_successful_block():
 
 
 def test_radius_never_passes_its_maximum():
-    hp = HP._replace(curriculum_block=5, curriculum_threshold=0.8, radius_growth=1.3, radius_max=0.36)
+    hp = CFG.replace("curriculum", block=5, threshold=0.8, radius_growth=1.3, radius_max=0.36).params()
     ls = learner.initial_learner_state(100.0, 0.1)
     radii = []
     for _ in range(20):
@@ -107,7 +109,7 @@ def test_radius_never_passes_its_maximum():
 
 
 def test_retried_trials_do_not_count_toward_a_block():
-    hp = HP._replace(curriculum_block=4, curriculum_threshold=0.5)
+    hp = CFG.replace("curriculum", block=4, threshold=0.5).params()
     ls = learner.initial_learner_state(100.0, 0.1)
     learner.finish_trial(task.TIMEOUT, 200, ls, hp)     # fresh: counts, sets the retry
     assert ls[RETRY] == 1.0 and ls[CUR_TRIALS] == 1
@@ -118,19 +120,19 @@ def test_retried_trials_do_not_count_toward_a_block():
 def test_retry_pulls_the_target_toward_the_start():
     rng = rng_core.seed_state(5)
     ls = learner.initial_learner_state(100.0, 0.1)
-    learner.choose_trial(ls, rng, HP, P)
+    learner.choose_trial(ls, rng, PARAMS, P)
     start = ls[START_X], ls[START_Y]
     target = np.array([ls[TARGET_X], ls[TARGET_Y]])
-    learner.finish_trial(task.TIMEOUT, HP.max_steps, ls, HP)
+    learner.finish_trial(task.TIMEOUT, HP.max_steps, ls, PARAMS)
     state_before = rng.copy()
-    learner.choose_trial(ls, rng, HP, P)
+    learner.choose_trial(ls, rng, PARAMS, P)
     assert (ls[START_X], ls[START_Y]) == start           # same start
     np.testing.assert_array_equal(rng, state_before)     # nothing drawn
     want = target + 0.25 * (np.array(start) - target)
     assert (ls[TARGET_X], ls[TARGET_Y]) == pytest.approx(tuple(want), abs=1e-15)
     # After a success the next trial is fresh again.
-    learner.finish_trial(task.REACHED, 20, ls, HP)
-    learner.choose_trial(ls, rng, HP, P)
+    learner.finish_trial(task.REACHED, 20, ls, PARAMS)
+    learner.choose_trial(ls, rng, PARAMS, P)
     assert (ls[START_X], ls[START_Y]) != start
 
 
@@ -142,8 +144,8 @@ def test_repeated_retries_stay_in_the_target_range():
     rng = rng_core.seed_state(6)
     distance = math.hypot(0.2 + 0.08, 0.1 - 0.38)
     for _ in range(40):
-        learner.finish_trial(task.TIMEOUT, HP.max_steps, ls, HP)
-        learner.choose_trial(ls, rng, HP, P)
+        learner.finish_trial(task.TIMEOUT, HP.max_steps, ls, PARAMS)
+        learner.choose_trial(ls, rng, PARAMS, P)
         tx, ty = ls[TARGET_X], ls[TARGET_Y]
         # Closed range: a pulled target may sit on the boundary (square still wholly in view).
         assert 0.03 <= tx <= 0.27 and 0.03 <= ty <= 0.27
@@ -155,7 +157,7 @@ def test_repeated_retries_stay_in_the_target_range():
 
 def test_learning_keeps_the_radius_in_bounds():
     cfg = CFG.replace("curriculum", block=10, threshold=0.3)
-    hp = cfg.task_params()
+    hp = cfg.params()
     rng = rng_core.seed_state(7)
     from handreach.core import network
     w_in, w_out = network.init_weights(65, 20, 1.0, rng)

@@ -1,6 +1,9 @@
 """HandReach-v0: Gymnasium's checker, registration, the paper's reward and ends,
-the observation, seeding, and agreement with the training core."""
+the step limit through TimeLimit, the observation, the config forms, seeding,
+pickling, and agreement with the training core."""
+import copy
 import math
+import pickle
 import subprocess
 import sys
 import warnings
@@ -8,7 +11,8 @@ import warnings
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.env_checker import check_env, data_equivalence
+from gymnasium.wrappers import TimeLimit
 
 import handreach  # noqa: F401  (registers HandReach-v0)
 from handreach.config import Config
@@ -16,7 +20,7 @@ from handreach.core import arm as arm_core
 from handreach.core import learner as learner_core
 from handreach.errors import HandreachError
 from handreach.evaluation import random_pairs
-from handreach.envs import HandReachEnv
+from handreach.envs import MAX_EPISODE_STEPS, HandReachEnv
 from handreach.policy import Policy
 from handreach.training import fresh_checkpoint
 
@@ -26,7 +30,8 @@ TAU_MAX = (8.0, 4.0)
 
 
 def hand_of(th1, th2):
-    """Forward kinematics written out from SPEC.md (independent of the core)."""
+    """Forward kinematics written out from the paper's arm (Table 1; independent of the core):
+    theta1 from +x, theta2 the elbow's clockwise flexion from link 1."""
     return (BASE[0] + L1 * math.cos(th1) + L2 * math.cos(th1 - th2),
             BASE[1] + L1 * math.sin(th1) + L2 * math.sin(th1 - th2))
 
@@ -38,15 +43,40 @@ def policy():
     ckpt = fresh_checkpoint(config)
     stats = np.zeros(learner_core.N_STATS)
     learner_core.run_trials(20_000, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state,
-                            config.task_params(), config.arm_params(), stats)
+                            config.params(), config.arm_params(), stats)
     return Policy(config, ckpt.w_in, ckpt.w_out)
 
 
-@pytest.mark.parametrize("obs_mode", ["inputs", "raw"])
-def test_passes_gymnasium_check_env_without_warnings(obs_mode):
+class FakeWindow:
+    """Stands in for the matplotlib window of render_mode='human' (the test machine has no display)."""
+    frames = []
+
+    def __init__(self, fps):
+        self.fps = fps
+
+    def show(self, frame):
+        FakeWindow.frames.append(frame)
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("obs_mode, render_mode", [("inputs", None), ("raw", None), ("inputs", "rgb_array")])
+def test_passes_gymnasium_check_env_without_warnings(obs_mode, render_mode, monkeypatch):
+    # check_env also makes the env in every declared render mode, "human" included.
+    monkeypatch.setattr("handreach.envs.rendering.HumanWindow", FakeWindow)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gymnasium.make("HandReach-v0", obs_mode=obs_mode).unwrapped)
+        check_env(gymnasium.make("HandReach-v0", obs_mode=obs_mode, render_mode=render_mode).unwrapped)
+
+
+def outcome_of(reward, terminated, truncated, info):
+    """The paper's outcome from Gymnasium's signals."""
+    if terminated:
+        assert info["is_success"] == (reward > 0)
+        return "reached" if info["is_success"] else "penalty"
+    assert not info["is_success"]
+    return "timeout" if truncated else "continue"
 
 
 def test_registered_on_import_and_by_module_prefix():
@@ -93,7 +123,8 @@ def test_observation_at_a_known_pair():
     assert obs[35:45].sum() == pytest.approx(1.0, abs=1e-6)
     for block in (obs[45:55], obs[55:65]):
         np.testing.assert_allclose(block, [0, 0, 0, 0, 0.5, 0.5, 0, 0, 0, 0], atol=1e-6)
-    assert info["start"] == pytest.approx((0.06, 0.06)) and info["target"] == (0.24, 0.24)
+    assert info["start"].dtype == info["target"].dtype == np.float64
+    assert info["start"] == pytest.approx((0.06, 0.06)) and info["target"].tolist() == [0.24, 0.24]
 
 
 def test_raw_observation_is_the_state():
@@ -108,7 +139,7 @@ def test_touching_slowly_is_rewarded_and_terminates():
     env = HandReachEnv()
     env.reset(options={"start": (0.15, 0.15), "target": (0.17, 0.14)})  # squares overlap, at rest
     _, reward, terminated, truncated, info = env.step(np.zeros(2))
-    assert (reward, terminated, truncated, info["outcome"]) == (0.4, True, False, "reached")
+    assert (reward, terminated, truncated, info) == (0.4, True, False, {"is_success": True})
 
 
 def test_joint_limit_is_penalised_and_terminates():
@@ -118,22 +149,35 @@ def test_joint_limit_is_penalised_and_terminates():
         _, reward, terminated, truncated, info = env.step(np.array([0.0, -1.0]))  # straighten further
         if terminated:
             break
-        assert reward == 0.0
-    assert (reward, truncated, info["outcome"]) == (-0.4, False, "penalty")
+        assert reward == 0.0 and info == {"is_success": False}
+    assert (reward, truncated, info) == (-0.4, False, {"is_success": False})
     assert env.state[1] < 0.0
 
 
-def test_truncated_after_max_time_over_dt():
-    for dt, limit in ((0.02, 200), (0.01, 400)):
-        env = HandReachEnv(dt=dt)
-        env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
-        start = env.state
-        for n in range(1, limit + 1):
-            _, reward, terminated, truncated, info = env.step(np.zeros(2))
-            assert reward == 0.0 and not terminated
-            assert truncated == (n == limit)
-        assert info["outcome"] == "timeout"
-        np.testing.assert_array_equal(env.state, start)   # no torque at rest: the arm stays put
+def steps_to_truncation(env, limit=2000):
+    """Zero torque from rest at a pair far apart: the arm stays put until TimeLimit truncates."""
+    env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
+    start = env.unwrapped.state
+    for n in range(1, limit + 1):
+        _, reward, terminated, truncated, info = env.step(np.zeros(2))
+        assert reward == 0.0 and not terminated and info == {"is_success": False}
+        if truncated:
+            break
+    np.testing.assert_array_equal(env.unwrapped.state, start)
+    return n if truncated else None
+
+
+def test_step_limit_is_gymnasiums_time_limit():
+    assert MAX_EPISODE_STEPS == Config().max_steps == 200          # 4 s / 0.02 s
+    env = gymnasium.make("HandReach-v0")
+    assert env.spec.max_episode_steps == 200 and isinstance(env, TimeLimit)
+    assert steps_to_truncation(env) == 200
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", max_episode_steps=500)) == 500
+    assert steps_to_truncation(HandReachEnv()) is None             # the class itself never stops
+    # At dt 0.01 s, task.max_time is 400 steps: the env says so, for max_episode_steps.
+    env = gymnasium.make("HandReach-v0", dt=0.01)
+    assert env.unwrapped.max_time_steps == 400
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", dt=0.01, max_episode_steps=400)) == 400
 
 
 def test_actions_clip_and_scale_to_tau_max_like_the_core_step():
@@ -145,35 +189,37 @@ def test_actions_clip_and_scale_to_tau_max_like_the_core_step():
     state = env.state
     out = np.empty(4)
     actions = np.random.default_rng(1).uniform(-1.5, 1.5, size=(200, 2))
-    for a in actions:
+    for n, a in enumerate(actions, start=1):
         tau = np.clip(a, -1.0, 1.0) * TAU_MAX
         arm_core.rk4_step(state, tau[0], tau[1], 0.02, p, out)
         state = np.concatenate([out[:2], np.clip(out[2:], -math.pi, math.pi)])
         _, _, terminated, truncated, _ = env.step(a)
         np.testing.assert_array_equal(env.state, state)
-        if terminated or truncated:
+        assert not truncated
+        if terminated:
             break
-    assert terminated or truncated
+    assert n > 10
 
 
 @pytest.mark.parametrize("dt", [0.02, 0.01])
 def test_network_driven_env_matches_policy_reach(policy, dt):
     """Actions a = 2 clip(m, -0.5, 0.5) from the network reproduce core.rollout exactly."""
     env = HandReachEnv(policy.config, dt=dt)
+    env = TimeLimit(env, env.max_time_steps)
     outcomes = set()
     for hx, hy, tx, ty in random_pairs(policy.config, 12, seed=3):
         reach = policy.reach((hx, hy), (tx, ty), dt=dt)
         env.reset(options={"start": (hx, hy), "target": (tx, ty)})
-        states = [env.state]
+        states = [env.unwrapped.state]
         while True:
-            _, m1, m2 = policy.outputs(env.state, (tx, ty))
+            _, m1, m2 = policy.outputs(env.unwrapped.state, (tx, ty))
             action = 2.0 * np.clip([m1, m2], -0.5, 0.5)
             _, reward, terminated, truncated, info = env.step(action)
-            states.append(env.state)
+            states.append(env.unwrapped.state)
             if terminated or truncated:
                 break
         np.testing.assert_array_equal(np.array(states), reach.states)
-        assert info["outcome"] == reach.outcome
+        assert outcome_of(reward, terminated, truncated, info) == reach.outcome
         assert reward == {"reached": 0.4, "penalty": -0.4, "timeout": 0.0}[reach.outcome]
         outcomes.add(reach.outcome)
     assert "reached" in outcomes and len(outcomes) >= 2
@@ -191,13 +237,46 @@ def test_same_seed_same_episodes_and_np_random_is_the_only_source():
                 seq.append(env.reset()[0])   # unseeded: continues the seeded stream
         return np.array(seq)
 
-    a, b, c = run(HandReachEnv(), 5), run(HandReachEnv(), 5), run(HandReachEnv(), 6)
+    a, b, c = [run(gymnasium.make("HandReach-v0"), seed) for seed in (5, 5, 6)]
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a[0], c[0])
     e1, e2 = HandReachEnv(), HandReachEnv()
     e1.np_random = np.random.default_rng(42)
     e2.np_random = np.random.default_rng(42)
-    assert e1.reset()[1] == e2.reset()[1]
+    data_equivalence(e1.reset()[1], e2.reset()[1])
+
+
+def test_seeded_rollouts_are_identical():
+    """Gymnasium's own determinism test (tests/envs/test_envs.py), episodes ending included."""
+    env1, env2 = gymnasium.make("HandReach-v0"), gymnasium.make("HandReach-v0")
+    assert data_equivalence(env1.reset(seed=7), env2.reset(seed=7), exact=True)
+    env1.action_space.seed(7)
+    ends = 0
+    for _ in range(600):
+        action = env1.action_space.sample()
+        step1, step2 = env1.step(action), env2.step(action)
+        assert data_equivalence(step1, step2, exact=True)
+        if step1[2] or step1[3]:
+            ends += 1
+            assert data_equivalence(env1.reset(seed=ends), env2.reset(seed=ends), exact=True)
+    assert ends > 3
+
+
+@pytest.mark.parametrize("clone", [lambda env: pickle.loads(pickle.dumps(env)), copy.deepcopy],
+                         ids=["pickle", "deepcopy"])
+def test_pickled_or_copied_env_continues_the_same_episode(clone):
+    env = gymnasium.make("HandReach-v0", render_mode="rgb_array")
+    env.reset(seed=3)
+    for a in np.random.default_rng(3).uniform(-0.3, 0.3, size=(5, 2)):
+        env.step(a)
+    twin = clone(env)
+    assert twin.unwrapped is not env.unwrapped
+    np.testing.assert_array_equal(twin.render(), env.render())
+    for a in np.random.default_rng(4).uniform(-1, 1, size=(300, 2)):
+        step1, step2 = env.step(a), twin.step(a)
+        assert data_equivalence(step1, step2, exact=True)
+        if step1[2] or step1[3]:
+            assert data_equivalence(env.reset(), twin.reset(), exact=True)   # the same np_random stream
 
 
 def test_start_range_setting():
@@ -220,8 +299,32 @@ def test_start_range_setting():
     assert far > 0.2
 
 
+def test_config_is_a_config_a_dict_or_a_toml_path(tmp_path):
+    assert HandReachEnv(config=Config().replace("task", max_time=2.0)).max_time_steps == 100
+    env = gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}, "arm": {"tau_max1": 6.0}})
+    assert env.unwrapped.config.task.max_time == 2.0 and env.unwrapped.config.arm.tau_max1 == 6.0
+    assert env.unwrapped.max_time_steps == 100
+    path = tmp_path / "short.toml"
+    path.write_text("[task]\nmax_time = 1.0\n")
+    assert HandReachEnv(config=path).config.task.max_time == 1.0
+    assert HandReachEnv(config=str(path)).config.task.max_time == 1.0
+    with pytest.raises(HandreachError, match="unknown key task.max_tme"):
+        HandReachEnv(config={"task": {"max_tme": 1.0}})
+    with pytest.raises(HandreachError, match="cannot read"):
+        HandReachEnv(config=tmp_path / "missing.toml")
+    with pytest.raises(HandreachError, match="a dict"):
+        HandReachEnv(config=42)
+
+
+def test_errors_are_value_errors():
+    """Gymnasium and Python users catch ValueError for bad arguments."""
+    assert issubclass(HandreachError, ValueError)
+    with pytest.raises(ValueError, match="obs_mode"):
+        gymnasium.make("HandReach-v0", obs_mode="pixels")
+
+
 @pytest.mark.parametrize("kwargs", [dict(obs_mode="pixels"), dict(start_radius=0.05), dict(start_radius=float("nan")),
-                                    dict(dt=0.5), dict(render_mode="human")])
+                                    dict(dt=0.5), dict(render_mode="ansi")])
 def test_bad_settings_raise(kwargs):
     with pytest.raises(HandreachError):
         HandReachEnv(**kwargs)

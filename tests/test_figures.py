@@ -80,6 +80,146 @@ def test_fig4_arm_geometry(drawn):
         assert elbow == pytest.approx((BASE[0] + 0.3 * math.cos(th1), 0.3 * math.sin(th1)))
 
 
+def _link_ends(data):
+    return np.vstack([[data["base"]], data["elbows"], data["hands"]])
+
+
+def test_fig4_axes_contain_every_drawn_arm(drawn):
+    data = drawn[1]["fig4"]["data"]
+    ends = _link_ends(data)
+    # The arm for start (0.06, 0.24) folds its elbow out to x = -0.12 + 0.3 cos(th1) < -0.2.
+    assert ends[:, 0].min() < -0.2
+    ax = draw.draw_fig4(data).axes[0]
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    assert np.all((x0 < ends[:, 0]) & (ends[:, 0] < x1)), (ax.get_xlim(), ends)
+    assert np.all((y0 < ends[:, 1]) & (ends[:, 1] < y1)), (ax.get_ylim(), ends)
+
+
+def _drawn_figures(results):
+    """Every drawn figure of ``make_figures`` results, drawn again from its data."""
+    for name, result in results.items():
+        if name == "animation":
+            continue
+        if name == "learning":
+            yield name, draw.draw_learning(result["data"])
+            yield "learning log-x", draw.draw_learning(result["data"], log_x=True)
+        else:
+            yield name, getattr(draw, f"draw_{name}")(result["data"])
+
+
+def test_every_line_has_a_legend_entry(drawn, trained):
+    figures = list(_drawn_figures(drawn[1])) + [("fig8 found", draw.draw_fig8(fd.fig8_data(trained, n_pairs=200)))]
+    for name, fig in figures:
+        legend_texts = {text.get_text() for legend in [ax.get_legend() for ax in fig.axes] + fig.legends
+                        if legend is not None for text in legend.get_texts()}
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                if len(line.get_xdata()) == 0:
+                    continue
+                label = line.get_label()
+                assert not label.startswith("_") and label in legend_texts, (name, label, legend_texts)
+        draw.plt.close(fig)
+
+
+def test_fig3_speed_panels_share_their_y_axis(drawn):
+    fig = draw.draw_fig3(drawn[1]["fig3"]["data"])
+    speed_axes = [ax for ax in fig.axes if ax.get_xlabel() == "time [s]"]
+    assert len(speed_axes) == 4
+    for ax in speed_axes[1:]:
+        assert ax.get_shared_y_axes().joined(speed_axes[0], ax)
+        assert ax.get_ylim() == speed_axes[0].get_ylim()
+    tallest = max(np.max(line.get_ydata()) for ax in speed_axes for line in ax.get_lines())
+    assert speed_axes[0].get_ylim()[1] >= tallest   # the common scale holds every curve
+    draw.plt.close(fig)
+
+
+def test_fig5_marks_the_run_s_joint_speed_limit(tiny_run, policy):
+    config = policy.config.replace("task", velocity_limit=2.0)
+    slow = Policy(config, policy.w_in, policy.w_out)
+    data = fd.fig5_data(slow)
+    assert data["velocity_limit"] == 2.0
+    assert np.all(np.abs(data["velocities"]) <= 2.0 + 1e-12)
+    fig = draw.draw_fig5(data)
+    ax_w = fig.axes[1]
+    levels = sorted(float(line.get_ydata()[0]) for line in ax_w.get_lines() if "limit" in line.get_label())
+    assert levels == [-2.0, 2.0]
+    assert "joint-speed limit ±2.00 rad/s" in {t.get_text() for t in ax_w.get_legend().get_texts()}
+    draw.plt.close(fig)
+    default = fd.fig5_data(policy)["velocity_limit"]
+    assert default == pytest.approx(math.pi)   # the paper's limit, from the run's config
+
+
+def test_fig6_has_an_arrow_scale_key(drawn):
+    from matplotlib.quiver import QuiverKey
+    data = drawn[1]["fig6"]["data"]
+    fig = draw.draw_fig6(data)
+    keys = [a for ax in fig.axes for a in ax.get_children() if isinstance(a, QuiverKey)]
+    assert len(keys) == 1 and keys[0].U == data["arrow_key"]
+    assert keys[0].text.get_text() == f"{data['arrow_key']:g} m/s²"
+    norms = np.hypot(data["accel"][..., 0], data["accel"][..., 1])
+    assert 0 < data["arrow_key"] <= np.nanmax(norms)
+    draw.plt.close(fig)
+
+
+@pytest.mark.parametrize("vectors, key", [([[3.0, 4.0]], 5.0), ([[0.37, 0.0]], 0.2), ([[12.0, 0.0]], 10.0),
+                                          ([[0.0, -1.9], [np.nan, np.nan]], 1.0), ([[np.nan, np.nan]], 1.0)])
+def test_arrow_key_is_a_round_length_at_most_the_longest_arrow(vectors, key):
+    assert fd.arrow_key_length(np.array(vectors)) == pytest.approx(key)
+
+
+def test_learning_curves_on_a_log_axis(drawn):
+    data = drawn[1]["learning"]["data"]
+    for log_x, scale in ((False, "linear"), (True, "log")):
+        fig = draw.draw_learning(data, log_x=log_x)
+        assert {ax.get_xscale() for ax in fig.axes if ax.get_lines()} == {scale}
+        draw.plt.close(fig)
+
+
+def test_paper_style_sets_small_type(drawn):
+    data = drawn[1]["fig4"]["data"]
+    with draw.style("paper"):
+        fig = draw.draw_fig4(data, width=3.5)
+    assert fig.get_size_inches()[0] == pytest.approx(3.5)
+    assert fig.axes[0].xaxis.label.get_size() == 8
+    draw.plt.close(fig)
+
+
+@pytest.mark.filterwarnings("error::UserWarning")   # e.g. "constrained_layout not applied": panels collapsed
+@pytest.mark.parametrize("width, dpi, pixels", [("single", 200, 700), ("double", 100, 720), ("4.5", 100, 450)])
+def test_print_width_and_dpi(tiny_run, tmp_path, width, dpi, pixels):
+    out = tmp_path / "print"
+    assert main(["figures", str(tiny_run), "--out", str(out), "--only", "fig3,fig4,learning", "--width", width,
+                 "--dpi", str(dpi), "--style", "paper", "--log-x", "--pdf"]) == 0
+    for name in ("fig3.png", "fig4.png", "learning.png"):
+        with Image.open(out / name) as image:
+            assert image.width == pixels, name
+    assert (out / "fig4.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+@pytest.mark.parametrize("args, words", [(["--width", "narrow"], ["--width 'narrow'", "single (3.5 in)",
+                                                                  "double (7.2 in)", "1..20"]),
+                                         (["--width", "0.2"], ["--width '0.2'", "1..20"]),
+                                         (["--width", "nan"], ["--width 'nan'"]),
+                                         (["--dpi", "10"], ["--dpi 10", "50..1200"])])
+def test_bad_print_options(tiny_run, tmp_path, capsys, args, words):
+    _fails(capsys, ["figures", str(tiny_run), "--out", str(tmp_path / "o"), "--only", "fig4", *args], *words)
+    assert not (tmp_path / "o").exists()
+
+
+class _NoValue:
+    """A reacher without a value function, as a baseline policy is."""
+    has_value = False
+
+    def __init__(self, policy):
+        self.config, self.reach = policy.config, policy.reach
+
+
+def test_no_value_figure_for_a_policy_without_value(tiny_run, policy, tmp_path):
+    results = make_figures(tiny_run, tmp_path, names=["fig4", "fig6", "fig5"], policy=_NoValue(policy))
+    assert "value" in results["fig6"]["skipped"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig4.png", "fig5.png"]
+
+
 def test_fig5_torques_and_velocities(drawn):
     data = drawn[1]["fig5"]["data"]
     reach = data["reach"]
@@ -196,6 +336,7 @@ def test_animation_frames(drawn):
         assert frame["arm"][2] == pytest.approx(frame["hand"])
     with Image.open(drawn[0] / "animation.gif") as gif:
         assert gif.n_frames >= len(data["reaches"])   # Pillow merges the held last frames
+        assert gif.width >= 800   # large enough to read the time and the sensor cells
 
 
 def test_cli_draws_only_the_named_figures(tiny_run, tmp_path, capsys):

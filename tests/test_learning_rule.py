@@ -18,8 +18,9 @@ from handreach.core.learner import GAIN, HAS_PREV, N_MAX
 
 CFG = Config()
 P = CFG.arm_params()
-HP = CFG.task_params()._replace(eta=0.7, zeta=2.0, learning_rate=0.3, gain_rate=0.05,
-                                amplitude_max=1.0, amplitude_min=0.05)
+TEST_CFG = CFG.replace("learner", eta=0.7, zeta=2.0, learning_rate=0.3, gain_rate=0.05,
+                       amplitude_max=1.0, amplitude_min=0.05)
+HP = TEST_CFG.params()
 N_IN, N_HID = 65, 20
 
 
@@ -48,7 +49,7 @@ def learner_state(n_max, gain):
 def read_targets(before, after, o, hp):
     """Training signals recovered from the output-bias change."""
     delta = after[N_HID] - before[N_HID]
-    return o + delta / (hp.learning_rate * (0.25 - o * o))
+    return o + delta / (hp.learner.learning_rate * (0.25 - o * o))
 
 
 def at_rest(x, y):
@@ -56,9 +57,9 @@ def at_rest(x, y):
     return np.array([th1, th2, 0.0, 0.0])
 
 
-@pytest.mark.parametrize("rule", [task.PRINTED, task.TD_ERROR])
+@pytest.mark.parametrize("rule", ["printed", "td"])
 def test_ts_update_of_the_previous_step(rule):
-    hp = HP._replace(actor_rule=rule)
+    hp = TEST_CFG.replace("learner", actor_rule=rule).params()
     w_in, w_out = net(0, 0.5)
     ls = learner_state(n_max=50.0, gain=0.4)
     buf = learner.make_buffers(N_IN, N_HID)
@@ -76,7 +77,7 @@ def test_ts_update_of_the_previous_step(rule):
     np.testing.assert_array_equal(w_out1, w_out)
     rnd = 0.6 * np.array([0.8, -0.4]) ** 3                          # u = 2 draw - 1
     tau = np.array([8.0, 4.0]) * 2.0 * np.clip(o0[1:] + rnd, -0.5, 0.5)
-    np.testing.assert_allclose(state, arm.step(s0, tau, hp.dt), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(state, arm.step(s0, tau, hp.task.dt), rtol=0, atol=1e-15)
     assert ls[GAIN] == 0.4
 
     # Step 2: the previous step is trained toward eq. (5) and (6).
@@ -86,7 +87,7 @@ def test_ts_update_of_the_previous_step(rule):
     assert result == task.CONTINUE
     dv_ideal = (0.4 - -0.4) / 50.0
     dv = o1[0] - o0[0]
-    signal = dv if rule == task.PRINTED else dv - dv_ideal
+    signal = dv if rule == "printed" else dv - dv_ideal
     want = np.array([o0[0] - 0.7 * (dv_ideal - dv),
                      o0[1] + 2.0 * rnd[0] * signal,
                      o0[2] + 2.0 * rnd[1] * signal])
@@ -100,7 +101,7 @@ def test_ts_update_of_the_previous_step(rule):
 @pytest.mark.parametrize("clip", [True, False])
 def test_critic_signal_is_kept_within_the_value_limits(clip):
     """With clip_value_signal the critic's signal of eq. (5) is clipped to [V_min, V_max] = [-0.4, 0.4]."""
-    hp = HP._replace(eta=30.0, clip_value_signal=clip)
+    hp = TEST_CFG.replace("learner", eta=10.0, clip_value_signal=clip).params()
     w_in, w_out = net(0, 0.5)
     ls = learner_state(n_max=2.0, gain=0.4)        # dV_ideal = 0.4: far too steep
     buf = learner.make_buffers(N_IN, N_HID)
@@ -111,15 +112,15 @@ def test_critic_signal_is_kept_within_the_value_limits(clip):
     learner.learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, hp, P, buf)
     o1 = outputs(state, target, w_in, w_out)
     learner.learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, hp, P, buf)
-    raw = o0[0] - 30.0 * (0.8 / 2.0 - (o1[0] - o0[0]))
+    raw = o0[0] - 10.0 * (0.8 / 2.0 - (o1[0] - o0[0]))
     assert abs(raw) > 0.4
     want = min(0.4, max(-0.4, raw)) if clip else raw
     assert read_targets(w_out, w_out1, o0, hp)[0] == pytest.approx(want, abs=1e-10)
 
 
-@pytest.mark.parametrize("rule", [task.PRINTED, task.TD_ERROR])
+@pytest.mark.parametrize("rule", ["printed", "td"])
 def test_terminal_training_on_reaching(rule):
-    hp = HP._replace(actor_rule=rule)
+    hp = TEST_CFG.replace("learner", actor_rule=rule).params()
     w_in, w_out = net(1, 0.05)          # small motion signals: the hand stays on the target
     ls = learner_state(n_max=40.0, gain=0.4)
     buf = learner.make_buffers(N_IN, N_HID)
@@ -130,10 +131,10 @@ def test_terminal_training_on_reaching(rule):
     result, _ = learner.learning_step(state, *target, 0.6, 0.45, w_in.copy(), w_out1, ls, hp, P, buf)
     assert result == task.REACHED
     rnd = 0.6 * np.array([0.2, -0.1]) ** 3
-    signal = 0.4 - o[0] if rule == task.PRINTED else 0.4 - o[0] - 0.8 / 40.0
+    signal = 0.4 - o[0] if rule == "printed" else 0.4 - o[0] - 0.8 / 40.0
     want = np.array([0.4, o[1] + 2.0 * rnd[0] * signal, o[2] + 2.0 * rnd[1] * signal])
     np.testing.assert_allclose(read_targets(w_out, w_out1, o, hp), want, rtol=0, atol=1e-10)
-    assert buf[13][HAS_PREV] == 0
+    assert buf.flags[HAS_PREV] == 0
 
 
 def test_terminal_training_on_a_joint_limit_and_no_carry_over():
@@ -154,10 +155,10 @@ def test_terminal_training_on_a_joint_limit_and_no_carry_over():
     # After a terminal step nothing is remembered: the next step trains nothing.
     state = at_rest(0.1, 0.1)
     learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf)
-    assert buf[13][HAS_PREV] == 1
+    assert buf.flags[HAS_PREV] == 1
     state[:] = (1.0, 0.01, 0.0, -math.pi)
     result, _ = learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf)
-    assert result == task.PENALTY and buf[13][HAS_PREV] == 0
+    assert result == task.PENALTY and buf.flags[HAS_PREV] == 0
     w_in3, w_out3 = w_in2.copy(), w_out1.copy()
     state = at_rest(0.1, 0.1)
     learner.learning_step(state, *target, 0.5, 0.5, w_in3, w_out3, ls, hp, P, buf)
@@ -169,7 +170,7 @@ def test_terminal_training_on_a_joint_limit_and_no_carry_over():
                                              (0.96, 0.05), (2.0, 0.05)])
 def test_exploration_amplitude(gain, amplitude):
     """A = clip(A_max (1 - gain), A_min, A_max): large when the value rises too slowly."""
-    assert learner.exploration_amplitude(gain, HP) == pytest.approx(amplitude, abs=1e-15)
+    assert learner.exploration_amplitude(gain, HP.learner) == pytest.approx(amplitude, abs=1e-15)
 
 
 @pytest.mark.parametrize("m, rnd, tau", [(0.0, 0.0, 0.0), (0.3, 0.1, 6.4), (0.4, 0.3, 8.0),

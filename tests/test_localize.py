@@ -1,7 +1,7 @@
 """Localisation of a continuous input into receptive fields (handreach.sensor.localize),
 and the layout of the 65 network inputs.
 
-Default reading (SPEC.md): n triangular fields with centres evenly spaced on
+Default reading (docs/readings.md): n triangular fields with centres evenly spaced on
 [low, high] (spacing (high - low) / (n - 1)), each falling to 0 at its
 neighbours' centres; values outside the range are clipped to it.
 """

@@ -151,3 +151,192 @@ def test_evaluation_rows_and_summary_carry_every_metric():
     assert s["n_peaks"]["median"] == 1
     assert s["straight_fraction"] == 1.0 and s["bell_shaped_fraction"] == 1.0
     assert s["single_peak_fraction"] == 1.0
+
+
+# ---- the standard movement metrics, on closed forms ------------------------------------------
+
+def _straight(t, speed):
+    """A straight path along x whose speed is ``speed`` (trapezoid-integrated)."""
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
+    return np.column_stack([x, np.zeros_like(x)])
+
+
+def _profile(name, n=2001):
+    t = np.linspace(0.0, 1.0, n)
+    speed = {"bell": 30 * t**2 * (1 - t) ** 2,
+             "triangle": np.minimum(2 * t, 2 * (1 - t)),
+             "half_sine": 0.5 * math.pi * np.sin(math.pi * t)}[name]
+    return t, speed
+
+
+# (peak / mean, time to peak speed, time to peak acceleration, skewness, kurtosis), derived by hand:
+# bell 30 s^2 (1-s)^2 is the Beta(3, 3) density (kurtosis 3 - 2/3); the triangle is the triangular
+# density (kurtosis 3 - 0.6) at full acceleration from the start; the half sine (pi/2) sin(pi s) has
+# variance 1/4 - 2/pi^2 and fourth moment (pi^4/16 - 3 pi^2 + 24) / pi^4, its acceleration peaks at 0.
+CLOSED_FORMS = {
+    "bell": (1.875, 0.5, (3 - math.sqrt(3)) / 6, 0.0, 7 / 3),
+    "triangle": (2.0, 0.5, 0.0, 0.0, 2.4),
+    "half_sine": (math.pi / 2, 0.5, 0.0, 0.0,
+                  (math.pi**4 / 16 - 3 * math.pi**2 + 24) / (math.pi**2 / 4 - 2) ** 2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CLOSED_FORMS))
+def test_speed_profile_shape_metrics_match_their_closed_forms(name):
+    t, speed = _profile(name)
+    m = metrics.movement_metrics(t, _straight(t, speed), speed, target=(1.0, 0.0))
+    peak_to_mean, time_to_peak, time_to_accel, skewness, kurtosis = CLOSED_FORMS[name]
+    assert m["peak_to_mean_speed_ratio"] == pytest.approx(peak_to_mean, rel=1e-5)
+    assert m["time_to_peak_ratio"] == pytest.approx(time_to_peak, abs=1e-12)
+    assert m["time_to_peak_accel_ratio"] == pytest.approx(time_to_accel, abs=0.5 / (t.size - 1))   # half a sample
+    assert m["accel_decel_time_ratio"] == pytest.approx(1.0)
+    assert m["speed_skewness"] == pytest.approx(skewness, abs=1e-9)
+    assert m["speed_kurtosis"] == pytest.approx(kurtosis, rel=1e-5)
+    assert m["n_peaks"] == 1
+
+
+def test_log_dimensionless_jerk_of_the_bell():
+    # v = 30 s^2 (1-s)^2: v'' = 30 (2 - 12 s + 12 s^2), whose square integrates to 720 over [0, 1];
+    # T^3 / v_peak^2 * 720 = 720 / 1.875^2 = 204.8 for any distance and duration.
+    for duration, distance in ((1.0, 1.0), (0.4, 0.15)):
+        t = np.linspace(0.0, duration, 20001)
+        speed = distance / duration * 30 * (t / duration) ** 2 * (1 - t / duration) ** 2
+        assert metrics.log_dimensionless_jerk(t, speed) == pytest.approx(-math.log(204.8), abs=2e-3)
+
+
+def _submovements(count, n=1001, spacing=0.35):
+    """``count`` minimum-jerk bells of 1 s each, every ``spacing`` s (they overlap), sampled at 1 kHz."""
+    duration = 1.0 + spacing * (count - 1)
+    t = np.linspace(0.0, duration, int(round(duration * (n - 1))) + 1)
+    speed = np.zeros_like(t)
+    for i in range(count):
+        s = np.clip(t - i * spacing, 0.0, 1.0)
+        speed += 30 * s**2 * (1 - s) ** 2
+    return t, speed
+
+
+def test_sparc_and_ldlj_fall_with_each_added_submovement():
+    sparcs, ldljs = [], []
+    for count in (1, 2, 3):
+        t, speed = _submovements(count)
+        sparcs.append(metrics.sparc(speed, t[1] - t[0]))
+        ldljs.append(metrics.log_dimensionless_jerk(t, speed))
+    assert sparcs[0] > sparcs[1] > sparcs[2]
+    assert ldljs[0] > ldljs[1] > ldljs[2]
+
+
+def _reference_sparc(movement, fs, padlevel=4, fc=10.0, amp_th=0.05):
+    """The reference algorithm of Balasubramanian et al. (2015) in numpy, written out here as the oracle."""
+    nfft = int(2 ** (np.ceil(np.log2(len(movement))) + padlevel))
+    f = np.arange(0, fs, fs / nfft)
+    spectrum = np.abs(np.fft.fft(movement, nfft))
+    spectrum = spectrum / spectrum.max()
+    band = f <= fc
+    f_sel, m_sel = f[band], spectrum[band]
+    above = np.nonzero(m_sel >= amp_th)[0]
+    f_sel, m_sel = f_sel[above[0]:above[-1] + 1], m_sel[above[0]:above[-1] + 1]
+    return -np.sum(np.sqrt((np.diff(f_sel) / (f_sel[-1] - f_sel[0])) ** 2 + np.diff(m_sel) ** 2))
+
+
+def test_sparc_is_the_reference_algorithm_and_near_its_value_for_one_bell():
+    rng = np.random.default_rng(5)
+    cases = [_submovements(1), _submovements(2), _submovements(3, n=101)]
+    for _ in range(5):   # rough curves of many lengths, including powers of two
+        n = int(rng.integers(8, 700))
+        cases.append((np.arange(n) * 0.01, np.abs(rng.normal(size=n)).cumsum()[::-1] % 3))
+    for t, speed in cases:
+        dt = t[1] - t[0]
+        assert metrics.sparc(speed, dt) == pytest.approx(_reference_sparc(speed, 1 / dt), abs=1e-9)
+    # One minimum-jerk bell: about -1.40, whatever its duration and sampling (the amplitude
+    # threshold, not fc, ends its spectrum).
+    for duration, dt in ((1.0, 0.001), (0.4, 0.01), (0.25, 0.002)):
+        t = np.arange(int(round(duration / dt)) + 1) * dt
+        s = t / duration
+        assert metrics.sparc(30 * s**2 * (1 - s) ** 2, dt) == pytest.approx(-1.40, abs=0.02)
+
+
+def test_time_to_peak_acceleration_and_the_acceleration_deceleration_ratio_of_a_cut_bell():
+    # The first 70 % of a bell: peak speed at 0.5 of 0.7 s, so acceleration 0.5 s / deceleration 0.2 s.
+    t = np.linspace(0.0, 0.7, 701)
+    speed = 30 * t**2 * (1 - t) ** 2
+    m = metrics.movement_metrics(t, _straight(t, speed), speed)
+    assert m["accel_decel_time_ratio"] == pytest.approx(2.5)
+    assert m["time_to_peak_accel_ratio"] == pytest.approx((3 - math.sqrt(3)) / 6 / 0.7, abs=1e-3)
+    assert m["accel_to_speed_peak_time_ratio"] == pytest.approx((3 - math.sqrt(3)) / 3, abs=2e-3)
+    # Still a bell: peak / mean = 1.875 * 0.7 / x(0.7), x the minimum-jerk position 10s^3 - 15s^4 + 6s^5.
+    x = 10 * 0.7**3 - 15 * 0.7**4 + 6 * 0.7**5
+    assert m["peak_to_mean_speed_ratio"] == pytest.approx(1.875 * 0.7 / x, rel=1e-5)
+    assert m["bell_shaped"]
+    # A speed still rising at the end has no deceleration.
+    rising = metrics.movement_metrics(t, _straight(t, t), t)
+    assert rising["accel_decel_time_ratio"] == math.inf and not rising["bell_shaped"]
+
+
+def test_the_bell_rule_tells_a_triangle_and_a_half_sine_from_the_bell():
+    for name, bell in (("bell", True), ("triangle", False), ("half_sine", False)):
+        t, speed = _profile(name, n=101)
+        m = metrics.movement_metrics(t, _straight(t, speed), speed)
+        assert m["n_peaks"] == 1 and m["bell_rmse"] < metrics.BELL_MAX_RMSE   # the old rule passed all three
+        assert m["bell_shaped"] is bell, name
+
+
+def test_initial_direction_error_and_endpoint_error():
+    # Start (0, 0), target (1, 0). At peak speed (the middle sample) the hand is at (0.3, 0.3): 45 degrees
+    # off the chord; it ends at (0.9, 0.05), 0.05 * sqrt(5) from the target.
+    t, speed = _profile("bell", n=101)
+    hand = np.column_stack([np.interp(t, [0, 0.5, 1], [0.0, 0.3, 0.9]), np.interp(t, [0, 0.5, 1], [0.0, 0.3, 0.05])])
+    m = metrics.movement_metrics(t, hand, speed, target=(1.0, 0.0))
+    assert m["initial_direction_error_deg"] == pytest.approx(45.0)
+    assert m["endpoint_error_m"] == pytest.approx(0.05 * math.sqrt(5))
+    mirrored = metrics.movement_metrics(t, hand * [1, -1], speed, target=(1.0, 0.0))   # unsigned
+    assert mirrored["initial_direction_error_deg"] == pytest.approx(45.0)
+    no_target = metrics.movement_metrics(t, hand, speed)
+    assert math.isnan(no_target["initial_direction_error_deg"]) and math.isnan(no_target["endpoint_error_m"])
+
+
+# ---- the compiled peaks and bell fit against scipy, written out here as oracles -------------------
+
+def _scipy_peaks(speed, dt):
+    from scipy.signal import find_peaks
+    width = metrics.smoothing_width(dt)
+    if width == 1 or speed.size < width:
+        smooth = speed.copy()
+    else:
+        smooth = np.convolve(speed, np.ones(width), "same") / np.convolve(np.ones_like(speed), np.ones(width), "same")
+    if not smooth.max() > 0:
+        return np.zeros(0, int)
+    return find_peaks(np.concatenate([[0.0], smooth, [0.0]]), prominence=metrics.PEAK_PROMINENCE * smooth.max())[0] - 1
+
+
+def _scipy_bell_rmse(t, speed):
+    from scipy.optimize import minimize_scalar
+    rel, duration, top = t - t[0], t[-1] - t[0], speed.max()
+
+    def residual(ratio):
+        bell = metrics.minimum_jerk_bell(rel / (ratio * duration))
+        amplitude = bell @ speed / (bell @ bell)
+        return np.sqrt(np.mean((speed - amplitude * bell) ** 2)) / top
+
+    grid = metrics.BELL_GRID
+    errors = [residual(r) for r in grid]
+    i = int(np.argmin(errors))
+    refined = minimize_scalar(residual, bounds=(grid[max(0, i - 1)], grid[min(grid.size - 1, i + 1)]),
+                              method="bounded", options=dict(xatol=metrics.BELL_FIT_XATOL))
+    return min(errors[i], refined.fun)
+
+
+def test_compiled_peaks_and_bell_fit_equal_scipy():
+    rng = np.random.default_rng(11)
+    curves = [_profile(name, n=n) for name in CLOSED_FORMS for n in (31, 101)]
+    for _ in range(30):
+        n = int(rng.integers(5, 400))
+        t = np.arange(n) * 0.01
+        bumps = sum(rng.uniform(0.2, 1) * np.exp(-((t - rng.uniform(0, t[-1])) / rng.uniform(0.02, 0.3)) ** 2)
+                    for _ in range(int(rng.integers(1, 4))))
+        curves.append((t, bumps + 0.05 * rng.random(n) * (rng.random() < 0.5)))
+    plateau = np.array([0, 1, 2, 2, 2, 1, 0, 0, 3, 3, 0.0])
+    curves.append((np.arange(plateau.size) * 0.02, plateau))
+    for t, speed in curves:
+        dt = t[1] - t[0]
+        assert metrics.speed_peaks(speed, dt).tolist() == _scipy_peaks(speed, dt).tolist()
+        assert metrics.bell_rmse(t, speed) == pytest.approx(_scipy_bell_rmse(t, speed), abs=1e-9)

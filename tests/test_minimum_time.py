@@ -15,7 +15,7 @@ from handreach.policy import Policy  # noqa: E402
 
 CONFIG = Config()
 P, HP = CONFIG.arm_params(), CONFIG.task_params()
-TAU_MAX = np.array([P[arm_core.TAU_MAX1], P[arm_core.TAU_MAX2]])
+TAU_MAX = np.array([P.tau_max1, P.tau_max2])
 
 
 @pytest.fixture(scope="module")

@@ -31,7 +31,7 @@ KEYS = ("state", "w_in", "w_out", "ls")
 
 
 def partly_trained(cfg, trials):
-    hp, p = cfg.task_params(), cfg.arm_params()
+    hp, p = cfg.params(), cfg.arm_params()
     rng = rng_core.seed_state(11)
     w_in, w_out = network.init_weights(65, cfg.learner.hidden, cfg.learner.init_range, rng)
     ls = learner.initial_learner_state(cfg.learner.n_max_start, cfg.curriculum.radius_start)
@@ -53,7 +53,7 @@ def new_trial(g, p):
 
 def run_both(cfg, n_steps, resync, tol):
     """Step core and oracle side by side; returns the trial outcome counts and the N_max values seen."""
-    hp, p = cfg.task_params(), cfg.arm_params()
+    hp, p = cfg.params(), cfg.arm_params()
     w_in, w_out, ls = partly_trained(cfg, 3000)
     core = dict(w_in=w_in.copy(), w_out=w_out.copy(), ls=ls.copy(), state=np.zeros(4))
     ref = dict(w_in=w_in.copy(), w_out=w_out.copy(), ls=ls.copy(), state=np.zeros(4))
@@ -67,7 +67,7 @@ def run_both(cfg, n_steps, resync, tol):
         tx, ty, s0 = new_trial(g, p)
         core["state"][:] = s0
         ref["state"][:] = s0
-        buf[13][HAS_PREV] = 0
+        buf.flags[HAS_PREV] = 0
         memory.clear()
         return tx, ty
 
@@ -87,7 +87,7 @@ def run_both(cfg, n_steps, resync, tol):
             if resync:
                 ref[key][:] = core[key]
         steps += 1
-        if got[0] != task.CONTINUE or steps == hp.max_steps:
+        if got[0] != task.CONTINUE or steps == hp.task.max_steps:
             outcome = got[0] if got[0] != task.CONTINUE else task.TIMEOUT
             counts[outcome] += 1
             # Eq. (4) changes N_max, and so dV_ideal, for the following trials.

@@ -49,7 +49,7 @@ def test_resume_with_a_matching_config_file_is_allowed(tmp_path):
 
 def test_resume_refuses_a_budget_below_what_is_done(tmp_path):
     train(tmp_path / "r", _config(1000), progress=False)
-    with pytest.raises(HandreachError, match="below the 1000 trials"):
+    with pytest.raises(HandreachError, match="below the 1,000 trials"):
         train(tmp_path / "r", resume=True, trials=500, progress=False)
 
 

@@ -98,3 +98,8 @@ def test_total_area_is_conserved_when_apart_and_in_view():
         assert v.sum() == pytest.approx(2.0, abs=1e-12)
         assert v.min() >= 0.0 and v.max() <= 1.0
         n += 1
+
+
+def test_one_field_size_defines_the_cells():
+    from handreach.core import sensor as core
+    assert core.FIELD_SIZE == 0.3 and core.CELL_SIZE == 0.06 and core.N_CELLS * core.CELL_SIZE == 0.3

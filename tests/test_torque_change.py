@@ -22,12 +22,12 @@ def _random_states(n, seed=3):
 
 def test_symbolic_dynamics_equal_the_core_at_random_states():
     x = ca.SX.sym("x", 6)
-    pv = [float(v) for v in P]
+    pv = P
     fn = ca.Function("acc", [x], [ca.vertcat(*symbolic.accelerations(x[1], x[2], x[3], x[4], x[5], pv))])
     # Other arms too: the transcription must follow every parameter, friction included.
     other = arm_core.make_arm_params(1.3, 0.7, 0.35, 0.25, 0.9, 0.05, 5.0, 3.0, -0.1, 0.02)
     fn_other = ca.Function("acc", [x], [ca.vertcat(*symbolic.accelerations(x[1], x[2], x[3], x[4], x[5],
-                                                                           [float(v) for v in other]))])
+                                                                           other))])
     for th1, th2, w1, w2, t1, t2 in _random_states(300):
         for f, p in ((fn, P), (fn_other, other)):
             expected = np.array(arm_core.accelerations(th2, w1, w2, t1, t2, p))
@@ -37,7 +37,7 @@ def test_symbolic_dynamics_equal_the_core_at_random_states():
 
 def test_symbolic_kinematics_equal_the_core_at_random_states():
     x = ca.SX.sym("x", 4)
-    pv = [float(v) for v in P]
+    pv = P
     fn = ca.Function("kin", [x], [ca.vertcat(*symbolic.hand_position(x[0], x[1], pv),
                                              *symbolic.hand_velocity(x[0], x[1], x[2], x[3], pv))])
     for th1, th2, w1, w2, _, _ in _random_states(300, seed=4):

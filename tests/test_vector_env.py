@@ -1,4 +1,5 @@
-"""HandReachVectorEnv against N single HandReachEnv in Gymnasium's own SyncVectorEnv."""
+"""HandReachVectorEnv against N ``gymnasium.make("HandReach-v0")`` in Gymnasium's own
+SyncVectorEnv: observations, rewards, flags and infos (keys, masks, dtypes)."""
 import gymnasium
 import numpy as np
 import pytest
@@ -9,22 +10,34 @@ from handreach.envs import HandReachEnv, HandReachVectorEnv
 from handreach.errors import HandreachError
 
 
-def run_both(n, steps, seed, **kwargs):
-    """Step the compiled vector env and SyncVectorEnv(HandReachEnv x n) with the same actions."""
-    vec = HandReachVectorEnv(n, **kwargs)
-    ref = SyncVectorEnv([lambda: HandReachEnv(**kwargs) for _ in range(n)])
+def assert_infos_equal(got: dict, want: dict):
+    assert sorted(got) == sorted(want)
+    for key in want:
+        assert got[key].dtype == want[key].dtype, key
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+
+
+def run_both(n, steps, seed, max_episode_steps=None, **kwargs):
+    """Step the compiled vector env and SyncVectorEnv(gymnasium.make x n) with the same actions."""
+    vec = HandReachVectorEnv(n, max_episode_steps=max_episode_steps, **kwargs)
+    ref = SyncVectorEnv([lambda: gymnasium.make("HandReach-v0", max_episode_steps=max_episode_steps, **kwargs)
+                         for _ in range(n)])
     assert ref.metadata["autoreset_mode"] == vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    obs_v, _ = vec.reset(seed=seed)
-    obs_r, _ = ref.reset(seed=seed)
+    obs_v, info_v = vec.reset(seed=seed)
+    obs_r, info_r = ref.reset(seed=seed)
     np.testing.assert_array_equal(obs_v, obs_r)
+    assert_infos_equal(info_v, info_r)
     actions = np.random.default_rng(seed).uniform(-1, 1, size=(steps, n, 2))
-    ends = 0
+    ends = successes = 0
     for a in actions:
         got = vec.step(a)
         want = ref.step(a)
         for g, w in zip(got[:4], want[:4]):
             np.testing.assert_array_equal(g, w)
+        assert_infos_equal(got[4], want[4])
         ends += int(np.sum(got[2] | got[3]))
+        successes += int(np.sum(got[4].get("is_success", 0)))
+    vec.successes = successes
     return vec, ends
 
 
@@ -35,14 +48,37 @@ def test_equals_single_envs_through_autoresets():
 
 
 def test_equals_single_envs_with_raw_obs_small_start_range_and_eval_dt():
-    _, ends = run_both(4, 300, seed=3, obs_mode="raw", start_radius=0.08, dt=0.01)
+    _, ends = run_both(4, 300, seed=3, obs_mode="raw", start_radius=0.08, dt=0.01, max_episode_steps=400)
     assert ends > 0
+
+
+def test_infos_through_successes_and_time_limits():
+    """Short episodes (30 steps) at a small start range: reaches, truncations and autoresets."""
+    vec, ends = run_both(8, 200, seed=5, start_radius=0.07, max_episode_steps=30)
+    assert ends >= 8 * 200 // 31 and vec.successes > 0
+
+
+def test_step_infos_mark_successes_and_autoresets():
+    vec = HandReachVectorEnv(2, obs_mode="raw")
+    starts = np.array([[0.15, 0.15], [0.0, 0.25]])
+    targets = np.array([[0.17, 0.14], [0.25, 0.05]])    # arm 0 touches at rest; arm 1 is far
+    _, info = vec.reset(options={"start": starts, "target": targets})
+    np.testing.assert_allclose(info["start"], starts, atol=1e-12)
+    np.testing.assert_array_equal(info["target"], targets)
+    _, rewards, terminated, _, info = vec.step(np.zeros((2, 2)))
+    assert rewards.tolist() == [0.4, 0.0] and terminated.tolist() == [True, False]
+    assert sorted(info) == ["_is_success", "is_success"]
+    assert info["is_success"].tolist() == [True, False] and info["_is_success"].all()
+    _, _, _, _, info = vec.step(np.zeros((2, 2)))       # arm 0 is autoreset
+    assert info["_is_success"].tolist() == [False, True] and info["_start"].tolist() == [True, False]
+    assert info["is_success"].tolist() == [False, False]
+    assert info["start"][1].tolist() == [0.0, 0.0] and info["start"][0].tolist() != [0.0, 0.0]
 
 
 def test_truncations_agree():
     # Zero torque at rest keeps every arm still until the step limit (200 steps at 0.02 s).
     vec = HandReachVectorEnv(3)
-    ref = SyncVectorEnv([lambda: HandReachEnv() for _ in range(3)])
+    ref = SyncVectorEnv([lambda: gymnasium.make("HandReach-v0") for _ in range(3)])
     vec.reset(seed=2)
     ref.reset(seed=2)
     zeros = np.zeros((3, 2))
@@ -59,6 +95,8 @@ def test_truncations_agree():
 def test_make_vec_uses_the_compiled_vector_env():
     envs = gymnasium.make_vec("HandReach-v0", num_envs=5)
     assert isinstance(envs.unwrapped, HandReachVectorEnv) and envs.num_envs == 5
+    assert envs.unwrapped.max_steps == 200                     # the registered limit
+    assert gymnasium.make_vec("HandReach-v0", num_envs=2, max_episode_steps=50).unwrapped.max_steps == 50
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (5, 65) and obs.dtype == np.float32
     assert envs.observation_space.contains(obs)
@@ -84,6 +122,10 @@ def test_reset_mask_and_given_pairs():
 def test_bad_input_raises():
     with pytest.raises(HandreachError):
         HandReachVectorEnv(0)
+    with pytest.raises(HandreachError, match="max_episode_steps"):
+        HandReachVectorEnv(2, max_episode_steps=0)
+    with pytest.raises(HandreachError, match="render_mode"):
+        HandReachVectorEnv(2, render_mode="rgb_array")
     vec = HandReachVectorEnv(2)
     vec.reset(seed=0)
     with pytest.raises(HandreachError):

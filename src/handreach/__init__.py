@@ -1,8 +1,46 @@
 """handreach: a two-link arm that learns to reach a seen target by reinforcement
-learning alone (Shibata, Sugisaka & Ito). See README.md and docs/."""
+learning alone (Shibata, Sugisaka & Ito). See README.md and docs/.
+
+The Python API (``handreach.api``)::
+
+    import handreach
+    run = handreach.train("runs/demo", {"training": {"trials": 50_000}})
+    evaluation = handreach.evaluate(run, n=200)
+
+``Config``, ``train``, ``evaluate``, ``Policy``, ``Run``, ``Evaluation`` and
+``Table`` are imported on first use, so ``import handreach`` stays fast (it
+loads neither numba nor the core; it registers ``HandReach-v0`` with Gymnasium).
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
 from .envs import register_envs as _register_envs
 
 _register_envs()  # HandReach-v0 for gymnasium.make; only imports Gymnasium
+
+# name -> module that defines it; loaded by __getattr__ on first access
+_API = {"Config": "config", "Policy": "policy", "train": "api", "evaluate": "api",
+        "Run": "api", "Evaluation": "api", "Table": "api"}
+
+__all__ = ["__version__", *_API]
+
+if TYPE_CHECKING:  # what type checkers and IDEs see; at run time __getattr__ loads them lazily
+    from .api import Evaluation, Run, Table, evaluate, train
+    from .config import Config
+    from .policy import Policy
+
+
+def __getattr__(name):
+    if name in _API:
+        import importlib
+        value = getattr(importlib.import_module(f".{_API[name]}", __name__), name)
+        globals()[name] = value  # later look-ups skip this function
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

@@ -1,21 +1,27 @@
 """The two-link arm, friendly API over ``handreach.core.arm``.
 
 State (theta1, theta2, dtheta1, dtheta2) in rad and rad/s; theta1 is link 1's
-angle from +x, theta2 the elbow's clockwise flexion from link 1 (SPEC.md).
+angle from +x, theta2 the elbow's clockwise flexion from link 1 (docs/readings.md).
 Positions are in the sensor's frame [m], whose origin is the sensor's
 bottom-left corner; the shoulder is at (-0.12, 0).
 
-Every function takes an optional ``params`` vector (``Config.arm_params()``);
-the default is Table 1.
+Every function takes an optional ``params`` record (``core.arm.ArmParams``,
+e.g. ``Config.arm_params()`` or ``make_arm_params(...)``); the default is Table 1.
 """
 import numpy as np
 
 from .core import arm as _core
-from .core.arm import ARM_PARAMS, make_arm_params  # noqa: F401  (re-exported)
+from .core.arm import ARM_PARAMS, ArmParams, make_arm_params  # noqa: F401  (re-exported)
+from .errors import HandreachError
 
 
 def _params(params):
-    return ARM_PARAMS if params is None else np.asarray(params, dtype=float)
+    if params is None:
+        return ARM_PARAMS
+    if not isinstance(params, ArmParams):
+        raise HandreachError(f"arm params: expected a core.arm.ArmParams (make_arm_params or Config.arm_params()), "
+                             f"got {type(params).__name__}")
+    return params
 
 
 def step(state, torque, dt, params=None):
@@ -52,8 +58,3 @@ def hand_kinematics(states, params=None):
 def joint_angles(x, y, params=None):
     """Inverse kinematics: (theta1, theta2) with theta2 in [0, pi]; NaNs out of reach."""
     return _core.joint_angles(float(x), float(y), _params(params))
-
-
-def kinetic_energy(state, params=None):
-    """Kinetic energy [J] of a state."""
-    return _core.kinetic_energy(np.asarray(state, dtype=float), _params(params))

@@ -5,9 +5,10 @@ import argparse
 import importlib
 import sys
 
+from . import __version__
 from .errors import HandreachError
 
-COMMANDS = ["train", "evaluate", "reproduce", "sweep", "baseline", "compare", "figures", "report"]
+COMMANDS = ["train", "evaluate", "reproduce", "experiment", "sweep", "baseline", "compare", "figures", "report"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -15,6 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="handreach",
         description="A two-link arm that learns to reach by reinforcement learning (Shibata, Sugisaka & Ito): "
                     "train, evaluate, draw the paper's figures, compare with human reaching models.")
+    parser.add_argument("--version", action="version", version=f"handreach {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"handreach.commands.{name}").add_parser(sub)
@@ -24,8 +26,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .training import TrainingInterrupted
     try:
         return int(args.run(args) or 0)
+    except TrainingInterrupted as stop:
+        print(f"handreach {args.command}: {stop}; checkpoint saved in {stop.out}, run the same command "
+              f"again to continue", file=sys.stderr)
+        return stop.exit_code
     except HandreachError as exc:
         print(f"handreach {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -2,8 +2,10 @@
 
 Every field carries its unit, its allowed range and a line of doc. Defaults are
 the paper's values (Table 1, §2.1, §2.3) and, where the paper is silent, values
-found to learn (docs/tuning.md). ``Config.task_params()`` builds the plain
-tuple the numba core takes; ``Config.arm_params()`` the arm parameter vector.
+found to learn (docs/tuning.md). ``Config.params()`` builds the named records
+the numba core takes (one per section, field names as in the config, see
+``_record``); ``Config.task_params()`` is its [task] group alone and
+``Config.arm_params()`` the arm's record.
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .core import arm as arm_core
+from .core import learner as learner_core
 from .core import sensor as sensor_core
 from .core import task as task_core
 from .errors import HandreachError
@@ -45,13 +48,13 @@ class TaskConfig:
     dt: float = setting(0.02, "s", 0.001, 0.1, "RK4 step while learning")
     eval_dt: float = setting(0.01, "s", 0.001, 0.1, "RK4 step when evaluating after learning")
     max_time: float = setting(4.0, "s", 0.1, 60.0, "a trial that has not reached by then times out (paper: 'many' steps)")
-    touch_size: float = setting(0.06, "m", 0.0, 0.3, "hand and target squares touch when |dx| and |dy| are below this")
+    touch_size: float = setting(0.06, "m", 0.0, sensor_core.FIELD_SIZE, "hand and target squares touch when |dx| and |dy| are below this")
     speed_limit: float = setting(0.06 * math.sqrt(8.0), "m/s", 0.0, 10.0, "hand speed below which touching is rewarded")
     velocity_limit: float = setting(math.pi, "rad/s", 0.1, 100.0, "joint velocities are clipped to +-this")
     reward: float = setting(0.4, "value", 0.0, 0.5, "reward on reaching, and V_max")
     penalty: float = setting(-0.4, "value", -0.5, 0.0, "penalty at a joint limit, and V_min")
-    target_low: float = setting(0.03, "m", 0.0, 0.3, "targets are uniform in (target_low, target_high)^2")
-    target_high: float = setting(0.27, "m", 0.0, 0.3, "see target_low")
+    target_low: float = setting(0.03, "m", 0.0, sensor_core.FIELD_SIZE, "targets are uniform in (target_low, target_high)^2")
+    target_high: float = setting(0.27, "m", 0.0, sensor_core.FIELD_SIZE, "see target_low")
     start_low: float = setting(-0.09, "m", -0.5, 0.5, "widest start range: [start_low, start_high]^2 within reach")
     start_high: float = setting(0.39, "m", -0.5, 0.8, "see start_low")
     localization: str = setting("triangle", "-", doc="receptive-field shape coding angles and velocities",
@@ -104,6 +107,13 @@ class EvaluationConfig:
     seed: int = setting(12345, "-", 0, 2**63 - 1, "seed of the random evaluation pairs")
 
 
+# Load-time geometry check (``Config._check_geometry``): grid sizes and the
+# smallest acceptable share of valid starts in a start square.
+CHECK_TARGETS = 9            # targets per side of the grid over the target range
+CHECK_STARTS = 20            # starts per side of the grid over each start square
+MIN_START_FRACTION = 0.02
+
+
 SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
                 curriculum=CurriculumConfig, training=TrainingConfig, evaluation=EvaluationConfig)
 
@@ -141,9 +151,15 @@ class Config:
         path = Path(path)
         source = source or str(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            data = path.read_bytes()
         except OSError as exc:
             raise HandreachError(f"{source}: cannot read config ({exc.strerror})") from None
+        try:
+            # utf-8-sig: a leading byte-order mark (Windows editors, Excel) is dropped, not read as TOML.
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise HandreachError(f"{source}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                                 f"save the config as UTF-8") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -191,29 +207,28 @@ class Config:
     # ---- to the core ----------------------------------------------------
     @property
     def max_steps(self) -> int:
-        return max(1, int(round(self.task.max_time / self.task.dt)))
+        """Steps before a learning trial times out: task.max_time at task.dt."""
+        return task_core.step_count(self.task.max_time, self.task.dt)
 
-    def eval_max_steps(self, dt: float) -> int:
-        return max(1, int(round(self.task.max_time / dt)))
-
-    def arm_params(self):
+    def arm_params(self) -> arm_core.ArmParams:
         a = self.arm
         return arm_core.make_arm_params(a.mass1, a.mass2, a.length1, a.length2, a.friction1, a.friction2,
                                         a.tau_max1, a.tau_max2, a.base_x, a.base_y)
 
     def task_params(self) -> task_core.TaskParams:
-        t, lr, c = self.task, self.learner, self.curriculum
-        return task_core.TaskParams(
-            dt=t.dt, max_steps=self.max_steps, touch_size=t.touch_size, speed_limit=t.speed_limit,
-            velocity_limit=t.velocity_limit, value_max=t.reward, value_min=t.penalty,
-            target_low=t.target_low, target_high=t.target_high, start_low=t.start_low, start_high=t.start_high,
-            localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
-            learning_rate=lr.learning_rate, eta=lr.eta, zeta=lr.zeta, beta=lr.beta,
-            actor_rule=task_core.PRINTED if lr.actor_rule == "printed" else task_core.TD_ERROR,
-            clip_value_signal=lr.clip_value_signal,
-            amplitude_max=lr.amplitude_max, amplitude_min=lr.amplitude_min, gain_rate=lr.gain_rate,
-            radius_start=c.radius_start, radius_max=c.radius_max, radius_growth=c.radius_growth,
-            curriculum_block=c.block, curriculum_threshold=c.threshold, target_pull=c.target_pull)
+        """The [task] group: what the task's own functions (outcome, samplers) read."""
+        t = self.task
+        return _record(task_core.TaskParams, t, max_steps=self.max_steps, value_max=t.reward, value_min=t.penalty,
+                       localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN)
+
+    def params(self) -> learner_core.Params:
+        """Every group the learning loop reads (``core.learner.Params``)."""
+        lr = self.learner
+        return learner_core.Params(
+            task=self.task_params(),
+            learner=_record(learner_core.LearnerParams, lr,
+                            actor_rule=learner_core.PRINTED if lr.actor_rule == "printed" else learner_core.TD_ERROR),
+            curriculum=_record(learner_core.CurriculumParams, self.curriculum))
 
     def _check_relations(self, source):
         t, c = self.task, self.curriculum
@@ -228,6 +243,40 @@ class Config:
                                  f"({t.touch_size}), or no start would be apart from the target")
         if self.learner.amplitude_min > self.learner.amplitude_max:
             raise HandreachError(f"{source}: learner.amplitude_min must not exceed learner.amplitude_max")
+        self._check_geometry(source)
+
+    def _check_geometry(self, source):
+        """Refuse an arm and ranges with which no trial can be set up or won (issue 8):
+        every target on a grid over the closed target range must be reachable, and
+        around each, the start squares of half-width curriculum.radius_start (the
+        first trials) and radius_max (the last, and evaluation) must hold enough
+        valid starts for ``core.task.sample_start`` to find one in a few draws
+        (a deterministic grid estimate of its acceptance rate, at least
+        MIN_START_FRACTION). One compiled pass of a few thousand points."""
+        hp, p = self.task_params(), self.arm_params()
+        t, c = self.task, self.curriculum
+        unreachable, x, y = task_core.unreachable_target(CHECK_TARGETS, hp, p)
+        if unreachable:
+            raise HandreachError(
+                f"{source}: the target range {t.target_low}..{t.target_high} m is not all within the hand's reach: "
+                f"({x:.3f}, {y:.3f}) cannot be reached with both joints in 0..pi; change task.target_low/"
+                f"target_high or the arm (arm.base_x/base_y, arm.length1/length2)")
+        for key, radius in (("radius_start", c.radius_start), ("radius_max", c.radius_max)):
+            fraction, x, y = task_core.worst_start_fraction(radius, CHECK_TARGETS, CHECK_STARTS, hp, p)
+            if fraction < MIN_START_FRACTION:
+                raise HandreachError(
+                    f"{source}: around the target ({x:.3f}, {y:.3f}) only {100 * fraction:.1f} % of the start square "
+                    f"(half-width curriculum.{key} = {radius} m, within the start range "
+                    f"task.start_low..start_high = {t.start_low}..{t.start_high} m) are valid starts "
+                    f"(reachable, joints inside 0..pi, not touching the target); at least "
+                    f"{100 * MIN_START_FRACTION:.0f} % are needed: widen the start range or move it within reach")
+
+
+def _record(record_cls, section, **derived):
+    """A core record filled from a config section: each field from the section's
+    key of the same name, unless given in ``derived`` (renamed, computed or coded)."""
+    return record_cls(**{name: derived[name] if name in derived else getattr(section, name)
+                         for name in record_cls._fields})
 
 
 def parse_assignment(text: str, source: str = "--set"):

@@ -3,27 +3,33 @@
 ``random_pairs`` draws start/target pairs from the full final start range with
 the same compiled sampler as training; ``read_pairs`` validates a pairs file;
 ``evaluate_policy`` reaches each pair with any ``reach_fn(start, target, dt) -> Reach``
-(the paper's network, or a Stable-Baselines3 policy through the environment)
-and ``summarize`` turns the per-reach rows into the summary JSON.
+(the paper's network, or a Stable-Baselines3 policy through the environment),
+``evaluate_learned`` does the same for the paper's network in compiled code,
+and ``summarize`` turns the per-reach rows into the summary JSON. ``output_paths``
+and ``write_outputs`` keep evaluate's files from replacing anything else.
 """
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from . import metrics
+from . import metrics, metrics_kernels
 from .config import Config
 from .core import rng as rng_core
+from .core import sensor as sensor_core
 from .core import task as task_core
+from .core.task import OUTCOME_NAMES
 from .errors import HandreachError
-from .files import atomic_write_text
+from .files import atomic_write_text, write_error
 
 PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
-SENSOR_LOW, SENSOR_HIGH = 0.0, 0.3
 
 
 def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
@@ -34,30 +40,53 @@ def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
     pairs = np.empty((n, 4))
     for i in range(n):
         tx, ty = task_core.sample_target(rng, hp)
-        sx, sy = task_core.sample_start(tx, ty, hp.radius_max, rng, hp, p)
+        sx, sy, found = task_core.sample_start(tx, ty, config.curriculum.radius_max, rng, hp, p)
+        if not found:
+            raise HandreachError(f"evaluation pairs: no valid start within curriculum.radius_max = {config.curriculum.radius_max} m "
+                                 f"of the target ({tx:.3f}, {ty:.3f}) in the start range; check the config's ranges")
         pairs[i] = (sx, sy, tx, ty)
     return pairs
 
 
+def _visual_field() -> tuple[float, float]:
+    """(low, high) [m] of the visual field in x and y: a target outside it is never seen."""
+    return 0.0, float(sensor_core.FIELD_SIZE)
+
+
 def read_pairs(path, config: Config) -> np.ndarray:
-    """Read and check a pairs CSV (columns hand_x,hand_y,target_x,target_y)."""
+    """Read and check a pairs CSV (columns hand_x,hand_y,target_x,target_y, any order; other
+    columns are ignored). A UTF-8 byte-order mark is allowed and blank lines are skipped;
+    every error names the file's physical line."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")   # -sig: Excel's "CSV UTF-8" starts with a BOM
     except (OSError, UnicodeDecodeError) as exc:
         raise HandreachError(f"{path}: cannot read pairs file ({exc})") from None
-    reader = csv.DictReader(text.splitlines())
-    header = [h.strip() for h in (reader.fieldnames or [])]
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        records = [(reader.line_num, row) for row in reader if any(cell.strip() for cell in row)]
+    except csv.Error as exc:
+        raise HandreachError(f"{path}: line {reader.line_num}: not a CSV row ({exc})") from None
+    if not records:
+        raise HandreachError(f"{path}: empty file; required columns: {','.join(PAIR_COLUMNS)}")
+    (header_line, header), records = records[0], records[1:]
+    header = [h.strip() for h in header]
+    duplicates = sorted({h for h in header if header.count(h) > 1})
+    if duplicates:
+        raise HandreachError(f"{path}: line {header_line}: duplicate column(s) {', '.join(duplicates)}")
     missing = [c for c in PAIR_COLUMNS if c not in header]
     if missing:
         raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}; required: {','.join(PAIR_COLUMNS)}")
-    reader.fieldnames = header
+    where = [header.index(c) for c in PAIR_COLUMNS]
     p = config.arm_params()
+    field_low, field_high = _visual_field()
     rows = []
-    for line, record in enumerate(reader, start=2):
+    for line, record in records:
+        if len(record) != len(header):
+            raise HandreachError(f"{path}: line {line}: {len(record)} cells, the header has {len(header)}")
         values = []
-        for column in PAIR_COLUMNS:
-            raw = (record.get(column) or "").strip()
+        for column, i in zip(PAIR_COLUMNS, where):
+            raw = record[i].strip()
             try:
                 value = float(raw)
             except ValueError:
@@ -69,32 +98,117 @@ def read_pairs(path, config: Config) -> np.ndarray:
         if not task_core.reachable_start(hx, hy, p):
             raise HandreachError(f"{path}: line {line}: hand ({hx}, {hy}) is out of reach "
                                  f"(must be within the arm's reach with both joints inside 0..pi)")
-        if not (SENSOR_LOW <= tx <= SENSOR_HIGH and SENSOR_LOW <= ty <= SENSOR_HIGH):
+        if not (field_low <= tx <= field_high and field_low <= ty <= field_high):
             raise HandreachError(f"{path}: line {line}: target ({tx}, {ty}) is outside the visual field "
-                                 f"{SENSOR_LOW}..{SENSOR_HIGH}")
+                                 f"{field_low}..{field_high}")
         rows.append(values)
     if not rows:
         raise HandreachError(f"{path}: no pairs (header only)")
     return np.array(rows)
 
 
+ROW_KEYS = ("index", "hand_x", "hand_y", "target_x", "target_y", "outcome") + tuple(metrics.METRIC_NAMES) + (
+    "straight", "bell_shaped")   # the per-reach CSV's columns
+
+
+def _row(index, pair, outcome, m: dict) -> dict:
+    row = dict(index=index, hand_x=float(pair[0]), hand_y=float(pair[1]), target_x=float(pair[2]),
+               target_y=float(pair[3]), outcome=outcome)
+    row.update((name, m[name]) for name in metrics.METRIC_NAMES)
+    row["straight"], row["bell_shaped"] = int(m["straight"]), int(m["bell_shaped"])
+    return row
+
+
 def reach_row(index: int, reach) -> dict:
-    """The per-reach CSV row: pair, outcome, time and movement metrics (docs/metrics.md)."""
-    m = metrics.movement_metrics(reach.t, reach.hand, reach.speed)
-    return dict(
-        index=index, hand_x=reach.start[0], hand_y=reach.start[1],
-        target_x=reach.target[0], target_y=reach.target[1], outcome=reach.outcome,
-        time_s=reach.duration, path_length_ratio=m["path_length_ratio"],
-        n_peaks=m["n_peaks"], peak_speed=m["peak_speed"],
-        deviation_ratio=m["deviation_ratio"], time_to_peak_ratio=m["time_to_peak_ratio"],
-        bell_rmse=m["bell_rmse"], straight=int(m["straight"]), bell_shaped=int(m["bell_shaped"]),
-    )
+    """The per-reach CSV row (``ROW_KEYS``): pair, outcome and every movement metric
+    (docs/metrics.md) of one ``policy.Reach``."""
+    m = metrics.movement_metrics(reach.t, reach.hand, reach.speed, target=reach.target)
+    return _row(index, (*reach.start, *reach.target), reach.outcome, m)
 
 
-def evaluate_policy(reach_fn, pairs: np.ndarray, dt: float):
-    """Reach every pair; returns (summary dict, list of per-reach rows)."""
-    rows = [reach_row(i, reach_fn((hx, hy), (tx, ty), dt)) for i, (hx, hy, tx, ty) in enumerate(pairs)]
+def evaluate_policy(reach_fn, pairs: np.ndarray, dt: float, progress: bool = False):
+    """Reach every pair with any ``reach_fn(start, target, dt) -> Reach``; returns
+    (summary dict, list of per-reach rows). ``evaluate_learned`` does the same for the
+    paper's network in compiled code."""
+    with _Progress(len(pairs), progress) as bar:
+        rows = []
+        for i, (hx, hy, tx, ty) in enumerate(pairs):
+            rows.append(reach_row(i, reach_fn((hx, hy), (tx, ty), dt)))
+            bar.update(i + 1)
     return summarize(rows, dt), rows
+
+
+# Pairs reached per compiled call: small enough for a live progress bar, large enough that
+# the call's overhead does not count.
+CHUNK = 500
+
+
+def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = False):
+    """``evaluate_policy(policy.reach, pairs, dt)`` for a ``policy.Policy``, with the reach and
+    every metric in compiled code (``metrics_kernels.reach_pairs``): the same rows to ~1e-12
+    (tests/test_evaluate.py), about 20 times faster."""
+    pairs = np.ascontiguousarray(pairs, dtype=np.float64).reshape(-1, 4)
+    # Policy.reach's step count for the trial's time limit at this dt.
+    max_steps = max(1, int(round(policy.config.task.max_time / dt)))
+    values = np.empty((len(pairs), len(metrics.METRIC_NAMES)))
+    outcomes = np.empty(len(pairs), np.int64)
+    settings = metrics.kernel_settings(dt)
+    with _Progress(len(pairs), progress) as bar:
+        for lo in range(0, len(pairs), CHUNK):
+            hi = min(lo + CHUNK, len(pairs))
+            metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out,
+                                        policy.task_params, policy.arm_params, *settings,
+                                        values[lo:hi], outcomes[lo:hi])
+            bar.update(hi)
+    rows = _rows_from_arrays(pairs, outcomes, values)
+    return summarize(rows, dt), rows
+
+
+def _rows_from_arrays(pairs, outcomes, values) -> list:
+    """``_row`` for every reach of ``reach_pairs``' arrays, the flags computed on whole columns."""
+    flags = metrics.classify(dict(zip(metrics.METRIC_NAMES, values.T)))
+    names = metrics.METRIC_NAMES
+    rows = []
+    for i, (pair, code, numbers, straight, bell) in enumerate(zip(
+            pairs.tolist(), outcomes.tolist(), values.tolist(), flags["straight"].tolist(),
+            flags["bell_shaped"].tolist())):
+        row = dict(index=i, hand_x=pair[0], hand_y=pair[1], target_x=pair[2], target_y=pair[3],
+                   outcome=OUTCOME_NAMES[code])
+        row.update(zip(names, numbers))
+        row["n_peaks"] = int(row["n_peaks"])
+        row["straight"], row["bell_shaped"] = int(straight), int(bell)
+        rows.append(row)
+    return rows
+
+
+class _Progress:
+    """tqdm on stderr when it is a terminal; otherwise one line per tenth; nothing when off."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled = total, enabled and total > 0
+        self.bar = None
+        self.printed_tenth = 0
+
+    def __enter__(self):
+        if self.enabled and sys.stderr.isatty():
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.total, unit="reach", unit_scale=True, file=sys.stderr,
+                            dynamic_ncols=True, desc="evaluate")
+        return self
+
+    def update(self, done: int):
+        if self.bar is not None:
+            self.bar.update(done - self.bar.n)
+        elif self.enabled:
+            tenth = (10 * done) // self.total
+            if tenth > self.printed_tenth:
+                self.printed_tenth = tenth
+                print(f"evaluate: {done:,}/{self.total:,} reaches", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.close()
+        return False
 
 
 def _stats(values):
@@ -108,23 +222,24 @@ def _stats(values):
 
 def summarize(rows: list, dt: float) -> dict:
     """Rates over all reaches; movement metrics over the successful ones: for each
-    of ``metrics.METRIC_NAMES`` its mean, median and 90th percentile."""
+    of ``metrics.METRIC_NAMES`` its mean, median and 90th percentile of the finite values
+    (a key of its own, e.g. summary["sparc"]["median"])."""
     n = len(rows)
     outcomes = [r["outcome"] for r in rows]
     reached = [r for r in rows if r["outcome"] == "reached"]
+    column = {name: np.fromiter((r[name] for r in reached), float, len(reached))
+              for name in metrics.METRIC_NAMES}
     return dict(
         n=n, dt=dt,
         success_rate=outcomes.count("reached") / n,
         penalty_rate=outcomes.count("penalty") / n,
         timeout_rate=outcomes.count("timeout") / n,
-        mean_time_s=float(np.mean([r["time_s"] for r in reached])) if reached else None,
-        path_length_ratio=_stats([r["path_length_ratio"] for r in reached]),
-        single_peak_fraction=(sum(r["n_peaks"] == 1 for r in reached) / len(reached)) if reached else None,
-        peak_speed_mean=float(np.mean([r["peak_speed"] for r in reached])) if reached else None,
+        mean_time_s=float(np.mean(column["time_s"])) if reached else None,
+        single_peak_fraction=float(np.mean(column["n_peaks"] == 1)) if reached else None,
+        peak_speed_mean=float(np.mean(column["peak_speed"])) if reached else None,
         straight_fraction=_fraction(reached, "straight"),
         bell_shaped_fraction=_fraction(reached, "bell_shaped"),
-        **{name: _stats([r[name] for r in reached]) for name in metrics.METRIC_NAMES
-           if name != "path_length_ratio"},
+        **{name: _stats(values) for name, values in column.items()},
     )
 
 
@@ -132,15 +247,19 @@ def _fraction(rows, key):
     return sum(r[key] for r in rows) / len(rows) if rows else None
 
 
-def write_rows_csv(path, rows: list):
+def rows_csv_text(rows: list) -> str:
+    """The per-reach CSV: a header of the row keys, then one line per reach (floats in full precision)."""
     if not rows:
-        atomic_write_text(path, "")
-        return
+        return ""
     columns = list(rows[0])
     lines = [",".join(columns)]
     for r in rows:
         lines.append(",".join(_csv_cell(r[c]) for c in columns))
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_rows_csv(path, rows: list):
+    atomic_write_text(path, rows_csv_text(rows))
 
 
 def _csv_cell(value):
@@ -149,9 +268,82 @@ def _csv_cell(value):
     return str(value)
 
 
-def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None):
+# The first columns of every per-reach CSV, and the keys of every summary JSON, that
+# evaluate has written (this version and the earlier ones): how an existing file is
+# told apart from one that evaluate may not replace.
+_ROWS_HEADER_START = "index,hand_x,hand_y,target_x,target_y,outcome,"
+_SUMMARY_KEYS = ("n", "dt", "success_rate", "penalty_rate", "timeout_rate", "pairs")
+
+
+def _is_evaluation_output(path: Path) -> bool:
+    """True if ``path`` holds a summary JSON or per-reach CSV that evaluate wrote."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            if path.suffix == ".csv":
+                return f.readline().startswith(_ROWS_HEADER_START)
+            data = json.load(f)
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(data, dict) and all(k in data for k in _SUMMARY_KEYS)
+
+
+def output_paths(run_dir, json_out=None) -> tuple[Path, Path]:
+    """The summary JSON (default RUN/evaluation.json) and the per-reach CSV beside it
+    (same name, .csv), checked before any reach is made.
+
+    Refused, in one line: a JSON path that does not end in .json, a folder, a missing or
+    read-only folder, a run's own file names (``runs.RUN_FILES``), and any existing file
+    that evaluate did not write (so a run's config, checkpoint, learning curve or a user's
+    file is never replaced).
+    """
+    from .runs import RUN_FILES
+    json_path = Path(json_out) if json_out else Path(run_dir) / "evaluation.json"
+    if json_path.is_dir():
+        raise HandreachError(f"--json {json_path}: is a folder; give a file path ending in .json")
+    if json_path.suffix != ".json":
+        raise HandreachError(f"--json {json_path}: must end in .json (the per-reach CSV goes beside it)")
+    csv_path = json_path.with_suffix(".csv")
+    folder = json_path.parent
+    if not folder.is_dir():
+        raise HandreachError(f"--json {json_path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise HandreachError(f"--json {json_path}: folder {folder} is not writable")
+    for path in (json_path, csv_path):
+        if path.name in RUN_FILES:
+            raise HandreachError(f"--json {json_path}: would write {path}, a run's own file name "
+                                 f"({', '.join(RUN_FILES)})")
+        if path.is_dir():
+            raise HandreachError(f"--json {json_path}: would write {path}, which is a folder")
+        if (path.exists() or path.is_symlink()) and not _is_evaluation_output(path):
+            raise HandreachError(f"--json {json_path}: would replace {path}, which evaluate did not write; "
+                                 f"choose another name")
+    return json_path, csv_path
+
+
+def write_outputs(json_path: Path, csv_path: Path, summary: dict, rows: list):
+    """Write the CSV, then the JSON, each atomically; if the JSON fails the new CSV is removed,
+    so that no half of an evaluation is left. A failed write (read-only folder, full disk)
+    is a one-line HandreachError naming the file."""
+    try:
+        atomic_write_text(csv_path, rows_csv_text(rows))
+    except OSError as exc:
+        raise write_error(csv_path, exc) from None
+    try:
+        atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+    except (OSError, HandreachError) as exc:
+        try:
+            csv_path.unlink()
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise write_error(json_path, exc) from None
+        raise
+
+
+def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False):
     """``handreach evaluate``: reach the pairs with the run's policy and write the summary
-    JSON (default RUN/evaluation.json) and the per-reach CSV beside it.
+    JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``);
+    ``progress``: a progress bar (or lines) on stderr.
 
     Returns (summary, rows, json path, csv path).
     """
@@ -163,16 +355,12 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None):
     if dt is not None and not (0.0001 <= dt <= 0.1):
         raise HandreachError(f"--dt {dt}: allowed 0.0001..0.1 s")
     dt = config.task.eval_dt if dt is None else dt
+    json_path, csv_path = output_paths(run_dir, json_out)
     if pairs_path:
         pairs = read_pairs(pairs_path, config)
     else:
         pairs = random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
-    json_path = Path(json_out) if json_out else Path(run_dir) / "evaluation.json"
-    if not json_path.parent.is_dir():
-        raise HandreachError(f"--json {json_path}: folder {json_path.parent} does not exist")
-    csv_path = json_path.with_suffix(".csv")
-    summary, rows = evaluate_policy(policy.reach, pairs, dt)
+    summary, rows = evaluate_learned(policy, pairs, dt, progress)
     summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
-    write_rows_csv(csv_path, rows)
-    atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+    write_outputs(json_path, csv_path, summary, rows)
     return summary, rows, json_path, csv_path

@@ -1,16 +1,41 @@
-"""Atomic file writes: a reader sees the old file or the whole new one, never a part."""
+"""Atomic file writes and the run folder's lock.
+
+A reader sees the old file or the whole new one, never a part. Temporary files
+are named ``.<name>.<random>.tmp`` beside their target, so that one left by a
+killed process can be recognised and removed (``remove_stale_temporaries``).
+Every OSError becomes a one-line ``HandreachError`` naming the path.
+"""
+from __future__ import annotations
+
+import fcntl
 import io as _io
 import os
+import socket
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
+from .errors import HandreachError
+
+TMP_SUFFIX = ".tmp"
+
+
+class FolderBusy(HandreachError):
+    """Another live process holds the folder's lock."""
+
+
+def write_error(path, exc: OSError, action: str = "write") -> HandreachError:
+    """A one-line error for a failed write: the path and the system's reason (disk full, read-only...)."""
+    return HandreachError(f"{path}: cannot {action} ({exc.strerror or exc})")
+
 
 def atomic_write_bytes(path, data: bytes):
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
         # mkstemp makes the file private (0600); give it the permissions of an ordinary new file.
         umask = os.umask(0)
         os.umask(umask)
@@ -20,10 +45,12 @@ def atomic_write_bytes(path, data: bytes):
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+        tmp = None
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        raise
 
 
 def atomic_write_text(path, text: str):
@@ -35,3 +62,80 @@ def atomic_savez(path, **arrays):
     buffer = _io.BytesIO()
     np.savez(buffer, **arrays)
     atomic_write_bytes(path, buffer.getvalue())
+
+
+def remove_stale_temporaries(folder):
+    """Remove the temporary files of atomic writes that a killed process left in ``folder``."""
+    for path in Path(folder).glob(f".*{TMP_SUFFIX}"):
+        try:
+            path.unlink()
+        except OSError:
+            pass
+
+
+class FolderLock:
+    """An exclusive ``flock`` on ``FOLDER/.lock``, held while one process writes the folder.
+
+    The operating system releases it when its process dies, however it dies, so a
+    lock left by a killed process never blocks. The file keeps the holder's
+    description so that a refused writer can name it, and is deleted on release
+    (one left by a killed process is harmless). (On NFS, Linux maps flock to
+    POSIX locks, which work across machines with a lock daemon.)
+    """
+
+    NAME = ".lock"
+
+    def __init__(self, folder, purpose: str):
+        self.path = Path(folder) / self.NAME
+        self.purpose = purpose
+        self._fd = None
+
+    def acquire(self):
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise write_error(self.path, exc, "create the lock file") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 500, 0).decode("utf-8", "replace").strip() or "another process"
+                os.close(fd)
+                raise FolderBusy(f"{self.path.parent} is in use by {holder}; "
+                                     f"wait for it to finish or stop it") from None
+            # The holder may have unlinked, on release, the file we
+            # opened: then our lock guards nothing, and we lock the new file instead.
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        description = (f"{self.purpose} (pid {os.getpid()} on {socket.gethostname()}, "
+                       f"since {time.strftime('%Y-%m-%d %H:%M:%S')})")
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, description.encode("utf-8"), 0)
+        except OSError:
+            pass  # the lock is held all the same; only the description is missing
+        self._fd = fd
+        return self
+
+    def release(self):
+        """Delete the lock file and release the lock (a waiting opener of the deleted
+        file notices and retries on a new one: see ``acquire``)."""
+        if self._fd is not None:
+            try:
+                self.path.unlink()
+            except OSError:
+                pass
+            os.close(self._fd)  # closing the descriptor releases the flock
+            self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+        return False

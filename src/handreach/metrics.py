@@ -2,51 +2,62 @@
 
 Every function takes plain arrays (times [s], hand positions [m], tangential
 speeds [m/s]) so that it measures a learned reach, a human-model trajectory or a
-synthetic curve alike. ``movement_metrics`` returns all of them at once.
-Definitions, formulas and thresholds: docs/metrics.md.
+synthetic curve alike. ``movement_metrics`` returns all of them at once. The
+computations are compiled (``handreach.metrics_kernels``); the thresholds and the
+parameters live here. Definitions, formulas, sources and thresholds: docs/metrics.md.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
-from scipy.signal import find_peaks
+
+from . import metrics_kernels as kernels
 
 SMOOTHING_WINDOW_S = 0.05    # moving-average window applied to the speed before counting peaks
 PEAK_PROMINENCE = 0.10       # a peak must stand this fraction of the curve's maximum above its surroundings
 
 BELL_FIT_RANGE = (0.5, 1.5)  # the fitted bell lasts between these multiples of the movement time
 BELL_FIT_GRID = 41           # bell durations first tried, log-spaced over BELL_FIT_RANGE (steps of 2.8 %)
+BELL_FIT_XATOL = 1e-7        # tolerance of the bounded search on the duration ratio
+# The grid, with 1.0 in it so that an uncut bell fits exactly.
+BELL_GRID = np.union1d(np.geomspace(*BELL_FIT_RANGE, BELL_FIT_GRID), [1.0])
+
+# SPARC, the reference parameters of Balasubramanian et al. (2015).
+SPARC_PADLEVEL = 4           # zero padding to 2^(ceil(log2 n) + 4) points
+SPARC_FC = 10.0              # Hz, the highest frequency considered
+SPARC_AMPLITUDE_THRESHOLD = 0.05   # the spectrum is cut where it falls below 5 % of its maximum
 
 # Classification thresholds: a reach is "straight" when both straightness numbers
-# are at or below theirs, "bell-shaped" when it has one speed peak and the
-# minimum-jerk bell fits its speed curve this well.
+# are at or below theirs; "bell-shaped" when it has one speed peak, the minimum-jerk
+# bell fits its speed curve this well, and it speeds up smoothly: its acceleration
+# peaks well after the start and well before the peak speed, as a bell's does whether
+# the trial cut it off or not, and a bang-bang (triangular) or half-sine profile's,
+# at full acceleration from the start, does not (docs/metrics.md derives the band).
 STRAIGHT_MAX_RATIO = 1.05       # path length / chord
 STRAIGHT_MAX_DEVIATION = 0.10   # max perpendicular deviation / chord
 BELL_MAX_RMSE = 0.15            # residual of the fitted bell over the peak speed
+BELL_ONSET_RANGE = (0.25, 0.75)  # time to peak acceleration / time to peak speed (bell 0.423, bang-bang 0)
 
-METRIC_NAMES = ("time_s", "path_length_ratio", "deviation_ratio", "n_peaks", "peak_speed",
-                "time_to_peak_ratio", "bell_rmse")
+METRIC_NAMES = kernels.MovementMetrics._fields   # every continuous metric, the per-reach CSV's order
+
+
+def _floats(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def smoothing_width(dt: float) -> int:
+    """Samples in the SMOOTHING_WINDOW_S moving average at step ``dt``: round(0.05 / dt), made odd."""
+    width = max(1, int(round(SMOOTHING_WINDOW_S / dt)))
+    return width + 1 if width % 2 == 0 else width
 
 
 def path_length_ratio(hand: np.ndarray) -> float:
     """Length of the hand path over the straight distance from its start to its end (>= 1)."""
-    steps = np.diff(hand, axis=0)
-    length = float(np.sum(np.hypot(steps[:, 0], steps[:, 1])))
-    chord = float(np.hypot(*(hand[-1] - hand[0])))
-    return length / chord if chord > 0 else float("nan")
+    return float(kernels.path_length_ratio(_floats(hand)))
 
 
 def smooth_speed(speed: np.ndarray, dt: float) -> np.ndarray:
     """Centred moving average over SMOOTHING_WINDOW_S (odd number of samples, edges shrink)."""
-    width = max(1, int(round(SMOOTHING_WINDOW_S / dt)))
-    if width % 2 == 0:
-        width += 1
-    if width == 1 or speed.size < width:
-        return speed.astype(float).copy()
-    kernel = np.ones(width)
-    summed = np.convolve(speed, kernel, mode="same")
-    counts = np.convolve(np.ones_like(speed, dtype=float), kernel, mode="same")
-    return summed / counts
+    return kernels.smooth(_floats(speed), smoothing_width(dt))
 
 
 def speed_peaks(speed: np.ndarray, dt: float) -> np.ndarray:
@@ -54,33 +65,21 @@ def speed_peaks(speed: np.ndarray, dt: float) -> np.ndarray:
 
     The curve is padded with a zero at both ends (the hand starts at rest and a
     curve that is still rising at the end has its maximum there); a peak must
-    have a prominence of at least PEAK_PROMINENCE times the curve's maximum.
+    have a prominence of at least PEAK_PROMINENCE times the curve's maximum
+    (the rule of scipy.signal.find_peaks).
     """
-    smooth = smooth_speed(np.asarray(speed, dtype=float), dt)
-    top = float(np.max(smooth)) if smooth.size else 0.0
-    if top <= 0.0:
-        return np.zeros(0, dtype=int)
-    padded = np.concatenate([[0.0], smooth, [0.0]])
-    peaks, _ = find_peaks(padded, prominence=PEAK_PROMINENCE * top)
-    return peaks - 1
+    return kernels.speed_peak_indices(_floats(speed), smoothing_width(dt), PEAK_PROMINENCE)
 
 
 def max_deviation(hand: np.ndarray) -> float:
     """Largest perpendicular distance [m] of the hand path from the straight line
     through its start and end."""
-    hand = np.asarray(hand, dtype=float)
-    chord = hand[-1] - hand[0]
-    length = float(np.hypot(*chord))
-    if length <= 0:
-        return float("nan")
-    rel = hand - hand[0]
-    cross = rel[:, 0] * chord[1] - rel[:, 1] * chord[0]   # |cross| / length = distance to the line
-    return float(np.max(np.abs(cross))) / length
+    return float(kernels.max_deviation(_floats(hand)))
 
 
 def max_deviation_ratio(hand: np.ndarray) -> float:
     """``max_deviation`` over the length of the chord (0 for a straight path)."""
-    hand = np.asarray(hand, dtype=float)
+    hand = _floats(hand)
     length = float(np.hypot(*(hand[-1] - hand[0])))
     return max_deviation(hand) / length if length > 0 else float("nan")
 
@@ -100,6 +99,28 @@ def time_to_peak_ratio(t: np.ndarray, speed: np.ndarray) -> float:
     return float((t[int(np.argmax(speed))] - t[0]) / duration) if duration > 0 else float("nan")
 
 
+def time_to_peak_accel_ratio(t: np.ndarray, speed: np.ndarray) -> float:
+    """Time of the largest d speed / dt over the movement time ((3 - sqrt 3) / 6 for the bell)."""
+    t = _floats(t)
+    duration = t[-1] - t[0]
+    return float(kernels.time_to_peak_accel(t, _floats(speed)) / duration) if duration > 0 else float("nan")
+
+
+def speed_density_moments(t: np.ndarray, speed: np.ndarray) -> tuple[float, float, float]:
+    """(peak / mean speed, skewness, kurtosis) of the speed curve as a density over time."""
+    return tuple(float(v) for v in kernels.speed_density_moments(_floats(t), _floats(speed)))
+
+
+def log_dimensionless_jerk(t: np.ndarray, speed: np.ndarray) -> float:
+    """LDLJ of the speed curve (-ln 204.8 = -5.32 for the minimum-jerk bell)."""
+    return float(kernels.log_dimensionless_jerk(_floats(t), _floats(speed)))
+
+
+def sparc(speed: np.ndarray, dt: float) -> float:
+    """Spectral arc length of a speed curve sampled every ``dt`` s, with the reference parameters."""
+    return float(kernels.sparc(_floats(speed), float(dt), SPARC_PADLEVEL, SPARC_FC, SPARC_AMPLITUDE_THRESHOLD))
+
+
 def bell_fit(t: np.ndarray, speed: np.ndarray) -> dict:
     """Best fit of a minimum-jerk bell a * bell(t / T_fit) to the speed curve, starting at t[0].
 
@@ -109,35 +130,11 @@ def bell_fit(t: np.ndarray, speed: np.ndarray) -> dict:
     rmse (root-mean-square residual over the curve's maximum), duration (T_fit, s),
     amplitude (m/s) and duration_ratio (T_fit over the movement time).
     """
-    t = np.asarray(t, dtype=float)
-    speed = np.asarray(speed, dtype=float)
-    duration = t[-1] - t[0] if t.size else 0.0
-    top = float(np.max(speed)) if speed.size else 0.0
-    if duration <= 0 or top <= 0:
-        return dict(rmse=float("nan"), duration=float("nan"), amplitude=float("nan"), duration_ratio=float("nan"))
-    rel = t - t[0]
-
-    def residual(ratios):
-        """Residual over the maximum and least-squares amplitude for each duration ratio."""
-        bells = minimum_jerk_bell(rel[None, :] / (np.atleast_1d(ratios)[:, None] * duration))
-        norms = np.einsum("ij,ij->i", bells, bells)
-        amplitudes = np.where(norms > 0, bells @ speed / np.where(norms > 0, norms, 1.0), 0.0)
-        errors = np.sqrt(np.mean((speed[None, :] - amplitudes[:, None] * bells) ** 2, axis=1)) / top
-        return errors, amplitudes
-
-    # A coarse grid (with 1.0 in it, so that an uncut bell fits exactly), then a
-    # bounded search between the best point's neighbours.
-    grid = np.union1d(np.geomspace(*BELL_FIT_RANGE, BELL_FIT_GRID), [1.0])
-    errors = residual(grid)[0]
-    i = int(np.argmin(errors))
-    best = float(grid[i])
-    low, high = grid[max(0, i - 1)], grid[min(grid.size - 1, i + 1)]
-    refined = minimize_scalar(lambda r: residual(r)[0][0], bounds=(low, high), method="bounded",
-                              options=dict(xatol=1e-7))
-    if refined.fun < errors[i]:
-        best = float(refined.x)
-    rmse, amplitude = (float(v[0]) for v in residual(best))
-    return dict(rmse=rmse, duration=float(best * duration), amplitude=amplitude, duration_ratio=best)
+    t = _floats(t)
+    rmse, ratio, amplitude = kernels.bell_fit(t, _floats(speed), BELL_GRID, BELL_FIT_XATOL)
+    duration = t[-1] - t[0] if t.size else float("nan")
+    return dict(rmse=float(rmse), duration=float(ratio * duration), amplitude=float(amplitude),
+                duration_ratio=float(ratio))
 
 
 def bell_rmse(t: np.ndarray, speed: np.ndarray) -> float:
@@ -145,22 +142,39 @@ def bell_rmse(t: np.ndarray, speed: np.ndarray) -> float:
     return bell_fit(t, speed)["rmse"]
 
 
-def movement_metrics(t: np.ndarray, hand: np.ndarray, speed: np.ndarray) -> dict:
-    """Every metric of one movement sampled at uniform times ``t`` [s]: hand (n, 2) [m],
-    tangential speed (n,) [m/s]. Keys: METRIC_NAMES, plus 'straight' and 'bell_shaped'."""
-    t = np.asarray(t, dtype=float)
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    peaks = speed_peaks(speed, dt) if dt > 0 else np.zeros(0, dtype=int)
-    out = dict(
-        time_s=float(t[-1] - t[0]),
-        path_length_ratio=path_length_ratio(np.asarray(hand, dtype=float)),
-        deviation_ratio=max_deviation_ratio(hand),
-        n_peaks=int(peaks.size),
-        peak_speed=float(np.max(speed)),
-        time_to_peak_ratio=time_to_peak_ratio(t, speed),
-        bell_rmse=bell_rmse(t, speed),
-    )
-    out["straight"] = bool(out["path_length_ratio"] <= STRAIGHT_MAX_RATIO
-                           and out["deviation_ratio"] <= STRAIGHT_MAX_DEVIATION)
-    out["bell_shaped"] = bool(out["n_peaks"] == 1 and out["bell_rmse"] <= BELL_MAX_RMSE)
+def kernel_settings(dt: float) -> tuple:
+    """The parameters ``metrics_kernels.movement_kernel`` takes after the target, for step ``dt``."""
+    width = smoothing_width(dt) if dt > 0 else 1
+    return (width, PEAK_PROMINENCE, BELL_GRID, BELL_FIT_XATOL, SPARC_PADLEVEL, SPARC_FC, SPARC_AMPLITUDE_THRESHOLD)
+
+
+def classify(m: dict) -> dict:
+    """The 'straight' and 'bell_shaped' flags of METRIC_NAMES -> value (floats or arrays of
+    them, elementwise); NaN is neither."""
+    onset = np.asarray(m["accel_to_speed_peak_time_ratio"])
+    straight = ((np.asarray(m["path_length_ratio"]) <= STRAIGHT_MAX_RATIO)
+                & (np.asarray(m["deviation_ratio"]) <= STRAIGHT_MAX_DEVIATION))
+    bell_shaped = ((np.asarray(m["n_peaks"]) == 1) & (np.asarray(m["bell_rmse"]) <= BELL_MAX_RMSE)
+                   & (BELL_ONSET_RANGE[0] <= onset) & (onset <= BELL_ONSET_RANGE[1]))
+    return dict(straight=straight, bell_shaped=bell_shaped)
+
+
+def metrics_dict(values) -> dict:
+    """METRIC_NAMES -> value for one row of ``movement_kernel``'s numbers (n_peaks an int),
+    with the two flags."""
+    out = {name: float(v) for name, v in zip(METRIC_NAMES, values)}
+    out["n_peaks"] = int(out["n_peaks"])
+    out.update((key, bool(flag)) for key, flag in classify(out).items())
     return out
+
+
+def movement_metrics(t: np.ndarray, hand: np.ndarray, speed: np.ndarray, target=None) -> dict:
+    """Every metric of one movement sampled at uniform times ``t`` [s]: hand (n, 2) [m],
+    tangential speed (n,) [m/s], and the target (x, y) [m] if there is one (without it,
+    initial_direction_error_deg and endpoint_error_m are NaN).
+    Keys: METRIC_NAMES, plus 'straight' and 'bell_shaped'."""
+    t = _floats(t)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    tx, ty = (float("nan"), float("nan")) if target is None else (float(target[0]), float(target[1]))
+    values = kernels.movement_kernel(t, _floats(hand), _floats(speed), tx, ty, *kernel_settings(dt))
+    return metrics_dict(values)

@@ -6,7 +6,7 @@ This is the one place where the core is re-implemented on purpose, written a
 different way so that the two can only agree if both are right:
 
 - observe: the 25 visual cells as outer products of per-axis overlaps, the
-  four localised variables from an array of field centres (SPEC.md §task);
+  four localised variables from an array of field centres;
 - network: dense matrix products over all 65 inputs plus a bias input
   (the core loops over the non-zero inputs only);
 - arm: the equations of motion written directly in (theta1, theta2) as
@@ -15,20 +15,20 @@ different way so that the two can only agree if both are right:
   and inverts the 2x2 matrix by hand).
 
 Units: m, s, rad, N m. State (theta1, theta2, dtheta1, dtheta2); theta2 is the
-elbow's clockwise flexion from link 1, tau2 acts in +theta2 (SPEC.md).
+elbow's clockwise flexion from link 1, tau2 acts in +theta2 (docs/readings.md).
 
 Speed is not a goal here; clarity is.
 """
 import numpy as np
 
-from .core import arm as arm_core
 from .core import sensor as sensor_core
 from .core import task as task_core
-from .core.learner import GAIN, N_MAX
+from .core.learner import GAIN, N_MAX, PRINTED
 
-N_CELLS = 5
-CELL = 0.06     # m, side of a visual cell
-OBJECT = 0.06   # m, side of the hand and target squares
+# The sensor's sizes are facts of the task, shared with the core; its formulas are written anew here.
+N_CELLS = sensor_core.N_CELLS
+CELL = sensor_core.CELL_SIZE       # m, side of a visual cell
+OBJECT = sensor_core.OBJECT_SIZE   # m, side of the hand and target squares
 
 
 class Memory:
@@ -57,14 +57,14 @@ def sigmoid(u):
 def hand_position(q, p):
     """Hand (x, y) [m] from the joint angles."""
     th1, th2 = q[0], q[1]
-    return (p[arm_core.BASE_X] + p[arm_core.L1] * np.cos(th1) + p[arm_core.L2] * np.cos(th1 - th2),
-            p[arm_core.BASE_Y] + p[arm_core.L1] * np.sin(th1) + p[arm_core.L2] * np.sin(th1 - th2))
+    return (p.base_x + p.l1 * np.cos(th1) + p.l2 * np.cos(th1 - th2),
+            p.base_y + p.l1 * np.sin(th1) + p.l2 * np.sin(th1 - th2))
 
 
 def hand_velocity(state, p):
     """Hand velocity (vx, vy) [m/s] = J(q) qdot."""
     th1, th2 = state[0], state[1]
-    l1, l2 = p[arm_core.L1], p[arm_core.L2]
+    l1, l2 = p.l1, p.l2
     jac = np.array([[-l1 * np.sin(th1) - l2 * np.sin(th1 - th2), l2 * np.sin(th1 - th2)],
                     [l1 * np.cos(th1) + l2 * np.cos(th1 - th2), -l2 * np.cos(th1 - th2)]])
     return jac @ state[2:4]
@@ -138,13 +138,13 @@ def mass_matrix_and_bias(state, p):
            k sin th2 dth1^2 + B2 dth2]
     """
     th2, w1, w2 = state[1], state[2], state[3]
-    k = p[arm_core.M2] * p[arm_core.L1] * p[arm_core.S2]
-    i1, i2 = p[arm_core.I1], p[arm_core.I2]
+    k = p.m2 * p.l1 * p.s2
+    i1, i2 = p.i1, p.i2
     c, s = np.cos(th2), np.sin(th2)
-    m = np.array([[i1 + i2 + p[arm_core.M2] * p[arm_core.L1] ** 2 + 2.0 * k * c, -(i2 + k * c)],
+    m = np.array([[i1 + i2 + p.m2 * p.l1 ** 2 + 2.0 * k * c, -(i2 + k * c)],
                   [-(i2 + k * c), i2]])
-    b = np.array([k * s * (w2 * w2 - 2.0 * w1 * w2) + p[arm_core.B1] * w1,
-                  k * s * w1 * w1 + p[arm_core.B2] * w2])
+    b = np.array([k * s * (w2 * w2 - 2.0 * w1 * w2) + p.b1 * w1,
+                  k * s * w1 * w1 + p.b2 * w2])
     return m, b
 
 
@@ -176,10 +176,10 @@ def outcome_of(state, target_x, target_y, hp, p):
 
 # ---- one learning step ---------------------------------------------------
 
-def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, memory):
+def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, memory):
     """One step of acting and learning, with the inputs and effects of
-    ``core.learner.learning_step`` (``memory`` is a ``Memory`` in place of the
-    core's buffers). ``state``, ``w_in``, ``w_out``, ``ls`` and ``memory`` are
+    ``core.learner.learning_step`` (``params`` a ``core.learner.Params``,
+    ``memory`` a ``Memory`` in place of the core's buffers). ``state``, ``w_in``, ``w_out``, ``ls`` and ``memory`` are
     updated in place. Returns (outcome, exploration amplitude).
 
     1. observe s(t), forward: V(t), m(t);
@@ -196,34 +196,35 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, mem
     5. at a reward (penalty) train this step toward V = V_max (V_min) and
        m + zeta rnd (final - V(t)) (minus dV_ideal for 'td'); the trial ends.
     """
-    x = observe(state, target_x, target_y, hp.localization, p)
+    tp, lp = params.task, params.learner
+    x = observe(state, target_x, target_y, tp.localization, p)
     hidden, out = forward(x, w_in, w_out)
-    dv_ideal = (hp.value_max - hp.value_min) / ls[N_MAX]
+    dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
 
     def actor_signal(dv):
-        return dv if hp.actor_rule == task_core.PRINTED else dv - dv_ideal
+        return dv if lp.actor_rule == PRINTED else dv - dv_ideal
 
     if memory.has_prev:
         dv = out[0] - memory.out[0]
-        critic = memory.out[0] - hp.eta * (dv_ideal - dv)
-        if hp.clip_value_signal:
-            critic = float(np.clip(critic, hp.value_min, hp.value_max))
-        target = np.concatenate([[critic], memory.out[1:] + hp.zeta * actor_signal(dv) * memory.rnd])
-        backprop(memory.x, memory.hidden, memory.out, target, hp.learning_rate, w_in, w_out)
-        ls[GAIN] += hp.gain_rate * (dv / dv_ideal - ls[GAIN])
+        critic = memory.out[0] - lp.eta * (dv_ideal - dv)
+        if lp.clip_value_signal:
+            critic = float(np.clip(critic, tp.value_min, tp.value_max))
+        target = np.concatenate([[critic], memory.out[1:] + lp.zeta * actor_signal(dv) * memory.rnd])
+        backprop(memory.x, memory.hidden, memory.out, target, lp.learning_rate, w_in, w_out)
+        ls[GAIN] += lp.gain_rate * (dv / dv_ideal - ls[GAIN])
 
-    amplitude = float(np.clip(hp.amplitude_max * (1.0 - ls[GAIN]), hp.amplitude_min, hp.amplitude_max))
+    amplitude = float(np.clip(lp.amplitude_max * (1.0 - ls[GAIN]), lp.amplitude_min, lp.amplitude_max))
     rnd = amplitude * (2.0 * np.array([u1, u2]) - 1.0) ** 3
-    tau = np.array([p[arm_core.TAU_MAX1], p[arm_core.TAU_MAX2]]) * 2.0 * np.clip(out[1:] + rnd, -0.5, 0.5)
-    new = rk4(state, tau, hp.dt, p)
-    new[2:4] = np.clip(new[2:4], -hp.velocity_limit, hp.velocity_limit)
+    tau = np.array([p.tau_max1, p.tau_max2]) * 2.0 * np.clip(out[1:] + rnd, -0.5, 0.5)
+    new = rk4(state, tau, tp.dt, p)
+    new[2:4] = np.clip(new[2:4], -tp.velocity_limit, tp.velocity_limit)
     state[:] = new
-    outcome = outcome_of(state, target_x, target_y, hp, p)
+    outcome = outcome_of(state, target_x, target_y, tp, p)
 
     if outcome != task_core.CONTINUE:
-        final = hp.value_max if outcome == task_core.REACHED else hp.value_min
-        target = np.concatenate([[final], out[1:] + hp.zeta * actor_signal(final - out[0]) * rnd])
-        backprop(x, hidden, out, target, hp.learning_rate, w_in, w_out)
+        final = tp.value_max if outcome == task_core.REACHED else tp.value_min
+        target = np.concatenate([[final], out[1:] + lp.zeta * actor_signal(final - out[0]) * rnd])
+        backprop(x, hidden, out, target, lp.learning_rate, w_in, w_out)
         memory.has_prev = False
     else:
         memory.has_prev = True

@@ -1,18 +1,25 @@
 """The run report (``handreach report``): RUN/report.md and a self-contained RUN/report.html.
 
-Contents: the training facts (train.json) and learning curve, every figure of
-the paper (``handreach.figures``, written to RUN/figures), the movement metrics
-(``handreach.metrics``, docs/metrics.md) for the 12 Fig. 3 pairs and over random
-pairs (``handreach.evaluation``, the same code as ``handreach evaluate``), the
-comparison with human reaching models when RUN/compare/compare.md exists, and
-the config. The markdown links the images relatively; the HTML embeds them.
+Contents, in order: a summary box (the paper's claims beside what this run
+shows, from RUN/evaluation.json when there is one, else from the report's own
+evaluation), a table of contents, the training facts (train.json) and learning
+curve, the movement metrics (``handreach.metrics``, docs/metrics.md) for the 12
+Fig. 3 pairs and over random pairs (``handreach.evaluation``, the same code as
+``handreach evaluate``), every figure of the paper (``handreach.figures``, drawn
+into RUN/figures) with one caption each, the comparison with human reaching
+models (the data of ``handreach compare``: RUN/compare/compare.json, or what the
+caller passes) and the config. The markdown links the images relatively; the
+HTML embeds them.
 
 Both files are built from one list of blocks, so they always say the same thing:
-  ("h1" | "h2" | "h3", text)   heading
-  ("p", text)                  paragraph (inline `code`, **bold**, [link](url))
-  ("table", header, rows)      table of strings
-  ("img", path, caption)       image, path relative to RUN
-  ("code", text)               preformatted text
+  ("h1" | "h2" | "h3", text)        heading (its anchor: ``anchor(text)``)
+  ("p", text)                       paragraph (inline `code`, **bold**, [link](url))
+  ("table", header, rows)           table of strings
+  ("img", path, caption, anchor, title)  image (path relative to RUN) with its one visible
+                                    caption; ``title`` names it in the table of contents
+  ("code", text)                    preformatted text
+  ("toc", [(level, text, anchor)])  table of contents
+  ("box", blocks)                   the blocks inside a framed box
 """
 from __future__ import annotations
 
@@ -23,17 +30,19 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
+
 from . import metrics
 from .errors import HandreachError
-from .evaluation import evaluate_policy, random_pairs
+from .evaluation import evaluate_learned, evaluate_policy, random_pairs
 from .files import atomic_write_text
 from .pairs import fig3_pairs
 from .runs import CONFIG_FILE, TRAIN_FILE
 
 REPORT_MD = "report.md"
 REPORT_HTML = "report.html"
-COMPARE_MD = Path("compare") / "compare.md"
-COMPARE_FIGURE = Path("compare") / "summary.png"
+EVALUATION_JSON = "evaluation.json"   # what ``handreach evaluate`` writes by default
+COMPARE_FIGURE_CAPTION = "Learned reaches beside the models of human reaching (handreach compare)"
 
 # (row key, column title, digits)
 METRIC_COLUMNS = (("time_s", "time [s]", 2), ("path_length_ratio", "path ratio", 3),
@@ -41,68 +50,170 @@ METRIC_COLUMNS = (("time_s", "time [s]", 2), ("path_length_ratio", "path ratio",
                   ("peak_speed", "peak speed [m/s]", 3), ("time_to_peak_ratio", "time to peak / time", 2),
                   ("bell_rmse", "bell RMSE", 3))
 
+# The standard metrics of a speed curve's shape the summary box shows for "bell-shaped"
+# (docs/metrics.md), each beside its value for a minimum-jerk bell.
+BELL_METRICS = (("time_to_peak_ratio", "time to peak / time", 2), ("peak_to_mean_speed_ratio", "peak / mean speed", 2),
+                ("sparc", "SPARC", 2), ("ldlj", "LDLJ", 1))
 
-def write_report(run_dir, n: int | None = None, progress=None,
-                 random_evaluation=None) -> tuple[Path, Path]:
+
+def write_report(run_dir, n: int | None = None, progress=None, random_evaluation=None,
+                 comparison=None) -> tuple[Path, Path]:
     """Evaluate, draw and write RUN/report.md and RUN/report.html; returns their paths.
 
     ``n``: random evaluation pairs (default: evaluation.n of the run's config, seed evaluation.seed).
     ``progress``: optional callable taking a one-line message.
     ``random_evaluation``: (summary, rows) of ``evaluate_run`` on those default pairs,
     when the caller has just made it (``reproduce``), so they are not reached twice.
+    ``comparison``: {"summary", "rows"} of ``human.compare.compare_run``; default: read
+    from RUN/compare/compare.json if it is there.
     """
-    from .figures import FIGURE_DIR, FIGURES, check_writable, make_figures
+    from .figures import FIGURE_DIR, FIGURES, check_writable, load_reacher, make_figures
+    from .human.compare import COMPARE_DIR, load_comparison
     from .policy import Policy
 
     say = progress or (lambda message: None)
     run_dir = Path(run_dir)
-    policy = Policy.load(run_dir)
+    policy = load_reacher(run_dir)
     check_writable(run_dir)
     config = policy.config
     n = config.evaluation.n if n is None else int(n)
     if n < 1:
         raise HandreachError(f"--n {n}: must be at least 1")
     dt = config.task.eval_dt
+    # Read the optional inputs before anything is written: a corrupt one stops here.
+    saved_summary = read_evaluation_summary(run_dir)
+    if comparison is None:
+        comparison = load_comparison(run_dir / COMPARE_DIR)
 
+    evaluate = ((lambda pairs: evaluate_learned(policy, pairs, dt)) if isinstance(policy, Policy)
+                else (lambda pairs: evaluate_policy(policy.reach, pairs, dt)))
     if random_evaluation is not None and random_evaluation[0]["n"] == n and random_evaluation[0]["dt"] == dt:
         random_summary, random_rows = random_evaluation
         say("evaluating the 12 Fig. 3 pairs")
     else:
         say(f"evaluating {n} random pairs and the 12 Fig. 3 pairs")
-        random_summary, random_rows = evaluate_policy(policy.reach, random_pairs(config, n, config.evaluation.seed),
-                                                      dt)
-    _, fig3_rows = evaluate_policy(policy.reach, fig3_pairs(), dt)
+        random_summary, random_rows = evaluate(random_pairs(config, n, config.evaluation.seed))
+    _, fig3_rows = evaluate(fig3_pairs())
     say("drawing the figures")
     figures = make_figures(run_dir, run_dir / FIGURE_DIR, policy=policy, eval_rows=random_rows)
 
-    blocks = [("h1", f"handreach report: {run_dir.name}"),
-              ("p", f"Run folder `{run_dir}`. Reaches without exploration from rest at dt = {dt} s, "
-                    f"with the same compiled simulation as training. Metric definitions: `docs/metrics.md`.")]
-    blocks += _training_blocks(run_dir)
+    blocks = [("h2", "Training"), *_training_blocks(run_dir, figures.get("learning"), FIGURES["learning"][1])]
     blocks += [("h2", "Movement metrics"), ("h3", "The 12 combinations of Fig. 3")]
     blocks.append(("table", ["#", "start → target", "outcome"] + [c[1] for c in METRIC_COLUMNS]
                    + ["straight", "bell-shaped"], [_pair_row(r) for r in fig3_rows]))
     blocks += [("h3", f"{n} random pairs (seed {config.evaluation.seed})"),
                ("p", _rates_text(random_summary)),
                ("table", ["metric (reached pairs)", "mean", "median", "90th percentile"],
-                _summary_rows(random_summary))]
-    blocks.append(("p", f"Straight: path ratio ≤ {metrics.STRAIGHT_MAX_RATIO} and deviation / chord ≤ "
-                        f"{metrics.STRAIGHT_MAX_DEVIATION}. Bell-shaped: one speed peak and bell RMSE ≤ "
-                        f"{metrics.BELL_MAX_RMSE}."))
+                _summary_rows(random_summary)),
+               ("p", _rules_text())]
     blocks.append(("h2", "Figures"))
     for name, result in figures.items():
         if name == "learning":
             continue
-        blocks += [("h3", FIGURES[name][1]), *_figure_notes(name, result["data"]),
-                   ("img", result["paths"][0].relative_to(run_dir).as_posix(), FIGURES[name][1])]
-    blocks += _compare_blocks(run_dir)
+        if "skipped" in result:
+            blocks.append(("p", f"{FIGURES[name][1].split(':')[0]} is not drawn: {result['skipped']}."))
+            continue
+        caption = " ".join([FIGURES[name][1] + "."] + _figure_notes(name, result["data"]))
+        blocks.append(("img", result["paths"][0].relative_to(run_dir).as_posix(), caption, name, FIGURES[name][1]))
+    blocks += _compare_blocks(run_dir, comparison, COMPARE_DIR)
     blocks += [("h2", "Config"), ("p", f"`{CONFIG_FILE}` of the run:"),
                ("code", (run_dir / CONFIG_FILE).read_text(encoding="utf-8"))]
 
+    title = f"handreach report: {run_dir.name}"
+    head = [("h1", title),
+            ("p", f"Run folder `{run_dir}`. Reaches without exploration from rest at dt = {dt} s, "
+                  f"with the same compiled simulation as training. Metric definitions: `docs/metrics.md`."),
+            ("box", summary_blocks(*(saved_summary or (random_summary, f"this report's {n} random pairs"))))]
+    blocks = head + [("toc", table_of_contents(blocks))] + blocks
+
     md_path, html_path = run_dir / REPORT_MD, run_dir / REPORT_HTML
     atomic_write_text(md_path, to_markdown(blocks))
-    atomic_write_text(html_path, to_html(blocks, run_dir, title=f"handreach report: {run_dir.name}"))
+    atomic_write_text(html_path, to_html(blocks, run_dir, title=title))
     return md_path, html_path
+
+
+# ---- the summary box --------------------------------------------------------------------------
+
+def read_evaluation_summary(run_dir: Path):
+    """(summary, where from) of RUN/evaluation.json, None if there is none; a file that
+    is not a summary object is a one-line error naming it."""
+    path = Path(run_dir) / EVALUATION_JSON
+    if not path.is_file():
+        return None
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise HandreachError(f"{path}: not a readable evaluation summary ({exc}); "
+                             f"run 'handreach evaluate' again or remove it") from None
+    if not isinstance(summary, dict):
+        raise HandreachError(f"{path}: not an evaluation summary (a JSON object is expected); "
+                             f"run 'handreach evaluate' again or remove it")
+    n, pairs = summary.get("n"), summary.get("pairs")
+    return summary, f"`{EVALUATION_JSON}`" + (f" ({n} pairs" + (f", {pairs}" if pairs else "") + ")" if n else "")
+
+
+def _number(summary: dict, key: str, stat: str | None = None):
+    """summary[key] (or summary[key][stat]) if it is a finite number, else None."""
+    value = summary.get(key)
+    if stat is not None:
+        value = value.get(stat) if isinstance(value, dict) else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def minimum_jerk_reference() -> dict:
+    """The shape metrics of a minimum-jerk reach (0.2 m in 0.5 s at dt 0.01 s), as
+    ``metrics.movement_metrics`` measures them: the bell the summary box compares with."""
+    from .human.minimum_jerk import hand_trajectory
+    t = np.linspace(0.0, 0.5, 51)
+    hand, velocity, _ = hand_trajectory((0.0, 0.0), (0.2, 0.0), 0.5, t)
+    return metrics.movement_metrics(t, hand, np.hypot(velocity[:, 0], velocity[:, 1]))
+
+
+def summary_blocks(summary: dict, source: str) -> list:
+    """The summary box: the paper's claims beside this run's numbers. A row whose
+    numbers the summary lacks is left out."""
+    def pct(v):
+        return f"{100 * v:.1f} %"
+
+    rows = []
+    success = _number(summary, "success_rate")
+    if success is not None:
+        rest = [f"{label} {pct(v)}" for label, v in (("penalty", _number(summary, "penalty_rate")),
+                                                     ("time-out", _number(summary, "timeout_rate")))
+                if v is not None]
+        rows.append(["reaching", "after learning the hand reaches the target (Figs. 3, 7)",
+                     f"success {pct(success)}" + (f" ({', '.join(rest)})" if rest else "")])
+    straight = _number(summary, "straight_fraction")
+    if straight is not None:
+        ratio = _number(summary, "path_length_ratio", "median")
+        rows.append(["straight path", "the hand path is roughly straight (Fig. 3), not always (Fig. 8)",
+                     f"straight {pct(straight)} of reached pairs (path ratio ≤ {metrics.STRAIGHT_MAX_RATIO}, "
+                     f"deviation / chord ≤ {metrics.STRAIGHT_MAX_DEVIATION})"
+                     + ("" if ratio is None else f"; median path ratio {ratio:.3f}")])
+    single = _number(summary, "single_peak_fraction")
+    if single is not None:
+        rows.append(["one speed peak", "the speed curve has one peak in many cases, more in some (Fig. 8)",
+                     f"one peak in {pct(single)} of reached pairs"])
+    bell = _number(summary, "bell_shaped_fraction")
+    reference = minimum_jerk_reference()
+    shape = [f"{title} {value:.{digits}f} (minimum jerk {reference[key]:.{digits}f})"
+             for key, title, digits in BELL_METRICS
+             if (value := _number(summary, key, "median")) is not None]
+    if bell is not None or shape:
+        parts = ([] if bell is None else [f"bell-shaped {pct(bell)} of reached pairs"]) + \
+                ([f"medians: {', '.join(shape)}"] if shape else [])
+        rows.append(["bell-shaped speed", "the speed curve is roughly bell-shaped, some not exactly (Fig. 3)",
+                     "; ".join(parts)])
+    blocks = [("h2", "Summary")]
+    if rows:
+        blocks += [("table", ["", "the paper", "this run"], rows),
+                   ("p", f"This run: from {source}, reaches without exploration. Rules and metrics: "
+                         f"`docs/metrics.md`.")]
+    else:
+        blocks.append(("p", f"{source} holds none of the numbers the paper's claims are measured by."))
+    return blocks
 
 
 # ---- content ----------------------------------------------------------------------------------
@@ -129,6 +240,12 @@ def _rates_text(s: dict) -> str:
             f"peak {pct(s['single_peak_fraction'])}, bell-shaped {pct(s['bell_shaped_fraction'])}.")
 
 
+def _rules_text() -> str:
+    return (f"Straight: path ratio ≤ {metrics.STRAIGHT_MAX_RATIO} and deviation / chord ≤ "
+            f"{metrics.STRAIGHT_MAX_DEVIATION}. Bell-shaped: one speed peak, bell RMSE ≤ {metrics.BELL_MAX_RMSE} "
+            f"and a smooth onset (the whole rule: `docs/metrics.md`).")
+
+
 def _summary_rows(s: dict) -> list[list[str]]:
     rows = []
     for key, title, digits in METRIC_COLUMNS:
@@ -138,13 +255,13 @@ def _summary_rows(s: dict) -> list[list[str]]:
     return rows
 
 
-def _training_blocks(run_dir: Path) -> list:
-    blocks = [("h2", "Training")]
+def _training_blocks(run_dir: Path, learning, caption) -> list:
+    blocks = []
     try:
         info = json.loads((run_dir / TRAIN_FILE).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         info = None
-    if info:
+    if isinstance(info, dict):
         us = info.get("us_per_step")
         blocks.append(("p", f"{info.get('trials', 0):,} trials ({'finished' if info.get('finished') else 'not finished'}, "
                             f"budget {info.get('target_trials', 0):,}), {info.get('steps', 0):,} learning steps, "
@@ -154,96 +271,83 @@ def _training_blocks(run_dir: Path) -> list:
                               f"{info.get('machine', '?')}."))
     else:
         blocks.append(("p", f"No readable `{TRAIN_FILE}` in the run folder."))
-    blocks.append(("img", "figures/learning.png", "Learning curves"))
+    if learning is not None and "paths" in learning:
+        blocks.append(("img", learning["paths"][0].relative_to(run_dir).as_posix(),
+                       f"{caption}: success, steps per trial and the learning schedule against trials "
+                       f"(learning.csv).", "learning", caption))
     return blocks
 
 
-def _figure_notes(name: str, data: dict) -> list:
+def _figure_notes(name: str, data: dict) -> list[str]:
+    """What a figure's data adds to its caption (the reach drawn, what was found)."""
     if name == "fig7":
         r = data["reach"]
         status = "reached" if data["reached"] else f"NOT reached ({r.outcome}) by any of {data['tried']} candidates"
-        return [("p", f"Start ({r.start[0]:.2f}, {r.start[1]:.2f}), target ({r.target[0]:.2f}, {r.target[1]:.2f}): "
-                      f"{status}.")]
+        return [f"Start ({r.start[0]:.2f}, {r.start[1]:.2f}), target ({r.target[0]:.2f}, {r.target[1]:.2f}): "
+                f"{status}."]
     if name == "fig8":
         if not data["found"]:
-            return [("p", f"None found among {data['n_pairs']} pairs: no reached pair has two or more speed peaks.")]
+            return [f"None found among {data['n_pairs']} pairs: no reached pair has two or more speed peaks."]
         r, m = data["reach"], data["metrics"]
-        return [("p", f"Among {data['n_pairs']} random pairs, the reached pair with at least two speed peaks and the "
-                      f"largest path ratio: start ({r.start[0]:.2f}, {r.start[1]:.2f}), target "
-                      f"({r.target[0]:.2f}, {r.target[1]:.2f}), path ratio {m['path_length_ratio']:.3f}, "
-                      f"{m['n_peaks']} speed peaks.")]
+        return [f"Among {data['n_pairs']} random pairs, the reached pair with at least two speed peaks and the "
+                f"largest path ratio: start ({r.start[0]:.2f}, {r.start[1]:.2f}), target "
+                f"({r.target[0]:.2f}, {r.target[1]:.2f}), path ratio {m['path_length_ratio']:.3f}, "
+                f"{m['n_peaks']} speed peaks."]
+    if name == "fig6":
+        return [f"Arrow scale: the key's arrow is {data['arrow_key']:g} m/s²."]
     return []
 
 
-def _compare_blocks(run_dir: Path) -> list:
+def _compare_blocks(run_dir: Path, comparison, compare_dir) -> list:
+    from .human import compare
+
     blocks = [("h2", "Comparison with human reaching models")]
-    path = run_dir / COMPARE_MD
-    if not path.is_file():
-        blocks.append(("p", f"Not made yet: run `handreach compare {run_dir}` (writes `{COMPARE_MD.as_posix()}`), "
-                            f"then `handreach report {run_dir}` again."))
+    if comparison is None:
+        blocks.append(("p", f"Not made yet: run `handreach compare {run_dir}` (writes "
+                            f"`{compare_dir}/{compare.JSON_FILE}`), then `handreach report {run_dir}` again."))
         return blocks
-    blocks.append(("p", f"From `{COMPARE_MD.as_posix()}` (written by `handreach compare`):"))
-    blocks += parse_markdown(path.read_text(encoding="utf-8"))
-    if (run_dir / COMPARE_FIGURE).is_file():
-        blocks.append(("img", COMPARE_FIGURE.as_posix(), "Learned reaches and the models"))
+    summary, rows = comparison["summary"], comparison["rows"]
+    header, body, failures = compare.table(rows, summary)
+    if {"run", "dt", "end", "mtc_limits", "intervals"} <= set(summary):
+        blocks.append(("p", compare.describe(summary)))
+    blocks += [("table", header, body), ("p", compare.TABLE_NOTE)]
+    if failures:
+        blocks.append(("p", "Models without a result:"))
+        blocks += [("p", f"• {line}") for line in failures]
+    figure = Path(compare_dir) / compare.SUMMARY_FIGURE
+    if (run_dir / figure).is_file():
+        blocks.append(("img", figure.as_posix(), COMPARE_FIGURE_CAPTION + ".", "compare-summary",
+                       COMPARE_FIGURE_CAPTION))
     return blocks
+
+
+# ---- table of contents and anchors ------------------------------------------------------------
+
+def anchor(text: str) -> str:
+    """The anchor of a heading, as GitHub makes it: lower case, spaces to '-', punctuation dropped."""
+    return re.sub(r"[^\w\- ]", "", text.strip().lower()).replace(" ", "-")
+
+
+def table_of_contents(blocks: list) -> list:
+    """(level, text, anchor) of every h2 and every image in ``blocks``, images one level down."""
+    entries = []
+    for block in blocks:
+        if block[0] == "h2":
+            entries.append((1, block[1], anchor(block[1])))
+        elif block[0] == "img":
+            entries.append((2, block[4], block[3]))
+    return entries
 
 
 # ---- rendering --------------------------------------------------------------------------------
 
-def parse_markdown(text: str) -> list:
-    """Blocks of a simple markdown text: headings, pipe tables, fenced code, lists, paragraphs.
-
-    Headings are pushed one level down (the included text sits under an h2).
-    A list becomes one paragraph per item, prefixed with a bullet.
-    """
-    blocks, para = [], []
-    lines = text.splitlines()
-
-    def flush():
-        if para:
-            blocks.append(("p", " ".join(para)))
-            para.clear()
-
-    i = 0
-    while i < len(lines):
-        line = lines[i].rstrip()
-        if line.startswith("```"):
-            flush()
-            j = i + 1
-            while j < len(lines) and not lines[j].startswith("```"):
-                j += 1
-            blocks.append(("code", "\n".join(lines[i + 1:j]) + "\n"))
-            i = j + 1
-            continue
-        heading = re.match(r"(#{1,6})\s+(.*)", line)
-        if heading:
-            flush()
-            blocks.append((f"h{min(6, len(heading.group(1)) + 2)}", heading.group(2)))
-        elif line.startswith("|"):
-            flush()
-            table = []
-            while i < len(lines) and lines[i].startswith("|"):
-                cells = [c.strip() for c in lines[i].strip().strip("|").split("|")]
-                if not all(re.fullmatch(r":?-+:?", c) for c in cells):
-                    table.append(cells)
-                i += 1
-            blocks.append(("table", table[0], table[1:]))
-            continue
-        elif re.match(r"[-*]\s+", line):
-            flush()
-            blocks.append(("p", "• " + re.sub(r"^[-*]\s+", "", line)))
-        elif not line.strip():
-            flush()
-        else:
-            para.append(line.strip())
-        i += 1
-    flush()
-    return blocks
-
-
 def _md_cell(text: str) -> str:
     return text.replace("|", "\\|")
+
+
+def _alt(caption: str) -> str:
+    """The image's alt text: the caption's name ("Fig. 3"), so the caption's words appear once."""
+    return caption.split(":")[0].rstrip(".")
 
 
 def to_markdown(blocks: list) -> str:
@@ -260,9 +364,16 @@ def to_markdown(blocks: list) -> str:
                                   "|" + "---|" * len(header)]
                                  + ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in rows]))
         elif kind == "img":
-            out.append(f"![{block[2]}]({block[1]})")
+            _, path, caption, name, _ = block
+            out.append(f'<a id="{name}"></a>\n\n![{_alt(caption)}]({path})\n\n*{caption}*')
         elif kind == "code":
             out.append("```\n" + block[1].rstrip("\n") + "\n```")
+        elif kind == "toc":
+            out.append("**Contents**\n\n" + "\n".join(f"{'  ' * (level - 1)}- [{text}](#{name})"
+                                                     for level, text, name in block[1]))
+        elif kind == "box":
+            inner = to_markdown(block[1]).rstrip("\n")
+            out.append("\n".join(("> " + line).rstrip() for line in inner.splitlines()))
     return "\n\n".join(out) + "\n"
 
 
@@ -280,17 +391,25 @@ CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}
 th{background:#eee}td:first-child,th:first-child{text-align:left}img{max-width:100%;border:1px solid #ddd}
 pre{background:#f5f5f5;padding:0.8em;overflow-x:auto;font-size:0.85em}code{background:#f2f2f2;padding:0 3px}
-figure{margin:1em 0}figcaption{color:#555;font-size:0.9em}"""
+figure{margin:1.2em 0}figcaption{color:#444;font-size:0.92em;margin-top:0.3em}
+figure.animation img{width:100%;max-width:960px}
+.summary{border:2px solid #4a7ab0;background:#f4f8fc;padding:0.2em 1.2em 0.6em;margin:1.2em 0;border-radius:4px}
+.summary td{text-align:left;vertical-align:top}nav.toc ul{margin:0.2em 0}"""
 
 
 def to_html(blocks: list, base: Path, title: str) -> str:
     """One HTML file with every image embedded as base64 (no external reference)."""
     out = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
-           f"<style>{CSS}</style></head><body>"]
+           f"<style>{CSS}</style></head><body>", _html_blocks(blocks, base), "</body></html>\n"]
+    return "\n".join(out)
+
+
+def _html_blocks(blocks: list, base: Path) -> str:
+    out = []
     for block in blocks:
         kind = block[0]
         if kind.startswith("h"):
-            out.append(f"<{kind}>{_inline_html(block[1])}</{kind}>")
+            out.append(f'<{kind} id="{anchor(block[1])}">{_inline_html(block[1])}</{kind}>')
         elif kind == "p":
             out.append(f"<p>{_inline_html(block[1])}</p>")
         elif kind == "table":
@@ -300,15 +419,34 @@ def to_html(blocks: list, base: Path, title: str) -> str:
                        + "".join("<tr>" + "".join(f"<td>{_inline_html(c)}</td>" for c in row) + "</tr>"
                                  for row in rows) + "</tbody></table>")
         elif kind == "img":
-            path = base / block[1]
+            _, rel, caption, name, _ = block
+            path = base / rel
             if path.is_file():
                 data = base64.b64encode(path.read_bytes()).decode("ascii")
                 mime = _MIME.get(path.suffix.lower(), "application/octet-stream")
-                out.append(f'<figure><img alt="{html.escape(block[2])}" src="data:{mime};base64,{data}">'
-                           f"<figcaption>{_inline_html(block[2])}</figcaption></figure>")
+                css = ' class="animation"' if path.suffix.lower() == ".gif" else ""
+                out.append(f'<figure id="{name}"{css}><img alt="{html.escape(_alt(caption))}" '
+                           f'src="data:{mime};base64,{data}"><figcaption>{_inline_html(caption)}</figcaption></figure>')
             else:
-                out.append(f"<p><em>missing image {html.escape(block[1])}</em></p>")
+                out.append(f"<p><em>missing image {html.escape(rel)}</em></p>")
         elif kind == "code":
             out.append(f"<pre>{html.escape(block[1])}</pre>")
-    out.append("</body></html>\n")
+        elif kind == "toc":
+            out.append('<nav class="toc"><strong>Contents</strong>' + _toc_html(block[1]) + "</nav>")
+        elif kind == "box":
+            out.append(f'<section class="summary">{_html_blocks(block[1], base)}</section>')
     return "\n".join(out)
+
+
+def _toc_html(entries: list) -> str:
+    out, level = [], 0
+    for depth, text, name in entries:
+        while level < depth:
+            out.append("<ul>")
+            level += 1
+        while level > depth:
+            out.append("</ul>")
+            level -= 1
+        out.append(f'<li><a href="#{name}">{_inline_html(text)}</a></li>')
+    out.append("</ul>" * level)
+    return "".join(out)

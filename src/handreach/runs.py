@@ -3,10 +3,14 @@
 RUN/
   config.toml      the whole resolved config
   checkpoint.npz   weights, learner state, random state, partial block statistics (no pickle)
-  learning.csv     one row per block of trials
-  train.json       trials, steps, wall seconds, microseconds per learning step
+  learning.csv     one row per block of trials, never ahead of the checkpoint
+  train.json       trials, steps, wall seconds, microseconds per learning step, versions
+  .lock            held (flock) by the one process that writes the run
 
-Every file is written atomically (``handreach.files``).
+Every file but learning.csv is replaced atomically (``handreach.files``);
+learning.csv is appended block by block and cut back to the checkpoint when a
+write fails or a run resumes. A folder with config.toml but no checkpoint is a
+run at trial 0: its checkpoint is drawn again from the config's seed.
 """
 from __future__ import annotations
 
@@ -26,6 +30,8 @@ CONFIG_FILE = "config.toml"
 CHECKPOINT_FILE = "checkpoint.npz"
 LEARNING_FILE = "learning.csv"
 TRAIN_FILE = "train.json"
+LOCK_FILE = ".lock"
+RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, LEARNING_FILE, TRAIN_FILE, LOCK_FILE)  # a run's own files
 CHECKPOINT_FORMAT = 1
 
 

@@ -30,9 +30,10 @@ def localize(value, low, high, n=10, shape="triangle"):
 
 def network_inputs(state, target_xy, params=None, shape="triangle"):
     """The 65 network inputs for an arm state and a target (layout in ``handreach.core.sensor``)."""
-    from .core import arm as arm_core
-    p = arm_core.ARM_PARAMS if params is None else np.asarray(params, dtype=float)
+    from .arm import _params
+    p = _params(params)
     state = np.asarray(state, dtype=float)
+    from .core import arm as arm_core
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     out = np.empty(_core.N_INPUTS)
     _core.encode_inputs(state, hx, hy, float(target_xy[0]), float(target_xy[1]), _SHAPES[shape], out)

@@ -1,18 +1,32 @@
 """The training driver behind ``handreach train``: runs the compiled trial loop in
-chunks, logs a row of ``learning.csv`` per block of trials, checkpoints
-periodically and on Ctrl-C, and resumes bit for bit.
+chunks, logs a row of ``learning.csv`` per block of trials, checkpoints, and
+resumes bit for bit, whatever stopped the run before.
 
-Chunks end at every log and checkpoint boundary, and everything the core
-carries between trials (weights, learner state, random state, the statistics
-of the block in progress) is in the checkpoint, so where a run is split does
-not change a single number.
+Chunks end at every log, checkpoint and progress boundary, and everything the
+core carries between trials (weights, learner state, random state, the
+statistics of the block in progress) is in the checkpoint, so where a run is
+split does not change a single number.
+
+What a run folder guarantees (``handreach.runs`` lists its files):
+- one writer: ``train`` holds the folder's lock (``files.FolderLock``) from
+  before its first write to its end; a second writer is refused, naming it;
+- always resumable: the trial-0 checkpoint is written right after the config
+  and before the numba compile, so a run killed at any moment resumes (a folder
+  with a config and nothing else restarts from trial 0, which is the same);
+- learning.csv never runs ahead of the checkpoint: rows are appended just
+  before each checkpoint and cut back if that checkpoint cannot be written;
+- ``finished`` in train.json means the whole budget ran and its rows are
+  written; Ctrl-C and SIGTERM save a checkpoint and exit 130 / 143.
 """
 from __future__ import annotations
 
 import json
+import os
 import platform
 import signal
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -25,12 +39,31 @@ from .core import network as network_core
 from .core import rng as rng_core
 from .core import sensor as sensor_core
 from .errors import HandreachError
-from .files import atomic_write_text
-from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, TRAIN_FILE, Checkpoint,
+from .files import FolderLock, atomic_write_text, remove_stale_temporaries, write_error
+from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
                    load_checkpoint, load_config, save_checkpoint, save_config)
 
 LEARNING_COLUMNS = ("trial_end", "trials", "success", "penalty", "timeout", "mean_steps",
                     "mean_steps_success", "n_max", "amplitude", "start_radius")
+
+CHUNK_TRIALS = 1000         # longest call into the core: Ctrl-C is answered within one chunk
+CHECKPOINT_SECONDS = 15.0   # also checkpoint this often, so a kill loses at most this much work
+COMPILE_NOTICE_AFTER_S = 1.0
+
+
+class TrainingInterrupted(Exception):
+    """Ctrl-C or SIGTERM stopped training after a whole checkpoint was saved."""
+
+    def __init__(self, signum: int, trials: int, out):
+        self.signum, self.trials, self.out = signum, trials, Path(out)
+        super().__init__(f"interrupted by {signal.Signals(signum).name} at trial {trials:,}")
+
+    def __reduce__(self):   # crosses process boundaries (a pool worker's exception)
+        return (TrainingInterrupted, (self.signum, self.trials, str(self.out)))
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
 
 
 def fresh_checkpoint(config: Config) -> Checkpoint:
@@ -62,70 +95,159 @@ def _format_row(row: dict) -> str:
                     for c in LEARNING_COLUMNS)
 
 
-def _read_learning_rows(path: Path, keep_through: int, block: int) -> list[str]:
-    """Lines of learning.csv for complete blocks up to ``keep_through`` trials (a resume drops the rest)."""
-    if not path.is_file():
-        return []
-    lines = path.read_text(encoding="utf-8").splitlines()[1:]
-    kept = []
-    for line in lines:
-        end = int(line.split(",", 1)[0])
-        if end <= keep_through and end % block == 0:
-            kept.append(line)
-    return kept
+HEADER = ",".join(LEARNING_COLUMNS)
 
 
-class _Interrupt:
-    """Turns Ctrl-C into a flag checked between chunks, so a checkpoint is always whole."""
+class LearningLog:
+    """learning.csv of one run: complete blocks up to the checkpoint, appended as training goes.
+
+    On opening, rows past the checkpoint (left by a kill between an append and its
+    checkpoint) and the partial last row of a finished run are dropped.
+    """
+
+    def __init__(self, path: Path, keep_through: int, block: int):
+        self.path = path
+        self.pending: list[str] = []
+        kept = self._read(keep_through, block)
+        text = HEADER + "\n" + "".join(r + "\n" for r in kept)
+        if not path.is_file() or path.read_bytes() != text.encode("utf-8"):
+            atomic_write_text(path, text)
+
+    def _read(self, keep_through, block) -> list[str]:
+        if not self.path.is_file():
+            return []
+        try:
+            lines = self.path.read_text(encoding="utf-8").splitlines()
+        except UnicodeDecodeError:
+            raise HandreachError(f"{self.path}: not UTF-8 text (damaged?); restore it or delete it "
+                                 f"to drop the run's learning curve before trial {keep_through:,}") from None
+        except OSError as exc:
+            raise write_error(self.path, exc, "read") from None
+        if lines and lines[0] != HEADER:
+            raise HandreachError(f"{self.path}: line 1 is not the header {HEADER}")
+        kept = []
+        for number, line in enumerate(lines[1:], start=2):
+            try:
+                end = int(line.split(",", 1)[0])
+            except ValueError:
+                raise HandreachError(f"{self.path}: line {number}: trial_end is not a whole number") from None
+            if end <= keep_through and end % block == 0:
+                kept.append(line)
+        return kept
+
+    def add(self, row: dict):
+        self.pending.append(_format_row(row))
+
+    def commit_with(self, save):
+        """Append the pending rows, then ``save()`` the checkpoint; if either fails,
+        cut the file back so that it never holds rows the checkpoint has not reached."""
+        try:
+            size = self.path.stat().st_size
+            with open(self.path, "ab") as f:
+                f.write("".join(r + "\n" for r in self.pending).encode("utf-8"))
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as exc:
+            self._cut(size if "size" in locals() else None)
+            raise write_error(self.path, exc) from None
+        try:
+            save()
+        except BaseException:
+            self._cut(size)
+            raise
+        self.pending.clear()
+
+    def _cut(self, size):
+        if size is None:
+            return
+        try:
+            os.truncate(self.path, size)   # needs no free space
+        except OSError:
+            pass
+
+
+class _Signals:
+    """SIGINT and SIGTERM. While ``immediate`` (the warm-up, when the checkpoint on
+    disk is the run's state) they stop at once; in the loop they set ``signum``,
+    which is checked between chunks so that a checkpoint is always whole."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    class Stop(Exception):
+        pass
 
     def __init__(self):
-        self.requested = False
-
-    def __enter__(self):
-        self._previous = signal.signal(signal.SIGINT, self._handle)
-        return self
+        self.signum = None
+        self.immediate = True
+        self._previous = {}
 
     def _handle(self, signum, frame):
-        self.requested = True
+        self.signum = signum
+        if self.immediate:
+            raise self.Stop()
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self._previous[s] = signal.signal(s, self._handle)
+        return self
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
         return False
 
 
 class _Progress:
-    """A one-line progress bar on a terminal; a line per tenth of the run otherwise."""
+    """tqdm on a terminal (rate measured after the compile); off it, one line per
+    tenth of the run, each tenth printed exactly once."""
 
-    def __init__(self, total: int, enabled: bool):
-        self.total = total
-        self.enabled = enabled
-        self.tty = sys.stderr.isatty()
-        self.next_tenth = 0.1
+    def __init__(self, total: int, done: int, enabled: bool):
+        self.total, self.enabled = total, enabled
+        self.tty = enabled and sys.stderr.isatty()
+        self.bar = None
         self.t0 = time.perf_counter()
+        self.start_done = done
+        self.printed_tenth = (10 * done) // total
 
-    def update(self, done: int, start_done: int, recent_success: float):
+    def start(self, done: int):
+        """Called once the loop is compiled: rates count from here."""
+        self.t0 = time.perf_counter()
+        self.start_done = done
+        if self.tty:
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.total, initial=done, unit="trial", unit_scale=True,
+                            file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+
+    def update(self, done: int, recent_success: float):
         if not self.enabled:
             return
-        elapsed = max(1e-9, time.perf_counter() - self.t0)
-        rate = (done - start_done) / elapsed
-        frac = done / self.total
-        bar = "#" * int(30 * frac)
-        line = (f"[{bar:<30}] {done:>9,}/{self.total:,} trials  {rate:,.0f} trials/s  "
-                f"recent success {100 * recent_success:5.1f}%")
-        if self.tty:
-            print("\r" + line, end="", file=sys.stderr, flush=True)
-        elif frac >= self.next_tenth or done == self.total:
-            print(line, file=sys.stderr, flush=True)
-            while self.next_tenth <= frac:
-                self.next_tenth += 0.1
+        if self.bar is not None:
+            self.bar.update(done - self.bar.n)
+            if recent_success == recent_success:
+                self.bar.set_postfix_str(f"recent success {100 * recent_success:.1f}%", refresh=False)
+            return
+        tenth = (10 * done) // self.total
+        if tenth > self.printed_tenth:
+            self.printed_tenth = tenth
+            rate = (done - self.start_done) / max(1e-9, time.perf_counter() - self.t0)
+            print(f"{done:>11,}/{self.total:,} trials  {rate:,.0f} trials/s  "
+                  f"recent success {100 * recent_success:5.1f}%", file=sys.stderr, flush=True)
 
     def close(self):
-        if self.enabled and self.tty:
-            print(file=sys.stderr)
+        if self.bar is not None:
+            self.bar.close()
 
 
-def prepare_run(out, config: Config | None, resume: bool, trials: int | None) -> tuple[Config, Checkpoint]:
-    """Check the run folder and return the config and starting checkpoint.
+def tenth_boundary(done: int, total: int) -> int:
+    """The first trial after ``done`` at which a new tenth of ``total`` is complete."""
+    tenth = (10 * done) // total + 1
+    return -(-tenth * total // 10)
+
+
+def prepare_run(out, config: Config | None, resume: bool, trials: int | None) -> tuple[Config, Checkpoint, bool]:
+    """Check the run folder (its lock already held) and return (config, starting
+    checkpoint, whether that checkpoint is new and not yet on disk).
 
     A new run needs an empty or missing folder; a folder that holds a run needs
     ``resume``, and a config given with ``resume`` must match the saved one
@@ -134,41 +256,58 @@ def prepare_run(out, config: Config | None, resume: bool, trials: int | None) ->
     out = Path(out)
     holds_run = (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists()
     if resume:
-        if not out.is_dir():
-            raise HandreachError(f"--resume: {out} does not exist; start a new run without --resume")
         if not holds_run:
-            raise HandreachError(f"--resume: {out} holds no run (no {CONFIG_FILE} or {CHECKPOINT_FILE})")
+            raise HandreachError(f"{out} holds no run (no {CONFIG_FILE} or {CHECKPOINT_FILE}) to resume")
         saved = load_config(out)
         if config is not None:
-            difference = _config_difference(saved, config)
+            difference = config_difference(saved, config)
             if difference:
-                raise HandreachError(f"--resume: the given config differs from the run's at {difference}")
+                raise HandreachError(f"{out} holds a run whose config differs at {difference}; a run keeps its "
+                                     f"settings (only its trial budget may grow): choose another folder")
             saved = config  # the same run; its trial budget may be new
-        ckpt = load_checkpoint(out, saved)
         config = saved
+        if (out / CHECKPOINT_FILE).exists():
+            ckpt, new = load_checkpoint(out, config), False
+        else:
+            _check_never_checkpointed(out)
+            ckpt, new = fresh_checkpoint(config), True
     else:
         config = config or Config()
         if holds_run:
             try:
                 saved = load_config(out)
             except HandreachError:
-                raise HandreachError(f"{out} already holds a run (unreadable config); choose another --out") from None
-            difference = _config_difference(saved, config)
+                raise HandreachError(f"{out} already holds a run (unreadable config); choose another folder") from None
+            difference = config_difference(saved, config)
             if difference:
                 raise HandreachError(f"{out} already holds a different run (config differs at {difference}); "
-                                     f"choose another --out")
-            raise HandreachError(f"{out} already holds this run; pass --resume to continue it")
-        if out.exists() and any(out.iterdir()):
-            raise HandreachError(f"{out} is not empty and holds no run; choose an empty or new folder")
-        ckpt = fresh_checkpoint(config)
+                                     f"choose another folder")
+            raise HandreachError(f"{out} already holds this run; resume it (--resume) to continue")
+        others = [p.name for p in out.iterdir() if p.name != LOCK_FILE] if out.is_dir() else []
+        if others:
+            raise HandreachError(f"{out} is not empty and holds no run (it has {sorted(others)[0]}); "
+                                 f"choose an empty or new folder")
+        ckpt, new = fresh_checkpoint(config), True
     if trials is not None:
         config = config.replace("training", trials=trials)
     if config.training.trials < ckpt.trials:
-        raise HandreachError(f"--trials {config.training.trials} is below the {ckpt.trials} trials this run has done")
-    return config, ckpt
+        raise HandreachError(f"trials {config.training.trials:,} is below the {ckpt.trials:,} trials this run has done")
+    return config, ckpt, new
 
 
-def _config_difference(a: Config, b: Config) -> str | None:
+def _check_never_checkpointed(out: Path):
+    """A config without a checkpoint is a run stopped before its first write; refuse
+    if anything says it had trained (its checkpoint was lost, not never written)."""
+    done = _read_train_json(out).get("trials", 0)
+    if not done and (out / LEARNING_FILE).is_file():
+        with open(out / LEARNING_FILE, "rb") as f:
+            done = "some" if len(f.read(4096).splitlines()) > 1 else 0
+    if done:
+        raise HandreachError(f"{out / CHECKPOINT_FILE}: no checkpoint here, although train.json says the run did "
+                             f"{done} trials; restore the checkpoint or train into another folder")
+
+
+def config_difference(a: Config, b: Config) -> str | None:
     """The first key at which two configs differ, ignoring the trial budget."""
     da, db = a.to_dict(), b.to_dict()
     for section in da:
@@ -180,69 +319,132 @@ def _config_difference(a: Config, b: Config) -> str | None:
     return None
 
 
+def _make_folder(out: Path):
+    if out.exists() and not out.is_dir():
+        raise HandreachError(f"{out} is a file, not a run folder; choose a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(out, exc, "create the run folder") from None
+
+
 def train(out, config: Config | None = None, resume: bool = False, trials: int | None = None,
           progress: bool = True) -> dict:
-    """Train (or resume) the run in folder ``out``; returns the train.json summary."""
-    config, ckpt = prepare_run(out, config, resume, trials)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    save_config(out, config)
+    """Train (or resume) the run in folder ``out``; returns the train.json summary.
 
-    hp = config.task_params()
+    Raises ``TrainingInterrupted`` after saving a checkpoint when SIGINT or
+    SIGTERM arrives, and ``HandreachError`` for anything wrong with the folder,
+    the config or the disk, leaving the folder resumable.
+    """
+    out = Path(out)
+    if trials is not None and trials < 1:
+        raise HandreachError(f"trials {trials}: must be at least 1")
+    if resume and not out.is_dir():
+        raise HandreachError(f"{out} does not exist; there is no run to resume")
+    created = not out.exists()
+    _make_folder(out)
+    lock = FolderLock(out, "handreach train").acquire()
+    try:
+        remove_stale_temporaries(out)
+        return _train_locked(out, config, resume, trials, progress)
+    finally:
+        holds_run = (out / CONFIG_FILE).exists()
+        lock.release()
+        if created and not holds_run:
+            try:
+                out.rmdir()   # refused before writing anything: leave no folder behind
+            except OSError:
+                pass
+
+
+def _train_locked(out: Path, config, resume, trials, progress) -> dict:
+    t_start = time.perf_counter()
+    config, ckpt, new = prepare_run(out, config, resume, trials)
+    previous = _read_train_json(out) if resume else {}
+    save_config(out, config)
+    if new:
+        save_checkpoint(out, ckpt)
+    block = config.training.log_block
+    log = LearningLog(out / LEARNING_FILE, ckpt.trials, block)
+
+    hp = config.params()
     p = config.arm_params()
     target = config.training.trials
-    block = config.training.log_block
     every = config.training.checkpoint_every
-    learning_path = out / LEARNING_FILE
-    rows = _read_learning_rows(learning_path, ckpt.trials, block)
-    previous = _read_train_json(out) if resume else {}
-
-    done = start_done = ckpt.trials
+    done = ckpt.trials
     steps_before = ckpt.steps
     core_seconds = 0.0
-    t_start = time.perf_counter()
-    bar = _Progress(target, progress)
+    bar = _Progress(target, done, progress)
     recent = float("nan")
-    interrupted = False
+    last_checkpoint = time.perf_counter()
 
-    def write_learning():
-        atomic_write_text(learning_path, ",".join(LEARNING_COLUMNS) + "\n" + "".join(r + "\n" for r in rows))
+    def checkpoint():
+        log.commit_with(lambda: save_checkpoint(out, ckpt))
 
+    with _Signals() as signals:
+        try:
+            compile_seconds = _warm_up(ckpt, hp, p, progress)
+        except _Signals.Stop:
+            raise TrainingInterrupted(signals.signum, done, out) from None
+        signals.immediate = False
+        bar.start(done)
+        try:
+            while done < target and signals.signum is None:
+                next_stop = min(target, (done // block + 1) * block, (done // every + 1) * every,
+                                tenth_boundary(done, target), done + CHUNK_TRIALS)
+                t0 = time.perf_counter()
+                status = learner_core.run_trials(next_stop - done, ckpt.w_in, ckpt.w_out, ckpt.learner_state,
+                                                 ckpt.rng_state, hp, p, ckpt.block_stats)
+                core_seconds += time.perf_counter() - t0
+                if status:
+                    raise HandreachError(f"no valid start could be drawn near target "
+                                         f"({ckpt.learner_state[learner_core.TARGET_X]:.3f}, "
+                                         f"{ckpt.learner_state[learner_core.TARGET_Y]:.3f}); "
+                                         f"check the task's start range and the arm's reach")
+                done = ckpt.trials
+                if done % block == 0:
+                    row = learning_row(done, ckpt.block_stats, ckpt.learner_state)
+                    log.add(row)
+                    recent = row["success"]
+                    ckpt.block_stats[:] = 0.0
+                if (done % every == 0 or time.perf_counter() - last_checkpoint >= CHECKPOINT_SECONDS
+                        or signals.signum is not None):
+                    checkpoint()
+                    last_checkpoint = time.perf_counter()
+                bar.update(done, recent)
+        finally:
+            bar.close()
+        # A signal from here on only sets the flag: the last checkpoint and train.json are written whole.
+        if done >= target and ckpt.block_stats[learner_core.S_TRIALS] > 0:
+            # The last, partial block: reported now, dropped and recomputed if the run is resumed.
+            log.add(learning_row(done, ckpt.block_stats, ckpt.learner_state))
+        checkpoint()
+        summary = _summary(config, ckpt, done, target, previous, t_start, core_seconds,
+                           compile_seconds, ckpt.steps - steps_before)
+        atomic_write_text(out / TRAIN_FILE, json.dumps(summary, indent=2) + "\n")
+    if signals.signum is not None and not summary["finished"]:
+        raise TrainingInterrupted(signals.signum, done, out)
+    return summary
+
+
+def _warm_up(ckpt: Checkpoint, hp, p, progress: bool) -> float:
+    """Compile the trial loop (or load numba's cache) without changing anything;
+    say so when it takes a while, as it does once per machine."""
+    notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
+        "compiling the learning loop (about 30 s, once; numba caches it)", file=sys.stderr, flush=True))
+    if progress:
+        notice.start()
     t0 = time.perf_counter()
-    learner_core.run_trials(0, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state, hp, p,
-                            ckpt.block_stats)  # compiles (or loads the cache) without changing anything
-    compile_seconds = time.perf_counter() - t0
+    try:
+        learner_core.run_trials(0, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state, hp, p,
+                                ckpt.block_stats)
+    finally:
+        notice.cancel()
+    return time.perf_counter() - t0
 
-    with _Interrupt() as interrupt:
-        while done < target:
-            next_stop = min(target, (done // block + 1) * block, (done // every + 1) * every)
-            t0 = time.perf_counter()
-            learner_core.run_trials(next_stop - done, ckpt.w_in, ckpt.w_out, ckpt.learner_state,
-                                    ckpt.rng_state, hp, p, ckpt.block_stats)
-            core_seconds += time.perf_counter() - t0
-            done = ckpt.trials
-            if done % block == 0:
-                row = learning_row(done, ckpt.block_stats, ckpt.learner_state)
-                rows.append(_format_row(row))
-                recent = row["success"]
-                ckpt.block_stats[:] = 0.0
-                write_learning()
-            if done % every == 0 or interrupt.requested:
-                save_checkpoint(out, ckpt)
-            bar.update(done, start_done, recent)
-            if interrupt.requested:
-                interrupted = True
-                break
-    bar.close()
 
-    if not interrupted and ckpt.block_stats[learner_core.S_TRIALS] > 0:
-        # The last, partial block: reported now, dropped and recomputed if the run is resumed.
-        rows.append(_format_row(learning_row(done, ckpt.block_stats, ckpt.learner_state)))
-    write_learning()
-    save_checkpoint(out, ckpt)
-
-    steps = ckpt.steps - steps_before
-    summary = dict(
+def _summary(config, ckpt, done, target, previous, t_start, core_seconds, compile_seconds, steps) -> dict:
+    return dict(
         handreach_version=__version__,
         trials=done, target_trials=target, finished=done >= target,
         steps=ckpt.steps,
@@ -252,12 +454,29 @@ def train(out, config: Config | None = None, resume: bool = False, trials: int |
         session_steps=steps,
         us_per_step=(core_seconds / steps * 1e6) if steps else None,
         machine=f"{platform.machine()} {platform.processor() or ''}".strip(),
-        python=platform.python_version(),
+        **provenance(),
     )
-    atomic_write_text(out / TRAIN_FILE, json.dumps(summary, indent=2) + "\n")
-    if interrupted:
-        raise KeyboardInterrupt
-    return summary
+
+
+def provenance() -> dict:
+    """What exact resumption depends on: the versions of Python and the numeric
+    stack, and the git commit of the handreach source when it is a checkout."""
+    import llvmlite
+    import numba
+    info = dict(python=platform.python_version(), numpy=np.__version__, numba=numba.__version__,
+                llvmlite=llvmlite.__version__)
+    source = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "-C", str(source), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=5)
+        if commit.returncode == 0:
+            dirty = subprocess.run(["git", "-C", str(source), "status", "--porcelain", "--", "."],
+                                   capture_output=True, text=True, timeout=5)
+            info["git_commit"] = commit.stdout.strip()
+            info["git_dirty"] = bool(dirty.stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return info
 
 
 def _read_train_json(out: Path) -> dict:

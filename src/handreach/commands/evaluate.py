@@ -1,4 +1,4 @@
-"""handreach evaluate RUN [--pairs CSV] [--n N] [--dt 0.01] [--json OUT]"""
+"""handreach evaluate RUN [--pairs CSV] [--n N] [--dt 0.01] [--json OUT.json] [--quiet]"""
 from __future__ import annotations
 
 
@@ -12,14 +12,17 @@ def add_parser(sub):
     p.add_argument("--pairs", metavar="CSV", help="pairs file with columns hand_x,hand_y,target_x,target_y")
     p.add_argument("--n", type=int, metavar="N", help="random pairs (default: evaluation.n of the config)")
     p.add_argument("--dt", type=float, metavar="DT", help="integration step in s (default: task.eval_dt, 0.01)")
-    p.add_argument("--json", metavar="OUT", help="summary JSON path (default: RUN/evaluation.json); "
-                                                 "the per-reach CSV goes beside it")
+    p.add_argument("--json", metavar="OUT.json", help="summary JSON path (default: RUN/evaluation.json); "
+                                                      "the per-reach CSV goes beside it (OUT.csv). Neither may "
+                                                      "replace a file that evaluate did not write")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from ..evaluation import evaluate_run
-    summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json)
+    summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json,
+                                                    progress=not args.quiet)
     print(format_summary(summary))
     print(f"-> {json_path}, {csv_path}")
     return 0
@@ -28,10 +31,21 @@ def run(args) -> int:
 def format_summary(s: dict) -> str:
     def num(v, fmt):
         return "n/a" if v is None else format(v, fmt)
+    def pct(v):
+        return None if v is None else 100 * v
+
+    def median(name):
+        return s[name]["median"]
     plr = s["path_length_ratio"]
     return (f"{s['n']} reaches at dt {s['dt']} s: success {100 * s['success_rate']:.1f}%, "
             f"penalty {100 * s['penalty_rate']:.1f}%, timeout {100 * s['timeout_rate']:.1f}%\n"
             f"mean time {num(s['mean_time_s'], '.3f')} s, path-length ratio mean {num(plr['mean'], '.3f')} "
             f"median {num(plr['median'], '.3f')} p90 {num(plr['p90'], '.3f')}, "
             f"single speed peak {num(s['single_peak_fraction'] and 100 * s['single_peak_fraction'], '.1f')}%, "
-            f"mean peak speed {num(s['peak_speed_mean'], '.3f')} m/s")
+            f"mean peak speed {num(s['peak_speed_mean'], '.3f')} m/s\n"
+            f"straight {num(pct(s['straight_fraction']), '.1f')}%, "
+            f"bell-shaped {num(pct(s['bell_shaped_fraction']), '.1f')}%; medians: "
+            f"time to peak speed {num(median('time_to_peak_ratio'), '.2f')} T, "
+            f"peak/mean speed {num(median('peak_to_mean_speed_ratio'), '.2f')}, "
+            f"SPARC {num(median('sparc'), '.2f')}, LDLJ {num(median('ldlj'), '.2f')}, "
+            f"endpoint error {num(median('endpoint_error_m'), '.3f')} m")

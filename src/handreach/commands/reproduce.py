@@ -21,14 +21,15 @@ def run(args) -> int:
 
     from ..config import Config
     from ..report import write_report
-    from ..runs import CHECKPOINT_FILE
+    from ..runs import CHECKPOINT_FILE, CONFIG_FILE
     from ..training import train
     from ..evaluation import evaluate_run
     from .evaluate import format_summary
 
     t0 = time.perf_counter()
     config = Config().replace("training", seed=args.seed)
-    resume = (Path(args.out) / CHECKPOINT_FILE).exists()
+    out = Path(args.out)
+    resume = (out / CHECKPOINT_FILE).exists() or (out / CONFIG_FILE).exists()
     summary = train(args.out, config, resume=resume, trials=args.trials,
                     progress=not args.quiet)
     train_seconds = time.perf_counter() - t0

@@ -1,13 +1,18 @@
-"""handreach sweep --out DIR [--vary SECTION.KEY=V1,V2,...] [--seeds 0,1,2] [--trials N] [--jobs J]"""
+"""handreach sweep --out DIR --vary SECTION.KEY=V1,V2,... [--seeds 0,1,2] [--trials N] [--jobs J]
+
+A one-factor experiment plan spelled on the command line: the same engine,
+folders and outputs as ``handreach experiment``.
+"""
 from __future__ import annotations
 
 from ..errors import HandreachError
 
 
 def add_parser(sub):
-    p = sub.add_parser("sweep", help="change one setting and rerun many seeds; a table of the outcomes",
-                       description="Train and evaluate one run per (value, seed) into DIR/<key>=<value>/seed<S>, "
-                                   "then write DIR/sweep.csv and DIR/sweep.md. Finished runs are reused.")
+    p = sub.add_parser("sweep", help="change one setting and rerun many seeds (a one-factor experiment)",
+                       description="Train and evaluate one run per (value, seed) into "
+                                   "DIR/runs/<key>=<value>/seed<S>, then write the experiment outputs "
+                                   "(runs.csv, summary.md, comparisons.md, report.html). Finished runs are reused.")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--config", metavar="FILE", help="base TOML config (default: the paper's settings)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -20,20 +25,60 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def run(args) -> int:
-    from ..config import Config
-    from ..sweep import parse_vary, sweep
+def parse_vary(text: str | None):
+    """'learner.zeta=0.5,1,2' -> ('learner.zeta', [0.5, 1, 2]); None -> (None, [])."""
+    from ..config import parse_assignment
+    if text is None:
+        return None, []
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or "." not in key:
+        raise HandreachError(f"--vary {text!r}: expected section.key=v1,v2,..., e.g. learner.zeta=0.5,1,2")
+    values = [parse_assignment(f"{key}={part}", "--vary")[1] for part in raw.split(",") if part.strip()]
+    if not values:
+        raise HandreachError(f"--vary {text!r}: give at least one value, e.g. learner.zeta=0.5,1,2")
+    return key, values
+
+
+def parse_seeds(text: str) -> list:
     try:
-        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+        seeds = [int(s) for s in text.split(",") if s.strip()]
     except ValueError:
-        raise HandreachError(f"--seeds {args.seeds!r}: expected whole numbers separated by commas") from None
+        raise HandreachError(f"--seeds {text!r}: expected whole numbers separated by commas") from None
     if not seeds or min(seeds) < 0:
-        raise HandreachError(f"--seeds {args.seeds!r}: expected non-negative whole numbers, e.g. 0,1,2")
-    for name, value in (("--jobs", args.jobs), ("--n-eval", args.n_eval), ("--trials", args.trials or 1)):
+        raise HandreachError(f"--seeds {text!r}: expected non-negative whole numbers, e.g. 0,1,2")
+    return seeds
+
+
+def build_plan(args):
+    import shlex
+
+    from ..config import Config
+    from ..experiment.plan import one_factor_plan, plan_from_dict
+    seeds = parse_seeds(args.seeds)
+    for name, value in (("--jobs", args.jobs), ("--n-eval", args.n_eval)):
         if value < 1:
             raise HandreachError(f"{name} {value}: must be at least 1")
+    if args.trials is not None and args.trials < 1:
+        raise HandreachError(f"--trials {args.trials}: must be at least 1")
     base = (Config.load(args.config) if args.config else Config()).with_overrides(args.set)
+    trials = args.trials or base.training.trials
+    base_dict = base.to_dict()
+    del base_dict["training"]["seed"], base_dict["training"]["trials"]
     key, values = parse_vary(args.vary)
-    sweep(args.out, base, key, values, seeds, trials=args.trials, jobs=args.jobs, n_eval=args.n_eval)
-    print((open(f"{args.out}/sweep.md").read()).rstrip())
+    data = one_factor_plan(base_dict, key, values, seeds, trials, args.n_eval)
+    words = ["handreach", "sweep", "--vary", args.vary or "", "--seeds", args.seeds, "--trials", str(trials)]
+    words += [w for s in args.set for w in ("--set", s)] + (["--config", args.config] if args.config else [])
+    return plan_from_dict(data, source="sweep", text="# " + shlex.join(words) + "\n")
+
+
+def run(args) -> int:
+    from ..experiment.engine import ExperimentInterrupted, echo_stderr, run_plan
+    plan = build_plan(args)
+    try:
+        written = run_plan(plan, args.out, jobs=args.jobs, echo=echo_stderr)
+    except ExperimentInterrupted as stop:
+        echo_stderr(f"handreach sweep: {stop}")
+        return stop.exit_code
+    print(next(p for p in written if p.name == "summary.md").read_text(encoding="utf-8").rstrip())
     return 0

@@ -1,7 +1,8 @@
-"""handreach train --out RUN [--config FILE] [--trials N] [--seed S] [--resume]"""
+"""handreach train --out RUN [--config FILE] [--set KEY=VALUE] [--trials N] [--seed S] [--resume]"""
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ..config import Config
 from ..errors import HandreachError
@@ -9,24 +10,36 @@ from ..errors import HandreachError
 
 def add_parser(sub):
     p = sub.add_parser("train", help="learn to reach (the paper's learner); writes a run folder",
-                       description="Train the paper's agent into the run folder RUN. "
-                                   "Ctrl-C saves a checkpoint; --resume continues from it.")
+                       description="Train the paper's agent into the run folder RUN. Ctrl-C or SIGTERM saves "
+                                   "a checkpoint; --resume continues from it, bit for bit.")
     p.add_argument("--out", required=True, metavar="RUN", help="run folder (new or empty; or existing with --resume)")
     p.add_argument("--config", metavar="FILE", help="TOML config (defaults: the paper's settings)")
     p.add_argument("--trials", type=int, metavar="N", help="total trials of the run (overrides training.trials)")
     p.add_argument("--seed", type=int, metavar="S", help="overrides training.seed")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one setting, e.g. --set learner.zeta=2 (repeatable)")
-    p.add_argument("--resume", action="store_true", help="continue the run in RUN from its checkpoint")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in RUN from its checkpoint; --config, --set and --seed then apply to "
+                        "its saved config and may not change it")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
 def config_from_args(args) -> Config | None:
-    """The config of --config with --set and --seed applied, or None when none is given."""
+    """The config of --config with --set and --seed applied, or None when none is given.
+
+    With --resume the flags apply to the run's saved config, so that repeating a
+    flag the run was made with (or one that changes nothing) is not a change.
+    """
     if args.config is None and args.seed is None and not args.set:
         return None
-    config = Config.load(args.config) if args.config else Config()
+    if args.config:
+        config = Config.load(args.config)
+    elif args.resume:
+        from ..runs import load_config
+        config = load_config(args.out)
+    else:
+        config = Config()
     config = config.with_overrides(args.set)
     if args.seed is not None:
         config = config.replace("training", seed=args.seed)
@@ -34,16 +47,18 @@ def config_from_args(args) -> Config | None:
 
 
 def run(args) -> int:
-    from ..training import train
+    from ..training import TrainingInterrupted, train
     if args.trials is not None and args.trials < 1:
         raise HandreachError(f"--trials {args.trials}: must be at least 1")
+    if args.resume and not Path(args.out).is_dir():
+        raise HandreachError(f"--resume: {args.out} does not exist; start a new run without --resume")
     try:
         summary = train(args.out, config_from_args(args), resume=args.resume, trials=args.trials,
                         progress=not args.quiet)
-    except KeyboardInterrupt:
-        print(f"handreach train: interrupted; checkpoint saved, continue with "
+    except TrainingInterrupted as stop:
+        print(f"handreach train: {stop}; checkpoint saved, continue with "
               f"'handreach train --out {args.out} --resume'", file=sys.stderr)
-        return 130
+        return stop.exit_code
     print(f"trained {summary['trials']:,} trials, {summary['steps']:,} steps in {summary['wall_seconds']:.1f} s "
           f"({summary['us_per_step']:.2f} us per learning step) -> {args.out}" if summary["us_per_step"]
           else f"run {args.out} already has {summary['trials']:,} trials")

@@ -1,6 +1,6 @@
 """Two-link planar arm (paper §2.2, Table 1): dynamics, RK4 and kinematics.
 
-Convention (SPEC.md): theta1 is link 1's angle from +x; theta2 is the elbow's
+Convention (docs/readings.md): theta1 is link 1's angle from +x; theta2 is the elbow's
 flexion measured clockwise from link 1, so the hand is at
 
     base + l1 (cos th1, sin th1) + l2 (cos(th1 - th2), sin(th1 - th2)).
@@ -9,52 +9,70 @@ The dynamics are derived in the textbook counter-clockwise relative angle
 phi = -theta2 and mapped back, which is why joint-2 quantities change sign.
 
 State vector: (theta1 [rad], theta2 [rad], dtheta1 [rad/s], dtheta2 [rad/s]).
-Parameter vector ``params`` (see ``ARM_PARAMS``): masses, lengths, centres of
-mass, inertias about the joints, viscous friction and torque limits.
+Arm parameters: an ``ArmParams`` record (see ``ARM_PARAMS``): masses, lengths,
+centres of mass, inertias about the joints, viscous friction and torque limits.
 """
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-# Indices into the arm parameter vector.
-M1, M2, L1, L2, S1, S2, I1, I2, B1, B2, TAU_MAX1, TAU_MAX2, BASE_X, BASE_Y = range(14)
-N_ARM_PARAMS = 14
+
+class ArmParams(NamedTuple):
+    """The arm of Table 1, as the compiled core reads it (``make_arm_params`` fills it)."""
+    m1: float        # kg, mass of link 1
+    m2: float        # kg, mass of link 2
+    l1: float        # m, length of link 1
+    l2: float        # m, length of link 2
+    s1: float        # m, joint to centre of mass of link 1
+    s2: float        # m, joint to centre of mass of link 2
+    i1: float        # kg m^2, inertia of link 1 about its joint
+    i2: float        # kg m^2, inertia of link 2 about its joint
+    b1: float        # N m s, viscous friction at the shoulder
+    b2: float        # N m s, viscous friction at the elbow
+    tau_max1: float  # N m, torque limit of joint 1
+    tau_max2: float  # N m, torque limit of joint 2
+    base_x: float    # m, shoulder position in sensor coordinates
+    base_y: float    # m
 
 
 def make_arm_params(mass1=2.0, mass2=2.0, length1=0.3, length2=0.3,
                     friction1=0.4, friction2=0.2, tau_max1=8.0, tau_max2=4.0,
                     base_x=-0.12, base_y=0.0):
-    """Parameter vector of Table 1: s = l/2, I = M l^2 / 3 (uniform rod about its joint)."""
-    p = np.empty(N_ARM_PARAMS)
-    p[M1], p[M2] = mass1, mass2
-    p[L1], p[L2] = length1, length2
-    p[S1], p[S2] = length1 / 2.0, length2 / 2.0
-    p[I1], p[I2] = mass1 * length1 ** 2 / 3.0, mass2 * length2 ** 2 / 3.0
-    p[B1], p[B2] = friction1, friction2
-    p[TAU_MAX1], p[TAU_MAX2] = tau_max1, tau_max2
-    p[BASE_X], p[BASE_Y] = base_x, base_y
-    return p
+    """The arm of Table 1: s = l/2, I = M l^2 / 3 (uniform rod about its joint)."""
+    return ArmParams(m1=float(mass1), m2=float(mass2), l1=float(length1), l2=float(length2),
+                     s1=length1 / 2.0, s2=length2 / 2.0,
+                     i1=mass1 * length1 ** 2 / 3.0, i2=mass2 * length2 ** 2 / 3.0,
+                     b1=float(friction1), b2=float(friction2),
+                     tau_max1=float(tau_max1), tau_max2=float(tau_max2),
+                     base_x=float(base_x), base_y=float(base_y))
 
 
 ARM_PARAMS = make_arm_params()
 
 
 @njit(cache=True)
+def mass_matrix(th2, p):
+    """The mass matrix in (theta1, phi = -theta2), the textbook form, and k = M2 l1 s2:
+    (m11, m12, m22, k) with m11 = I1 + I2 + M2 l1^2 + 2 k cos(phi), m12 = I2 + k cos(phi),
+    m22 = I2 [kg m^2] (I about the joints; cos(phi) == cos(theta2))."""
+    k = p.m2 * p.l1 * p.s2
+    c = math.cos(th2)
+    return p.i1 + p.i2 + p.m2 * p.l1 * p.l1 + 2.0 * k * c, p.i2 + k * c, p.i2, k
+
+
+@njit(cache=True)
 def accelerations(th2, dth1, dth2, tau1, tau2, p):
     """Joint accelerations (ddtheta1, ddtheta2) from the equations of motion."""
     # Work in phi = -theta2 (counter-clockwise relative angle), the textbook form.
-    c = math.cos(th2)          # cos(phi) == cos(theta2)
     s_phi = -math.sin(th2)     # sin(phi) == -sin(theta2)
     dphi = -dth2
-    k = p[M2] * p[L1] * p[S2]
-    m11 = p[I1] + p[I2] + p[M2] * p[L1] * p[L1] + 2.0 * k * c
-    m12 = p[I2] + k * c
-    m22 = p[I2]
+    m11, m12, m22, k = mass_matrix(th2, p)
     h = k * s_phi
     # Coriolis/centrifugal, friction and the applied torque (tau2 acts in +theta2 = -phi).
-    r1 = tau1 + h * (2.0 * dth1 * dphi + dphi * dphi) - p[B1] * dth1
-    r2 = -tau2 - h * dth1 * dth1 - p[B2] * dphi
+    r1 = tau1 + h * (2.0 * dth1 * dphi + dphi * dphi) - p.b1 * dth1
+    r2 = -tau2 - h * dth1 * dth1 - p.b2 * dphi
     det = m11 * m22 - m12 * m12
     ddth1 = (m22 * r1 - m12 * r2) / det
     ddphi = (m11 * r2 - m12 * r1) / det
@@ -87,8 +105,8 @@ def rk4_step(state, tau1, tau2, dt, p, out):
 @njit(cache=True)
 def hand_position(th1, th2, p):
     """Hand (x, y) in sensor coordinates [m]."""
-    x = p[BASE_X] + p[L1] * math.cos(th1) + p[L2] * math.cos(th1 - th2)
-    y = p[BASE_Y] + p[L1] * math.sin(th1) + p[L2] * math.sin(th1 - th2)
+    x = p.base_x + p.l1 * math.cos(th1) + p.l2 * math.cos(th1 - th2)
+    y = p.base_y + p.l1 * math.sin(th1) + p.l2 * math.sin(th1 - th2)
     return x, y
 
 
@@ -96,8 +114,8 @@ def hand_position(th1, th2, p):
 def hand_velocity(th1, th2, dth1, dth2, p):
     """Hand velocity (vx, vy) [m/s]: the Jacobian times the joint velocities."""
     d12 = dth1 - dth2
-    vx = -p[L1] * math.sin(th1) * dth1 - p[L2] * math.sin(th1 - th2) * d12
-    vy = p[L1] * math.cos(th1) * dth1 + p[L2] * math.cos(th1 - th2) * d12
+    vx = -p.l1 * math.sin(th1) * dth1 - p.l2 * math.sin(th1 - th2) * d12
+    vy = p.l1 * math.cos(th1) * dth1 + p.l2 * math.cos(th1 - th2) * d12
     return vx, vy
 
 
@@ -107,10 +125,10 @@ def joint_angles(x, y, p):
 
     Returns NaNs when (x, y) is out of reach.
     """
-    dx = x - p[BASE_X]
-    dy = y - p[BASE_Y]
+    dx = x - p.base_x
+    dy = y - p.base_y
     d2 = dx * dx + dy * dy
-    l1, l2 = p[L1], p[L2]
+    l1, l2 = p.l1, p.l2
     c2 = (d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
     if c2 > 1.0 or c2 < -1.0:
         return np.nan, np.nan
@@ -118,16 +136,3 @@ def joint_angles(x, y, p):
     # Clockwise elbow flexion puts link 1 counter-clockwise of the base-to-hand line.
     th1 = math.atan2(dy, dx) + math.atan2(l2 * math.sin(th2), l1 + l2 * math.cos(th2))
     return th1, th2
-
-
-@njit(cache=True)
-def kinetic_energy(state, p):
-    """Kinetic energy [J]: 0.5 qdot^T M(q) qdot in (theta1, phi) coordinates."""
-    c = math.cos(state[1])
-    w1 = state[2]
-    wphi = -state[3]
-    k = p[M2] * p[L1] * p[S2]
-    m11 = p[I1] + p[I2] + p[M2] * p[L1] * p[L1] + 2.0 * k * c
-    m12 = p[I2] + k * c
-    m22 = p[I2]
-    return 0.5 * (m11 * w1 * w1 + 2.0 * m12 * w1 * wphi + m22 * wphi * wphi)

@@ -2,6 +2,11 @@
 (paper §2.3), one network for both roles, and the trial loop with its
 curriculum of start ranges.
 
+Settings come as one ``Params`` record of named groups (``Config.params``):
+``task`` (``core.task.TaskParams``), ``learner`` (``LearnerParams``) and
+``curriculum`` (``CurriculumParams``); each group mirrors its config section,
+field for field, so a new setting is a config field plus a record field.
+
 Learner state ``ls`` (float64 array, indices below) holds everything besides
 the weights and the random state that a resumed run needs:
   N_MAX        N_max of eq. (4), in steps
@@ -15,6 +20,8 @@ the weights and the random state that a resumed run needs:
 Block statistics ``stats`` (float64, reset by the caller per block of trials):
   S_TRIALS, S_REACHED, S_PENALTY, S_TIMEOUT, S_STEPS, S_REACH_STEPS, S_AMPLITUDE
 """
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -22,7 +29,7 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CONTINUE, PENALTY, PRINTED, REACHED, TIMEOUT, advance,
+from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, TaskParams, advance,
                    motion_to_torque, sample_start, sample_target, trial_outcome)
 
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,
@@ -32,7 +39,62 @@ N_LEARNER_STATE = 12
 (S_TRIALS, S_REACHED, S_PENALTY, S_TIMEOUT, S_STEPS, S_REACH_STEPS, S_AMPLITUDE) = range(7)
 N_STATS = 7
 
+# Indices into LearnerBuffers.flags.
 HAS_PREV, N_ACTIVE_PREV = 0, 1
+
+# run_trials status codes.
+RUN_OK, RUN_NO_START = 0, 1
+
+PRINTED, TD_ERROR = 0, 1   # actor rules: m_s = m + zeta rnd dV  |  m + zeta rnd (dV - dV_ideal)
+
+
+class LearnerParams(NamedTuple):
+    """Config section [learner] as the compiled core reads it."""
+    learning_rate: float         # back-propagation rate
+    eta: float                   # critic training constant (eq. 5)
+    zeta: float                  # actor training constant (eq. 6)
+    beta: float                  # N_max attenuation (eq. 4)
+    actor_rule: int              # PRINTED or TD_ERROR
+    clip_value_signal: bool      # keep the critic's training signal inside [value_min, value_max]
+    amplitude_max: float         # exploration amplitude when the relative gain is <= 0
+    amplitude_min: float         # exploration amplitude floor
+    gain_rate: float             # rate of the running mean of dV / dV_ideal
+
+
+class CurriculumParams(NamedTuple):
+    """Config section [curriculum] as the compiled core reads it."""
+    radius_start: float          # m, first start-range half-width around the target
+    radius_max: float            # m, half-width at which the start range is the full range
+    radius_growth: float         # factor applied to the half-width on each widening
+    block: int                   # fresh trials per curriculum decision
+    threshold: float             # success fraction that widens the start range
+    target_pull: float           # fraction of the way the target moves toward the hand after a timeout
+
+
+class Params(NamedTuple):
+    """Every setting of a learning run, by group."""
+    task: TaskParams
+    learner: LearnerParams
+    curriculum: CurriculumParams
+
+
+class LearnerBuffers(NamedTuple):
+    """Scratch arrays of one learner: this step's pass and the previous step's,
+    kept for the Temporal-Smoothing update of the previous step."""
+    x: np.ndarray                # network inputs at s(t)
+    active: np.ndarray           # indices of the non-zero inputs (int64)
+    hidden: np.ndarray           # hidden activations
+    out: np.ndarray              # (V, m1, m2)
+    x_prev: np.ndarray           # the same at s(t - 1)
+    active_prev: np.ndarray
+    hidden_prev: np.ndarray
+    out_prev: np.ndarray
+    rnd: np.ndarray              # exploration noise added at t (2)
+    rnd_prev: np.ndarray         # and at t - 1
+    delta_hidden: np.ndarray     # back-propagation scratch
+    target: np.ndarray           # training targets (3)
+    scratch: np.ndarray          # RK4 output (4)
+    flags: np.ndarray            # int64: [HAS_PREV, N_ACTIVE_PREV]
 
 
 def initial_learner_state(n_max_start, radius_start):
@@ -44,20 +106,21 @@ def initial_learner_state(n_max_start, radius_start):
 
 @njit(cache=True)
 def make_buffers(n_inputs, n_hidden):
-    """Scratch arrays for one learner: this step's and the previous step's pass."""
-    return (np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
-            np.zeros(network.N_OUTPUTS),
-            np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
-            np.zeros(network.N_OUTPUTS),
-            np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
-            np.zeros(4), np.zeros(2, np.int64))
+    """Zeroed ``LearnerBuffers`` for a network of ``n_inputs`` and ``n_hidden``."""
+    return LearnerBuffers(np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
+                          np.zeros(network.N_OUTPUTS),
+                          np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
+                          np.zeros(network.N_OUTPUTS),
+                          np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
+                          np.zeros(4), np.zeros(2, np.int64))
 
 
 @njit(cache=True)
-def exploration_amplitude(gain, hp):
+def exploration_amplitude(gain, lp):
     """A = clip(A_max (1 - gain), A_min, A_max): large while the value does not
-    rise as it should (gain << 1), small once it rises at the ideal slope."""
-    return min(hp.amplitude_max, max(hp.amplitude_min, hp.amplitude_max * (1.0 - gain)))
+    rise as it should (gain << 1), small once it rises at the ideal slope.
+    ``lp`` is a ``LearnerParams``."""
+    return min(lp.amplitude_max, max(lp.amplitude_min, lp.amplitude_max * (1.0 - gain)))
 
 
 @njit(cache=True)
@@ -68,100 +131,108 @@ def _actor_signal(dv, dv_ideal, rule):
 
 
 @njit(cache=True)
-def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, hp, p, buf):
-    """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws.
+def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf):
+    """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws,
+    ``params`` a ``Params``, ``p`` the ``arm.ArmParams``, ``buf`` the ``LearnerBuffers``.
 
     Observe and evaluate the network at s(t); train the previous step toward the
     TS targets (eq. 5, 6); act with m + rnd; integrate; at a reward or penalty
     train this step toward +-0.4. Returns (outcome, exploration amplitude).
     """
-    (x, active, hidden, out, x_p, active_p, hidden_p, out_p,
-     rnd, rnd_p, delta_h, target, scratch, flags) = buf
+    tp, lp = params.task, params.learner
+    x, out, out_p, target, flags = buf.x, buf.out, buf.out_prev, buf.target, buf.flags
     hx, hy = arm_core.hand_position(state[0], state[1], p)
-    sensor.encode_inputs(state, hx, hy, target_x, target_y, hp.localization, x)
-    n_active = network.forward(x, w_in, w_out, active, hidden, out)
-    dv_ideal = (hp.value_max - hp.value_min) / ls[N_MAX]
+    sensor.encode_inputs(state, hx, hy, target_x, target_y, tp.localization, x)
+    n_active = network.forward(x, w_in, w_out, buf.active, buf.hidden, out)
+    dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
 
     if flags[HAS_PREV]:
         dv = out[0] - out_p[0]
         # V_max and V_min are the limits of the value (§2.3): the training signal stays
         # inside them, or a flat value curve would be pushed down into the sigmoid's
         # saturation, where neither critic nor actor can learn any more.
-        target[0] = out_p[0] - hp.eta * (dv_ideal - dv)
-        if hp.clip_value_signal:
-            target[0] = min(hp.value_max, max(hp.value_min, target[0]))
-        a = hp.zeta * _actor_signal(dv, dv_ideal, hp.actor_rule)
-        target[1] = out_p[1] + a * rnd_p[0]
-        target[2] = out_p[2] + a * rnd_p[1]
-        network.backprop(x_p, active_p, flags[N_ACTIVE_PREV], hidden_p, out_p, target,
-                         hp.learning_rate, w_in, w_out, delta_h)
-        ls[GAIN] += hp.gain_rate * (dv / dv_ideal - ls[GAIN])
+        target[0] = out_p[0] - lp.eta * (dv_ideal - dv)
+        if lp.clip_value_signal:
+            target[0] = min(tp.value_max, max(tp.value_min, target[0]))
+        a = lp.zeta * _actor_signal(dv, dv_ideal, lp.actor_rule)
+        target[1] = out_p[1] + a * buf.rnd_prev[0]
+        target[2] = out_p[2] + a * buf.rnd_prev[1]
+        network.backprop(buf.x_prev, buf.active_prev, flags[N_ACTIVE_PREV], buf.hidden_prev, out_p, target,
+                         lp.learning_rate, w_in, w_out, buf.delta_hidden)
+        ls[GAIN] += lp.gain_rate * (dv / dv_ideal - ls[GAIN])
 
-    amplitude = exploration_amplitude(ls[GAIN], hp)
+    amplitude = exploration_amplitude(ls[GAIN], lp)
+    rnd = buf.rnd
     c1 = 2.0 * u1 - 1.0
     c2 = 2.0 * u2 - 1.0
     rnd[0] = amplitude * c1 * c1 * c1
     rnd[1] = amplitude * c2 * c2 * c2
-    tau1 = motion_to_torque(out[1], rnd[0], p[arm_core.TAU_MAX1])
-    tau2 = motion_to_torque(out[2], rnd[1], p[arm_core.TAU_MAX2])
-    advance(state, tau1, tau2, hp.dt, hp.velocity_limit, p, scratch)
-    outcome = trial_outcome(state, target_x, target_y, hp, p)
+    tau1 = motion_to_torque(out[1], rnd[0], p.tau_max1)
+    tau2 = motion_to_torque(out[2], rnd[1], p.tau_max2)
+    advance(state, tau1, tau2, tp.dt, tp.velocity_limit, p, buf.scratch)
+    outcome = trial_outcome(state, target_x, target_y, tp, p)
 
     if outcome != CONTINUE:
-        final = hp.value_max if outcome == REACHED else hp.value_min
-        a = hp.zeta * _actor_signal(final - out[0], dv_ideal, hp.actor_rule)
+        final = tp.value_max if outcome == REACHED else tp.value_min
+        a = lp.zeta * _actor_signal(final - out[0], dv_ideal, lp.actor_rule)
         target[0] = final
         target[1] = out[1] + a * rnd[0]
         target[2] = out[2] + a * rnd[1]
-        network.backprop(x, active, n_active, hidden, out, target,
-                         hp.learning_rate, w_in, w_out, delta_h)
+        network.backprop(x, buf.active, n_active, buf.hidden, out, target,
+                         lp.learning_rate, w_in, w_out, buf.delta_hidden)
         flags[HAS_PREV] = 0
     else:
-        x_p[:] = x
-        active_p[:n_active] = active[:n_active]
-        hidden_p[:] = hidden
+        buf.x_prev[:] = x
+        buf.active_prev[:n_active] = buf.active[:n_active]
+        buf.hidden_prev[:] = buf.hidden
         out_p[:] = out
-        rnd_p[:] = rnd
+        buf.rnd_prev[:] = rnd
         flags[N_ACTIVE_PREV] = n_active
         flags[HAS_PREV] = 1
     return outcome, amplitude
 
 
 @njit(cache=True)
-def choose_trial(ls, rng, hp, p):
-    """Set START_*/TARGET_* for the next trial.
+def choose_trial(ls, rng, params, p):
+    """Set START_*/TARGET_* for the next trial; returns False, leaving ``ls``
+    unchanged, when ``task.sample_start`` found no valid start.
 
     After a timeout the same start is tried again with the target moved a
     fraction ``target_pull`` of the way toward it (kept in the target range);
     otherwise a fresh target and a start in the current range around it.
     """
+    tp, pull = params.task, params.curriculum.target_pull
     if ls[RETRY] == 1.0:
-        tx = ls[TARGET_X] + hp.target_pull * (ls[START_X] - ls[TARGET_X])
-        ty = ls[TARGET_Y] + hp.target_pull * (ls[START_Y] - ls[TARGET_Y])
-        ls[TARGET_X] = min(hp.target_high, max(hp.target_low, tx))
-        ls[TARGET_Y] = min(hp.target_high, max(hp.target_low, ty))
-    else:
-        tx, ty = sample_target(rng, hp)
-        sx, sy = sample_start(tx, ty, ls[RADIUS], rng, hp, p)
-        ls[TARGET_X], ls[TARGET_Y] = tx, ty
-        ls[START_X], ls[START_Y] = sx, sy
+        tx = ls[TARGET_X] + pull * (ls[START_X] - ls[TARGET_X])
+        ty = ls[TARGET_Y] + pull * (ls[START_Y] - ls[TARGET_Y])
+        ls[TARGET_X] = min(tp.target_high, max(tp.target_low, tx))
+        ls[TARGET_Y] = min(tp.target_high, max(tp.target_low, ty))
+        return True
+    tx, ty = sample_target(rng, tp)
+    sx, sy, found = sample_start(tx, ty, ls[RADIUS], rng, tp, p)
+    if not found:
+        return False
+    ls[TARGET_X], ls[TARGET_Y] = tx, ty
+    ls[START_X], ls[START_Y] = sx, sy
+    return True
 
 
 @njit(cache=True)
-def finish_trial(outcome, steps, ls, hp):
+def finish_trial(outcome, steps, ls, params):
     """Eq. (4) on success, the retry rule, and the curriculum of start ranges."""
+    cp = params.curriculum
     fresh = ls[RETRY] == 0.0
     if outcome == REACHED:
-        decayed = hp.beta * ls[N_MAX]
+        decayed = params.learner.beta * ls[N_MAX]
         ls[N_MAX] = steps if steps > decayed else decayed
     ls[RETRY] = 1.0 if outcome == TIMEOUT else 0.0
     if fresh:
         ls[CUR_TRIALS] += 1.0
         if outcome == REACHED:
             ls[CUR_SUCCESS] += 1.0
-        if ls[CUR_TRIALS] >= hp.curriculum_block:
-            if ls[CUR_SUCCESS] >= hp.curriculum_threshold * ls[CUR_TRIALS]:
-                ls[RADIUS] = min(hp.radius_max, ls[RADIUS] * hp.radius_growth)
+        if ls[CUR_TRIALS] >= cp.block:
+            if ls[CUR_SUCCESS] >= cp.threshold * ls[CUR_TRIALS]:
+                ls[RADIUS] = min(cp.radius_max, ls[RADIUS] * cp.radius_growth)
             ls[CUR_TRIALS] = 0.0
             ls[CUR_SUCCESS] = 0.0
     ls[TRIALS] += 1.0
@@ -169,29 +240,42 @@ def finish_trial(outcome, steps, ls, hp):
 
 
 @njit(cache=True)
-def run_trials(n_trials, w_in, w_out, ls, rng, hp, p, stats):
-    """Learn for ``n_trials`` trials, updating weights, ``ls``, ``rng`` and ``stats`` in place."""
+def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
+    """Learn for ``n_trials`` trials, updating weights, ``ls``, ``rng`` and ``stats`` in place
+    (``params``: ``Params``; ``p``: ``arm.ArmParams``).
+
+    Returns a status: ``RUN_OK`` (0) after all ``n_trials`` trials, or
+    ``RUN_NO_START`` (1) when the start sampler gave up (``task.sample_start``:
+    no valid start around the drawn target within the current start radius
+    ``ls[RADIUS]``). It then stops before that trial, with the weights, ``ls``,
+    ``rng`` and ``stats`` exactly as after the last whole trial (``ls[TRIALS]``
+    counts the trials done), so the caller can report and save a consistent state.
+    """
     buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])
-    flags = buf[13]
+    flags = buf.flags
     state = np.zeros(4)
+    rng_before = rng.copy()
     for _ in range(n_trials):
-        choose_trial(ls, rng, hp, p)
+        rng_before[:] = rng
+        if not choose_trial(ls, rng, params, p):
+            rng[:] = rng_before     # the failed draws leave no trace
+            return RUN_NO_START
         th1, th2 = arm_core.joint_angles(ls[START_X], ls[START_Y], p)
         state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
         flags[HAS_PREV] = 0
         outcome = TIMEOUT
         steps = 0
-        for _step in range(hp.max_steps):
+        for _step in range(params.task.max_steps):
             u1 = rng_core.uniform(rng)
             u2 = rng_core.uniform(rng)
             result, amplitude = learning_step(state, ls[TARGET_X], ls[TARGET_Y], u1, u2,
-                                              w_in, w_out, ls, hp, p, buf)
+                                              w_in, w_out, ls, params, p, buf)
             stats[S_AMPLITUDE] += amplitude
             steps += 1
             if result != CONTINUE:
                 outcome = result
                 break
-        finish_trial(outcome, steps, ls, hp)
+        finish_trial(outcome, steps, ls, params)
         stats[S_TRIALS] += 1.0
         stats[S_STEPS] += steps
         if outcome == REACHED:
@@ -201,3 +285,4 @@ def run_trials(n_trials, w_in, w_out, ls, rng, hp, p, stats):
             stats[S_PENALTY] += 1.0
         else:
             stats[S_TIMEOUT] += 1.0
+    return RUN_OK

@@ -39,8 +39,8 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, hp
     for n in range(max_steps):
         network_outputs(state, target_x, target_y, w_in, w_out, hp.localization, p,
                         x, active, hidden, out)
-        tau1 = motion_to_torque(out[1], 0.0, p[arm_core.TAU_MAX1])
-        tau2 = motion_to_torque(out[2], 0.0, p[arm_core.TAU_MAX2])
+        tau1 = motion_to_torque(out[1], 0.0, p.tau_max1)
+        tau2 = motion_to_torque(out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2
         values[n] = out[0]
         advance(state, tau1, tau2, dt, hp.velocity_limit, p, scratch)

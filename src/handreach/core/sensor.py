@@ -1,6 +1,6 @@
 """The 5 x 5 visual sensor and the localisation of continuous inputs (paper §2.1).
 
-Sensor geometry (SPEC.md): cells of 0.06 x 0.06 m covering 0 <= x, y <= 0.3,
+Sensor geometry (docs/readings.md): cells of 0.06 x 0.06 m covering 0 <= x, y <= 0.3 m,
 origin at the bottom-left corner. Hand and target are squares of side 0.06 m
 centred on their points; a cell's output is (area covered by target + area
 covered by hand) / cell area, clipped at 1.
@@ -17,7 +17,8 @@ import math
 from numba import njit
 
 N_CELLS = 5
-CELL_SIZE = 0.06      # m
+FIELD_SIZE = 0.3      # m, side of the square visual field, whose bottom-left corner is the origin
+CELL_SIZE = FIELD_SIZE / N_CELLS   # m (0.06, exactly the double 0.06)
 OBJECT_SIZE = 0.06    # m, side of the hand and target squares
 N_LOCAL = 10          # signals per localised variable
 N_VISUAL = N_CELLS * N_CELLS

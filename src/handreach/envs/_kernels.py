@@ -29,8 +29,8 @@ def observe(state, target_x, target_y, mode, localization, p, x, obs):
 @njit(cache=True)
 def step_arm(state, target_x, target_y, a1, a2, dt, hp, p, scratch):
     """Torques from actions in [-1, 1], one ``task.advance``, then ``task.trial_outcome``."""
-    tau1 = min(1.0, max(-1.0, a1)) * p[arm_core.TAU_MAX1]
-    tau2 = min(1.0, max(-1.0, a2)) * p[arm_core.TAU_MAX2]
+    tau1 = min(1.0, max(-1.0, a1)) * p.tau_max1
+    tau2 = min(1.0, max(-1.0, a2)) * p.tau_max2
     task_core.advance(state, tau1, tau2, dt, hp.velocity_limit, p, scratch)
     return task_core.trial_outcome(state, target_x, target_y, hp, p)
 
@@ -46,45 +46,59 @@ def reward_of(outcome, hp):
 
 @njit(cache=True)
 def reset_arm(state, targets, i, radius, rng, hp, p):
-    """Target and start drawn with the training samplers; the arm at rest at the start."""
+    """Target and start drawn with the training samplers; the arm at rest at the start.
+    Returns False (nothing changed) when the start sampler found no valid start."""
     tx, ty = task_core.sample_target(rng, hp)
-    sx, sy = task_core.sample_start(tx, ty, radius, rng, hp, p)
+    sx, sy, found = task_core.sample_start(tx, ty, radius, rng, hp, p)
+    if not found:
+        return False
     th1, th2 = arm_core.joint_angles(sx, sy, p)
     state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
     targets[i, 0], targets[i, 1] = tx, ty
+    return True
 
 
 @njit(cache=True)
 def reset_arms(mask, rngs, radius, mode, hp, p, states, targets, steps, obs):
-    """Reset the arms where ``mask`` is true, each from its own xoshiro state ``rngs[i]``."""
+    """Reset the arms where ``mask`` is true, each from its own xoshiro state ``rngs[i]``.
+    Returns False when the start sampler found no valid start for one of them."""
     x = np.zeros(sensor_core.N_INPUTS)
     for i in range(states.shape[0]):
         if mask[i]:
-            reset_arm(states[i], targets, i, radius, rngs[i], hp, p)
+            if not reset_arm(states[i], targets, i, radius, rngs[i], hp, p):
+                return False
             steps[i] = 0
             observe(states[i], targets[i, 0], targets[i, 1], mode, hp.localization, p, x, obs[i])
+    return True
 
 
 @njit(cache=True)
 def step_arms(actions, resetting, rngs, radius, mode, dt, max_steps, hp, p,
-              states, targets, steps, obs, rewards, terminated, truncated):
+              states, targets, steps, obs, rewards, terminated, truncated, outcomes):
     """One step of every arm in one call, Gymnasium's next-step autoreset included:
     an arm flagged in ``resetting`` (it ended on the previous step) is reset from
-    ``rngs[i]`` and its action ignored, with reward 0 and no end flags."""
+    ``rngs[i]`` and its action ignored, with reward 0, no end flags and outcome
+    CONTINUE. Truncation follows Gymnasium's ``TimeLimit``: after ``max_steps``
+    steps, whether or not that step also terminated.
+    Returns False when the start sampler found no valid start for such an arm."""
     x = np.zeros(sensor_core.N_INPUTS)
     scratch = np.zeros(4)
     for i in range(states.shape[0]):
         if resetting[i]:
-            reset_arm(states[i], targets, i, radius, rngs[i], hp, p)
+            if not reset_arm(states[i], targets, i, radius, rngs[i], hp, p):
+                return False
             steps[i] = 0
             rewards[i] = 0.0
             terminated[i] = False
             truncated[i] = False
+            outcomes[i] = task_core.CONTINUE
         else:
             outcome = step_arm(states[i], targets[i, 0], targets[i, 1], actions[i, 0], actions[i, 1],
                                dt, hp, p, scratch)
             steps[i] += 1
             rewards[i] = reward_of(outcome, hp)
             terminated[i] = outcome != task_core.CONTINUE
-            truncated[i] = (not terminated[i]) and steps[i] >= max_steps
+            truncated[i] = steps[i] >= max_steps
+            outcomes[i] = outcome
         observe(states[i], targets[i, 0], targets[i, 1], mode, hp.localization, p, x, obs[i])
+    return True

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -18,14 +19,36 @@ from . import _kernels
 OBS_MODES = ("inputs", "raw")
 
 
+RENDER_MODES = ("rgb_array", "human")
+
+
+def as_config(config) -> Config:
+    """A Config from a Config, a dict ({section: {key: value}}, as rl_zoo-style
+    hyperparameter files give), a TOML path (str or Path), or None (the paper's settings)."""
+    if config is None:
+        return Config()
+    if isinstance(config, Config):
+        return config
+    if isinstance(config, dict):
+        return Config.from_dict(config, source="config")
+    if isinstance(config, (str, Path)):
+        return Config.load(config)
+    raise HandreachError(f"config: expected a handreach.config.Config, a dict {{section: {{key: value}}}} "
+                         f"or a TOML path, got {type(config).__name__}")
+
+
+def check_render_mode(render_mode, allowed):
+    if render_mode is not None and render_mode not in allowed:
+        raise HandreachError(f"render_mode = {render_mode!r} is not supported; allowed: None"
+                             + "".join(f", {m!r}" for m in allowed))
+
+
 def resolve_settings(config, obs_mode, start_radius, dt):
     """Validated (config, obs mode code, start radius) shared by the single and the vector env.
 
     ``dt`` goes through the config so that its range check is the config's own.
     """
-    config = Config() if config is None else config
-    if not isinstance(config, Config):
-        raise HandreachError(f"config: expected a handreach.config.Config, got {type(config).__name__}")
+    config = as_config(config)
     if obs_mode not in OBS_MODES:
         raise HandreachError(f"obs_mode = {obs_mode!r} is not allowed; allowed: {', '.join(OBS_MODES)}")
     if dt is not None:
@@ -80,16 +103,42 @@ def target_point(target) -> tuple[float, float]:
     return x, y
 
 
+NO_START = ("reset: no valid start within start_radius = {radius} m of the drawn target in the task's start "
+            "range (reachable, joints inside 0..pi, not touching); check the config's ranges and start_radius")
+
+
 class HandReachEnv(gym.Env):
     """The two-link arm of Shibata, Sugisaka & Ito reaching a target it sees on a 5 x 5 sensor.
 
-    One step is one training step of ``handreach train`` without learning or
-    exploration: the same compiled ``core.task.advance`` (RK4 + joint-velocity
-    clipping), ``core.task.trial_outcome``, ``core.sensor.encode_inputs``, and the
-    training samplers ``core.task.sample_target`` / ``sample_start`` at reset.
+    ## Description
 
-    Observation, ``obs_mode="inputs"`` (default): Box(0, 1, (65,), float32), the
-    paper's network inputs (``core.sensor``):
+    A planar two-link arm (Table 1 of the paper: links 0.3 m and 2 kg each,
+    shoulder at (-0.12, 0) m in the sensor frame, viscous joint friction) must
+    bring its hand onto a target seen through a 5 x 5 visual sensor over
+    0 <= x, y <= 0.3 m, from rest, with the paper's sparse reward. One step is
+    one training step of ``handreach train`` without learning or exploration:
+    the same compiled ``core.task.advance`` (RK4 + joint-velocity clipping),
+    ``core.task.trial_outcome`` and ``core.sensor.encode_inputs``, and at reset
+    the training samplers ``core.task.sample_target`` / ``sample_start``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: torque_i = clip(a_i, -1, 1) * tau_max_i,
+    held for one step of ``dt`` s (default task.dt = 0.02 s). Actions are used
+    in float64 as given: a float64 action a = 2 clip(m, -0.5, 0.5) reproduces
+    the network's torque for motion signal m exactly.
+
+        =====  ================  =====  ======================================
+        index  action            range  torque
+        =====  ================  =====  ======================================
+        0      shoulder torque   -1..1  a_0 * arm.tau_max1 (8 N m by default)
+        1      elbow torque      -1..1  a_1 * arm.tau_max2 (4 N m by default)
+        =====  ================  =====  ======================================
+
+    ## Observation Space
+
+    ``obs_mode="inputs"`` (default): ``Box(0, 1, (65,), float32)``, the paper's
+    network inputs (``core.sensor``):
 
         =========  =====================================================  ========
         index      meaning                                                 range
@@ -103,7 +152,7 @@ class HandReachEnv(gym.Env):
         55-64      dtheta2 localised over [-pi, pi] rad/s                  0..1
         =========  =====================================================  ========
 
-    Observation, ``obs_mode="raw"``: Box((8,), float32), the state itself:
+    ``obs_mode="raw"``: ``Box((8,), float32)``, the state itself:
 
         =====  ==========  =========  =============================================
         index  name        unit       note
@@ -115,48 +164,85 @@ class HandReachEnv(gym.Env):
         6, 7   target x,y  m
         =====  ==========  =========  =============================================
 
-    Action: Box(-1, 1, (2,), float32). Torque_i = clip(a_i, -1, 1) * tau_max_i
-    [N m], tau_max = (8, 4) by default (arm.tau_max1, arm.tau_max2), held for one
-    step of ``dt`` s (default task.dt = 0.02 s). Actions are used in float64 as
-    given: a float64 action a = 2 clip(m, -0.5, 0.5) reproduces the network's
-    torque for motion signal m exactly.
+    ## Rewards
 
-    Reward (paper §2.1, sparse): task.reward (+0.4) when the hand square touches
-    the target square (|dx|, |dy| < 0.06 m) with hand speed below 0.06 sqrt(8)
-    m/s, and the episode terminates; task.penalty (-0.4) when a joint angle
-    leaves [0, pi], and the episode terminates; 0 otherwise. Truncation after
-    round(task.max_time / dt) steps (200 by default: 4 s).
+    Sparse, as in the paper (section 2.1): task.reward (+0.4) when the hand
+    square touches the target square (|dx|, |dy| < task.touch_size = 0.06 m)
+    with hand speed below task.speed_limit (0.06 sqrt(8) m/s); task.penalty
+    (-0.4) when a joint angle leaves [0, pi]; 0 otherwise.
 
-    Reset: the target uniform in (0.03, 0.27)^2 m and the start, from rest,
-    uniform in the square of half-width ``start_radius`` [m] around the target,
-    restricted to the start range of the task (-0.09..0.39 m inside the reach
+    ## Starting State
+
+    From rest. The target is uniform in (0.03, 0.27)^2 m and the start uniform
+    in the square of half-width ``start_radius`` [m] around the target,
+    restricted to the start range of the task (-0.09..0.39 m, inside the reach
     circle, not already touching). ``start_radius`` defaults to
     curriculum.radius_max, the full range the paper's learner ends with.
-    ``reset(options={"start": (x, y), "target": (x, y)})`` sets the pair instead.
-    All randomness comes from ``self.np_random``: each reset draws one integer
-    from it to seed the xoshiro state of the compiled samplers.
+    ``reset(options={"start": (x, y), "target": (x, y)})`` [m] sets the pair
+    instead. All randomness comes from ``self.np_random``: each reset draws one
+    integer from it to seed the xoshiro state of the compiled samplers.
 
-    Info: ``reset`` gives {"start": (x, y), "target": (x, y)}; ``step`` gives
-    {"outcome": "continue" | "reached" | "penalty" | "timeout"}.
+    ## Episode End
 
-    Args:
-        config: a ``handreach.config.Config`` (default: the paper's settings).
-        obs_mode: "inputs" or "raw".
-        start_radius: half-width of the start square around the target [m].
-        dt: integration step [s] (overrides task.dt; the step limit follows).
-        render_mode: None only (no rendering).
+    Terminated when the target is reached (reward +0.4, ``info["is_success"]``
+    True) or a joint leaves its limits (reward -0.4). Truncated by Gymnasium's
+    ``TimeLimit``: ``gymnasium.make`` applies the registered
+    ``max_episode_steps`` = round(task.max_time / task.dt) of the default config
+    (200 steps, 4 s at 0.02 s); ``gymnasium.make(..., max_episode_steps=N)``
+    overrides it. The step count of task.max_time at this env's dt is
+    ``env.unwrapped.max_time_steps``: pass it as ``max_episode_steps`` when dt or
+    task.max_time differ from the defaults (e.g. 400 at dt = 0.01 s). The class
+    made directly has no step limit.
+
+    ``info``: ``reset`` gives {"start": hand (x, y), "target": (x, y)} as float64
+    arrays [m]; ``step`` gives {"is_success": True when this step reached the
+    target}, so Stable-Baselines3's success rate and ``EvalCallback`` work.
+
+    ## Rendering
+
+    ``render_mode="rgb_array"``: ``render()`` returns a (320, 600, 3) uint8
+    frame (``rendering.HEIGHT``, ``rendering.WIDTH``), the arm over the visual field beside the 5 x 5 sensor image, drawn
+    like the animation of ``handreach figures``. ``render_mode="human"``: the
+    same frame in a matplotlib window at every reset and step; it needs an
+    interactive matplotlib backend (a display) and raises a one-line error
+    otherwise. ``metadata["render_fps"]`` = 1 / dt, so
+    ``gymnasium.wrappers.RecordVideo`` plays in real time.
+
+    ## Arguments
+
+    - ``config``: a ``handreach.config.Config``, a dict {section: {key: value}}
+      or a TOML path (default: the paper's settings).
+    - ``obs_mode``: "inputs" (the 65 network inputs) or "raw" (the 8 state values).
+    - ``start_radius``: half-width of the start square around the target [m].
+    - ``dt``: integration step [s] (overrides task.dt).
+    - ``render_mode``: None, "rgb_array" or "human".
+
+    ```python
+    import gymnasium, handreach
+    env = gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}}, max_episode_steps=100)
+    ```
+
+    ## Version History
+
+    - v0: the paper's task; the step limit moved from the env into the
+      registration's ``TimeLimit``; ``info["is_success"]``; rendering.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}   # 1 / default dt; the instance's: 1 / dt
 
-    def __init__(self, config: Config | None = None, *, obs_mode: str = "inputs",
-                 start_radius: float | None = None, dt: float | None = None, render_mode=None):
-        if render_mode is not None:
-            raise HandreachError(f"render_mode = {render_mode!r} is not supported; allowed: None")
+    def __init__(self, config=None, *, obs_mode: str = "inputs",
+                 start_radius: float | None = None, dt: float | None = None, render_mode: str | None = None):
+        check_render_mode(render_mode, RENDER_MODES)
         self.config, self._mode, self.start_radius = resolve_settings(config, obs_mode, start_radius, dt)
         self.obs_mode = obs_mode
         self.dt = self.config.task.dt
-        self.max_steps = self.config.max_steps
+        self.max_time_steps = self.config.max_steps
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
+        self.render_mode = render_mode
+        self._window = None
+        if render_mode == "human":
+            from .rendering import HumanWindow
+            self._window = HumanWindow(self.metadata["render_fps"])
         self._hp = self.config.task_params()
         self._p = self.config.arm_params()
         self.observation_space = observation_space(self.config, self._mode)
@@ -184,6 +270,7 @@ class HandReachEnv(gym.Env):
 
     @property
     def elapsed_steps(self) -> int:
+        """Steps since the last reset."""
         return self._steps
 
     # ---- Gymnasium API -------------------------------------------------
@@ -197,9 +284,12 @@ class HandReachEnv(gym.Env):
             self._targets[0] = target_point(options["target"])
         else:
             rng = rng_core.seed_state(int(self.np_random.integers(2**63)))
-            _kernels.reset_arm(self._state, self._targets, 0, self.start_radius, rng, self._hp, self._p)
+            if not _kernels.reset_arm(self._state, self._targets, 0, self.start_radius, rng, self._hp, self._p):
+                raise HandreachError(NO_START.format(radius=self.start_radius))
         self._steps = 0
-        return self._observe(), {"start": self.hand, "target": self.target}
+        if self.render_mode == "human":
+            self.render()
+        return self._observe(), {"start": np.array(self.hand), "target": self._targets[0].copy()}
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64)
@@ -208,11 +298,28 @@ class HandReachEnv(gym.Env):
         tx, ty = self._targets[0]
         outcome = _kernels.step_arm(self._state, tx, ty, a[0], a[1], self.dt, self._hp, self._p, self._scratch)
         self._steps += 1
-        terminated = outcome != task_core.CONTINUE
-        truncated = not terminated and self._steps >= self.max_steps
-        name = "timeout" if truncated else task_core.OUTCOME_NAMES[outcome]
         reward = float(_kernels.reward_of(outcome, self._hp))
-        return self._observe(), reward, terminated, truncated, {"outcome": name}
+        if self.render_mode == "human":
+            self.render()
+        return (self._observe(), reward, outcome != task_core.CONTINUE, False,
+                {"is_success": outcome == task_core.REACHED})
+
+    def render(self):
+        """The frame (rgb_array), or show it in the window (human); see the class docstring."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; make the env with "
+                            "render_mode='rgb_array' or 'human'")
+            return None
+        from .rendering import draw_frame
+        frame = draw_frame(self._state, self.target, self._p, t=self._steps * self.dt)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._window.show(frame)
+        return None
+
+    def close(self):
+        if self._window is not None:
+            self._window.close()
 
     def _observe(self) -> np.ndarray:
         tx, ty = self._targets[0]

@@ -7,6 +7,14 @@ package imports matplotlib, and only when something is drawn.
 Files written to the output folder (default RUN/figures):
   fig3.png ... fig8.png, learning.png (and .pdf beside each with ``pdf``),
   animation.gif
+
+Print-ready options: ``width`` (a journal column, ``WIDTHS``, or inches; the
+height keeps each figure's aspect), ``dpi`` and ``style`` (``STYLES``: "paper"
+sets 7-8 pt type and thin lines for a figure printed at its own size, and embeds
+TrueType fonts in the PDF, as journals ask).
+
+A run without a value function (a baseline policy, ``has_value`` False) gets no
+Fig. 6, which draws the value map.
 """
 from __future__ import annotations
 
@@ -17,6 +25,18 @@ from pathlib import Path
 from ..errors import HandreachError
 
 FIGURE_DIR = "figures"
+
+WIDTHS = {"single": 3.5, "double": 7.2}   # in: a journal's single column and full page width
+WIDTH_RANGE = (1.0, 20.0)                 # in, for a width given as a number
+DPI_RANGE = (50, 1200)
+DEFAULT_DPI = 110
+_PAPER_STYLE = {"font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "xtick.labelsize": 7,
+                "ytick.labelsize": 7, "legend.fontsize": 6.5, "figure.titlesize": 8, "lines.linewidth": 1.0,
+                "lines.markersize": 3.5, "axes.linewidth": 0.6, "xtick.major.width": 0.6,
+                "ytick.major.width": 0.6, "legend.frameon": False}
+# matplotlib rc settings of each style; TrueType (42) fonts so the PDF's text stays text.
+STYLES = {"default": {"legend.fontsize": "small", "pdf.fonttype": 42},
+          "paper": {**_PAPER_STYLE, "pdf.fonttype": 42}}
 
 # name -> (file name, caption)
 FIGURES = {
@@ -45,6 +65,54 @@ def parse_names(text: str | None) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def parse_width(text) -> float | None:
+    """Figure width in inches from 'single', 'double' or a number of inches (None: each figure's own)."""
+    if text is None:
+        return None
+    key = str(text).strip().lower()
+    if key in WIDTHS:
+        return WIDTHS[key]
+    allowed = (f"allowed: {', '.join(f'{k} ({v} in)' for k, v in WIDTHS.items())} or inches "
+               f"{WIDTH_RANGE[0]:g}..{WIDTH_RANGE[1]:g}")
+    try:
+        inches = float(key)
+    except ValueError:
+        raise HandreachError(f"--width {text!r}: {allowed}") from None
+    if not WIDTH_RANGE[0] <= inches <= WIDTH_RANGE[1]:   # also rejects NaN
+        raise HandreachError(f"--width {text!r}: {allowed}")
+    return inches
+
+
+def check_dpi(dpi) -> int:
+    if dpi is None:
+        return DEFAULT_DPI
+    if isinstance(dpi, bool) or not isinstance(dpi, int) or not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise HandreachError(f"--dpi {dpi!r}: allowed a whole number {DPI_RANGE[0]}..{DPI_RANGE[1]}")
+    return dpi
+
+
+def check_style(name) -> str:
+    if name not in STYLES:
+        raise HandreachError(f"--style {name!r}: allowed {', '.join(STYLES)}")
+    return name
+
+
+def load_reacher(run_dir):
+    """What can reach in a run folder: ``reachers.load_any`` (the paper's policy or a
+    baseline) where it exists, else the paper's ``Policy``."""
+    try:
+        from ..reachers import load_any
+    except ImportError:
+        from ..policy import Policy
+        return Policy.load(run_dir)
+    return load_any(run_dir)
+
+
+def has_value(policy) -> bool:
+    """Whether the policy has a value function (the paper's network does; a baseline may not)."""
+    return bool(getattr(policy, "has_value", True))
+
+
 def check_writable(out: Path) -> Path:
     """Create ``out`` if needed and prove a file can be written there; a one-line error otherwise."""
     out = Path(out)
@@ -58,18 +126,22 @@ def check_writable(out: Path) -> Path:
     return out
 
 
-def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_rows=None) -> dict:
+def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_rows=None, dpi=None, width=None,
+                 style="default", log_x=False) -> dict:
     """Compute and draw the named figures (default: all) of the run in ``run_dir``.
 
     ``eval_rows``: rows of an evaluation on the run's default random pairs
-    (evaluation.n, evaluation.seed), reused by the Fig. 8 search. Returns
-    {name: {"paths": [Path, ...], "data": the figure's data}}.
+    (evaluation.n, evaluation.seed), reused by the Fig. 8 search. ``dpi``,
+    ``width`` (inches, 'single' or 'double'), ``style``: see the module doc;
+    ``log_x``: the learning curves against trials on a log axis. Returns
+    {name: {"paths": [Path, ...], "data": the figure's data}}; a figure the run
+    cannot have (Fig. 6 without a value function) is {"skipped": why}.
     """
-    from ..policy import Policy
     from . import data as fd
 
     names = list(FIGURES) if names is None else parse_names(",".join(names))
-    policy = policy or Policy.load(run_dir)   # first: a missing run must not get a figures folder
+    dpi, width, style = check_dpi(dpi), parse_width(width), check_style(style)
+    policy = policy or load_reacher(run_dir)   # first: a missing run must not get a figures folder
     out = check_writable(Path(out) if out is not None else Path(run_dir) / FIGURE_DIR)
     if "learning" in names:
         learning = fd.learning_data(run_dir)  # read early: a bad log fails before the slow figures
@@ -78,16 +150,20 @@ def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_row
     compute = dict(fig3=fd.fig3_data, fig4=fd.fig4_data, fig5=fd.fig5_data, fig6=fd.fig6_data, fig7=fd.fig7_data,
                    fig8=lambda p: fd.fig8_data(p, rows=eval_rows), animation=fd.animation_data)
     results = {}
-    for name in names:
-        path = out / FIGURES[name][0]
-        if name == "learning":
-            data = learning
-            paths = draw.save(draw.draw_learning(data), path, pdf)
-        elif name == "animation":
-            data = compute[name](policy)
-            paths = [draw.save_animation(data, path)]
-        else:
-            data = compute[name](policy)
-            paths = draw.save(getattr(draw, f"draw_{name}")(data), path, pdf)
-        results[name] = dict(paths=paths, data=data)
+    with draw.style(style):
+        for name in names:
+            path = out / FIGURES[name][0]
+            if name == "fig6" and not has_value(policy):
+                results[name] = dict(skipped="this run's policy has no value function")
+                continue
+            if name == "learning":
+                data = learning
+                paths = draw.save(draw.draw_learning(data, width=width, log_x=log_x), path, pdf, dpi)
+            elif name == "animation":
+                data = compute[name](policy)
+                paths = [draw.save_animation(data, path)]
+            else:
+                data = compute[name](policy)
+                paths = draw.save(getattr(draw, f"draw_{name}")(data, width=width), path, pdf, dpi)
+            results[name] = dict(paths=paths, data=data)
     return results

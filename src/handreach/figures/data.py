@@ -4,6 +4,10 @@ Every reach comes from ``Policy.reach`` (the compiled greedy rollout, the same
 arm, sensor, coding and network as training, dt = task.eval_dt), every network
 output from ``Policy.outputs``, every kinematic and dynamic quantity from
 ``handreach.core.arm``. Units: m, s, rad, N m.
+
+A policy here is anything with ``.reach(start, target)`` and ``.config`` (the
+paper's ``Policy`` or a baseline); only Fig. 6 needs ``.outputs`` (the value).
+The arm and task parameters always come from the run's config.
 """
 from __future__ import annotations
 
@@ -22,7 +26,7 @@ from ..evaluation import random_pairs, reach_row
 from ..pairs import FIG3_POINTS, fig3_pairs
 from ..runs import LEARNING_FILE
 
-SENSOR_SIZE = sensor_core.N_CELLS * sensor_core.CELL_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
+SENSOR_SIZE = sensor_core.FIELD_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
 FIG5_PAIR = ((0.06, 0.06), (0.24, 0.24))                    # paper: Fig. 3 (3) 2
 FIG6_TARGET = (0.24, 0.24)
 # Fig. 7: starts outside the visual field, each with a target inside; the first one reached is drawn.
@@ -32,21 +36,27 @@ FIG7_CANDIDATES = (((0.33, -0.06), (0.06, 0.24)), ((-0.06, 0.33), (0.24, 0.06)),
 ANIMATION_PAIRS = (((0.06, 0.06), (0.24, 0.24)), ((0.24, 0.06), (0.06, 0.24)), ((0.33, -0.06), (0.06, 0.24)))
 
 
+def _arm(policy):
+    return policy.config.arm_params()
+
+
+def _task(policy):
+    return policy.config.task_params()
+
+
 def _pair(row):
     return (float(row[0]), float(row[1])), (float(row[2]), float(row[3]))
 
 
-def elbow_position(th1: float, p: np.ndarray):
+def elbow_position(th1: float, p: arm_core.ArmParams):
     """Elbow (x, y) [m]: the core's forward kinematics of an arm whose link 2 has length 0."""
-    q = p.copy()
-    q[arm_core.L2] = 0.0
-    return arm_core.hand_position(th1, 0.0, q)
+    return arm_core.hand_position(th1, 0.0, p._replace(l2=0.0))
 
 
 def fig3_data(policy) -> dict:
     """The 12 reaches of Fig. 3 (``pairs.fig3_pairs`` order: by start, then target) and their metrics."""
     reaches = [policy.reach(*_pair(row)) for row in fig3_pairs()]
-    hp = policy.task_params
+    hp = _task(policy)
     return dict(points=FIG3_POINTS, reaches=reaches,
                 metrics=[metrics.movement_metrics(r.t, r.hand, r.speed) for r in reaches],
                 speed_limit=hp.speed_limit, touch_size=hp.touch_size)
@@ -54,23 +64,25 @@ def fig3_data(policy) -> dict:
 
 def fig4_data(policy) -> dict:
     """Joint angles, elbow and hand of the arm with its hand at each Fig. 3 point."""
-    p = policy.arm_params
+    p = _arm(policy)
     angles, elbows, hands = [], [], []
     for x, y in FIG3_POINTS:
         th1, th2 = arm_core.joint_angles(x, y, p)
         angles.append((th1, th2))
         elbows.append(elbow_position(th1, p))
         hands.append(arm_core.hand_position(th1, th2, p))
-    return dict(points=FIG3_POINTS, base=(float(p[arm_core.BASE_X]), float(p[arm_core.BASE_Y])),
+    return dict(points=FIG3_POINTS, base=(float(p.base_x), float(p.base_y)),
                 angles=np.array(angles), elbows=np.array(elbows), hands=np.array(hands))
 
 
 def fig5_data(policy) -> dict:
-    """Torques [N m] (held over [t_k, t_k+1)) and joint velocities [rad/s] of the Fig. 5 reach."""
+    """Torques [N m] (held over [t_k, t_k+1)) and joint velocities [rad/s] of the Fig. 5 reach,
+    with the joint-speed limit [rad/s] the simulation clips them to (the run's task.velocity_limit)."""
     reach = policy.reach(*FIG5_PAIR)
-    p = policy.arm_params
+    p = _arm(policy)
     return dict(reach=reach, t=reach.t, torques=reach.torques, velocities=reach.states[:, 2:4],
-                tau_max=(float(p[arm_core.TAU_MAX1]), float(p[arm_core.TAU_MAX2])))
+                tau_max=(float(p.tau_max1), float(p.tau_max2)),
+                velocity_limit=float(policy.config.task.velocity_limit))
 
 
 def fig6_data(policy, target=FIG6_TARGET, step=0.01, arrow_step=0.03) -> dict:
@@ -82,9 +94,10 @@ def fig6_data(policy, target=FIG6_TARGET, step=0.01, arrow_step=0.03) -> dict:
     is the hand acceleration [m/s^2] the torque output causes at rest:
     tau = motion_to_torque(m, 0, tau_max), ddtheta = arm accelerations at zero
     velocity, a = J(theta) ddtheta (at rest the J-dot term vanishes, and J times a
-    joint rate is ``hand_velocity``).
+    joint rate is ``hand_velocity``). ``arrow_key`` [m/s^2]: a round length for
+    the arrow-scale key (``arrow_key_length``).
     """
-    hp = policy.task_params
+    hp = _task(policy)
     low, high = hp.start_low, hp.start_high
     xs = np.arange(low, high + step / 2, step)
     value = np.full((xs.size, xs.size), np.nan)          # [iy, ix]
@@ -101,18 +114,30 @@ def fig6_data(policy, target=FIG6_TARGET, step=0.01, arrow_step=0.03) -> dict:
             if out is not None:
                 accel[iy, ix] = out["hand_acceleration"]
     return dict(x=xs, y=xs, value=value, qx=qs, qy=qs, accel=accel, target=tuple(target),
-                touch_size=hp.touch_size, sensor_size=SENSOR_SIZE)
+                touch_size=hp.touch_size, sensor_size=SENSOR_SIZE, arrow_key=arrow_key_length(accel))
+
+
+def arrow_key_length(vectors) -> float:
+    """A round length (1, 2 or 5 times a power of ten) at most the largest of ``vectors``
+    (NaN rows ignored), for an arrow-scale key; 1.0 if there is none."""
+    norms = np.hypot(vectors[..., 0], vectors[..., 1])
+    norms = norms[np.isfinite(norms) & (norms > 0)]
+    if norms.size == 0:
+        return 1.0
+    top = float(norms.max())
+    power = 10.0 ** math.floor(math.log10(top))
+    return max(m * power for m in (1.0, 2.0, 5.0) if m * power <= top)
 
 
 def location_outputs(policy, x, y, target):
     """Network outputs, torques and the hand acceleration with the hand at rest at (x, y); None if invalid."""
-    p = policy.arm_params
+    p = _arm(policy)
     th1, th2 = arm_core.joint_angles(float(x), float(y), p)
     if math.isnan(th1) or not (0.0 <= th1 <= math.pi and 0.0 <= th2 <= math.pi):
         return None
     v, m1, m2 = policy.outputs((th1, th2, 0.0, 0.0), target)
-    tau1 = task_core.motion_to_torque(m1, 0.0, p[arm_core.TAU_MAX1])
-    tau2 = task_core.motion_to_torque(m2, 0.0, p[arm_core.TAU_MAX2])
+    tau1 = task_core.motion_to_torque(m1, 0.0, p.tau_max1)
+    tau2 = task_core.motion_to_torque(m2, 0.0, p.tau_max2)
     dd1, dd2 = arm_core.accelerations(th2, 0.0, 0.0, tau1, tau2, p)
     ax, ay = arm_core.hand_velocity(th1, th2, dd1, dd2, p)
     return dict(angles=(th1, th2), value=v, motion=(m1, m2), torques=(tau1, tau2),
@@ -125,7 +150,7 @@ def _inside_sensor(x, y):
 
 def fig7_data(policy, candidates=FIG7_CANDIDATES) -> dict:
     """The first candidate reach from outside the visual field that is reached (else the first valid one)."""
-    hp, p = policy.task_params, policy.arm_params
+    hp, p = _task(policy), _arm(policy)
     tried = []
     for start, target in candidates:
         if _inside_sensor(*start) or not task_core.valid_start(start[0], start[1], target[0], target[1], hp, p):
@@ -145,7 +170,7 @@ def fig7_data(policy, candidates=FIG7_CANDIDATES) -> dict:
 
 def arm_pose(state, p):
     """(base, elbow, hand) points [m] of the arm at a state."""
-    return np.array([(p[arm_core.BASE_X], p[arm_core.BASE_Y]), elbow_position(state[0], p),
+    return np.array([(p.base_x, p.base_y), elbow_position(state[0], p),
                      arm_core.hand_position(state[0], state[1], p)])
 
 
@@ -177,7 +202,7 @@ def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
         rows = [reach_row(i, policy.reach(*_pair(row))) for i, row in enumerate(pairs)]
     chosen = pick_fig8(rows)
     data = dict(n_pairs=len(rows), seed=seed, found=chosen is not None, reach=None, metrics=None, row=chosen,
-                speed_limit=policy.task_params.speed_limit, touch_size=policy.task_params.touch_size)
+                speed_limit=_task(policy).speed_limit, touch_size=_task(policy).touch_size)
     if chosen is not None:
         reach = policy.reach((chosen["hand_x"], chosen["hand_y"]), (chosen["target_x"], chosen["target_y"]))
         data.update(reach=reach, metrics=metrics.movement_metrics(reach.t, reach.hand, reach.speed),
@@ -217,7 +242,7 @@ def animation_data(policy, pairs=ANIMATION_PAIRS, frames_per_reach=40, hold=5) -
     last state always in) and its last frame is held ``hold`` more times. Pairs
     whose start is not valid for this run are left out.
     """
-    hp, p = policy.task_params, policy.arm_params
+    hp, p = _task(policy), _arm(policy)
     frames = []
     reaches = []
     for start, target in pairs:

@@ -1,55 +1,107 @@
 """Drawing of the figures from the data of ``figures.data`` (matplotlib, Agg backend).
 
-Each ``draw_*`` takes the data dict and returns a matplotlib Figure; ``save``
-writes it atomically as PNG (and PDF when asked). Nothing here computes a
-number the figure shows: that is all in ``figures.data``.
+Each ``draw_*`` takes the data dict (and ``width``, the figure width in inches;
+None: the figure's own size, the height follows the width) and returns a
+matplotlib Figure; ``save`` writes it atomically as PNG (and PDF when asked) at
+exactly that size, so a figure made for a journal column is the column's width.
+Nothing here computes a number the figure shows: that is all in ``figures.data``.
+
+Every drawn line carries a label that a legend of its figure shows: the shared
+elements (visual cells, start, target, limits) in one legend per figure or panel.
 """
 from __future__ import annotations
 
 import io
+from contextlib import contextmanager
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from ..core import sensor as sensor_core  # noqa: E402
 from ..files import atomic_write_bytes  # noqa: E402
+from . import DEFAULT_DPI, STYLES  # noqa: E402
 
 COLORS = ("tab:blue", "tab:orange", "tab:green")
-DPI = 110
+ANIMATION_SIZE = (8.0, 3.9)   # in; at ANIMATION_DPI the GIF is 800 x 390 px, readable at its natural size
+ANIMATION_DPI = 100
+SENSOR_SIDE = sensor_core.FIELD_SIZE   # m, side of the visual field
+# Legend labels of the elements many panels share (Fig. 3 shows them once, in a figure legend).
+TARGET_LABEL = "target (+) and touch range (square)"
+GRID_LABEL = "5 x 5 visual cells"
+SPEED_LIMIT_LABEL = "speed limit for the reward"
+SHARED_LABELS = ("start", TARGET_LABEL, GRID_LABEL, SPEED_LIMIT_LABEL)
 
 
-def save(fig, path: Path, pdf: bool = False) -> list[Path]:
-    """Write ``fig`` to ``path`` (PNG) and, if ``pdf``, beside it as PDF; closes the figure."""
+@contextmanager
+def style(name: str = "default"):
+    """matplotlib settings of a figure style (``figures.STYLES``) while drawing and saving."""
+    with plt.rc_context(STYLES[name]):
+        yield
+
+
+def save(fig, path: Path, pdf: bool = False, dpi: int = DEFAULT_DPI) -> list[Path]:
+    """Write ``fig`` to ``path`` (PNG) and, if ``pdf``, beside it as PDF; closes the figure.
+
+    The page is the figure's own size (no tight bounding box): constrained layout
+    keeps every label inside it, and the PNG is width x dpi pixels wide.
+    """
     written = []
     formats = ["png"] + (["pdf"] if pdf else [])
     for fmt in formats:
         target = Path(path).with_suffix("." + fmt)
         buffer = io.BytesIO()
-        fig.savefig(buffer, format=fmt, dpi=DPI, bbox_inches="tight")
+        fig.savefig(buffer, format=fmt, dpi=dpi)
         atomic_write_bytes(target, buffer.getvalue())
         written.append(target)
     plt.close(fig)
     return written
 
 
-def sensor_grid(ax, size=None, cell=sensor_core.CELL_SIZE, n=sensor_core.N_CELLS):
-    """The 5 x 5 visual cells as a light grid, the sensor's outline solid."""
+NARROW_WIDTH = 5.0   # in: below this, figures with many panels side by side stack them instead
+
+
+def _narrow(width) -> bool:
+    return width is not None and width < NARROW_WIDTH
+
+
+def _figure(size, width=None, **subplots):
+    """A constrained-layout figure of ``size`` (in) or, with ``width``, that width and the same aspect."""
+    w, h = size
+    if width is not None:
+        w, h = float(width), h * float(width) / w
+    return plt.subplots(figsize=(w, h), layout="constrained", **subplots)
+
+
+def _legend(ax, exclude=(), **kwargs):
+    """A legend with one entry per label (lines drawn twice under one label, e.g. +-limit, appear once),
+    leaving out the labels in ``exclude`` (shown by a figure legend instead)."""
+    handles, labels = ax.get_legend_handles_labels()
+    unique = {label: handle for handle, label in zip(handles, labels) if label not in exclude}
+    return ax.legend(list(unique.values()), list(unique), **kwargs)
+
+
+def sensor_grid(ax, size=None, cell=sensor_core.CELL_SIZE, n=sensor_core.N_CELLS, label=None):
+    """The 5 x 5 visual cells as one light grid line (NaN-separated), the sensor's outline solid."""
     size = n * cell if size is None else size
+    label = GRID_LABEL if label is None else label
+    xs, ys = [], []
     for k in range(n + 1):
-        ax.plot([k * cell, k * cell], [0, size], color="0.8", lw=0.6, zorder=0)
-        ax.plot([0, size], [k * cell, k * cell], color="0.8", lw=0.6, zorder=0)
+        xs += [k * cell, k * cell, np.nan, 0.0, size, np.nan]
+        ys += [0.0, size, np.nan, k * cell, k * cell, np.nan]
+    ax.plot(xs, ys, color="0.8", lw=0.6, zorder=0, label=label)
     ax.add_patch(Rectangle((0, 0), size, size, fill=False, ec="0.3", lw=1.2, zorder=1))
 
 
-def touch_square(ax, target, touch_size, color="0.4", ls="-"):
+def touch_square(ax, target, touch_size, color="0.4", ls="-", label=TARGET_LABEL):
     """The square around the target inside which the hand touches it (|dx|, |dy| < touch_size)."""
     ax.add_patch(Rectangle((target[0] - touch_size, target[1] - touch_size), 2 * touch_size, 2 * touch_size,
                            fill=False, ec=color, lw=1.0, ls=ls, zorder=2))
-    ax.plot(*target, marker="+", color=color, ms=8, zorder=3)
+    ax.plot(*target, marker="+", color=color, ms=8, ls="none", zorder=3, label=label)
 
 
 def _space_axes(ax, low=-0.02, high=0.32):
@@ -64,76 +116,100 @@ def _outcome_note(reach):
     return "" if reach.reached else f" ({reach.outcome})"
 
 
-def draw_fig3(data):
-    """Two rows of four panels: (a) hand paths, (b) tangential speed, one column per start."""
+def draw_fig3(data, width=None):
+    """(a) hand paths and (b) tangential speed for each start: two rows of four panels,
+    one column per start (a narrow figure: one row per start, path beside speed). The
+    speed panels share their y-axis, so the curves compare across starts."""
     points, reaches = data["points"], data["reaches"]
-    fig, axes = plt.subplots(2, len(points), figsize=(4 * len(points), 8), gridspec_kw=dict(height_ratios=(1, 0.8)))
+    if _narrow(width):
+        fig, axes = _figure((7, 3.3 * len(points)), width, nrows=len(points), ncols=2)
+        panels = [(axes[k, 0], axes[k, 1]) for k in range(len(points))]
+    else:
+        fig, axes = _figure((4 * len(points), 8.4), width, nrows=2, ncols=len(points),
+                            gridspec_kw=dict(height_ratios=(1, 0.8)))
+        panels = [(axes[0, k], axes[1, k]) for k in range(len(points))]
+    first_speed = panels[0][1]
     for col, start in enumerate(points):
-        ax_path, ax_speed = axes[0, col], axes[1, col]
+        ax_path, ax_speed = panels[col]
+        if col:
+            ax_speed.sharey(first_speed)
+            if not _narrow(width):
+                ax_speed.tick_params(labelleft=False)
         sensor_grid(ax_path)
         mine = [r for r in reaches if r.start == tuple(start)]
         for k, reach in enumerate(mine):
             color = COLORS[k % len(COLORS)]
+            label = f"{k + 1} → ({reach.target[0]:.2f}, {reach.target[1]:.2f}){_outcome_note(reach)}"
             touch_square(ax_path, reach.target, data["touch_size"], color=color)
-            ax_path.plot(reach.hand[:, 0], reach.hand[:, 1], color=color, lw=1.6, label=f"{k + 1}{_outcome_note(reach)}")
+            ax_path.plot(reach.hand[:, 0], reach.hand[:, 1], color=color, label=label)
             ax_path.annotate(str(k + 1), reach.target, xytext=(4, 4), textcoords="offset points", color=color)
-            ax_speed.plot(reach.t, reach.speed, color=color, lw=1.6, label=f"{k + 1} → ({reach.target[0]:.2f}, "
-                                                                           f"{reach.target[1]:.2f}){_outcome_note(reach)}")
-        ax_path.plot(*start, "ko", ms=5, zorder=4)
+            ax_speed.plot(reach.t, reach.speed, color=color, label=label)
+        ax_path.plot(*start, "ko", ms=5, zorder=4, label="start")
         _space_axes(ax_path)
         ax_path.set_title(f"({col + 1}) start ({start[0]:.2f}, {start[1]:.2f})")
-        ax_speed.axhline(data["speed_limit"], color="k", ls="--", lw=1.0)
+        ax_speed.axhline(data["speed_limit"], color="k", ls="--", lw=1.0, label=SPEED_LIMIT_LABEL)
         ax_speed.set_xlabel("time [s]")
-        ax_speed.set_ylabel("hand speed [m/s]")
+        if col == 0 or _narrow(width):
+            ax_speed.set_ylabel("hand speed [m/s]")
         ax_speed.set_ylim(bottom=0)
-        ax_speed.legend(fontsize=8, loc="upper right")
-    fig.suptitle("Fig. 3: (a) hand paths and (b) tangential speed for 12 start/target combinations "
-                 "(large square: touch range; broken line: speed limit for the reward)")
-    fig.tight_layout()
+        _legend(ax_speed, exclude=SHARED_LABELS, loc="upper right")
+    # The elements every panel shares, once for the figure.
+    shared = {}
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            if label in SHARED_LABELS:
+                shared.setdefault(label, handle)
+    fig.legend(list(shared.values()), list(shared), loc="outside lower center", ncols=len(shared))
     return fig
 
 
-def draw_fig4(data):
-    fig, ax = plt.subplots(figsize=(6, 5.5))
+def draw_fig4(data, width=None):
+    """The arm with its hand at each Fig. 3 point; the axes hold every link end with a margin."""
+    fig, ax = _figure((6, 5.5), width)
     sensor_grid(ax)
     bx, by = data["base"]
     for k, (elbow, hand) in enumerate(zip(data["elbows"], data["hands"])):
         th1, th2 = data["angles"][k]
         ax.plot([bx, elbow[0], hand[0]], [by, elbow[1], hand[1]], "-o", color=f"C{k}", lw=2, ms=4,
                 label=f"hand ({hand[0]:.2f}, {hand[1]:.2f}): θ1 {th1:.2f}, θ2 {th2:.2f} rad")
-    ax.plot(bx, by, "ks", ms=8)
-    ax.set_xlim(bx - 0.05, 0.35)
-    ax.set_ylim(-0.05, 0.45)
+    ax.plot(bx, by, "ks", ms=8, label="shoulder")
+    ends = np.vstack([[data["base"]], data["elbows"], data["hands"], [(0.0, 0.0), (SENSOR_SIDE, SENSOR_SIDE)]])
+    margin = 0.04
+    ax.set_xlim(ends[:, 0].min() - margin, ends[:, 0].max() + margin)
+    ax.set_ylim(ends[:, 1].min() - margin, ends[:, 1].max() + margin)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(fontsize=8, loc="upper left")
-    ax.set_title("Fig. 4: arm configuration at the start locations")
+    fig.legend(loc="outside lower center", ncols=2)
     return fig
 
 
-def draw_fig5(data):
+def draw_fig5(data, width=None):
+    """Torques (held over each step) and joint velocities against time, with the +-velocity limit."""
     reach = data["reach"]
-    fig, (ax_tau, ax_w) = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
+    fig, (ax_tau, ax_w) = _figure((6.5, 6.2), width, nrows=2, ncols=1, sharex=True)
     t = data["t"]
     for j in range(2):
         ax_tau.step(t[:-1], data["torques"][:, j], where="post", color=f"C{j}", label=f"joint {j + 1}")
         ax_w.plot(t, data["velocities"][:, j], color=f"C{j}", label=f"joint {j + 1}")
-    ax_tau.axhline(0, color="0.6", lw=0.8)
-    ax_w.axhline(0, color="0.6", lw=0.8)
+    limit = data["velocity_limit"]
+    for sign in (1, -1):
+        ax_w.axhline(sign * limit, color="k", ls="--", lw=0.8, label=f"joint-speed limit ±{limit:.2f} rad/s")
+    for ax in (ax_tau, ax_w):
+        ax.grid(True, lw=0.3)
     ax_tau.set_ylabel("torque [N m]")
     ax_w.set_ylabel("angular velocity [rad/s]")
     ax_w.set_xlabel("time [s]")
-    ax_tau.legend(fontsize=8)
-    ax_w.legend(fontsize=8)
-    ax_tau.set_title(f"Fig. 5: start ({reach.start[0]:.2f}, {reach.start[1]:.2f}), target "
+    _legend(ax_tau)
+    _legend(ax_w)
+    ax_tau.set_title(f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}), target "
                      f"({reach.target[0]:.2f}, {reach.target[1]:.2f}){_outcome_note(reach)}")
-    fig.tight_layout()
     return fig
 
 
-def draw_fig6(data):
-    fig, ax = plt.subplots(figsize=(7, 6))
+def draw_fig6(data, width=None):
+    """Value map with the hand motion vectors at rest and a key for the arrow scale."""
+    fig, ax = _figure((7, 6.4), width)
     x, y = data["x"], data["y"]
     step = x[1] - x[0]
     image = ax.imshow(data["value"], origin="lower", cmap="viridis",
@@ -142,31 +218,33 @@ def draw_fig6(data):
     fig.colorbar(image, ax=ax, label="value V", shrink=0.85)
     qx, qy = data["qx"], data["qy"]
     accel = data["accel"]
-    ax.quiver(qx[None, :].repeat(len(qy), 0), qy[:, None].repeat(len(qx), 1), accel[..., 0], accel[..., 1],
-              color="w", angles="xy", pivot="tail", width=0.004)
-    ax.add_patch(Rectangle((0, 0), data["sensor_size"], data["sensor_size"], fill=False, ec="r", lw=1.5))
+    arrows = ax.quiver(qx[None, :].repeat(len(qy), 0), qy[:, None].repeat(len(qx), 1), accel[..., 0],
+                       accel[..., 1], color="w", angles="xy", pivot="tail", width=0.004)
+    key = data["arrow_key"]
+    ax.quiverkey(arrows, 0.80, 1.03, key, f"{key:g} m/s²", labelpos="E", coordinates="axes", color="k")
+    ax.add_patch(Rectangle((0, 0), data["sensor_size"], data["sensor_size"], fill=False, ec="r", lw=1.5,
+                           label="visual field"))
     touch_square(ax, data["target"], data["touch_size"], color="r")
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"Fig. 6: value and hand motion vector (from the torque output) at rest,\n"
-                 f"target ({data['target'][0]:.2f}, {data['target'][1]:.2f}); large square: sensor, "
-                 f"small: touch range")
+    ax.set_title(f"target ({data['target'][0]:.2f}, {data['target'][1]:.2f})", loc="left")
+    fig.legend(loc="outside lower center", ncols=2)
     return fig
 
 
-def _path_and_speed(data, title, peaks=None, smooth=None):
+def _path_and_speed(data, title, width=None, peaks=None, smooth=None):
     reach = data["reach"]
-    fig, (ax_path, ax_speed) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw=dict(width_ratios=(1, 1.1)))
+    fig, (ax_path, ax_speed) = _figure((11, 5.2), width, nrows=1, ncols=2, gridspec_kw=dict(width_ratios=(1, 1.1)))
     sensor_grid(ax_path)
     touch_square(ax_path, reach.target, data["touch_size"])
     if "arm" in data:
         arm = data["arm"]
         ax_path.plot(arm[:, 0], arm[:, 1], "-o", color="0.5", lw=2, ms=3, label="arm at start")
-    ax_path.plot(reach.hand[:, 0], reach.hand[:, 1], color="C0", lw=1.8, label="hand path")
+    ax_path.plot(reach.hand[:, 0], reach.hand[:, 1], color="C0", label="hand path")
     ax_path.plot([reach.hand[0, 0], reach.hand[-1, 0]], [reach.hand[0, 1], reach.hand[-1, 1]], ":", color="0.4",
                  lw=1, label="straight line")
-    ax_path.plot(*reach.start, "ko", ms=5)
+    ax_path.plot(*reach.start, "ko", ms=5, label="start")
     xs = [reach.hand[:, 0].min(), reach.target[0] - data["touch_size"], 0.0]
     ys = [reach.hand[:, 1].min(), reach.target[1] - data["touch_size"], 0.0]
     lo = min(xs + ys) - 0.03
@@ -174,74 +252,77 @@ def _path_and_speed(data, title, peaks=None, smooth=None):
     if "arm" in data:
         lo = min(lo, data["arm"][:, 0].min() - 0.02)
     _space_axes(ax_path, lo, hi)
-    ax_path.legend(fontsize=8, loc="upper left")
-    ax_speed.plot(reach.t, reach.speed, color="C0", lw=1.8)
+    ax_path.set_title(title)
+    _legend(ax_path, loc="upper left")
+    ax_speed.plot(reach.t, reach.speed, color="C0", label="hand speed")
     if smooth is not None:
         ax_speed.plot(reach.t, smooth, color="C1", lw=1.2, label="smoothed (peak counting)")
     if peaks is not None and len(peaks):
-        ax_speed.plot(reach.t[peaks], smooth[peaks], "v", color="C3", ms=8, label=f"{len(peaks)} speed peaks")
-    if smooth is not None or peaks is not None:
-        ax_speed.legend(fontsize=8)
-    ax_speed.axhline(data["speed_limit"], color="k", ls="--", lw=1.0)
+        ax_speed.plot(reach.t[peaks], smooth[peaks], "v", color="C3", ms=8, ls="none",
+                      label=f"{len(peaks)} speed peaks")
+    ax_speed.axhline(data["speed_limit"], color="k", ls="--", lw=1.0, label=SPEED_LIMIT_LABEL)
+    _legend(ax_speed)
     ax_speed.set_xlabel("time [s]")
     ax_speed.set_ylabel("hand speed [m/s]")
     ax_speed.set_ylim(bottom=0)
     m = data["metrics"]
     ax_speed.set_title(f"path ratio {m['path_length_ratio']:.3f}, deviation {m['deviation_ratio']:.3f}, "
-                       f"{m['n_peaks']} peak(s)", fontsize=9)
-    fig.suptitle(title)
-    fig.tight_layout()
+                       f"{m['n_peaks']} peak(s)")
     return fig
 
 
-def draw_fig7(data):
+def draw_fig7(data, width=None):
     reach = data["reach"]
-    status = "" if data["reached"] else f" — NOT reached ({reach.outcome}) from any of {data['tried']} candidates"
-    return _path_and_speed(data, f"Fig. 7: start ({reach.start[0]:.2f}, {reach.start[1]:.2f}) outside the visual "
-                                 f"field, target ({reach.target[0]:.2f}, {reach.target[1]:.2f}){status}")
+    status = "" if data["reached"] else f"\nNOT reached ({reach.outcome}) from any of {data['tried']} candidates"
+    return _path_and_speed(data, f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}) outside the visual field, "
+                                 f"target ({reach.target[0]:.2f}, {reach.target[1]:.2f}){status}", width)
 
 
-def draw_fig8(data):
+def draw_fig8(data, width=None):
     if not data["found"]:
-        fig, ax = plt.subplots(figsize=(7, 2.5))
+        fig, ax = _figure((7, 2.5), width)
         ax.axis("off")
         ax.text(0.5, 0.5, f"Fig. 8: none found among {data['n_pairs']} pairs\n(no reached pair with two or "
-                          f"more speed peaks; random pairs, seed {data['seed']})", ha="center", va="center",
-                fontsize=12)
+                          f"more speed peaks; random pairs, seed {data['seed']})", ha="center", va="center")
         return fig
     reach = data["reach"]
-    return _path_and_speed(data, f"Fig. 8: a reach that is not straight, with several speed peaks: start "
-                                 f"({reach.start[0]:.2f}, {reach.start[1]:.2f}), target ({reach.target[0]:.2f}, "
-                                 f"{reach.target[1]:.2f}); the worst of {data['n_pairs']} random pairs",
-                           peaks=data["peaks"], smooth=data["smooth_speed"])
+    return _path_and_speed(data, f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}), target "
+                                 f"({reach.target[0]:.2f}, {reach.target[1]:.2f}): "
+                                 f"the least straight of {data['n_pairs']} random pairs",
+                           width, peaks=data["peaks"], smooth=data["smooth_speed"])
 
 
-def draw_learning(data):
+def draw_learning(data, width=None, log_x=False):
+    """Five panels of the learning log against trials, 2 x 3 (narrow: 3 x 2). ``log_x``: trials on a
+    log axis, which spreads out the first tens of thousands of trials where most of the learning happens."""
     trials = data["trial_end"]
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
-    (a, b, c), (d, e, f) = axes
+    if _narrow(width):
+        fig, axes = _figure((7, 9), width, nrows=3, ncols=2, sharex=True)
+        a, b, c, d, e, f = axes.flat
+    else:
+        fig, axes = _figure((14, 7), width, nrows=2, ncols=3, sharex=True)
+        (a, b, c), (d, e, f) = axes
     for key, color in (("success", "C2"), ("penalty", "C3"), ("timeout", "C7")):
         a.plot(trials, data[key], color=color, label=key)
     a.set_ylabel("fraction of trials")
     a.set_ylim(-0.02, 1.02)
-    a.legend(fontsize=8)
     b.plot(trials, data["mean_steps"], label="all trials")
     b.plot(trials, data["mean_steps_success"], label="successful trials")
     b.set_ylabel("mean steps per trial")
-    b.legend(fontsize=8)
-    c.plot(trials, data["n_max"], color="C4")
+    c.plot(trials, data["n_max"], color="C4", label="step limit N_max")
     c.set_ylabel("N_max [steps]")
-    d.plot(trials, data["amplitude"], color="C1")
+    d.plot(trials, data["amplitude"], color="C1", label="exploration amplitude")
     d.set_ylabel("exploration amplitude A")
-    e.plot(trials, data["start_radius"], color="C5")
+    e.plot(trials, data["start_radius"], color="C5", label="start range half-width")
     e.set_ylabel("start range half-width [m]")
+    for ax in (a, b, c, d, e):
+        _legend(ax)
+        if log_x:
+            ax.set_xscale("log")
     f.axis("off")
-    for ax in (d, e):
+    for ax in (d, e) + ((c,) if not _narrow(width) else ()):   # the panels with no panel below them
+        ax.xaxis.set_tick_params(labelbottom=True)
         ax.set_xlabel("trials")
-    c.xaxis.set_tick_params(labelbottom=True)
-    c.set_xlabel("trials")
-    fig.suptitle("Learning curves (one point per block of trials, learning.csv)")
-    fig.tight_layout()
     return fig
 
 
@@ -255,7 +336,7 @@ def save_animation(data, path: Path, fps=15) -> Path:
     from PIL import Image
 
     frames = data["frames"]
-    fig, (ax_arm, ax_eye) = plt.subplots(1, 2, figsize=(7.5, 3.6), dpi=60,
+    fig, (ax_arm, ax_eye) = plt.subplots(1, 2, figsize=ANIMATION_SIZE, dpi=ANIMATION_DPI, layout="constrained",
                                          gridspec_kw=dict(width_ratios=(1.3, 1)))
     sensor_grid(ax_arm, data["sensor_size"], data["cell"])
     ax_arm.set_xlim(-0.15, 0.45)
@@ -286,7 +367,7 @@ def save_animation(data, path: Path, fps=15) -> Path:
         hand_box.set_xy((frame["hand"][0] - half, frame["hand"][1] - half))
         target_box.set_xy((frame["target"][0] - half, frame["target"][1] - half))
         image.set_data(frame["visual"].T)   # visual is [ix, iy]; imshow wants rows = y
-        title.set_text(f"reach {frame['reach'] + 1}, t = {frame['t']:.2f} s")
+        title.set_text(f"reach {frame['reach'] + 1}, t = {frame['t']:.2f} s (blue: hand, red: target)")
         fig.canvas.draw()
         rgb = Image.frombuffer("RGBA", fig.canvas.get_width_height(), fig.canvas.buffer_rgba()).convert("RGB")
         pictures.append(rgb)

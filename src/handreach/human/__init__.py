@@ -10,3 +10,7 @@
 CasADi is an optional dependency (``pip install handreach[human]``); only the
 optimal-control modules need it, and they say so in a one-line error.
 """
+
+# The comparison's options, here so the CLI can show them without importing the solvers.
+END_MODES = ("reach", "target")      # where minimum jerk and minimum torque change end (see compare)
+INTERVALS_RANGE = (10, 400)          # control intervals of the optimal-control solvers

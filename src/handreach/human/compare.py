@@ -22,15 +22,22 @@ normalised time. "Time over minimum time" = learned T / minimum time.
 """
 from __future__ import annotations
 
+import csv
+import io
+import json
 import math
+import time
+from pathlib import Path
 
 import numpy as np
 
 from .. import metrics
-from . import minimum_jerk, minimum_time, torque_change
+from ..errors import HandreachError
+from . import END_MODES, INTERVALS_RANGE, minimum_jerk, minimum_time, torque_change
 from .trajectory import failed
 
-END_MODES = ("reach", "target")
+COMPARE_DIR = "compare"            # default output folder, inside the run folder
+CSV_FILE, JSON_FILE, MD_FILE, SUMMARY_FIGURE = "compare.csv", "compare.json", "compare.md", "summary.png"
 NORMALISED_SAMPLES = 101
 
 # Column prefixes of the models, in table order.
@@ -185,61 +192,183 @@ def _mean(values):
     return float(np.mean(values)) if values else None
 
 
-# ---- the markdown table -----------------------------------------------------------------------
+# ---- the table ---------------------------------------------------------------------------------
 
-def markdown(rows: list, summary: dict, header: str = "") -> str:
-    """A table the report can include: one row per pair, then the means."""
-    def f(v, digits=3):
-        if v is None:
-            return "—"
-        if isinstance(v, (int, np.integer)):
-            return str(v)
-        return f"{v:.{digits}f}"
+TABLE_HEADER = ("#", "start → target", "outcome", "T [s]", "PLR", "dev [mm]", "peaks", "v_peak [m/s]",
+                "RMSE_v MJ", "RMSE_v MTC", "RMSE_v MT", "path RMSE MJ [mm]", "path RMSE MTC [mm]", "PLR MTC",
+                "max θ̇ MTC [rad/s]", "T_min [s]", "T / T_min", "T_min rest [s]")
+TABLE_NOTE = ("PLR: path-length ratio; dev: largest perpendicular deviation from the start-end chord; "
+              "peaks: speed peaks (docs/metrics.md); RMSE_v: speed-curve RMSE [m/s] against each model on "
+              "normalised time; path RMSE: hand-position RMSE on normalised time; MJ / MTC: minimum jerk / "
+              "minimum torque change over the learned T; max θ̇ MTC: its largest joint speed (the task clips at "
+              "π = 3.14 rad/s; the model has no limits unless --mtc-limits); T_min: minimum time to the reward "
+              "condition; T_min rest: to rest at the target. Definitions: docs/human-models.md.")
 
-    lines = [header] if header else []
-    lines += [
-        "| # | start → target | outcome | T [s] | PLR | dev [mm] | peaks | v_peak [m/s] "
-        "| RMSE_v MJ | RMSE_v MTC | RMSE_v MT | path RMSE MJ [mm] | path RMSE MTC [mm] "
-        "| PLR MTC | max θ̇ MTC [rad/s] | T_min [s] | T / T_min | T_min rest [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        mm = (lambda v: None if v is None else 1000.0 * v)
-        lines.append(
-            f"| {r['index']} | ({r['hand_x']:.2f}, {r['hand_y']:.2f}) → ({r['target_x']:.2f}, {r['target_y']:.2f}) "
-            f"| {r['outcome']} | {f(r['duration_s'], 2)} | {f(r['path_length_ratio'])} "
-            f"| {f(mm(r['max_deviation_m']), 1)} | {f(r['n_peaks'])} | {f(r['peak_speed'])} "
-            f"| {f(r['mj_speed_rmse_norm'])} | {f(r['mtc_speed_rmse_norm'])} | {f(r['mt_speed_rmse_norm'])} "
-            f"| {f(mm(r['mj_path_rmse_m']), 1)} | {f(mm(r['mtc_path_rmse_m']), 1)} "
-            f"| {f(r['mtc_path_length_ratio'])} | {f(r['mtc_max_joint_speed'], 2)} | {f(r['mt_duration_s'])} "
-            f"| {f(r['mt_time_over_min'], 2)} "
-            f"| {f(r['mtr_duration_s'])} |")
-    learned = summary["learned"]
-    lines.append(
-        f"| mean | | {summary['reached']}/{summary['n']} reached | {f(learned['duration_s'], 2)} "
-        f"| {f(learned['path_length_ratio'])} | {f(None if learned['max_deviation_m'] is None else 1000 * learned['max_deviation_m'], 1)} "
-        f"| {f(learned['n_peaks'], 2)} | {f(learned['peak_speed'])} "
-        f"| {f(summary['mj']['mean']['speed_rmse_norm'])} | {f(summary['mtc']['mean']['speed_rmse_norm'])} "
-        f"| {f(summary['mt']['mean']['speed_rmse_norm'])} "
-        f"| {f(_mm(summary['mj']['mean']['path_rmse_m']), 1)} | {f(_mm(summary['mtc']['mean']['path_rmse_m']), 1)} "
-        f"| {f(summary['mtc']['mean']['path_length_ratio'])} | {f(summary['mtc']['mean']['max_joint_speed'], 2)} "
-        f"| {f(summary['mt']['mean']['duration_s'])} "
-        f"| {f(summary['mt']['mean']['time_over_min'], 2)} | {f(summary['mtr']['mean']['duration_s'])} |")
-    lines.append("")
-    lines.append("PLR: path-length ratio; dev: largest perpendicular deviation from the start-end chord; "
-                 "peaks: speed peaks (docs/metrics.md); RMSE_v: speed-curve RMSE [m/s] against each model on "
-                 "normalised time; path RMSE: hand-position RMSE on normalised time; MJ / MTC: minimum jerk / "
-                 "minimum torque change over the learned T; max θ̇ MTC: its largest joint speed (the task clips at "
-                 "π = 3.14 rad/s; the model has no limits unless --mtc-limits); T_min: minimum time to the reward condition; "
-                 "T_min rest: to rest at the target. Definitions: docs/human-models.md.")
-    failures = [(prefix, i, s) for prefix, _ in MODELS for i, s in summary[prefix]["failures"].items()]
-    if failures:
-        lines.append("")
-        lines.append("Models without a result:")
-        for prefix, i, s in failures:
-            lines.append(f"- pair {i}, {MODEL_LABELS[prefix]}: {s}")
-    return "\n".join(lines) + "\n"
+
+def _cell(v, digits=3):
+    if v is None:
+        return "—"
+    if isinstance(v, (int, np.integer)):
+        return str(v)
+    return f"{v:.{digits}f}"
 
 
 def _mm(v):
     return None if v is None else 1000.0 * v
+
+
+def table(rows: list, summary: dict) -> tuple[list, list, list]:
+    """The comparison as a table of strings: (header, one row per pair then the means,
+    the lines naming each model without a result). ``rows`` and ``summary`` as
+    ``pair_row`` / ``summarize`` make them, or as read back from compare.json."""
+    body = []
+    for r in rows:
+        body.append([
+            str(r["index"]), f"({r['hand_x']:.2f}, {r['hand_y']:.2f}) → ({r['target_x']:.2f}, {r['target_y']:.2f})",
+            r["outcome"], _cell(r["duration_s"], 2), _cell(r["path_length_ratio"]),
+            _cell(_mm(r["max_deviation_m"]), 1), _cell(r["n_peaks"]), _cell(r["peak_speed"]),
+            _cell(r["mj_speed_rmse_norm"]), _cell(r["mtc_speed_rmse_norm"]), _cell(r["mt_speed_rmse_norm"]),
+            _cell(_mm(r["mj_path_rmse_m"]), 1), _cell(_mm(r["mtc_path_rmse_m"]), 1),
+            _cell(r["mtc_path_length_ratio"]), _cell(r["mtc_max_joint_speed"], 2), _cell(r["mt_duration_s"]),
+            _cell(r["mt_time_over_min"], 2), _cell(r["mtr_duration_s"])])
+    learned = summary["learned"]
+    mean = {prefix: summary[prefix]["mean"] for prefix, _ in MODELS}
+    body.append([
+        "mean", "", f"{summary['reached']}/{summary['n']} reached", _cell(learned["duration_s"], 2),
+        _cell(learned["path_length_ratio"]), _cell(_mm(learned["max_deviation_m"]), 1),
+        _cell(learned["n_peaks"], 2), _cell(learned["peak_speed"]),
+        _cell(mean["mj"]["speed_rmse_norm"]), _cell(mean["mtc"]["speed_rmse_norm"]),
+        _cell(mean["mt"]["speed_rmse_norm"]), _cell(_mm(mean["mj"]["path_rmse_m"]), 1),
+        _cell(_mm(mean["mtc"]["path_rmse_m"]), 1), _cell(mean["mtc"]["path_length_ratio"]),
+        _cell(mean["mtc"]["max_joint_speed"], 2), _cell(mean["mt"]["duration_s"]),
+        _cell(mean["mt"]["time_over_min"], 2), _cell(mean["mtr"]["duration_s"])])
+    failures = [f"pair {i}, {MODEL_LABELS[prefix]}: {status}"
+                for prefix, _ in MODELS for i, status in summary[prefix]["failures"].items()]
+    return list(TABLE_HEADER), body, failures
+
+
+def markdown(rows: list, summary: dict, header: str = "") -> str:
+    """compare.md: the ``table``, its note and the models without a result."""
+    head, body, failures = table(rows, summary)
+    lines = [header] if header else []
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    lines += ["", TABLE_NOTE]
+    if failures:
+        lines += ["", "Models without a result:"] + [f"- {line}" for line in failures]
+    return "\n".join(lines) + "\n"
+
+
+# ---- the whole comparison of a run ------------------------------------------------------------
+
+def compare_run(run_dir, pairs_path=None, fig3=True, out=None, end="reach", intervals=60, mtc_limits=False,
+                figures=True, progress=True, policy=None):
+    """Reach the pairs (the 12 of Fig. 3 and/or those of ``pairs_path``) with the run's
+    policy, solve the models for each and write compare.csv, compare.json, compare.md
+    (and, with ``figures``, one figure per pair and summary.png) into ``out``
+    (default RUN/compare). Returns (summary, rows, output folder): the data the
+    report shows."""
+    from ..evaluation import read_pairs
+    from ..figures import load_reacher
+    from ..files import atomic_write_text
+    from ..pairs import fig3_pairs
+    from .symbolic import casadi
+
+    casadi()   # fail early, with the install hint, if the solvers cannot run
+    if not INTERVALS_RANGE[0] <= intervals <= INTERVALS_RANGE[1]:
+        raise HandreachError(f"--intervals {intervals}: allowed {INTERVALS_RANGE[0]}..{INTERVALS_RANGE[1]}")
+    if end not in END_MODES:
+        raise HandreachError(f"--end {end}: allowed {', '.join(END_MODES)}")
+    policy = policy or load_reacher(run_dir)
+    config = policy.config
+    pairs, sources = [], []
+    if fig3:
+        pairs += list(fig3_pairs())
+        sources += ["fig3"] * len(pairs)
+    if pairs_path:
+        extra = read_pairs(pairs_path, config)
+        pairs += list(extra)
+        sources += ["pairs"] * len(extra)
+    if not pairs:
+        raise HandreachError("--no-fig3 without --pairs: no pairs to compare")
+    out = Path(out) if out else Path(run_dir) / COMPARE_DIR
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HandreachError(f"--out {out}: cannot create folder ({exc.strerror})") from None
+
+    p, hp, dt = config.arm_params(), config.task_params(), config.task.eval_dt
+    rows, reaches, all_models = [], [], []
+    t0 = time.perf_counter()
+    for index, ((hx, hy, tx, ty), source) in enumerate(zip(pairs, sources)):
+        reach = policy.reach((hx, hy), (tx, ty), dt=dt)
+        models = solve_models(reach, p, hp, end=end, intervals=intervals, mtc_limits=mtc_limits)
+        rows.append(pair_row(index, source, reach, models, end=end))
+        reaches.append(reach)
+        all_models.append(models)
+        if progress:
+            print(f"pair {index}: ({hx:.3f}, {hy:.3f}) -> ({tx:.3f}, {ty:.3f}) {reach.outcome}; "
+                  + ", ".join(f"{k} {m.status if m.ok else 'NOT OK'}" for k, m in models.items()), flush=True)
+        if figures:
+            from . import figures as figs
+            figs.pair_figure(out / f"pair_{index:02d}.png", reach, models, hp.speed_limit, hp.touch_size,
+                             title=f"pair {index}: ({hx:.2f}, {hy:.2f}) → ({tx:.2f}, {ty:.2f}), {reach.outcome}")
+    summary = summarize(rows)
+    summary.update(run=str(run_dir), dt=dt, end=end, intervals=intervals, mtc_limits=mtc_limits,
+                   pairs_file=None if pairs_path is None else str(pairs_path), wall_s=time.perf_counter() - t0)
+    if figures:
+        from . import figures as figs
+        figs.summary_figure(out / SUMMARY_FIGURE, reaches, all_models, rows, hp.touch_size)
+    details = [{k: _clean(m.info) for k, m in models.items()} for models in all_models]
+    summary, rows = _clean(summary), _clean(rows)
+    atomic_write_text(out / CSV_FILE, _csv(rows, columns()))
+    atomic_write_text(out / JSON_FILE, json.dumps(dict(summary=summary, rows=rows, solver=details), indent=2) + "\n")
+    atomic_write_text(out / MD_FILE, markdown(rows, summary, describe(summary) + "\n"))
+    return summary, rows, out
+
+
+def describe(summary: dict) -> str:
+    """One sentence on how the comparison was made (its settings, from the summary)."""
+    return (f"Learned reach vs models of human reaching: run `{summary['run']}`, dt {summary['dt']} s, minimum jerk "
+            f"and minimum torque change end at "
+            f"{'the learned end point' if summary['end'] == 'reach' else 'the target'}"
+            f"{', minimum torque change within the arm limits' if summary['mtc_limits'] else ''}, "
+            f"{summary['intervals']} solver intervals.")
+
+
+def load_comparison(folder) -> dict | None:
+    """{"summary", "rows"} of the compare.json in ``folder``; None if there is none.
+    A file that is not a comparison is a one-line error naming it."""
+    path = Path(folder) / JSON_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        summary, rows = data["summary"], data["rows"]
+        table(rows, summary)   # proves every field the report shows is there
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise HandreachError(f"{path}: not a readable comparison ({type(exc).__name__}: {exc}); "
+                             f"run 'handreach compare' again or remove it") from None
+    return dict(summary=summary, rows=rows)
+
+
+def _csv(rows, cols) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(cols)
+    for r in rows:
+        writer.writerow(["" if r[c] is None else (repr(r[c]) if isinstance(r[c], float) else r[c]) for c in cols])
+    return buffer.getvalue()
+
+
+def _clean(value):
+    """JSON-ready: NaN and infinity to null, numpy scalars to Python."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

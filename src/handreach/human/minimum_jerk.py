@@ -95,5 +95,5 @@ def minimum_jerk_reach(start, end, duration, p, samples=1001):
 
 def max_torque_ratio(torques, p) -> float:
     """max_i max_t |tau_i| / tau_max_i (above 1: beyond the arm's torque limits)."""
-    limits = np.array([p[arm_core.TAU_MAX1], p[arm_core.TAU_MAX2]])
+    limits = np.array([p.tau_max1, p.tau_max2])
     return float(np.max(np.abs(torques) / limits)) if len(torques) else float("nan")

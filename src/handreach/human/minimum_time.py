@@ -56,8 +56,8 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     if np.isnan(th_start).any() or np.isnan(th_target).any():
         return failed(model, "infeasible: start or target out of the arm's reach")
     n = int(intervals)
-    pv = [float(v) for v in p]
-    tau_max = np.array([p[arm_core.TAU_MAX1], p[arm_core.TAU_MAX2]])
+    pv = type(p)(*(float(v) for v in p))   # plain floats for CasADi, same fields
+    tau_max = np.array([p.tau_max1, p.tau_max2])
     vlim = float(hp.velocity_limit)
 
     x = ca.SX.sym("x", 4)
@@ -113,11 +113,11 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     k = fine_steps(h, resim_dt)
     dt = h / k
     torques = np.ascontiguousarray(np.repeat(us, k, axis=0))
-    states = simulate_torques(np.r_[th_start, 0.0, 0.0], torques, dt, np.asarray(p, float))
+    states = simulate_torques(np.r_[th_start, 0.0, 0.0], torques, dt, p)
     t = np.arange(n * k + 1) * dt
     traj = from_states(model, t, states, np.vstack([torques, torques[-1:]]), p)
     end_error = float(np.hypot(*(traj.hand[-1] - np.asarray(target, float))))
-    outcome = task_core.trial_outcome(states[-1], float(target[0]), float(target[1]), hp, np.asarray(p, float))
+    outcome = task_core.trial_outcome(states[-1], float(target[0]), float(target[1]), hp, p)
     left_limits = bool(np.any(states[:, :2] < 0.0) or np.any(states[:, :2] > math.pi))
     traj.info = dict(
         time_s=duration, end=end, return_status=stats.get("return_status"), iterations=stats.get("iter_count"),

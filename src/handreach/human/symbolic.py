@@ -12,7 +12,6 @@ Works on any CasADi type (SX, MX, DM) and, for the tests, plain floats.
 """
 from __future__ import annotations
 
-from ..core.arm import B1, B2, BASE_X, BASE_Y, I1, I2, L1, L2, M2, S2
 from ..errors import HandreachError
 
 
@@ -32,13 +31,13 @@ def accelerations(th2, dth1, dth2, tau1, tau2, p):
     c = ca.cos(th2)
     s_phi = -ca.sin(th2)
     dphi = -dth2
-    k = p[M2] * p[L1] * p[S2]
-    m11 = p[I1] + p[I2] + p[M2] * p[L1] * p[L1] + 2.0 * k * c
-    m12 = p[I2] + k * c
-    m22 = p[I2]
+    k = p.m2 * p.l1 * p.s2
+    m11 = p.i1 + p.i2 + p.m2 * p.l1 * p.l1 + 2.0 * k * c
+    m12 = p.i2 + k * c
+    m22 = p.i2
     h = k * s_phi
-    r1 = tau1 + h * (2.0 * dth1 * dphi + dphi * dphi) - p[B1] * dth1
-    r2 = -tau2 - h * dth1 * dth1 - p[B2] * dphi
+    r1 = tau1 + h * (2.0 * dth1 * dphi + dphi * dphi) - p.b1 * dth1
+    r2 = -tau2 - h * dth1 * dth1 - p.b2 * dphi
     det = m11 * m22 - m12 * m12
     ddth1 = (m22 * r1 - m12 * r2) / det
     ddphi = (m11 * r2 - m12 * r1) / det
@@ -48,16 +47,16 @@ def accelerations(th2, dth1, dth2, tau1, tau2, p):
 def hand_position(th1, th2, p):
     """Hand (x, y) [m], as ``core.arm.hand_position``."""
     ca = casadi()
-    return (p[BASE_X] + p[L1] * ca.cos(th1) + p[L2] * ca.cos(th1 - th2),
-            p[BASE_Y] + p[L1] * ca.sin(th1) + p[L2] * ca.sin(th1 - th2))
+    return (p.base_x + p.l1 * ca.cos(th1) + p.l2 * ca.cos(th1 - th2),
+            p.base_y + p.l1 * ca.sin(th1) + p.l2 * ca.sin(th1 - th2))
 
 
 def hand_velocity(th1, th2, dth1, dth2, p):
     """Hand velocity (vx, vy) [m/s], as ``core.arm.hand_velocity``."""
     ca = casadi()
     d12 = dth1 - dth2
-    return (-p[L1] * ca.sin(th1) * dth1 - p[L2] * ca.sin(th1 - th2) * d12,
-            p[L1] * ca.cos(th1) * dth1 + p[L2] * ca.cos(th1 - th2) * d12)
+    return (-p.l1 * ca.sin(th1) * dth1 - p.l2 * ca.sin(th1 - th2) * d12,
+            p.l1 * ca.cos(th1) * dth1 + p.l2 * ca.cos(th1 - th2) * d12)
 
 
 def rk4_interval(f, x, u, h, substeps):

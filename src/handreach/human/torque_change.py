@@ -57,7 +57,7 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
         return failed(MODEL, f"infeasible: duration {duration!r} s is not positive")
     n = int(intervals)
     h = duration / n
-    pv = [float(v) for v in p]
+    pv = type(p)(*(float(v) for v in p))   # plain floats for CasADi, same fields
 
     # Initial guess: the arm following the minimum-jerk path (torque from inverse dynamics).
     guess = minimum_jerk.minimum_jerk_reach(start, end, duration, p, samples=n + 1)
@@ -88,7 +88,7 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
         opti.subject_to(X[4:, 0] == 0)
         opti.subject_to(X[4:, n] == 0)
     if limits:
-        tau_max = [float(p[arm_core.TAU_MAX1]), float(p[arm_core.TAU_MAX2])]
+        tau_max = [float(p.tau_max1), float(p.tau_max2)]
         opti.subject_to(opti.bounded(0.0, ca.vec(X[:2, :]), math.pi))
         opti.subject_to(opti.bounded(-velocity_limit, ca.vec(X[2:4, :]), velocity_limit))
         for i in range(2):
@@ -107,13 +107,13 @@ def solve(start, end, duration, p, intervals=60, substeps=4, boundary_torque="ze
     frac = (np.arange(k) + 0.5) / k
     tau_mid = (xs[:-1, None, 4:] + us[:, None, :] * (frac[None, :, None] * h)).reshape(-1, 2)
     state0 = np.r_[th_start, 0.0, 0.0]
-    states = simulate_torques(state0, np.ascontiguousarray(tau_mid), dt, np.asarray(p, float))
+    states = simulate_torques(state0, np.ascontiguousarray(tau_mid), dt, p)
     t = np.arange(n * k + 1) * dt
     traj = from_states(MODEL, t, states, _tau_at_samples(xs, us, h, k), p)
     end_error = float(np.hypot(*(traj.hand[-1] - np.asarray(end, float))))
     end_joint_speed = float(np.max(np.abs(states[-1, 2:])))
     node_error = float(np.max(np.abs(states[::k, :4] - xs[:, :4])))
-    tau_limits = np.array([p[arm_core.TAU_MAX1], p[arm_core.TAU_MAX2]])
+    tau_limits = np.array([p.tau_max1, p.tau_max2])
     traj.info = dict(
         cost=float(h * np.sum(us**2)), boundary_torque=boundary_torque, limits=bool(limits),
         return_status=stats.get("return_status"), iterations=stats.get("iter_count"), solve_s=solve_s,

@@ -1,0 +1,56 @@
+# The documentation site: `mkdocs build --strict` (tests/test_docs_site.py builds it).
+# The API pages are generated from the docstrings by mkdocstrings (numpy style).
+site_name: handreach
+site_description: >-
+  A two-link arm learns to reach a seen target by reinforcement learning alone:
+  a reproduction of Shibata, Sugisaka & Ito, "Hand Reaching Movement Acquired
+  through Reinforcement Learning".
+docs_dir: docs
+strict: true
+
+nav:
+  - Home: index.md
+  - Readings of the paper: readings.md
+  - Tuning: tuning.md
+  - Movement metrics: metrics.md
+  - Human reaching models: human-models.md
+  - Baselines (Stable-Baselines3): baselines.md
+  - "Results: seed 0":
+      - Report: results/seed0/report.md
+      - Learned reaches and human models: results/seed0/compare/compare.md
+  - API reference:
+      - Train and evaluate: api/index.md
+      - Config: api/config.md
+      - Policy and reaches: api/policy.md
+      - Gymnasium environment: api/envs.md
+
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    unrecognized_links: warn
+
+markdown_extensions:
+  - tables
+  - toc:
+      permalink: true
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: false
+            members_order: source
+            heading_level: 2
+            merge_init_into_class: true
+            show_signature_annotations: true

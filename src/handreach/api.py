@@ -1,0 +1,401 @@
+"""The Python API: train a run, load it, evaluate it, from a notebook or a script.
+
+The CLI's ``handreach train`` and ``handreach evaluate`` call these same
+functions, so a run made here is the run the command would make, bit for bit.
+
+Examples
+--------
+>>> import handreach
+>>> run = handreach.train("runs/demo", {"training": {"trials": 50_000}})  # doctest: +SKIP
+>>> run.learning.to_pandas().plot(x="trial_end", y="success")            # doctest: +SKIP
+>>> evaluation = run.evaluate(n=200)                                     # doctest: +SKIP
+>>> evaluation.summary["success_rate"]                                   # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .errors import HandreachError
+from .files import atomic_write_text
+from .policy import Policy
+from .runs import LEARNING_FILE, TRAIN_FILE, load_config
+
+__all__ = ["Config", "Evaluation", "Policy", "Run", "Table", "as_config", "evaluate", "train"]
+
+
+class Table(dict):
+    """A columnar table: column name -> 1-D numpy array, all of one length.
+
+    A plain ``dict`` underneath, so ``pandas.DataFrame(table)`` works as it does
+    for any dict of columns, and so do ``table["success"]`` and ``list(table)``
+    (the column names, in file order). ``len(table)`` is the number of columns,
+    as for a dict; the number of rows is ``table.n_rows``.
+
+    Parameters
+    ----------
+    columns : mapping of str to array_like
+        The columns, in order. Each becomes a 1-D numpy array; all must have the
+        same length.
+
+    Raises
+    ------
+    HandreachError
+        If a column is not one-dimensional or the columns differ in length.
+    """
+
+    def __init__(self, columns=()):
+        arrays = {str(name): np.asarray(values) for name, values in dict(columns).items()}
+        lengths = {name: a.shape[0] if a.ndim == 1 else None for name, a in arrays.items()}
+        flat = [name for name, n in lengths.items() if n is None]
+        if flat:
+            raise HandreachError(f"table column(s) {', '.join(flat)}: must be one-dimensional")
+        if len(set(lengths.values())) > 1:
+            raise HandreachError(f"table columns differ in length: "
+                                 f"{', '.join(f'{k}={v}' for k, v in lengths.items())}")
+        super().__init__(arrays)
+
+    @classmethod
+    def from_rows(cls, rows, columns=None) -> "Table":
+        """A table from a list of row dicts (e.g. the per-reach rows of an evaluation).
+
+        Parameters
+        ----------
+        rows : list of dict
+            One dict per row, all with the same keys.
+        columns : sequence of str, optional
+            Column order; defaults to the keys of the first row.
+
+        Returns
+        -------
+        Table
+        """
+        rows = list(rows)
+        columns = list(columns if columns is not None else (rows[0] if rows else ()))
+        return cls({c: _column([r[c] for r in rows]) for c in columns})
+
+    @classmethod
+    def read_csv(cls, path) -> "Table":
+        """Read a CSV with a header line; each column becomes ints, floats or strings.
+
+        A column is integer when every cell is a whole number, float when every
+        cell parses as a float (``nan`` included), and text otherwise.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file (e.g. a run's ``learning.csv``).
+
+        Returns
+        -------
+        Table
+
+        Raises
+        ------
+        HandreachError
+            If the file cannot be read, has no header, or a line has the wrong
+            number of cells.
+        """
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise HandreachError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None
+        lines = list(csv.reader(text.splitlines()))
+        if not lines or not lines[0]:
+            raise HandreachError(f"{path}: empty (expected a header line)")
+        header, records = lines[0], [r for r in lines[1:] if r]
+        for number, record in enumerate(records, start=2):
+            if len(record) != len(header):
+                raise HandreachError(f"{path}: line {number} has {len(record)} cells; the header has {len(header)}")
+        return cls({name: _column([r[i] for r in records], parse=True) for i, name in enumerate(header)})
+
+    @property
+    def columns(self) -> tuple:
+        """The column names, in order."""
+        return tuple(self)
+
+    @property
+    def n_rows(self) -> int:
+        """The number of rows."""
+        return next(iter(self.values())).shape[0] if self else 0
+
+    def row(self, index: int) -> dict:
+        """One row as a dict of Python scalars.
+
+        Parameters
+        ----------
+        index : int
+            Row number, from 0 (negative counts from the end).
+
+        Returns
+        -------
+        dict
+        """
+        return {name: values[index].item() for name, values in self.items()}
+
+    def to_pandas(self):
+        """The table as a ``pandas.DataFrame`` (needs pandas).
+
+        Returns
+        -------
+        pandas.DataFrame
+
+        Raises
+        ------
+        HandreachError
+            If pandas is not installed.
+        """
+        try:
+            import pandas
+        except ImportError:
+            raise HandreachError("to_pandas needs pandas: pip install pandas "
+                                 "(or use the table as a dict of numpy arrays)") from None
+        return pandas.DataFrame(self)
+
+    to_dataframe = to_pandas
+
+    def __repr__(self):
+        return f"Table({self.n_rows} rows; columns: {', '.join(self)})"
+
+
+def _column(cells, parse=False) -> np.ndarray:
+    """Cells as an int, float or str array (CSV text is parsed when ``parse``)."""
+    if not parse:
+        return np.asarray(cells)
+    for kind in (int, float):
+        try:
+            return np.array([kind(c) for c in cells], dtype=kind)
+        except ValueError:
+            continue
+    return np.array(cells, dtype=str)
+
+
+def as_config(config, source: str = "config") -> Config | None:
+    """A ``Config`` from a Config, a dict ({section: {key: value}}) or a TOML path; None stays None.
+
+    Parameters
+    ----------
+    config : Config, dict, str, os.PathLike or None
+        A dict holds any subset of the settings over the paper's defaults (what
+        rl_zoo-style hyperparameter files give); a path names a TOML file.
+    source : str
+        How error messages name the config.
+
+    Returns
+    -------
+    Config or None
+
+    Raises
+    ------
+    HandreachError
+        On a wrong type, an unknown key, an out-of-range value or an unreadable file.
+    """
+    if config is None or isinstance(config, Config):
+        return config
+    if isinstance(config, dict):
+        return Config.from_dict(config, source=source)
+    if isinstance(config, (str, os.PathLike)):
+        return Config.load(config)
+    raise HandreachError(f"{source}: expected a Config, a dict or a TOML path, got {type(config).__name__}")
+
+
+@dataclass
+class Run:
+    """A run folder written by [`train`][handreach.api.train] (or ``handreach train``), loaded.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The run folder.
+    config : Config
+        The run's whole resolved config (``config.toml``).
+    summary : dict
+        ``train.json``: trials, steps, wall time, microseconds per learning step, versions.
+    learning : Table
+        The learning curve, ``learning.csv``: one row per block of trials, its
+        columns as in the file (``trial_end``, ``success``, ``mean_steps``, ...).
+    """
+    path: Path
+    config: Config
+    summary: dict
+    learning: Table
+
+    @classmethod
+    def load(cls, path) -> "Run":
+        """Load the run in folder ``path``.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A folder written by [`train`][handreach.api.train].
+
+        Returns
+        -------
+        Run
+
+        Raises
+        ------
+        HandreachError
+            If the folder, its config, ``train.json`` or ``learning.csv`` is missing or corrupt.
+        """
+        path = Path(path)
+        config = load_config(path)
+        summary_path = path / TRAIN_FILE
+        try:
+            summary = json.loads(summary_path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise HandreachError(f"{summary_path}: missing (is {path} a folder written by 'handreach train'?)") from None
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise HandreachError(f"{summary_path}: not a readable JSON summary ({exc})") from None
+        if not isinstance(summary, dict):
+            raise HandreachError(f"{summary_path}: expected a JSON object")
+        return cls(path=path, config=config, summary=summary, learning=Table.read_csv(path / LEARNING_FILE))
+
+    def policy(self) -> Policy:
+        """The learned network, ready to reach ([`Policy`][handreach.policy.Policy])."""
+        return Policy.load(self.path)
+
+    def evaluate(self, pairs=None, *, n=None, dt=None, json_out=None, progress=False) -> "Evaluation":
+        """Evaluate this run without exploration; see [`evaluate`][handreach.api.evaluate]."""
+        return evaluate(self, pairs, n=n, dt=dt, json_out=json_out, progress=progress)
+
+
+@dataclass
+class Evaluation:
+    """The result of [`evaluate`][handreach.api.evaluate].
+
+    Attributes
+    ----------
+    summary : dict
+        The summary JSON: success, penalty and time-out rates, mean time [s],
+        and each movement metric's mean, median and 90th percentile.
+    rows : Table
+        One row per reach: the pair, its outcome, time [s] and movement metrics.
+    json_path : pathlib.Path
+        Where the summary was written.
+    csv_path : pathlib.Path
+        Where the per-reach rows were written.
+    """
+    summary: dict
+    rows: Table
+    json_path: Path
+    csv_path: Path
+
+
+def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
+    """Train (or resume) the paper's learner into the run folder ``out``.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        Run folder: new or empty, or one that holds a run when ``resume``.
+    config : Config, dict, str or os.PathLike, optional
+        The settings: a Config, a dict of any subset ({section: {key: value}})
+        or a TOML path. Default: the paper's settings (with ``resume``: the run's own).
+    trials : int, optional
+        Total trials of the run (overrides ``training.trials``).
+    resume : bool
+        Continue the run in ``out`` from its checkpoint, bit for bit.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    Run
+        The run, loaded from ``out``.
+
+    Raises
+    ------
+    HandreachError
+        On a bad config, a folder that holds another run, or ``trials`` below 1
+        or below the trials already done.
+    handreach.training.TrainingInterrupted
+        On Ctrl-C (SIGINT) or SIGTERM, after a whole checkpoint is saved
+        (continue with ``resume=True``).
+    """
+    from .training import train as train_run
+    if trials is not None and (isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1):
+        raise HandreachError(f"trials = {trials!r}: must be a whole number of at least 1")
+    train_run(out, as_config(config), resume=resume, trials=None if trials is None else int(trials),
+              progress=progress)
+    return Run.load(out)
+
+
+def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False) -> Evaluation:
+    """Reach without exploration with a run's policy and measure the movements.
+
+    Writes the summary JSON (default ``RUN/evaluation.json``) and the per-reach
+    CSV beside it, as ``handreach evaluate`` does.
+
+    Parameters
+    ----------
+    run : Run, str or os.PathLike
+        The run, or its folder.
+    pairs : str, os.PathLike or array_like of shape (n, 4), optional
+        Start/target pairs (hand_x, hand_y, target_x, target_y) [m]: a CSV path
+        or an array. Default: ``n`` random pairs from the full start range drawn
+        with the config's evaluation seed.
+    n : int, optional
+        Number of random pairs (default ``evaluation.n`` of the config).
+    dt : float, optional
+        Integration step [s] (default ``task.eval_dt``, 0.01 s).
+    json_out : str or os.PathLike, optional
+        Summary JSON path; the CSV goes beside it with the suffix ``.csv``.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    Evaluation
+
+    Raises
+    ------
+    HandreachError
+        On a missing or corrupt run, bad pairs (shape, non-finite, out of reach,
+        target outside the visual field), or ``n``/``dt`` out of range.
+    """
+    from .evaluation import PAIR_COLUMNS, evaluate_run
+    run_dir = run.path if isinstance(run, Run) else run
+    if pairs is None or isinstance(pairs, (str, os.PathLike)):
+        summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs, n, dt, json_out, progress=progress)
+    else:
+        array = np.asarray(pairs, dtype=float) if _is_numeric(pairs) else None
+        if array is None or array.ndim != 2 or array.shape[1] != 4 or array.shape[0] < 1:
+            shape = "not numbers" if array is None else f"shape {array.shape}"
+            raise HandreachError(f"pairs: expected a CSV path or an (n, 4) array of "
+                                 f"{', '.join(PAIR_COLUMNS)} with n >= 1, got {shape}")
+        # evaluate_run reads pairs from a file, where every check lives: hand it the
+        # array as one (repr keeps each float exactly), then name the source honestly.
+        with tempfile.TemporaryDirectory(prefix="handreach-pairs-") as tmp:
+            pairs_file = Path(tmp) / "pairs.csv"
+            pairs_file.write_text(",".join(PAIR_COLUMNS) + "\n"
+                                  + "".join(",".join(repr(float(v)) for v in row) + "\n" for row in array),
+                                  encoding="utf-8")
+            try:
+                summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs_file, n, dt, json_out,
+                                                                  progress=progress)
+            except HandreachError as exc:
+                # the file's line 2 is the array's row 0
+                message = re.sub(r"line (\d+)", lambda m: f"row {int(m.group(1)) - 2}", str(exc))
+                raise HandreachError(message.replace(str(pairs_file), "pairs array")) from None
+        summary["pairs"] = f"array of {array.shape[0]} pairs"
+        atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+    return Evaluation(summary=summary, rows=Table.from_rows(rows), json_path=Path(json_path),
+                      csv_path=Path(csv_path))
+
+
+def _is_numeric(values) -> bool:
+    try:
+        np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True

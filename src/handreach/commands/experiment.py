@@ -1,0 +1,46 @@
+"""handreach experiment PLAN.toml --out DIR [--engine local|ray] [--address ADDR] [--jobs N]"""
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser("experiment", help="run a plan of settings x seeds; statistics, tables, figures, report",
+                       description="Validate PLAN.toml, train and evaluate every run it names into "
+                                   "DIR/runs/<condition>/seed<S> (finished runs are reused, interrupted ones "
+                                   "resumed), then write DIR/runs.csv, summary.md, comparisons.md, figures and "
+                                   "report.html. docs/experiments.md explains plans and clusters.")
+    p.add_argument("plan", metavar="PLAN.toml", help="the plan (docs/experiments.md)")
+    p.add_argument("--out", required=True, metavar="DIR", help="experiment folder (new, or the same plan's)")
+    p.add_argument("--engine", default="local", choices=("local", "ray"),
+                   help="local process pool (default) or Ray tasks")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --engine ray: a running cluster ('auto' or HOST:PORT); default: start a local Ray")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="runs at once (default 1)")
+    p.add_argument("--dry-run", action="store_true", help="validate the plan and list its runs; run nothing")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from ..errors import HandreachError
+    from ..experiment.engine import ExperimentInterrupted, echo_stderr, prepare, run_plan
+    from ..experiment.plan import load_plan
+    if args.jobs < 1:
+        raise HandreachError(f"--jobs {args.jobs}: must be at least 1")
+    plan = load_plan(args.plan)
+    if args.dry_run:
+        prepare(plan, args.out)
+        for r in plan.runs:
+            print(f"{r.folder}  trials {', '.join(f'{t:,}' for t in plan.points)}")
+        print(f"{len(plan.runs)} runs; {len(plan.conditions)} conditions x {len(plan.seeds)} seeds; "
+              f"control {plan.control}")
+        return 0
+    try:
+        written = run_plan(plan, args.out, engine=args.engine, jobs=args.jobs, address=args.address,
+                           echo=echo_stderr)
+    except ExperimentInterrupted as stop:
+        echo_stderr(f"handreach experiment: {stop}")
+        return stop.exit_code
+    summary = [p for p in written if p.name == "summary.md"]
+    if summary:
+        print(summary[0].read_text(encoding="utf-8").rstrip())
+    print(f"-> {args.out}/report.html")
+    return 0

@@ -1,0 +1,394 @@
+"""Running a plan: every run is one ``train`` + ``evaluate`` in its own folder,
+on a local process pool (the default, no server) or as Ray tasks.
+
+DIR/
+  plan.toml          the plan as given;  plan.json: its fingerprint (a DIR holds one plan)
+  runs/<condition>/seed<S>/                 an ordinary run folder (``handreach.runs``) ...
+      evaluations/trials-<T>.json           ... with its evaluation at each point T
+  runs.csv, summary.*, comparisons.*, figures/, report.html   (``experiment.report``)
+  timings.csv        wall seconds per run (kept apart: runs.csv is the same on any engine)
+
+A job trains its run to the first missing point, evaluates it there, and goes
+on; everything it does is on disk, so a rerun of the plan (after Ctrl-C, a
+killed worker or a killed driver) finishes the missing points only, and the
+outputs are built from the files, each run and point exactly once. A killed
+worker's job is started again (``MAX_ATTEMPTS``) and resumes from its checkpoint.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+import tomllib
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import get_context
+from pathlib import Path
+
+from ..config import Config
+from ..errors import HandreachError
+from ..files import FolderLock, atomic_write_text
+from ..runs import CONFIG_FILE, LEARNING_FILE, load_config
+from ..training import TrainingInterrupted
+from .plan import Plan, evaluation_pairs
+
+ENGINES = ("local", "ray")
+MAX_ATTEMPTS = 3
+EVALUATIONS = "evaluations"
+PLAN_TEXT, PLAN_JSON = "plan.toml", "plan.json"
+
+
+def point_file(run_dir: Path, trials: int) -> Path:
+    return Path(run_dir) / EVALUATIONS / f"trials-{trials}.json"
+
+
+# ---- one job (runs in a worker) ------------------------------------------------------------
+
+def job_spec(plan: Plan, run, out: Path, pairs) -> dict:
+    """Everything a worker needs, as plain data (a Ray worker on another machine sees only this)."""
+    return dict(run_dir=str(out / run.folder), config=run.config.to_toml(), points=plan.points,
+                pairs=pairs.tolist(), dt=plan.eval_dt)
+
+
+def run_job(spec: dict) -> dict:
+    """Train the run to each evaluation point in turn and evaluate it there."""
+    from ..evaluation import evaluate_policy
+    from ..pairs import fig3_pairs
+    from ..policy import Policy
+    import numpy as np
+
+    run_dir = Path(spec["run_dir"])
+    config = Config.from_dict(tomllib.loads(spec["config"]))
+    pairs = np.array(spec["pairs"], dtype=float).reshape(-1, 4)
+    fig3 = fig3_pairs()
+    dt = spec["dt"] or config.task.eval_dt
+    t0 = time.perf_counter()
+    for trials in spec["points"]:
+        path = point_file(run_dir, trials)
+        if path.is_file():
+            continue
+        _train_when_free(run_dir, config.replace("training", trials=trials))
+        policy = Policy.load(run_dir)
+        result = dict(trials=trials)
+        if len(pairs):
+            result["pairs"], _ = evaluate_policy(policy.reach, pairs, dt)
+        result["fig3"], _ = evaluate_policy(policy.reach, fig3, dt)
+        path.parent.mkdir(exist_ok=True)
+        atomic_write_text(path, json.dumps(result, indent=1) + "\n")
+    return dict(run_dir=str(run_dir), seconds=time.perf_counter() - t0)
+
+
+def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
+    """``train``, waiting while another process holds the run (a worker of a killed
+    driver finishing its chunk): then it resumes where that one stopped."""
+    from ..files import FolderBusy
+    from ..training import train
+    deadline = time.monotonic() + patience_s
+    while True:
+        try:
+            return train(run_dir, config, resume=(run_dir / CONFIG_FILE).exists(), progress=False)
+        except FolderBusy:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def die_with_parent():
+    """Pool-worker initializer (Linux): SIGTERM when the driver dies, however it dies,
+    so that no orphan keeps training; the run checkpoints and a rerun resumes it."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        except OSError:
+            pass
+
+
+def _job_done(spec: dict) -> bool:
+    return all(point_file(spec["run_dir"], t).is_file() for t in spec["points"])
+
+
+# ---- the driver ------------------------------------------------------------------------------
+
+class _Stop:
+    """SIGINT/SIGTERM on the driver: stop handing out jobs, stop the running ones
+    (they checkpoint), exit 130 / 143. A second signal is not needed."""
+
+    def __init__(self):
+        self.signum = None
+        self._previous = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self._previous[s] = signal.signal(s, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.signum = signum
+
+    def __exit__(self, *exc):
+        for s, h in self._previous.items():
+            signal.signal(s, h)
+        return False
+
+
+class ExperimentInterrupted(HandreachError):
+    def __init__(self, signum, done, total):
+        self.signum = signum
+        super().__init__(f"interrupted by {signal.Signals(signum).name} with {done} of {total} runs complete; "
+                         f"run the same command again to finish the rest")
+
+    @property
+    def exit_code(self):
+        return 128 + self.signum
+
+
+def prepare(plan: Plan, out) -> tuple[Path, list]:
+    """Check DIR against the plan and every existing run folder against its config,
+    before anything starts; returns (DIR, job specs)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise HandreachError(f"{out} is a file, not an experiment folder")
+    saved = out / PLAN_JSON
+    fingerprint = plan.fingerprint()
+    if saved.is_file():
+        try:
+            other = json.loads(saved.read_text(encoding="utf-8")).get("fingerprint")
+        except (OSError, ValueError):
+            raise HandreachError(f"{saved}: unreadable; is {out} an experiment folder?") from None
+        if other != fingerprint:
+            raise HandreachError(f"{out} holds another plan ({saved}); give another --out or the same plan")
+    elif out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
+        raise HandreachError(f"{out} is not empty and holds no plan; choose an empty or new folder")
+    for run in plan.runs:
+        folder = out / run.folder
+        if (folder / CONFIG_FILE).is_file():
+            from ..training import config_difference
+            difference = config_difference(load_config(folder), run.config)
+            if difference:
+                raise HandreachError(f"{folder} was made with other settings: {difference}")
+    pairs = evaluation_pairs(plan, plan.runs[0].config)
+    return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
+
+
+def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None,
+             echo=print) -> list:
+    """Run every missing job of the plan and write the outputs; returns the written paths."""
+    if engine not in ENGINES:
+        raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
+    if jobs < 1:
+        raise HandreachError(f"--jobs {jobs}: must be at least 1")
+    if address is not None and engine != "ray":
+        raise HandreachError("--address goes with --engine ray")
+    out, specs = prepare(plan, out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HandreachError(f"{out}: cannot create ({exc.strerror})") from None
+    with FolderLock(out, "handreach experiment"):
+        atomic_write_text(out / PLAN_TEXT, plan.text or json.dumps(plan.source))
+        atomic_write_text(out / PLAN_JSON, json.dumps(dict(fingerprint=plan.fingerprint(), source=plan.source),
+                                                      indent=1) + "\n")
+        todo = [s for s in specs if not _job_done(s)]
+        echo(f"{len(specs)} runs in the plan, {len(specs) - len(todo)} complete, {len(todo)} to do "
+             f"({engine} engine, {jobs} at a time)")
+        timings = {}
+        if todo:
+            runner = _run_local if engine == "local" else _run_ray
+            timings = runner(todo, jobs, address, echo, total=len(specs))
+        _write_timings(out, timings)
+        return collect_and_write(plan, out)
+
+
+def _run_local(todo, jobs, address, echo, total) -> dict:
+    attempts = {s["run_dir"]: 0 for s in todo}
+    timings = {}
+    pending = list(todo)
+    context = get_context("spawn")   # a fresh interpreter per worker: no state shared with numba
+    with _Stop() as stop:
+        while pending:
+            pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=context,
+                                       initializer=die_with_parent)
+            futures = {}
+            try:
+                queue = list(pending)
+                while (queue or futures) and stop.signum is None:
+                    while queue and len(futures) < jobs:
+                        spec = queue.pop(0)
+                        attempts[spec["run_dir"]] += 1
+                        futures[pool.submit(run_job, spec)] = spec
+                    finished, _ = wait(list(futures), timeout=0.5, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        spec = futures.pop(future)
+                        try:
+                            result = future.result()   # BrokenProcessPool if a worker died
+                        except TrainingInterrupted:
+                            if stop.signum is not None:
+                                continue           # our own Ctrl-C reached the worker too
+                            raise HandreachError(f"{spec['run_dir']}: its worker was stopped by a signal; "
+                                                 f"run the plan again to resume it") from None
+                        timings[spec["run_dir"]] = result["seconds"]
+                        pending.remove(spec)
+                        echo(f"done {total - len(pending)}/{total}: {spec['run_dir']}")
+            except BrokenProcessPool:
+                # A worker died (SIGKILL, out of memory): its job and the ones beside it are
+                # resumable from their folders; start a new pool for everything not done.
+                for spec in futures.values():
+                    if attempts[spec["run_dir"]] >= MAX_ATTEMPTS:
+                        raise HandreachError(f"{spec['run_dir']}: its worker died {MAX_ATTEMPTS} times; "
+                                             f"see that run folder") from None
+                echo(f"a worker died; restarting {len(pending)} unfinished run(s) from their checkpoints")
+                continue
+            finally:
+                if stop.signum is not None:
+                    _stop_workers(pool, stop.signum)
+                pool.shutdown(wait=True, cancel_futures=True)
+            if stop.signum is not None:
+                raise ExperimentInterrupted(stop.signum, total - len(pending), total)
+    return timings
+
+
+def _stop_workers(pool, signum):
+    """Pass the signal on: each running ``train`` saves a checkpoint and stops."""
+    for process in list(getattr(pool, "_processes", {}).values()):
+        try:
+            os.kill(process.pid, signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
+        except (ProcessLookupError, OSError):
+            pass
+
+
+def _run_ray(todo, jobs, address, echo, total) -> dict:
+    try:
+        import ray
+    except ImportError:
+        raise HandreachError("--engine ray needs Ray: pip install 'handreach[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        kwargs = dict(address=address, include_dashboard=False, log_to_driver=False,
+                      configure_logging=False)
+        if address is None:
+            kwargs["num_cpus"] = jobs
+        try:
+            ray.init(**kwargs)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise HandreachError(f"--address {address}: cannot join a Ray cluster ({exc})".splitlines()[0]) from None
+    # A worker killed mid-run is a system failure: Ray runs the task again, and it resumes.
+    remote_job = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(run_job)
+    timings = {}
+    refs = {}
+    queue = list(todo)
+    try:
+        with _Stop() as stop:
+            while (queue or refs) and stop.signum is None:
+                while queue and len(refs) < jobs:
+                    spec = queue.pop(0)
+                    refs[remote_job.remote(spec)] = spec
+                ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
+                for ref in ready:
+                    spec = refs.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.RayTaskError as exc:
+                        cause = exc.cause if isinstance(getattr(exc, "cause", None), HandreachError) else None
+                        raise (cause or HandreachError(f"{spec['run_dir']}: {str(exc).splitlines()[0]}")) from None
+                    except ray.exceptions.RayError as exc:
+                        raise HandreachError(f"{spec['run_dir']}: Ray gave up on it "
+                                             f"({type(exc).__name__})") from None
+                    timings[spec["run_dir"]] = result["seconds"]
+                    echo(f"done {total - len(queue) - len(refs)}/{total}: {spec['run_dir']}")
+            if stop.signum is not None:
+                for ref in refs:
+                    ray.cancel(ref)   # KeyboardInterrupt in the task: train checkpoints and stops
+                raise ExperimentInterrupted(stop.signum, total - len(queue) - len(refs), total)
+    finally:
+        if started_here:
+            ray.shutdown()
+    return timings
+
+
+def _write_timings(out: Path, timings: dict):
+    path = out / "timings.csv"
+    rows = {}
+    if path.is_file():
+        with open(path, encoding="utf-8") as f:
+            rows = {r["run_dir"]: r["seconds"] for r in csv.DictReader(f)}
+    rows.update({k: repr(v) for k, v in timings.items()})
+    atomic_write_text(path, "run_dir,seconds\n" + "".join(f"{k},{v}\n" for k, v in sorted(rows.items())))
+
+
+# ---- outputs -------------------------------------------------------------------------------
+
+# One number per run and point for each: rates over all reaches, and for the
+# per-reach metrics of the successful reaches their median over the pairs
+# (docs/metrics.md). The 12 Fig. 3 pairs add their own few.
+RATE_METRICS = ("success_rate", "penalty_rate", "timeout_rate", "mean_time_s", "single_peak_fraction",
+                "straight_fraction", "bell_shaped_fraction", "human_like_fraction")
+MEDIAN_METRICS = ("path_length_ratio", "time_to_peak_accel_ratio", "time_to_peak_ratio",
+                  "peak_to_mean_speed_ratio", "accel_decel_time_ratio", "speed_skewness", "speed_kurtosis",
+                  "ldlj", "sparc", "initial_direction_error_deg", "endpoint_error_m", "peak_speed")
+FIG3_RATES, FIG3_MEDIANS = ("success_rate", "bell_shaped_fraction"), ("path_length_ratio",)
+
+
+def summary_metrics(summary: dict, rates=RATE_METRICS, medians=MEDIAN_METRICS, prefix: str = "") -> dict:
+    """The metrics of one evaluation summary that runs.csv carries (absent ones are skipped)."""
+    row = {}
+    for key in rates:
+        if key in summary:
+            row[prefix + key] = _number(summary[key])
+    for key in medians:
+        value = summary.get(key)
+        if isinstance(value, dict) and "median" in value:
+            row[f"{prefix}{key}_median"] = _number(value["median"])
+    return row
+
+
+def _number(value) -> float:
+    return math.nan if value is None else float(value)
+
+
+def read_learning(run_dir: Path) -> dict:
+    import numpy as np
+    with open(Path(run_dir) / LEARNING_FILE, encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
+
+
+def collect(plan: Plan, out: Path) -> tuple[list, dict]:
+    """The rows of runs.csv and the learning curves, from the files of the plan's runs."""
+    runs, curves = [], {}
+    for run in plan.runs:
+        folder = out / run.folder
+        curve = read_learning(folder)
+        curves[(run.condition, run.seed)] = curve
+        for trials in plan.points:
+            path = point_file(folder, trials)
+            result = json.loads(path.read_text(encoding="utf-8"))
+            row = dict(condition=run.condition, **plan.conditions[run.condition] if plan.factors else {},
+                       seed=run.seed, trials=trials)
+            if "pairs" in result:
+                row.update(summary_metrics(result["pairs"]))
+            row.update(summary_metrics(result["fig3"], FIG3_RATES, FIG3_MEDIANS, prefix="fig3_"))
+            ends = curve.get("trial_end")
+            if ends is not None and len(ends):
+                at = [i for i, e in enumerate(ends) if e <= trials]
+                row["final_block_success"] = float(curve["success"][at[-1]]) if at else math.nan
+            runs.append(row)
+    return runs, curves
+
+
+def collect_and_write(plan: Plan, out: Path) -> list:
+    from .report import write_outputs
+    runs, curves = collect(plan, out)
+    conditions = plan.conditions if plan.factors else {name: {} for name in plan.conditions}
+    return write_outputs(out, runs, curves, plan.factors, conditions, plan.control, plan.text)
+
+
+def echo_stderr(text):
+    print(text, file=sys.stderr, flush=True)

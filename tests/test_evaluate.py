@@ -1,0 +1,169 @@
+"""handreach evaluate's outputs: never a run's own file, one-line errors, nothing half-written."""
+import errno
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from handreach import evaluation
+from handreach.cli import main
+
+RUN_FILES = ("config.toml", "checkpoint.npz", "learning.csv", "train.json")
+
+
+def _fails(capsys, argv, *words):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+    return err
+
+
+@pytest.fixture
+def run(tiny_run, tmp_path):
+    """A private copy of the tiny run, so that a test may try to damage it."""
+    path = tmp_path / "run"
+    shutil.copytree(tiny_run, path)
+    return path
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("name, words", [
+    ("learning.json", ["learning.csv"]),          # its CSV would be the run's learning.csv
+    ("config.toml", [".json"]),
+    ("checkpoint.json", []),                    # fine: nothing there has that name
+    ("train.json", ["train.json", "run's own file"]),
+])
+def test_outputs_never_replace_a_run_file(run, capsys, name, words):
+    before = _snapshot(run)
+    argv = ["evaluate", str(run), "--n", "3", "--json", str(run / name)]
+    if name == "checkpoint.json":
+        assert main(argv) == 0
+        after = _snapshot(run)
+        assert set(after) == set(before) | {"checkpoint.json", "checkpoint.csv"}
+        assert all(after[k] == v for k, v in before.items())
+        return
+    _fails(capsys, argv, *words)
+    assert _snapshot(run) == before
+
+
+def test_a_file_evaluate_did_not_write_is_not_replaced(run, tmp_path, capsys):
+    notes = tmp_path / "notes.csv"
+    notes.write_text("my,own\n1,2\n")
+    mine = tmp_path / "notes.json"
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.csv", "did not write")
+    assert notes.read_text() == "my,own\n1,2\n" and not mine.exists()
+    mine.write_text('{"mine": 1}')
+    notes.unlink()
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.json", "did not write")
+    assert mine.read_text() == '{"mine": 1}' and not notes.exists()
+
+
+def test_evaluate_replaces_its_own_outputs(run):
+    assert main(["evaluate", str(run), "--n", "3"]) == 0
+    assert main(["evaluate", str(run), "--n", "4"]) == 0
+    assert json.loads((run / "evaluation.json").read_text())["n"] == 4
+    assert len((run / "evaluation.csv").read_text().splitlines()) == 5
+
+
+def test_a_folder_is_refused(run, tmp_path, capsys):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(folder)], str(folder), "folder")
+    assert list(folder.iterdir()) == [] and not (tmp_path / "out.csv").exists()
+    (tmp_path / "x.csv").mkdir()   # the CSV path is a folder
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / "x.json")], "x.csv", "folder")
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_a_top_level_folder_is_refused(run, capsys):
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", "/tmp"], "/tmp", "folder")
+
+
+@pytest.mark.parametrize("name", ["e.txt", "e", "e.JSON.bak"])
+def test_the_summary_path_must_end_in_json(run, tmp_path, capsys, name):
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / name)], ".json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+@pytest.mark.parametrize("failing_call, code", [(0, errno.EROFS), (1, errno.ENOSPC)])
+def test_a_failed_write_is_one_line_and_leaves_nothing(run, tmp_path, capsys, monkeypatch, failing_call, code):
+    calls = []
+    real_write = evaluation.atomic_write_text
+
+    def write(path, text):
+        calls.append(path)
+        if len(calls) - 1 == failing_call:
+            raise OSError(code, __import__("os").strerror(code), str(path))
+        real_write(path, text)
+
+    monkeypatch.setattr(evaluation, "atomic_write_text", write)
+    out = tmp_path / "e.json"
+    failed = ("e.csv", "e.json")[failing_call]
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(out)], failed, __import__("os").strerror(code))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_full_disk_during_the_summary_leaves_neither_file(run, tmp_path, capsys, monkeypatch):
+    # Through the real atomic writes: the second fsync (the JSON's) finds the disk full.
+    import os
+    real_fsync, calls = os.fsync, []
+
+    def fsync(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    _fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(tmp_path / "e.json")], "e.json",
+           os.strerror(errno.ENOSPC))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]   # no CSV, no .tmp
+
+
+def test_the_compiled_evaluation_equals_the_python_one(tiny_run):
+    # evaluate_learned (rollout, kinematics and metrics in one compiled loop) against Policy.reach
+    # and metrics.movement_metrics one reach at a time, for reached, penalised and timed-out reaches.
+    from handreach.pairs import fig3_pairs
+    from handreach.policy import Policy
+    policy = Policy.load(tiny_run)
+    pairs = np.vstack([fig3_pairs(), evaluation.random_pairs(policy.config, 8, 3)])
+    for dt in (0.01, 0.02):
+        fast_summary, fast = evaluation.evaluate_learned(policy, pairs, dt)
+        slow_summary, slow = evaluation.evaluate_policy(policy.reach, pairs, dt)
+        assert [r["outcome"] for r in fast] == [r["outcome"] for r in slow]
+        for a, b in zip(fast, slow):
+            assert list(a) == list(b) == list(evaluation.ROW_KEYS)
+            for key in a:
+                if isinstance(b[key], float):
+                    assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12, nan_ok=True), key
+                else:
+                    assert a[key] == b[key], key
+        assert json.dumps(fast_summary) == json.dumps(slow_summary)
+
+
+def test_progress_lines_off_a_terminal_and_none_when_quiet(run, capsys):
+    assert main(["evaluate", str(run), "--n", "3"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["evaluate: 3/3 reaches"]
+    assert main(["evaluate", str(run), "--n", "3", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_summary_has_mean_median_p90_of_every_metric(run):
+    summary = json.loads(main(["evaluate", str(run), "--n", "6", "--quiet"]) == 0 and
+                         (run / "evaluation.json").read_text())
+    for key in ("path_length_ratio", "single_peak_fraction", "straight_fraction", "bell_shaped_fraction",
+                "success_rate", "penalty_rate", "timeout_rate", "mean_time_s"):
+        assert key in summary
+    from handreach.metrics import METRIC_NAMES
+    for name in METRIC_NAMES:
+        assert set(summary[name]) == {"mean", "median", "p90"}, name
+    header = (run / "evaluation.csv").read_text().splitlines()[0].split(",")
+    assert header == list(evaluation.ROW_KEYS)

@@ -1,0 +1,122 @@
+"""Fault injection: ``kill -9`` at random moments of a small run, during the compile,
+before the first checkpoint, during checkpoint writes and between them. After every
+kill the folder resumes (or restarts) to a run bit-identical to an uninterrupted one.
+
+The default run kills 6 times; ``-m slow`` runs the 20-kill version.
+"""
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from handreach.config import Config
+from handreach.training import train
+
+TRIALS = 6000
+
+
+def _config():
+    # Checkpoints every 200 trials (a few ms apart), so that kills often land inside a write.
+    return Config().replace("training", trials=TRIALS, seed=5, log_block=500, checkpoint_every=200)
+
+
+def _snapshot(run):
+    with np.load(run / "checkpoint.npz") as data:
+        arrays = {k: data[k].copy() for k in data.files}
+    return (run / "learning.csv").read_text(), (run / "config.toml").read_text(), arrays
+
+
+def _assert_same(a, b):
+    csv_a, cfg_a, ck_a = _snapshot(a)
+    csv_b, cfg_b, ck_b = _snapshot(b)
+    assert csv_a == csv_b
+    assert cfg_a == cfg_b
+    assert ck_a.keys() == ck_b.keys()
+    for key in ck_a:
+        assert np.array_equal(ck_a[key], ck_b[key]), key
+
+
+def _state(run):
+    """What a kill left behind."""
+    if not run.exists() or not [p for p in run.iterdir() if p.name != ".lock"]:
+        return "nothing"
+    if list(run.glob(".*.tmp")):
+        return "inside a write"
+    if not (run / "checkpoint.npz").exists():
+        return "config only"
+    with np.load(run / "checkpoint.npz") as data:
+        done = int(data["learner_state"][10])
+    return "trial 0" if done == 0 else ("finished" if done >= TRIALS else "mid-run")
+
+
+def _kill_and_check(tmp_path, n_kills):
+    reference = tmp_path / "reference"
+    train(reference, _config(), progress=False)
+    config_file = tmp_path / "config.toml"
+    config_file.write_text(_config().to_toml())
+    run = tmp_path / "run"
+    rng = random.Random(20261216)
+    cold_cache = tmp_path / "cold-numba-cache"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    seen = []
+    for kill in range(n_kills):
+        resume = (run / "config.toml").exists()
+        argv = [sys.executable, "-m", "handreach.cli", "train", "--out", str(run), "--quiet"]
+        argv += ["--resume"] if resume else ["--config", str(config_file)]
+        mode = "compile" if kill == 0 else ("start" if kill % 2 else "training")
+        # The first kill uses an empty numba cache: the process spends seconds compiling.
+        proc = subprocess.Popen(argv, env=dict(env, NUMBA_CACHE_DIR=str(cold_cache)) if mode == "compile" else env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        if mode == "training":   # a random moment after the first checkpoint appeared
+            deadline = time.time() + 60
+            while not (run / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
+                time.sleep(0.005)
+            time.sleep(rng.uniform(0.0, 0.8))
+        elif mode == "compile":
+            time.sleep(rng.uniform(1.5, 3.0))
+        else:                    # a random moment from the start: imports, config, first checkpoint
+            time.sleep(rng.uniform(0.0, 2.5))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=60)
+        state = _state(run)
+        seen.append((mode, state))
+        if state == "finished":
+            shutil.rmtree(run)   # nothing left to interrupt: start over
+            continue
+        # This very folder, resumed (or restarted) to the end, equals the reference.
+        copy = tmp_path / f"after-kill-{kill}"
+        shutil.copytree(run, copy) if run.exists() else None
+        if state == "nothing":
+            train(copy, _config(), progress=False)
+        else:
+            train(copy, resume=True, progress=False)
+        _assert_same(reference, copy)
+        assert not list(copy.glob(".*.tmp"))
+    return seen
+
+
+def _report(seen):
+    counts = {}
+    for _, state in seen:
+        counts[state] = counts.get(state, 0) + 1
+    print("kills:", len(seen), counts)
+    return counts
+
+
+def test_kill_9_six_times_every_folder_resumes_to_the_same_run(tmp_path):
+    counts = _report(_kill_and_check(tmp_path, 6))
+    assert sum(counts.values()) == 6
+
+
+@pytest.mark.slow
+def test_kill_9_twenty_times_every_folder_resumes_to_the_same_run(tmp_path):
+    counts = _report(_kill_and_check(tmp_path, 20))
+    assert sum(counts.values()) == 20
+    # The kills must have hit the run at different stages, not only before or after it.
+    assert counts.get("mid-run", 0) + counts.get("inside a write", 0) >= 3

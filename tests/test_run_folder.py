@@ -1,0 +1,267 @@
+"""The run folder's guarantees: one writer, always resumable, learning.csv never
+ahead of the checkpoint, true messages, one-line errors for disk trouble."""
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from handreach import files
+from handreach.cli import main
+from handreach.config import Config
+from handreach.errors import HandreachError
+from handreach.training import TrainingInterrupted, train
+
+CMD = [sys.executable, "-m", "handreach.cli", "train"]
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+
+
+def _config(trials=2000, **training):
+    settings = dict(trials=trials, seed=3, log_block=500, checkpoint_every=1000)
+    settings.update(training)
+    return Config().replace("training", **settings)
+
+
+def _arrays(path):
+    with np.load(path / "checkpoint.npz") as data:
+        return {k: data[k].copy() for k in data.files}
+
+
+def _same_run(a, b):
+    assert (a / "learning.csv").read_text() == (b / "learning.csv").read_text()
+    assert (a / "config.toml").read_text() == (b / "config.toml").read_text()
+    ca, cb = _arrays(a), _arrays(b)
+    assert ca.keys() == cb.keys()
+    for key in ca:
+        assert np.array_equal(ca[key], cb[key]), key
+
+
+def _fails(capsys, argv, *words):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code != 0
+    assert len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+    return err
+
+
+# ---- 1. interrupted before the first periodic checkpoint -------------------------------
+
+def test_a_new_run_is_resumable_from_its_first_moment(tmp_path):
+    """Config and the trial-0 checkpoint are on disk before the loop starts: a run stopped
+    right then (as kill -9 during the compile would) resumes to the uninterrupted run."""
+    config = _config(checkpoint_every=10**6)
+    train(tmp_path / "whole", config, progress=False)
+    cut = tmp_path / "cut"
+    train(cut, config.replace("training", trials=1), progress=False)   # stands in for a run cut at once
+    (cut / "train.json").unlink()   # a killed run writes no train.json
+    train(cut, resume=True, trials=2000, progress=False)
+    _same_run(tmp_path / "whole", cut)
+
+
+def test_a_folder_with_only_a_config_restarts_from_trial_0(tmp_path):
+    """kill -9 between the config and the first checkpoint: resume draws the same start."""
+    config = _config()
+    train(tmp_path / "whole", config, progress=False)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "config.toml").write_text(config.to_toml())
+    train(cut, resume=True, progress=False)
+    _same_run(tmp_path / "whole", cut)
+
+
+def test_a_lost_checkpoint_of_a_trained_run_is_not_silently_restarted(tmp_path):
+    train(tmp_path / "r", _config(), progress=False)
+    (tmp_path / "r" / "checkpoint.npz").unlink()
+    with pytest.raises(HandreachError, match="no checkpoint here, although"):
+        train(tmp_path / "r", resume=True, progress=False)
+
+
+def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp_path):
+    """A cold numba cache makes the compile last seconds; SIGINT then stops at once."""
+    cache = tmp_path / "numba-cache"
+    env = dict(ENV, NUMBA_CACHE_DIR=str(cache))
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(CMD + ["--out", str(out), "--trials", "600", "--seed", "3"], env=env,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "at trial 0" in err and "checkpoint saved" in err and "--resume" in err
+    assert int(_arrays(out)["learner_state"][10]) == 0
+    assert subprocess.run(CMD + ["--out", str(out), "--resume", "--quiet"], env=ENV).returncode == 0
+    assert subprocess.run(CMD + ["--out", str(tmp_path / "whole"), "--trials", "600", "--seed", "3", "--quiet"],
+                          env=ENV).returncode == 0
+    _same_run(tmp_path / "whole", out)
+
+
+def test_sigterm_saves_a_checkpoint_and_exits_143(tmp_path):
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(CMD + ["--out", str(out), "--trials", "60000", "--seed", "3"], env=ENV,
+                            stderr=subprocess.PIPE, text=True)
+    for line in proc.stderr:
+        if "trials/s" in line:
+            break
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "SIGTERM" in err and "checkpoint saved" in err
+    done = int(_arrays(out)["learner_state"][10])
+    assert 0 < done < 60000
+    assert not json.loads((out / "train.json").read_text())["finished"]
+
+
+# ---- 2. one writer ---------------------------------------------------------------------
+
+def test_a_second_writer_is_refused_naming_the_holder(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    holder = files.FolderLock(out, "handreach train").acquire()
+    try:
+        err = _fails(capsys, ["train", "--out", str(out), "--trials", "10"], "in use by", f"pid {os.getpid()}")
+        assert "handreach train" in err
+    finally:
+        holder.release()
+    assert main(["train", "--out", str(out), "--trials", "10", "--quiet"]) == 0
+
+
+def test_a_lock_left_by_a_killed_process_does_not_block(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    code = ("import sys, os; from handreach.files import FolderLock; "
+            f"FolderLock({str(out)!r}, 'x').acquire(); os.kill(os.getpid(), 9)")
+    subprocess.run([sys.executable, "-c", code])
+    assert (out / ".lock").exists()          # the file stays, its flock died with the process
+    train(out, _config(trials=10), progress=False)
+    assert not (out / ".lock").exists()
+
+
+def test_two_concurrent_trainers_one_wins_and_the_run_is_whole(tmp_path):
+    out = tmp_path / "run"
+    argv = CMD + ["--out", str(out), "--trials", "20000", "--seed", "3", "--quiet"]
+    procs = [subprocess.Popen(argv, env=ENV, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [(p.wait(timeout=180), p.stderr.read()) for p in procs]
+    codes = sorted(code for code, _ in results)
+    assert codes == [0, 2], results
+    loser = [err for code, err in results if code == 2][0]
+    assert "in use by" in loser or "already holds this run" in loser
+    train(tmp_path / "alone", Config().replace("training", trials=20000, seed=3), progress=False)
+    _same_run(tmp_path / "alone", out)
+
+
+# ---- 5. finished means finished ----------------------------------------------------------
+
+def test_an_interrupted_run_inside_one_block_is_not_finished(tmp_path, monkeypatch):
+    """Ctrl-C while the whole budget fits in one log block used to mark the run finished
+    with a header-only learning.csv."""
+    from handreach import training
+    real = training.learner_core.run_trials
+
+    def interrupt_after_first_chunk(*args):
+        status = real(*args)
+        if args[0] > 0:
+            os.kill(os.getpid(), signal.SIGINT)
+        return status
+
+    monkeypatch.setattr(training.learner_core, "run_trials", interrupt_after_first_chunk)
+    config = _config(trials=3000, log_block=10_000)
+    with pytest.raises(TrainingInterrupted) as stop:
+        train(tmp_path / "r", config, progress=False)
+    assert 0 < stop.value.trials < 3000
+    summary = json.loads((tmp_path / "r" / "train.json").read_text())
+    assert summary["finished"] is False and summary["trials"] == stop.value.trials
+    monkeypatch.undo()
+    train(tmp_path / "r", resume=True, progress=False)
+    train(tmp_path / "whole", config, progress=False)
+    _same_run(tmp_path / "whole", tmp_path / "r")
+    assert len((tmp_path / "r" / "learning.csv").read_text().splitlines()) == 2
+
+
+# ---- 7. disk trouble is a one-line error, and learning.csv stays with the checkpoint ------
+
+def _failing_replace(after_n, error):
+    calls = {"n": 0}
+    real = os.replace
+
+    def replace(src, dst):
+        calls["n"] += 1
+        if calls["n"] > after_n:
+            raise OSError(error, os.strerror(error))
+        return real(src, dst)
+    return replace
+
+
+@pytest.mark.parametrize("error", [errno.ENOSPC, errno.EROFS, errno.EACCES])
+def test_a_write_failure_is_one_line_and_leaves_no_temporary(tmp_path, capsys, monkeypatch, error):
+    monkeypatch.setattr(files.os, "replace", _failing_replace(0, error))
+    err = _fails(capsys, ["train", "--out", str(tmp_path / "r"), "--trials", "10", "--quiet"],
+                 "cannot write", os.strerror(error))
+    assert not list((tmp_path / "r").glob(".*.tmp")) if (tmp_path / "r").exists() else True
+    assert "Traceback" not in err
+
+
+def test_a_full_disk_during_resume_keeps_learning_csv_with_the_checkpoint(tmp_path, monkeypatch):
+    out = tmp_path / "r"
+    train(out, _config(trials=2000), progress=False)
+    before_csv, before_ckpt = (out / "learning.csv").read_text(), _arrays(out)
+    # config.toml is rewritten first; the next replace is the first checkpoint of the resumed run.
+    monkeypatch.setattr(files.os, "replace", _failing_replace(1, errno.ENOSPC))
+    with pytest.raises(HandreachError, match="No space left"):
+        train(out, resume=True, trials=4000, progress=False)
+    monkeypatch.undo()
+    assert (out / "learning.csv").read_text() == before_csv
+    after = _arrays(out)
+    assert all(np.array_equal(before_ckpt[k], after[k]) for k in after)
+    assert not list(out.glob(".*.tmp"))
+    train(out, resume=True, trials=4000, progress=False)
+    train(tmp_path / "whole", _config(trials=4000), progress=False)
+    _same_run(tmp_path / "whole", out)
+
+
+def test_out_naming_a_file(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    _fails(capsys, ["train", "--out", str(tmp_path / "f"), "--trials", "10"], "is a file")
+
+
+def test_learning_csv_with_non_utf8_bytes(tmp_path, capsys):
+    out = tmp_path / "r"
+    train(out, _config(trials=1000), progress=False)
+    (out / "learning.csv").write_bytes(b"\xff\xfe garbage")
+    _fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "learning.csv", "UTF-8")
+
+
+def test_stale_temporaries_of_a_killed_write_are_removed(tmp_path):
+    out = tmp_path / "r"
+    train(out, _config(trials=1000), progress=False)
+    (out / ".checkpoint.npz.abc123.tmp").write_bytes(b"half")
+    train(out, resume=True, trials=1500, progress=False)
+    assert not list(out.glob(".*.tmp"))
+
+
+# ---- 9. flags with --resume apply to the saved config -------------------------------------
+
+def test_resume_flags_apply_to_the_saved_config(tmp_path, capsys):
+    out = str(tmp_path / "r")
+    assert main(["train", "--out", out, "--trials", "500", "--set", "learner.zeta=2", "--quiet"]) == 0
+    assert main(["train", "--out", out, "--resume", "--seed", "0", "--trials", "800", "--quiet"]) == 0
+    assert main(["train", "--out", out, "--resume", "--set", "learner.zeta=2", "--trials", "900", "--quiet"]) == 0
+    _fails(capsys, ["train", "--out", out, "--resume", "--set", "learner.zeta=3"], "learner.zeta", "2.0 vs 3.0")
+
+
+def test_reproduce_into_another_seeds_folder_names_no_missing_flag(tmp_path, capsys):
+    out = str(tmp_path / "r")
+    assert main(["train", "--out", out, "--trials", "300", "--quiet"]) == 0   # reproduce's config, seed 0
+    capsys.readouterr()
+    err = _fails(capsys, ["reproduce", "--out", out, "--seed", "1", "--trials", "300", "--quiet"],
+                 "training.seed", "another folder")
+    assert "--resume" not in err

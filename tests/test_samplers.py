@@ -1,0 +1,100 @@
+"""Every rejection sampler is bounded (issue 8 item 3): settings that leave no
+valid start give a failure flag or a one-line error, never a hang.
+
+A valid start (core.task.valid_start) is inside the start range, reachable with
+both joints within [0, pi], and not touching the target
+(|dx|, |dy| < touch_size). With a start radius of 0 the only candidate is the
+target itself, which touches it, so no start is ever valid; a start range far
+from the target square leaves an empty square to draw from.
+"""
+import numpy as np
+import pytest
+
+from handreach.config import ArmConfig, Config, TaskConfig
+from handreach.core import learner, network, task
+from handreach.core import rng as rng_core
+from handreach.errors import HandreachError
+
+CFG = Config()
+HP, P = CFG.task_params(), CFG.arm_params()
+PARAMS = CFG.params()
+
+
+def test_radius_zero_gives_up_after_the_bounded_draws():
+    rng = rng_core.seed_state(1)
+    x, y, found = task.sample_start(0.15, 0.15, 0.0, rng, HP, P)
+    assert not found and np.isnan(x) and np.isnan(y)
+
+
+def test_a_square_outside_the_start_range_gives_up_without_drawing():
+    hp = HP._replace(start_low=0.45, start_high=0.8)    # 0.15 + 0.1 < 0.45: the square misses the range
+    rng = rng_core.seed_state(2)
+    before = rng.copy()
+    _, _, found = task.sample_start(0.15, 0.15, 0.1, rng, hp, P)
+    assert not found
+    np.testing.assert_array_equal(rng, before)
+
+
+def test_the_bound_is_a_fixed_number_of_draws():
+    """Two uniforms per try: after a failure the generator is exactly 2 * MAX_SAMPLER_TRIES draws on."""
+    rng = rng_core.seed_state(3)
+    task.sample_start(0.15, 0.15, 0.0, rng, HP, P)
+    other = rng_core.seed_state(3)
+    for _ in range(2 * task.MAX_SAMPLER_TRIES):
+        rng_core.uniform(other)
+    np.testing.assert_array_equal(rng, other)
+
+
+def test_valid_settings_still_find_a_start():
+    rng = rng_core.seed_state(4)
+    for _ in range(100):
+        tx, ty = task.sample_target(rng, HP)
+        x, y, found = task.sample_start(tx, ty, 0.1, rng, HP, P)
+        assert found and not (abs(x - tx) < 0.06 and abs(y - ty) < 0.06)
+
+
+def fresh_learner():
+    rng = rng_core.seed_state(5)
+    w_in, w_out = network.init_weights(65, 20, 1.0, rng)
+    ls = learner.initial_learner_state(100.0, 0.1)
+    return w_in, w_out, ls, rng
+
+
+def test_run_trials_stops_with_a_status_and_leaves_the_state_as_it_was():
+    """A hand-edited checkpoint with start radius 0: status RUN_NO_START, nothing changed."""
+    w_in, w_out, ls, rng = fresh_learner()
+    stats = np.zeros(learner.N_STATS)
+    assert learner.run_trials(5, w_in, w_out, ls, rng, PARAMS, P, stats) == learner.RUN_OK == 0
+    assert ls[learner.TRIALS] == 5 and stats[learner.S_TRIALS] == 5
+    ls[learner.RADIUS] = 0.0
+    ls[learner.RETRY] = 0.0            # the next trial is fresh, so it needs a new start
+    before = [a.copy() for a in (w_in, w_out, ls, rng, stats)]
+    assert learner.run_trials(10, w_in, w_out, ls, rng, PARAMS, P, stats) == learner.RUN_NO_START == 1
+    for got, want in zip((w_in, w_out, ls, rng, stats), before):
+        np.testing.assert_array_equal(got, want)
+
+
+def unchecked_config():
+    """A Config built directly (no load-time check) with the shoulder 1 m to the right: nothing in reach."""
+    return Config(arm=ArmConfig(base_x=1.0))
+
+
+def test_env_reset_with_an_impossible_config_is_an_error():
+    from handreach.envs.hand_reach import HandReachEnv
+    env = HandReachEnv(config=unchecked_config())
+    with pytest.raises(HandreachError, match="no valid start"):
+        env.reset(seed=0)
+
+
+def test_vector_env_reset_with_an_impossible_config_is_an_error():
+    from handreach.envs.vector import HandReachVectorEnv
+    env = HandReachVectorEnv(2, config=unchecked_config())
+    with pytest.raises(HandreachError, match="no valid start"):
+        env.reset(seed=0)
+
+
+def test_random_pairs_with_an_impossible_start_range_is_an_error():
+    from handreach.evaluation import random_pairs
+    config = Config(task=TaskConfig(start_low=0.45, start_high=0.8))
+    with pytest.raises(HandreachError, match="no valid start"):
+        random_pairs(config, 3, seed=0)
