@@ -50,14 +50,16 @@ def old_module(path: str, name: str, **replace) -> types.ModuleType:
     return module
 
 
-def per_pair(function, pairs, repeats: int) -> float:
-    """Best of ``repeats`` wall times of function(pairs), per pair [s]."""
-    best = math.inf
+def per_pair(function, pairs, repeats: int) -> tuple[float, float]:
+    """Best of ``repeats`` (CPU time, wall time) of function(pairs), per pair [s]. CPU time of
+    this process counts less of what other programs on a shared machine do."""
+    cpu = wall = math.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         function(pairs)
-        best = min(best, time.perf_counter() - t0)
-    return best / len(pairs)
+        cpu = min(cpu, time.process_time() - c0)
+        wall = min(wall, time.perf_counter() - t0)
+    return cpu / len(pairs), wall / len(pairs)
 
 
 def main(argv=None):
@@ -113,14 +115,15 @@ def main(argv=None):
           f"numba {numba.__version__}, handreach {handreach.__version__}")
     print(f"# {args.pairs:,} random pairs at dt {args.dt} s, {steps:.1f} steps per reach on average; "
           f"best of {args.repeats}")
-    print("| path | ms per pair | metrics per reach | 100,000 pairs |")
+    print("| path | ms per pair (CPU / wall) | metrics per reach | 100,000 pairs (wall) |")
     print("|---|---|---|---|")
-    print(f"| old ({BASELINE_COMMIT[:7]}: Policy.reach + scipy metrics) | {1e3 * old_s:.3f} | "
-          f"{len(old_metrics.METRIC_NAMES)} | {1e5 * old_s:.0f} s |")
-    print(f"| new (evaluate_learned, compiled) | {1e3 * new_s:.3f} | {len(evaluation.metrics.METRIC_NAMES)} | "
-          f"{1e5 * new_s:.1f} s |")
-    print(f"ratio old / new: {old_s / new_s:.1f}x (goal >= 10x); first call of the new path "
-          f"(compile or cache load) {first_call:.1f} s; largest |old - new| over the old metrics {worst:.1e}")
+    print(f"| old ({BASELINE_COMMIT[:7]}: Policy.reach + scipy metrics) | {1e3 * old_s[0]:.3f} / "
+          f"{1e3 * old_s[1]:.3f} | {len(old_metrics.METRIC_NAMES)} | {1e5 * old_s[1]:.0f} s |")
+    print(f"| new (evaluate_learned, compiled) | {1e3 * new_s[0]:.3f} / {1e3 * new_s[1]:.3f} | "
+          f"{len(evaluation.metrics.METRIC_NAMES)} | {1e5 * new_s[1]:.1f} s |")
+    print(f"ratio old / new: {old_s[0] / new_s[0]:.1f}x CPU, {old_s[1] / new_s[1]:.1f}x wall (goal >= 10x); "
+          f"first call of the new path (compile or cache load) {first_call:.1f} s; "
+          f"largest |old - new| over the old metrics {worst:.1e}")
 
 
 if __name__ == "__main__":

@@ -99,8 +99,9 @@ def load_reference(path: Path):
     """The minimal numba loop as a module, or None when the file is absent."""
     if not path.is_file():
         return None
-    spec = importlib.util.spec_from_file_location("minimal_loop_reference", path)
+    spec = importlib.util.spec_from_file_location("minimal_loop", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module   # numba's cache finds the module of its functions by name
     spec.loader.exec_module(module)
     return module
 

@@ -108,7 +108,7 @@ def test_trials_and_resume(tmp_path):
 
 
 @pytest.mark.parametrize("config, match", [
-    (42, "config: expected a Config, a dict or a TOML path, got int"),
+    (42, "config: expected .*Config, a dict .*or a TOML path, got int"),
     ({"learner": {"zeta": -1}}, "learner.zeta"),
     ({"nonsense": {}}, "unknown section"),
     ("/nonexistent/handreach.toml", "cannot read config"),

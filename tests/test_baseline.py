@@ -154,7 +154,7 @@ def test_progress_bar_and_tensorboard(tmp_path, capsys):
     pytest.importorskip("tensorboard")
     out, logs = tmp_path / "ppo", tmp_path / "tb"
     assert main(["baseline", "--algo", "ppo", "--steps", "100", "--out", str(out), *SMALL, "--set", "n_steps=16",
-                 "--progress", "--tensorboard", str(logs)]) == 0
+                 "--set", "batch_size=64", "--progress", "--tensorboard", str(logs)]) == 0
     assert list(logs.glob("PPO_1/events.out.tfevents.*"))
 
 
@@ -171,22 +171,29 @@ def test_missing_progress_bar_or_tensorboard_is_a_one_line_error(monkeypatch, tm
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_numpy_policy_acts_as_sb3_predict(algo):
+    import torch
     model = baselines.make_model(algo, Config(), seed=1, settings=dict(baselines.settings_for(algo), n_envs=1))
+    with torch.no_grad():   # away from the initial weights (PPO's action layer starts near 0)
+        torch.manual_seed(0)
+        for weights in model.policy.parameters():
+            weights.add_(torch.randn_like(weights) * 0.3)
     policy = baselines.NumpyPolicy(algo, baselines._state_dict(model))
     obs = np.random.default_rng(0).uniform(0, 1, size=(50, 65)).astype(np.float32)
-    np.testing.assert_allclose(policy(obs), model.predict(obs, deterministic=True)[0], atol=1e-5)
+    want = model.predict(obs, deterministic=True)[0]
+    assert np.abs(want).max() > 0.5 and (algo == "sac" or (np.abs(want) == 1.0).any())   # PPO's clip is used
+    np.testing.assert_allclose(policy(obs), want, atol=1e-5)
 
 
-def test_sb3_success_rate_and_eval_callback_see_is_success():
+def test_sb3_success_rate_and_eval_callback_see_is_success(tmp_path):
     from stable_baselines3.common.callbacks import EvalCallback
     model = baselines.make_model("ppo", Config(), seed=0, start_radius=0.07,
                                  settings=dict(baselines.settings_for("ppo"), n_envs=2, n_steps=128, batch_size=64))
     eval_env = baselines.make_env(Config(), 1, seed=5, start_radius=0.07)
-    callback = EvalCallback(eval_env, n_eval_episodes=4, eval_freq=128, verbose=0)
+    callback = EvalCallback(eval_env, n_eval_episodes=4, eval_freq=64, log_path=str(tmp_path), verbose=0)
     model.learn(256, callback=callback)
     assert len(model.ep_success_buffer) > 0                        # SB3's rollout/success_rate
-    assert set(np.concatenate(callback.evaluations_successes).tolist()) <= {0.0, 1.0}
-    assert len(callback.evaluations_successes) == 2
+    assert len(callback.evaluations_successes) == 2                # at 128 and 256 steps, 4 episodes each
+    assert all(len(s) == 4 and set(s) <= {True, False} for s in callback.evaluations_successes)
 
 
 def test_paper_env_steps_from_learning_csv():

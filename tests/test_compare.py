@@ -172,3 +172,32 @@ def test_a_reach_that_is_minimum_jerk_matches_minimum_jerk_exactly():
         assert row["mtc_path_length_ratio"] > row["mj_path_length_ratio"] == pytest.approx(1.0, abs=1e-9)
     with pytest.raises(ValueError, match="end"):
         compare.solve_models(reach, p, hp, end="middle")
+
+
+@needs_casadi
+def test_compare_run_is_the_library_function_and_its_json_is_the_report_s_data(tiny_run, tmp_path):
+    """compare_run lives in human/ and returns the data; compare.json reads back to the same table."""
+    import handreach.commands.compare as command
+    from handreach.human.compare import compare_run, load_comparison, markdown, table
+    assert not hasattr(command, "compare_run")   # the CLI layer only wraps it
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("hand_x,hand_y,target_x,target_y\n0.06,0.06,0.24,0.24\n")
+    summary, rows, out = compare_run(tiny_run, pairs_path=pairs, fig3=False, out=tmp_path / "cmp", intervals=20,
+                                     figures=False, progress=False)
+    assert out == tmp_path / "cmp" and summary["n"] == len(rows) == 1
+    loaded = load_comparison(out)
+    assert table(loaded["rows"], loaded["summary"]) == table(rows, summary)
+    md = (out / "compare.md").read_text()
+    assert md == markdown(rows, summary, md.split("\n", 1)[0] + "\n")
+    header, body, _ = table(rows, summary)
+    assert "| " + " | ".join(body[0]) + " |" in md and len(header) == len(body[0])
+
+
+def test_load_comparison_of_a_missing_or_broken_file(tmp_path):
+    from handreach.errors import HandreachError
+    from handreach.human.compare import load_comparison
+    assert load_comparison(tmp_path) is None
+    for text in ("{", "[]", '{"summary": {}, "rows": []}', '{"summary": {"n": 1}, "rows": [{"index": 0}]}'):
+        (tmp_path / "compare.json").write_text(text)
+        with pytest.raises(HandreachError, match="compare.json: not a readable comparison"):
+            load_comparison(tmp_path)

@@ -62,7 +62,7 @@ def test_site_builds_strict_with_every_page(site):
 
 def test_api_reference_is_generated_from_the_docstrings(site):
     text = _text(site / "api" / "index.html")
-    for name in ("train", "evaluate", "Run", "Evaluation", "Table", "as_config"):
+    for name in ("train", "evaluate", "Run", "Evaluation", "Table"):
         assert name in api.__all__
         first_line = getattr(api, name).__doc__.strip().splitlines()[0]
         first_line = re.sub(r"\[`?([^\]`]+)`?\]\[[\w.]+\]", r"\1", first_line)  # [`x`][target]: a link

@@ -80,6 +80,15 @@ def test_written_paths(written):
     assert not [p for p in out.rglob(".*")]              # no temporary file left behind
 
 
+def test_rewriting_removes_the_figure_of_a_metric_that_is_gone(tmp_path):
+    write_outputs(tmp_path, hand_runs(), {}, FACTORS, CONDITIONS, "control", PLAN)
+    runs = [{k: v for k, v in r.items() if k != "mean_time_s"} for r in hand_runs()]
+    (tmp_path / "figures" / "mine.png").write_bytes(b"not ours")
+    write_outputs(tmp_path, runs, {}, FACTORS, CONDITIONS, "control", PLAN)
+    assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == ["metric_success_rate.png", "mine.png"]
+    assert "evaluated at 100 and 300 trials" in (tmp_path / "report.md").read_text()
+
+
 def test_summary_csv_names_its_columns_by_key_and_has_the_hand_means(written):
     out, _ = written
     rows = list(csv.DictReader(io.StringIO((out / "summary.csv").read_text())))
@@ -134,6 +143,11 @@ def test_a_known_difference_reads_differs_and_no_difference_reads_so(tmp_path):
     verdicts = {r["metric"]: r["verdict"] for r in csv.DictReader(io.StringIO((tmp_path / "comparisons.csv")
                                                                              .read_text()))}
     assert verdicts == {"shifted": "differs", "unchanged": "no difference detected"}
+    write_outputs(tmp_path, runs, {}, FACTORS, CONDITIONS, "control", PLAN, margins={"unchanged": 5.0})
+    rows = {r["metric"]: r for r in csv.DictReader(io.StringIO((tmp_path / "comparisons.csv").read_text()))}
+    assert rows["unchanged"]["verdict"] == "equivalent within ±5" and rows["unchanged"]["equivalence_margin"] == "5.0"
+    assert rows["shifted"]["verdict"] == "differs" and rows["shifted"]["equivalence_margin"] == "nan"
+    assert "the margin given for the metric (unchanged 5" in (tmp_path / "comparisons.md").read_text()
 
 
 def test_trend_table_for_an_ordered_factor(tmp_path):
@@ -205,3 +219,8 @@ def test_cells_are_exact_text():
                                          "ts")] == ["0.1", "0.3333333333333333", "nan", "3", "4", "0.5", "true",
                                                     "", "ts"]
     assert report.REPORT_HTML == "report.html"
+
+
+def test_trials_tick_labels():
+    assert [figures.trials_label(t) for t in (300_000, 1_000_000, 3_000_000, 2_500, 100_000, 50)] == \
+        ["300k", "1M", "3M", "2.5k", "100k", "50"]

@@ -94,6 +94,24 @@ def test_no_difference_is_not_claimed():
     assert c.verdict == stats.NO_DIFFERENCE
 
 
+def test_equivalence_within_a_margin_needs_the_whole_ci_inside_it():
+    rng = np.random.default_rng(21)
+    groups = {"control": (20, rng.normal(0.0, 0.1, 10)), "same": (40, rng.normal(0.0, 0.1, 10))}
+    exp = stats.experiment(make_runs(groups), {HIDDEN: [20, 40]}, {"control": {HIDDEN: 20}, "same": {HIDDEN: 40}},
+                           "control")
+    (c,) = stats.comparisons(exp)
+    assert c.verdict == stats.NO_DIFFERENCE and math.isnan(c.margin)
+    assert -0.5 < c.ci_low and c.ci_high < 0.5                    # sd 0.1, n 10: the CI is about ±0.1 wide
+    (wide,) = stats.comparisons(exp, margins={"m": 0.5})
+    assert (wide.verdict, wide.margin) == ("equivalent within ±0.5", 0.5)
+    (tight,) = stats.comparisons(exp, margins={"m": 0.001})
+    assert tight.verdict == stats.NO_DIFFERENCE
+    with pytest.raises(HandreachError, match=r"margin for 'x': not a metric of these runs; metrics: m"):
+        stats.comparisons(exp, margins={"x": 1.0})
+    with pytest.raises(HandreachError, match=r"margin for 'm': must be a positive number, got -1"):
+        stats.comparisons(exp, margins={"m": -1})
+
+
 def test_coverage_and_false_positives_over_many_synthetic_experiments():
     """200 fixed synthetic experiments of 10 seeds per group: the CI covers the true shift in most of them
     (bootstrap intervals undercover a little at n = 10: about 0.91 expected), and without a shift Welch

@@ -73,13 +73,12 @@ def _kill_and_check(tmp_path, n_kills):
         # The first kill uses an empty numba cache: the process spends seconds compiling.
         proc = subprocess.Popen(argv, env=dict(env, NUMBA_CACHE_DIR=str(cold_cache)) if mode == "compile" else env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        if mode == "training":   # a random moment after the first checkpoint appeared
-            deadline = time.time() + 60
+        if mode in ("training", "compile"):   # a random moment after the first checkpoint appeared
+            deadline = time.time() + 120
             while not (run / "checkpoint.npz").exists() and time.time() < deadline and proc.poll() is None:
                 time.sleep(0.005)
-            time.sleep(rng.uniform(0.0, 0.8))
-        elif mode == "compile":
-            time.sleep(rng.uniform(1.5, 3.0))
+            # Cold, the learning loop then compiles for many seconds: a kill within 2 s lands in it.
+            time.sleep(rng.uniform(0.2, 2.0) if mode == "compile" else rng.uniform(0.0, 0.8))
         else:                    # a random moment from the start: imports, config, first checkpoint
             time.sleep(rng.uniform(0.0, 2.5))
         proc.send_signal(signal.SIGKILL)
@@ -110,8 +109,10 @@ def _report(seen):
 
 
 def test_kill_9_six_times_every_folder_resumes_to_the_same_run(tmp_path):
-    counts = _report(_kill_and_check(tmp_path, 6))
+    seen = _kill_and_check(tmp_path, 6)
+    counts = _report(seen)
     assert sum(counts.values()) == 6
+    assert seen[0] == ("compile", "trial 0")   # killed while compiling, after the trial-0 checkpoint
 
 
 @pytest.mark.slow

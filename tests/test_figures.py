@@ -110,6 +110,7 @@ def _drawn_figures(results):
 def test_every_line_has_a_legend_entry(drawn, trained):
     figures = list(_drawn_figures(drawn[1])) + [("fig8 found", draw.draw_fig8(fd.fig8_data(trained, n_pairs=200)))]
     for name, fig in figures:
+        assert fig.get_suptitle() == "", name   # the caption lives beside the figure (report), not in it
         legend_texts = {text.get_text() for legend in [ax.get_legend() for ax in fig.axes] + fig.legends
                         if legend is not None for text in legend.get_texts()}
         for ax in fig.axes:
@@ -194,6 +195,24 @@ def test_print_width_and_dpi(tiny_run, tmp_path, width, dpi, pixels):
         with Image.open(out / name) as image:
             assert image.width == pixels, name
     assert (out / "fig4.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+@pytest.mark.filterwarnings("error::UserWarning")
+@pytest.mark.parametrize("width", [3.5, 7.2, None])
+def test_nothing_drawn_outside_the_page(drawn, width):
+    """Every label, legend and panel lies inside the figure at each print width (nothing clipped)."""
+    with draw.style("paper" if width else "default"):
+        for name, result in drawn[1].items():
+            if name == "animation":
+                continue
+            fig = getattr(draw, f"draw_{name}")(result["data"], width=width)
+            fig.canvas.draw()
+            box = fig.get_tightbbox(fig.canvas.get_renderer())   # inches
+            w, h = fig.get_size_inches()
+            slack = 0.01
+            assert box.x0 >= -slack and box.y0 >= -slack and box.x1 <= w + slack and box.y1 <= h + slack, \
+                (name, width, box.bounds, (w, h))
+            draw.plt.close(fig)
 
 
 @pytest.mark.parametrize("args, words", [(["--width", "narrow"], ["--width 'narrow'", "single (3.5 in)",

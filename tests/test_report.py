@@ -1,11 +1,14 @@
-"""The run report on a tiny run: markdown with relative links, self-contained HTML."""
+"""The run report on a tiny run: markdown with relative links, self-contained HTML,
+a summary box, a table of contents, one caption per figure, the comparison as data."""
+import json
 import re
 import shutil
 
 import pytest
 
 from handreach.cli import main
-from handreach.report import parse_markdown, to_html, to_markdown, write_report
+from handreach.figures import FIGURES
+from handreach.report import anchor, summary_blocks, to_html, to_markdown, write_report
 
 METRIC_TITLES = ("time [s]", "path ratio", "deviation / chord", "speed peaks", "peak speed [m/s]",
                  "time to peak / time", "bell RMSE")
@@ -78,31 +81,6 @@ def test_without_comparison_it_says_how_to_make_one(reported):
     assert f"handreach compare {run}" in md
 
 
-def test_comparison_is_included_when_present(tiny_run, tmp_path, capsys):
-    run = tmp_path / "run"
-    shutil.copytree(tiny_run, run)
-    (run / "compare").mkdir()
-    (run / "compare" / "compare.md").write_text("Learned vs models.\n\n| # | PLR |\n|---|---|\n| 0 | 1.020 |\n\n"
-                                                "Models without a result:\n- pair 3, MTC: no convergence\n")
-    assert main(["report", str(run), "--n", "5", "--quiet"]) == 0
-    assert "report ->" in capsys.readouterr().out
-    md = (run / "report.md").read_text()
-    section = md.split("## Comparison with human reaching models", 1)[1].split("## Config", 1)[0]
-    assert "Learned vs models." in section and "| 0 | 1.020 |" in section and "• pair 3, MTC" in section
-    html = (run / "report.html").read_text()
-    assert "<td>1.020</td>" in html
-
-
-def test_markdown_and_html_say_the_same():
-    blocks = parse_markdown("# Title\n\nSome `code` and **bold**.\n\n| a | b |\n|---|---|\n| 1 | x|y |\n")
-    assert blocks[0] == ("h3", "Title")
-    assert blocks[1] == ("p", "Some `code` and **bold**.")
-    assert blocks[2][0] == "table" and blocks[2][1] == ["a", "b"]
-    html = to_html(blocks, None, "t")
-    assert "<code>code</code>" in html and "<strong>bold</strong>" in html
-    assert "### Title" in to_markdown(blocks)
-
-
 def test_report_on_a_run_without_checkpoint(tiny_run, tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
@@ -111,3 +89,206 @@ def test_report_on_a_run_without_checkpoint(tiny_run, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no checkpoint" in err
     assert sorted(p.name for p in run.iterdir()) == ["config.toml"]
+
+
+# ---- summary box ---------------------------------------------------------------------------
+
+def _box(md):
+    """The summary box of a report.md: its blockquote lines, '> ' removed."""
+    lines = md.split("\n\n", 2)[2].splitlines()   # after the title and the intro paragraph
+    box = []
+    for line in lines:
+        if not line.startswith(">"):
+            break
+        box.append(line[2:])
+    return "\n".join(box)
+
+
+def test_the_report_opens_with_the_summary_box(reported):
+    run, md, html = reported
+    box = _box(md)
+    assert box.startswith("## Summary")
+    assert "| reaching |" in box and "| straight path |" in box and "| one speed peak |" in box
+    assert "20 random pairs" in box   # no evaluation.json in this run: the report's own evaluation
+    assert html.index('class="summary"') < html.index('id="training"')
+
+
+SUMMARY = dict(n=1000, pairs="random (seed 12345)", success_rate=0.987, penalty_rate=0.01, timeout_rate=0.003,
+               straight_fraction=0.5, path_length_ratio=dict(mean=1.05, median=1.0334, p90=1.2),
+               single_peak_fraction=0.25)
+
+
+def _box_table(summary, source="x"):
+    blocks = summary_blocks(summary, source)
+    tables = [b for b in blocks if b[0] == "table"]
+    return {row[0]: row[2] for row in tables[0][2]} if tables else {}
+
+
+def test_summary_box_shows_the_run_s_numbers_and_skips_absent_metrics():
+    rows = _box_table(SUMMARY)
+    assert list(rows) == ["reaching", "straight path", "one speed peak"]   # no bell numbers: no bell row
+    assert rows["reaching"] == "success 98.7 % (penalty 1.0 %, time-out 0.3 %)"
+    assert rows["straight path"].startswith("straight 50.0 % of reached pairs")
+    assert rows["straight path"].endswith("median path ratio 1.033")
+    assert rows["one speed peak"] == "one peak in 25.0 % of reached pairs"
+    partial = dict(success_rate=1.0, bell_shaped_fraction=None, straight_fraction=float("nan"))
+    assert list(_box_table(partial)) == ["reaching"]
+    assert _box_table({}) == {}
+    assert "none of the numbers" in summary_blocks({}, "`evaluation.json`")[1][1]
+
+
+def test_summary_box_measures_the_bell_by_the_standard_metrics():
+    summary = dict(SUMMARY, bell_shaped_fraction=0.125, time_to_peak_ratio=dict(median=0.3),
+                   peak_to_mean_speed_ratio=dict(median=1.6), sparc=dict(median=-1.7), ldlj=dict(median=None))
+    bell = _box_table(summary)["bell-shaped speed"]
+    assert bell.startswith("bell-shaped 12.5 % of reached pairs")
+    # The minimum-jerk bell, closed form: peak at T/2, peak / mean speed 1.875.
+    assert "time to peak / time 0.30 (minimum jerk 0.50)" in bell
+    assert "peak / mean speed 1.60 (minimum jerk 1.88)" in bell
+    assert "SPARC -1.70" in bell and "LDLJ" not in bell   # a metric without a value is left out
+
+
+def test_summary_box_reads_the_evaluation_json(tiny_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (run / "evaluation.json").write_text(json.dumps(SUMMARY))
+    md = write_report(run, n=3)[0].read_text()
+    box = _box(md)
+    assert "success 98.7 %" in box and "from `evaluation.json` (1000 pairs, random (seed 12345))" in box
+    assert "bell-shaped speed" not in box
+
+
+def test_corrupt_evaluation_json_is_a_one_line_error_before_any_output(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (run / "evaluation.json").write_text("{not json")
+    before = sorted(p.name for p in run.iterdir())
+    assert main(["report", str(run), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "evaluation.json" in err and "handreach evaluate" in err
+    assert sorted(p.name for p in run.iterdir()) == before
+
+
+# ---- contents and captions -----------------------------------------------------------------
+
+def test_table_of_contents_links_every_section_and_figure(reported):
+    _, md, html = reported
+    nav = re.search(r'<nav class="toc">(.*?)</nav>', html, re.S).group(1)
+    targets = re.findall(r'href="#([^"]+)"', nav)
+    ids = set(re.findall(r' id="([^"]+)"', html))
+    assert targets and set(targets) <= ids
+    for heading in re.findall(r"^## (.+)$", md, re.M):
+        if heading != "Summary":
+            assert anchor(heading) in targets, heading
+    for name in FIGURES:
+        assert name in targets, name
+    assert "- [Movement metrics](#movement-metrics)" in md
+
+
+def test_anchors_are_github_s():
+    assert anchor("Comparison with human reaching models") == "comparison-with-human-reaching-models"
+    assert anchor("Fig. 3: hand paths") == "fig-3-hand-paths"
+
+
+def test_one_visible_caption_per_figure(reported):
+    _, md, html = reported
+    body = re.sub(r'<nav class="toc">.*?</nav>', "", html, flags=re.S)
+    visible = re.sub(r"<[^>]+>", " ", re.sub(r'src="[^"]*"', "", body))   # text only: tags and alt dropped
+    for name, (_, caption) in FIGURES.items():
+        assert visible.count(caption) == 1, (name, visible.count(caption))
+        alt, shown = re.search(rf'<figure id="{name}"[^>]*><img alt="([^"]*)"[^>]*><figcaption>(.*?)</figcaption>',
+                               html).groups()
+        assert alt == caption.split(":")[0] and len(alt) < len(shown)   # alt names the figure, not its caption
+    assert not re.search(r"^### Fig", md, re.M)   # no heading repeats a caption
+
+
+def test_the_animation_is_shown_large(reported):
+    html = reported[2]
+    assert re.search(r'<figure id="animation" class="animation"><img [^>]*src="data:image/gif;base64,', html)
+    assert re.search(r"figure\.animation img\{width:100%", html)
+
+
+def test_markdown_and_html_say_the_same():
+    blocks = [("h2", "A title"), ("p", "Some `code` and **bold**."), ("table", ["a", "b"], [["1", "x|y"]]),
+              ("box", [("p", "boxed")]), ("toc", [(1, "A title", "a-title")])]
+    html = to_html(blocks, None, "t")
+    assert '<h2 id="a-title">A title</h2>' in html and "<code>code</code>" in html
+    assert '<section class="summary"><p>boxed</p></section>' in html
+    assert '<li><a href="#a-title">A title</a></li>' in html
+    md = to_markdown(blocks)
+    assert "## A title" in md and "| 1 | x\\|y |" in md and "> boxed" in md and "- [A title](#a-title)" in md
+
+
+# ---- the comparison, as data -------------------------------------------------------------------
+
+def _comparison(policy):
+    """A comparison of two pairs made the way ``compare_run`` makes one, without the solvers:
+    the learned reach, the closed-form minimum-jerk reach, the other models failed."""
+    from handreach.human import compare, minimum_jerk
+    from handreach.human.trajectory import failed
+    config = policy.config
+    rows = []
+    for index, (start, target) in enumerate((((0.06, 0.06), (0.24, 0.24)), ((0.24, 0.06), (0.06, 0.24)))):
+        reach = policy.reach(start, target)
+        models = {prefix: failed(model, "error: not solved in this test") for prefix, model in compare.MODELS}
+        if reach.reached:
+            models["mj"] = minimum_jerk.minimum_jerk_reach(start, tuple(reach.hand[-1]), reach.duration,
+                                                           config.arm_params())
+        rows.append(compare.pair_row(index, "fig3", reach, models))
+    summary = compare.summarize(rows)
+    summary.update(run="a run", dt=config.task.eval_dt, end="reach", intervals=20, mtc_limits=False)
+    return compare._clean(dict(summary=summary, rows=rows))
+
+
+@pytest.fixture(scope="module")
+def compared(tiny_run, tmp_path_factory):
+    from handreach.policy import Policy
+    run = tmp_path_factory.mktemp("compared") / "run"
+    shutil.copytree(tiny_run, run)
+    data = _comparison(Policy.load(run))
+    (run / "compare").mkdir()
+    (run / "compare" / "compare.json").write_text(json.dumps(data))
+    (run / "compare" / "compare.md").write_text("MARKDOWN ONLY: never read by the report\n")
+    md, html = write_report(run, n=3)
+    return run, data, md.read_text(), html.read_text()
+
+
+def _section(md):
+    return md.split("## Comparison with human reaching models", 1)[1].split("## Config", 1)[0]
+
+
+def test_comparison_is_read_as_data_not_from_the_markdown(compared):
+    from handreach.human import compare
+    run, data, md, html = compared
+    section = _section(md)
+    assert "MARKDOWN ONLY" not in md
+    assert "| " + " | ".join(compare.TABLE_HEADER) + " |" in section
+    for row in data["rows"]:
+        cells = f"| {row['index']} | ({row['hand_x']:.2f}, {row['hand_y']:.2f}) → "
+        assert cells in section
+    assert f"| mean |  | {data['summary']['reached']}/2 reached |" in section
+    assert "• pair 0, minimum torque change: error: not solved in this test" in section
+    assert "Learned reach vs models of human reaching: run `a run`" in section
+    assert "<th>RMSE_v MJ</th>" in html
+
+
+def test_comparison_passed_in_is_what_the_report_shows(tiny_run, tmp_path):
+    from handreach.policy import Policy
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    data = _comparison(Policy.load(run))
+    data["summary"]["run"] = "passed in"
+    md = write_report(run, n=3, comparison=data)[0].read_text()
+    assert "run `passed in`" in _section(md)
+
+
+def test_corrupt_comparison_is_a_one_line_error_before_any_output(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (run / "compare").mkdir()
+    (run / "compare" / "compare.json").write_text(json.dumps(dict(summary={}, rows=[])))
+    before = sorted(p.name for p in run.iterdir())
+    assert main(["report", str(run), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "compare.json" in err and "handreach compare" in err
+    assert sorted(p.name for p in run.iterdir()) == before

@@ -1,10 +1,8 @@
-"""handreach sweep: one setting over seeds, reuse of finished runs, bad input."""
+"""handreach sweep: a one-factor experiment plan spelled on the command line."""
 import pytest
 
 from handreach.cli import main
-from handreach.config import Config
-from handreach.errors import HandreachError
-from handreach.sweep import parse_vary, plan
+from handreach.commands.sweep import parse_vary
 
 
 def test_parse_vary_reads_toml_values_and_bare_words():
@@ -13,37 +11,33 @@ def test_parse_vary_reads_toml_values_and_bare_words():
     assert parse_vary("learner.clip_value_signal=true,false") == ("learner.clip_value_signal", [True, False])
 
 
-def test_plan_validates_every_value_before_running():
-    key, values = parse_vary("learner.zeta=1,-3")
-    with pytest.raises(HandreachError, match="learner.zeta"):
-        plan(Config(), key, values, [0], 10)
-    runs = plan(Config(), *parse_vary("learner.zeta=1,2"), [4, 5], 10)
-    assert [(name, c.learner.zeta, c.training.seed, c.training.trials) for name, _, c in runs] == [
-        ("learner.zeta=1/seed4", 1.0, 4, 10), ("learner.zeta=1/seed5", 1.0, 5, 10),
-        ("learner.zeta=2/seed4", 2.0, 4, 10), ("learner.zeta=2/seed5", 2.0, 5, 10)]
-
-
-def test_sweep_command_writes_table_and_reuses_runs(tmp_path, capsys):
+def test_sweep_writes_the_experiment_outputs(tmp_path, capsys):
     argv = ["sweep", "--out", str(tmp_path / "sw"), "--vary", "learner.actor_rule=printed,td",
-            "--seeds", "0", "--trials", "300", "--n-eval", "5"]
+            "--seeds", "0,1", "--trials", "300", "--n-eval", "3"]
     assert main(argv) == 0
-    rows = (tmp_path / "sw" / "sweep.csv").read_text().splitlines()
-    assert rows[0].startswith("value,seed,success_rate") and len(rows) == 3
-    assert (tmp_path / "sw" / "learner.actor_rule=td" / "seed0" / "config.toml").is_file()
-    stamp = (tmp_path / "sw" / "learner.actor_rule=td" / "seed0" / "checkpoint.npz").stat().st_mtime_ns
-    assert main(argv) == 0  # finished runs are reused, not retrained
-    assert (tmp_path / "sw" / "learner.actor_rule=td" / "seed0" / "checkpoint.npz").stat().st_mtime_ns == stamp
-    assert (tmp_path / "sw" / "sweep.csv").read_text().splitlines() == rows
+    out = capsys.readouterr().out
+    assert "learner.actor_rule" in out
+    rows = (tmp_path / "sw" / "runs.csv").read_text().splitlines()
+    assert rows[0].startswith("condition,learner.actor_rule,seed,trials,success_rate") and len(rows) == 5
+    run = tmp_path / "sw" / "runs" / "learner.actor_rule=td" / "seed1"
+    assert "actor_rule = \"td\"" in (run / "config.toml").read_text()
+    assert "seed = 1" in (run / "config.toml").read_text()
 
 
 @pytest.mark.parametrize("extra, words", [
     (["--vary", "learner.zeta"], ["--vary", "section.key="]),
+    (["--vary", "learner.zeta=1,1"], ["learner.zeta", "twice"]),
+    (["--vary", "training.seed=1,2"], ["training.seed", "seeds"]),
+    (["--vary", "training.trials=5,10"], ["training.trials"]),
     (["--seeds", "a,b"], ["--seeds", "whole numbers"]),
     (["--jobs", "0"], ["--jobs"]),
+    (["--trials", "0"], ["--trials", "at least 1"]),
 ])
 def test_sweep_bad_input(tmp_path, capsys, extra, words):
-    assert main(["sweep", "--out", str(tmp_path / "sw"), "--trials", "10"] + extra) == 2
+    argv = ["sweep", "--out", str(tmp_path / "sw"), "--vary", "learner.zeta=1,2", "--trials", "10"] + extra
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1
+    assert len(err.splitlines()) == 1, err
     for w in words:
         assert w in err
+    assert not (tmp_path / "sw").exists()

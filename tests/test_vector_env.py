@@ -102,6 +102,16 @@ def test_make_vec_uses_the_compiled_vector_env():
     assert envs.observation_space.contains(obs)
 
 
+def test_config_is_a_config_a_dict_or_a_toml_path(tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text("[task]\nmax_time = 1.0\n")
+    for config in ({"task": {"max_time": 1.0}}, path, str(path)):
+        vec = HandReachVectorEnv(2, config=config)
+        assert vec.config.task.max_time == 1.0 and vec.max_steps == 50     # 1 s / 0.02 s
+    with pytest.raises(HandreachError, match="unknown section"):
+        HandReachVectorEnv(2, config={"tsk": {}})
+
+
 def test_reset_mask_and_given_pairs():
     vec = HandReachVectorEnv(3, obs_mode="raw")
     starts = np.array([[0.06, 0.06], [0.1, 0.2], [0.2, 0.25]])

@@ -29,7 +29,7 @@ from .files import atomic_write_text
 from .policy import Policy
 from .runs import LEARNING_FILE, TRAIN_FILE, load_config
 
-__all__ = ["Config", "Evaluation", "Policy", "Run", "Table", "as_config", "evaluate", "train"]
+__all__ = ["Config", "Evaluation", "Policy", "Run", "Table", "evaluate", "train"]
 
 
 class Table(dict):
@@ -179,35 +179,6 @@ def _column(cells, parse=False) -> np.ndarray:
     return np.array(cells, dtype=str)
 
 
-def as_config(config, source: str = "config") -> Config | None:
-    """A ``Config`` from a Config, a dict ({section: {key: value}}) or a TOML path; None stays None.
-
-    Parameters
-    ----------
-    config : Config, dict, str, os.PathLike or None
-        A dict holds any subset of the settings over the paper's defaults (what
-        rl_zoo-style hyperparameter files give); a path names a TOML file.
-    source : str
-        How error messages name the config.
-
-    Returns
-    -------
-    Config or None
-
-    Raises
-    ------
-    HandreachError
-        On a wrong type, an unknown key, an out-of-range value or an unreadable file.
-    """
-    if config is None or isinstance(config, Config):
-        return config
-    if isinstance(config, dict):
-        return Config.from_dict(config, source=source)
-    if isinstance(config, (str, os.PathLike)):
-        return Config.load(config)
-    raise HandreachError(f"{source}: expected a Config, a dict or a TOML path, got {type(config).__name__}")
-
-
 @dataclass
 class Run:
     """A run folder written by [`train`][handreach.api.train] (or ``handreach train``), loaded.
@@ -253,7 +224,8 @@ class Run:
         try:
             summary = json.loads(summary_path.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise HandreachError(f"{summary_path}: missing (is {path} a folder written by 'handreach train'?)") from None
+            raise HandreachError(f"{summary_path}: missing (is {path} a folder written by "
+                                 f"'handreach train'?)") from None
         except (OSError, UnicodeDecodeError, ValueError) as exc:
             raise HandreachError(f"{summary_path}: not a readable JSON summary ({exc})") from None
         if not isinstance(summary, dict):
@@ -322,10 +294,12 @@ def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
         On Ctrl-C (SIGINT) or SIGTERM, after a whole checkpoint is saved
         (continue with ``resume=True``).
     """
+    from .envs.hand_reach import as_config  # the one reading of config=, shared with the env
     from .training import train as train_run
     if trials is not None and (isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1):
         raise HandreachError(f"trials = {trials!r}: must be a whole number of at least 1")
-    train_run(out, as_config(config), resume=resume, trials=None if trials is None else int(trials),
+    config = None if config is None else as_config(config)  # None: the defaults, or with resume the run's own
+    train_run(out, config, resume=resume, trials=None if trials is None else int(trials),
               progress=progress)
     return Run.load(out)
 
@@ -388,7 +362,10 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
                 message = re.sub(r"line (\d+)", lambda m: f"row {int(m.group(1)) - 2}", str(exc))
                 raise HandreachError(message.replace(str(pairs_file), "pairs array")) from None
         summary["pairs"] = f"array of {array.shape[0]} pairs"
-        atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+        try:
+            atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
+        except OSError as exc:
+            raise HandreachError(f"{json_path}: cannot write ({exc.strerror or exc})") from None
     return Evaluation(summary=summary, rows=Table.from_rows(rows), json_path=Path(json_path),
                       csv_path=Path(csv_path))
 

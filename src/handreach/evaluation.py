@@ -167,17 +167,14 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
 def _rows_from_arrays(pairs, outcomes, values) -> list:
     """``_row`` for every reach of ``reach_pairs``' arrays, the flags computed on whole columns."""
     flags = metrics.classify(dict(zip(metrics.METRIC_NAMES, values.T)))
-    names = metrics.METRIC_NAMES
+    n_peaks = ROW_KEYS.index("n_peaks")
     rows = []
     for i, (pair, code, numbers, straight, bell) in enumerate(zip(
             pairs.tolist(), outcomes.tolist(), values.tolist(), flags["straight"].tolist(),
             flags["bell_shaped"].tolist())):
-        row = dict(index=i, hand_x=pair[0], hand_y=pair[1], target_x=pair[2], target_y=pair[3],
-                   outcome=OUTCOME_NAMES[code])
-        row.update(zip(names, numbers))
-        row["n_peaks"] = int(row["n_peaks"])
-        row["straight"], row["bell_shaped"] = int(straight), int(bell)
-        rows.append(row)
+        cells = [i, *pair, OUTCOME_NAMES[code], *numbers, int(straight), int(bell)]
+        cells[n_peaks] = int(cells[n_peaks])
+        rows.append(dict(zip(ROW_KEYS, cells)))
     return rows
 
 

@@ -104,27 +104,28 @@ def speed_peak_indices(speed, width, prominence_fraction):
 
 
 @njit(cache=True)
-def _bell_residual(rel, speed, top, duration, ratio):
-    """(residual over ``top``, least-squares amplitude) of the bell lasting ``ratio * duration``."""
+def _bell_residual(rel, speed, top, duration, ratio, bell):
+    """(residual over ``top``, least-squares amplitude) of the bell lasting ``ratio * duration``;
+    ``bell`` is scratch space for its samples."""
     length = ratio * duration
     bb = 0.0
     bv = 0.0
     for k in range(rel.size):
         s = min(max(rel[k] / length, 0.0), 1.0)
         b = 16.0 * (s * (1.0 - s)) ** 2
+        bell[k] = b
         bb += b * b
         bv += b * speed[k]
     amplitude = bv / bb if bb > 0.0 else 0.0
     squares = 0.0
     for k in range(rel.size):
-        s = min(max(rel[k] / length, 0.0), 1.0)
-        r = speed[k] - amplitude * 16.0 * (s * (1.0 - s)) ** 2
+        r = speed[k] - amplitude * bell[k]
         squares += r * r
     return math.sqrt(squares / rel.size) / top, amplitude
 
 
 @njit(cache=True)
-def _bounded_minimum(rel, speed, top, duration, low, high, xatol, maxiter):
+def _bounded_minimum(rel, speed, top, duration, low, high, xatol, maxiter, bell):
     """(x, f(x)) minimising the bell residual over ratio in [low, high]: Brent's bounded
     method, step for step scipy.optimize.minimize_scalar(method='bounded')."""
     sqrt_eps = math.sqrt(2.2e-16)
@@ -135,7 +136,7 @@ def _bounded_minimum(rel, speed, top, duration, low, high, xatol, maxiter):
     rat = 0.0
     e = 0.0
     x = xf
-    fx = _bell_residual(rel, speed, top, duration, x)[0]
+    fx = _bell_residual(rel, speed, top, duration, x, bell)[0]
     num = 1
     ffulc = fx
     fnfc = fx
@@ -171,7 +172,7 @@ def _bounded_minimum(rel, speed, top, duration, low, high, xatol, maxiter):
             rat = golden_mean * e
         si = np.sign(rat) + (1.0 if rat == 0 else 0.0)
         x = xf + si * max(abs(rat), tol1)
-        fu = _bell_residual(rel, speed, top, duration, x)[0]
+        fu = _bell_residual(rel, speed, top, duration, x, bell)[0]
         num += 1
         if fu <= fx:
             if x >= xf:
@@ -212,20 +213,21 @@ def bell_fit(t, speed, grid, xatol):
     if not (duration > 0.0 and top > 0.0):
         return NAN, NAN, NAN
     rel = t - t[0]
+    bell = np.empty(n)
     best_i = 0
     best_error = math.inf
     for i in range(grid.size):
-        error = _bell_residual(rel, speed, top, duration, grid[i])[0]
+        error = _bell_residual(rel, speed, top, duration, grid[i], bell)[0]
         if error < best_error:
             best_error = error
             best_i = i
     best = grid[best_i]
     low = grid[max(0, best_i - 1)]
     high = grid[min(grid.size - 1, best_i + 1)]
-    x, fx = _bounded_minimum(rel, speed, top, duration, low, high, xatol, 500)
+    x, fx = _bounded_minimum(rel, speed, top, duration, low, high, xatol, 500, bell)
     if fx < best_error:
         best = x
-    rmse, amplitude = _bell_residual(rel, speed, top, duration, best)
+    rmse, amplitude = _bell_residual(rel, speed, top, duration, best, bell)
     return rmse, best, amplitude
 
 
@@ -233,20 +235,27 @@ def bell_fit(t, speed, grid, xatol):
 def _dft_magnitude(x, nfft, bins):
     """|X_k| for k = 0 .. bins - 1 of ``x`` zero-padded to ``nfft`` points, X_k = sum_j x_j e^(-2 pi i jk / nfft):
     numpy.fft.fft's values at those bins, by a direct sum (only the bins below the cut-off are
-    needed; the rotation e^(-2 pi i k / nfft) is applied by complex multiplication)."""
+    needed). Each bin's phase advances by complex multiplication, all bins at once per sample."""
+    step_re = np.empty(bins)
+    step_im = np.empty(bins)
+    for k in range(bins):
+        step_re[k] = math.cos(-2.0 * math.pi * k / nfft)
+        step_im[k] = math.sin(-2.0 * math.pi * k / nfft)
+    w_re = np.ones(bins)
+    w_im = np.zeros(bins)
+    total_re = np.zeros(bins)
+    total_im = np.zeros(bins)
+    for j in range(x.size):
+        xj = x[j]
+        for k in range(bins):
+            total_re[k] += xj * w_re[k]
+            total_im[k] += xj * w_im[k]
+            a = w_re[k] * step_re[k] - w_im[k] * step_im[k]
+            w_im[k] = w_re[k] * step_im[k] + w_im[k] * step_re[k]
+            w_re[k] = a
     out = np.empty(bins)
     for k in range(bins):
-        step_re = math.cos(-2.0 * math.pi * k / nfft)
-        step_im = math.sin(-2.0 * math.pi * k / nfft)
-        w_re = 1.0
-        w_im = 0.0
-        total_re = 0.0
-        total_im = 0.0
-        for j in range(x.size):
-            total_re += x[j] * w_re
-            total_im += x[j] * w_im
-            w_re, w_im = w_re * step_re - w_im * step_im, w_re * step_im + w_im * step_re
-        out[k] = math.hypot(total_re, total_im)
+        out[k] = math.hypot(total_re[k], total_im[k])
     return out
 
 

@@ -67,13 +67,14 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     ``comparison``: {"summary", "rows"} of ``human.compare.compare_run``; default: read
     from RUN/compare/compare.json if it is there.
     """
-    from .figures import FIGURE_DIR, FIGURES, check_writable, load_reacher, make_figures
+    from .figures import FIGURE_DIR, FIGURES, check_writable, make_figures
     from .human.compare import COMPARE_DIR, load_comparison
     from .policy import Policy
+    from .reachers import load_any
 
     say = progress or (lambda message: None)
     run_dir = Path(run_dir)
-    policy = load_reacher(run_dir)
+    policy = load_any(run_dir)
     check_writable(run_dir)
     config = policy.config
     n = config.evaluation.n if n is None else int(n)

@@ -30,7 +30,7 @@ from . import network
 from . import rng as rng_core
 from . import sensor
 from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, TaskParams, advance,
-                   motion_to_torque, sample_start, sample_target, trial_outcome)
+                   motion_to_torque, outcome_at, sample_start, sample_target)
 
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,
  CUR_TRIALS, CUR_SUCCESS, TRIALS, STEPS) = range(12)
@@ -81,11 +81,11 @@ class Params(NamedTuple):
 class LearnerBuffers(NamedTuple):
     """Scratch arrays of one learner: this step's pass and the previous step's,
     kept for the Temporal-Smoothing update of the previous step."""
-    x: np.ndarray                # network inputs at s(t)
-    active: np.ndarray           # indices of the non-zero inputs (int64)
+    x: np.ndarray                # network inputs at s(t), valid at the indices in ``active`` only
+    active: np.ndarray           # indices of the non-zero inputs (int64), ascending
     hidden: np.ndarray           # hidden activations
     out: np.ndarray              # (V, m1, m2)
-    x_prev: np.ndarray           # the same at s(t - 1)
+    x_prev: np.ndarray           # the same at s(t - 1) (valid at ``active_prev``)
     active_prev: np.ndarray
     hidden_prev: np.ndarray
     out_prev: np.ndarray
@@ -95,6 +95,8 @@ class LearnerBuffers(NamedTuple):
     target: np.ndarray           # training targets (3)
     scratch: np.ndarray          # RK4 output (4)
     flags: np.ndarray            # int64: [HAS_PREV, N_ACTIVE_PREV]
+    hand: np.ndarray             # (theta1, theta2, hand x, hand y) of the last state integrated, so
+                                 # the next step does not compute the same hand position again
 
 
 def initial_learner_state(n_max_start, radius_start):
@@ -112,7 +114,7 @@ def make_buffers(n_inputs, n_hidden):
                           np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
                           np.zeros(network.N_OUTPUTS),
                           np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
-                          np.zeros(4), np.zeros(2, np.int64))
+                          np.zeros(4), np.zeros(2, np.int64), np.full(4, np.nan))
 
 
 @njit(cache=True)
@@ -130,7 +132,7 @@ def _actor_signal(dv, dv_ideal, rule):
     return dv - dv_ideal
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf):
     """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws,
     ``params`` a ``Params``, ``p`` the ``arm.ArmParams``, ``buf`` the ``LearnerBuffers``.
@@ -140,10 +142,14 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     train this step toward +-0.4. Returns (outcome, exploration amplitude).
     """
     tp, lp = params.task, params.learner
-    x, out, out_p, target, flags = buf.x, buf.out, buf.out_prev, buf.target, buf.flags
-    hx, hy = arm_core.hand_position(state[0], state[1], p)
-    sensor.encode_inputs(state, hx, hy, target_x, target_y, tp.localization, x)
-    n_active = network.forward(x, w_in, w_out, buf.active, buf.hidden, out)
+    x, active, out, out_p, target, flags = buf.x, buf.active, buf.out, buf.out_prev, buf.target, buf.flags
+    hand = buf.hand
+    if state[0] == hand[0] and state[1] == hand[1]:
+        hx, hy = hand[2], hand[3]
+    else:
+        hx, hy = arm_core.hand_position(state[0], state[1], p)
+    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.localization, x, active)
+    network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
 
     if flags[HAS_PREV]:
@@ -170,7 +176,9 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     tau1 = motion_to_torque(out[1], rnd[0], p.tau_max1)
     tau2 = motion_to_torque(out[2], rnd[1], p.tau_max2)
     advance(state, tau1, tau2, tp.dt, tp.velocity_limit, p, buf.scratch)
-    outcome = trial_outcome(state, target_x, target_y, tp, p)
+    hx, hy = arm_core.hand_position(state[0], state[1], p)
+    hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy
+    outcome = outcome_at(state, hx, hy, target_x, target_y, tp, p)
 
     if outcome != CONTINUE:
         final = tp.value_max if outcome == REACHED else tp.value_min
@@ -178,15 +186,20 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
         target[0] = final
         target[1] = out[1] + a * rnd[0]
         target[2] = out[2] + a * rnd[1]
-        network.backprop(x, buf.active, n_active, buf.hidden, out, target,
+        network.backprop(x, active, n_active, buf.hidden, out, target,
                          lp.learning_rate, w_in, w_out, buf.delta_hidden)
         flags[HAS_PREV] = 0
     else:
-        buf.x_prev[:] = x
-        buf.active_prev[:n_active] = buf.active[:n_active]
-        buf.hidden_prev[:] = buf.hidden
-        out_p[:] = out
-        buf.rnd_prev[:] = rnd
+        x_p, active_p = buf.x_prev, buf.active_prev
+        for a in range(n_active):     # only the listed inputs are ever read
+            i = active[a]
+            active_p[a] = i
+            x_p[i] = x[i]
+        hidden, hidden_p = buf.hidden, buf.hidden_prev
+        for j in range(hidden.shape[0]):    # element loops: no slice views or shape checks per step
+            hidden_p[j] = hidden[j]
+        out_p[0], out_p[1], out_p[2] = out[0], out[1], out[2]
+        buf.rnd_prev[0], buf.rnd_prev[1] = rnd[0], rnd[1]
         flags[N_ACTIVE_PREV] = n_active
         flags[HAS_PREV] = 1
     return outcome, amplitude
@@ -256,7 +269,8 @@ def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
     state = np.zeros(4)
     rng_before = rng.copy()
     for _ in range(n_trials):
-        rng_before[:] = rng
+        for k in range(4):
+            rng_before[k] = rng[k]
         if not choose_trial(ls, rng, params, p):
             rng[:] = rng_before     # the failed draws leave no trace
             return RUN_NO_START

@@ -43,18 +43,22 @@ def init_weights(n_inputs, n_hidden, init_range, rng):
 
 
 @njit(cache=True)
-def forward(x, w_in, w_out, active, hidden, out):
-    """Forward pass; fills ``active`` (non-zero input indices), ``hidden`` and ``out``.
-
-    Returns n_active.
-    """
-    n_inputs = x.shape[0]
-    n_hidden = hidden.shape[0]
+def nonzero_inputs(x, active):
+    """Write the indices of the non-zero entries of ``x``, ascending, into ``active``; returns their count."""
     n_active = 0
-    for i in range(n_inputs):
+    for i in range(x.shape[0]):
         if x[i] != 0.0:
             active[n_active] = i
             n_active += 1
+    return n_active
+
+
+@njit(cache=True)
+def forward_active(x, active, n_active, w_in, w_out, hidden, out):
+    """Forward pass over the inputs listed in ``active[:n_active]`` (ascending;
+    every other input is taken as zero); fills ``hidden`` and ``out``."""
+    n_inputs = w_in.shape[0] - 1
+    n_hidden = hidden.shape[0]
     for j in range(n_hidden):
         hidden[j] = w_in[n_inputs, j]
     for a in range(n_active):
@@ -64,11 +68,27 @@ def forward(x, w_in, w_out, active, hidden, out):
             hidden[j] += w_in[i, j] * xi
     for j in range(n_hidden):
         hidden[j] = sigmoid(hidden[j])
-    for k in range(N_OUTPUTS):
-        u = w_out[n_hidden, k]
-        for j in range(n_hidden):
-            u += w_out[j, k] * hidden[j]
-        out[k] = sigmoid(u)
+    # The three output sums side by side: each still adds bias, then hidden 0, 1, ...
+    # in order (the same bits), but as three independent chains the CPU overlaps them.
+    u0 = w_out[n_hidden, VALUE]
+    u1 = w_out[n_hidden, MOTION1]
+    u2 = w_out[n_hidden, MOTION2]
+    for j in range(n_hidden):
+        h = hidden[j]
+        u0 += w_out[j, VALUE] * h
+        u1 += w_out[j, MOTION1] * h
+        u2 += w_out[j, MOTION2] * h
+    out[VALUE] = sigmoid(u0)
+    out[MOTION1] = sigmoid(u1)
+    out[MOTION2] = sigmoid(u2)
+
+
+@njit(cache=True)
+def forward(x, w_in, w_out, active, hidden, out):
+    """Forward pass of a dense input vector; fills ``active`` (non-zero input
+    indices), ``hidden`` and ``out``. Returns n_active."""
+    n_active = nonzero_inputs(x, active)
+    forward_active(x, active, n_active, w_in, w_out, hidden, out)
     return n_active
 
 

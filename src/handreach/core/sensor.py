@@ -14,6 +14,7 @@ Network input vector (65 values, ``N_INPUTS``):
 """
 import math
 
+import numpy as np
 from numba import njit
 
 N_CELLS = 5
@@ -40,6 +41,21 @@ def _overlap(a_lo, a_hi, b_lo, b_hi):
 @njit(cache=True)
 def visual_cells(hand_x, hand_y, target_x, target_y, out, offset):
     """Write the 25 cell outputs into ``out[offset:offset + 25]`` (index ix * 5 + iy)."""
+    for i in range(N_VISUAL):
+        out[offset + i] = 0.0
+    _visual_active(hand_x, hand_y, target_x, target_y, out, offset, np.empty(0, np.int64), 0, False)
+
+
+@njit(cache=True)
+def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_active, record):
+    """Write the non-zero cell outputs into ``out[offset + ix * 5 + iy]``; with
+    ``record`` = 1 also append their indices, ascending, to ``active`` from
+    ``n_active`` on. Returns the new count.
+
+    A cell's output is min(1, covered / area), covered = hand overlap + target
+    overlap (products of per-axis overlaps); a column that neither square
+    touches is skipped, as is a cell with nothing covered.
+    """
     half = 0.5 * OBJECT_SIZE
     area = CELL_SIZE * CELL_SIZE
     for ix in range(N_CELLS):
@@ -47,12 +63,29 @@ def visual_cells(hand_x, hand_y, target_x, target_y, out, offset):
         x1 = x0 + CELL_SIZE
         ox_h = _overlap(x0, x1, hand_x - half, hand_x + half)
         ox_t = _overlap(x0, x1, target_x - half, target_x + half)
+        if ox_h == 0.0 and ox_t == 0.0:
+            continue
         for iy in range(N_CELLS):
             y0 = iy * CELL_SIZE
             y1 = y0 + CELL_SIZE
             covered = (ox_h * _overlap(y0, y1, hand_y - half, hand_y + half)
                        + ox_t * _overlap(y0, y1, target_y - half, target_y + half))
-            out[offset + ix * N_CELLS + iy] = min(1.0, covered / area)
+            if covered > 0.0:
+                i = offset + ix * N_CELLS + iy
+                out[i] = min(1.0, covered / area)
+                if record:
+                    active[n_active] = i
+                    n_active += 1
+    return n_active
+
+
+@njit(cache=True)
+def _field(value, low, spacing, k, shape):
+    """Output of receptive field ``k`` (centre low + k spacing) for a value already in range."""
+    d = (value - (low + k * spacing)) / spacing
+    if shape == TRIANGLE:
+        return max(0.0, 1.0 - abs(d))
+    return math.exp(-0.5 * d * d)
 
 
 @njit(cache=True)
@@ -66,11 +99,43 @@ def localize_into(value, low, high, n, shape, out, offset):
     spacing = (high - low) / (n - 1)
     v = min(max(value, low), high)
     for k in range(n):
-        d = (v - (low + k * spacing)) / spacing
-        if shape == TRIANGLE:
-            out[offset + k] = max(0.0, 1.0 - abs(d))
-        else:
-            out[offset + k] = math.exp(-0.5 * d * d)
+        out[offset + k] = _field(v, low, spacing, k, shape)
+
+
+@njit(cache=True)
+def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
+    """``localize_into`` for the non-zero fields only, their indices appended to
+    ``active``: a triangle is non-zero only for the field just below the value
+    and the next one, so four candidates around it are enough."""
+    spacing = (high - low) / (n - 1)
+    v = min(max(value, low), high)
+    first, stop = 0, n
+    if shape == TRIANGLE:
+        k0 = int((v - low) / spacing)
+        first, stop = max(0, k0 - 1), min(n, k0 + 3)
+    for k in range(first, stop):
+        f = _field(v, low, spacing, k, shape)
+        if f != 0.0:
+            out[offset + k] = f
+            active[n_active] = offset + k
+            n_active += 1
+    return n_active
+
+
+@njit(cache=True)
+def encode_active(state, hand_x, hand_y, target_x, target_y, shape, out, active):
+    """The network inputs for a state, sparsely: writes the non-zero inputs into
+    ``out`` (other entries are left as they were) and their indices, ascending,
+    into ``active``. Returns their count. The learner's path: the network reads
+    only the listed inputs."""
+    n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, 1)
+    n = _localize_active(state[0], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL, active, n)
+    n = _localize_active(state[1], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL + N_LOCAL, active, n)
+    n = _localize_active(state[2], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 2 * N_LOCAL,
+                         active, n)
+    n = _localize_active(state[3], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 3 * N_LOCAL,
+                         active, n)
+    return n
 
 
 @njit(cache=True)

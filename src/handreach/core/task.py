@@ -70,10 +70,16 @@ def within_joint_limits(th1, th2):
 @njit(cache=True)
 def trial_outcome(state, target_x, target_y, hp, p):
     """PENALTY if a joint left [0, pi], REACHED if the hand touches the target slowly enough."""
+    hx, hy = arm_core.hand_position(state[0], state[1], p)
+    return outcome_at(state, hx, hy, target_x, target_y, hp, p)
+
+
+@njit(cache=True)
+def outcome_at(state, hand_x, hand_y, target_x, target_y, hp, p):
+    """``trial_outcome`` with the hand position of ``state`` already known (the learner reuses it)."""
     if not within_joint_limits(state[0], state[1]):
         return PENALTY
-    hx, hy = arm_core.hand_position(state[0], state[1], p)
-    if abs(hx - target_x) < hp.touch_size and abs(hy - target_y) < hp.touch_size:
+    if abs(hand_x - target_x) < hp.touch_size and abs(hand_y - target_y) < hp.touch_size:
         vx, vy = arm_core.hand_velocity(state[0], state[1], state[2], state[3], p)
         if math.sqrt(vx * vx + vy * vy) < hp.speed_limit:
             return REACHED

@@ -36,6 +36,15 @@ def step_arm(state, target_x, target_y, a1, a2, dt, hp, p, scratch):
 
 
 @njit(cache=True)
+def env_step(state, target_x, target_y, a1, a2, dt, mode, hp, p, scratch, x, obs):
+    """One step of the single env in one compiled call (a call's dispatch costs about as much
+    as the step): ``step_arm``, the new observation into ``obs``; returns (outcome, reward)."""
+    outcome = step_arm(state, target_x, target_y, a1, a2, dt, hp, p, scratch)
+    observe(state, target_x, target_y, mode, hp.localization, p, x, obs)
+    return outcome, reward_of(outcome, hp)
+
+
+@njit(cache=True)
 def reward_of(outcome, hp):
     if outcome == task_core.REACHED:
         return hp.value_max
@@ -102,3 +111,13 @@ def step_arms(actions, resetting, rngs, radius, mode, dt, max_steps, hp, p,
             outcomes[i] = outcome
         observe(states[i], targets[i, 0], targets[i, 1], mode, hp.localization, p, x, obs[i])
     return True
+
+
+@njit(cache=True)
+def hand_positions(states, mask, p, out):
+    """Hand (x, y) [m] of the arms where ``mask`` is true into ``out``; 0 elsewhere (as SyncVectorEnv fills)."""
+    for i in range(states.shape[0]):
+        if mask[i]:
+            out[i, 0], out[i, 1] = arm_core.hand_position(states[i, 0], states[i, 1], p)
+        else:
+            out[i, 0] = out[i, 1] = 0.0

@@ -228,7 +228,8 @@ class HandReachEnv(gym.Env):
       registration's ``TimeLimit``; ``info["is_success"]``; rendering.
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}   # 1 / default dt; the instance's: 1 / dt
+    # render_fps: 1 / task.dt of the default config here; each instance has 1 / its own dt.
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 1.0 / Config().task.dt}
 
     def __init__(self, config=None, *, obs_mode: str = "inputs",
                  start_radius: float | None = None, dt: float | None = None, render_mode: str | None = None):
@@ -296,12 +297,12 @@ class HandReachEnv(gym.Env):
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise HandreachError(f"action {action!r}: expected 2 finite values in [-1, 1]")
         tx, ty = self._targets[0]
-        outcome = _kernels.step_arm(self._state, tx, ty, a[0], a[1], self.dt, self._hp, self._p, self._scratch)
+        outcome, reward = _kernels.env_step(self._state, tx, ty, a[0], a[1], self.dt, self._mode, self._hp,
+                                            self._p, self._scratch, self._x, self._obs)
         self._steps += 1
-        reward = float(_kernels.reward_of(outcome, self._hp))
         if self.render_mode == "human":
             self.render()
-        return (self._observe(), reward, outcome != task_core.CONTINUE, False,
+        return (self._obs.copy(), float(reward), outcome != task_core.CONTINUE, False,
                 {"is_success": outcome == task_core.REACHED})
 
     def render(self):

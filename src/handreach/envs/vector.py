@@ -7,7 +7,6 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
 from ..core.sensor import N_INPUTS
@@ -163,9 +162,8 @@ class HandReachVectorEnv(VectorEnv):
     def _reset_infos(self, mask, infos):
         """The single env's reset info of the arms in ``mask``, batched as ``SyncVectorEnv`` does."""
         if mask.any():
-            starts = np.zeros((self.num_envs, 2))
-            for i in np.flatnonzero(mask):
-                starts[i] = arm_core.hand_position(self._states[i, 0], self._states[i, 1], self._p)
+            starts = np.empty((self.num_envs, 2))
+            _kernels.hand_positions(self._states, mask, self._p, starts)
             infos["start"], infos["_start"] = starts, mask.copy()
             infos["target"], infos["_target"] = np.where(mask[:, None], self._targets, 0.0), mask.copy()
         return infos

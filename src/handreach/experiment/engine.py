@@ -98,9 +98,12 @@ def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
             time.sleep(0.2)
 
 
-def die_with_parent():
-    """Pool-worker initializer (Linux): SIGTERM when the driver dies, however it dies,
-    so that no orphan keeps training; the run checkpoints and a rerun resumes it."""
+def worker_init():
+    """Pool-worker initializer. An idle worker ignores Ctrl-C (the terminal sends it to
+    the whole group; the driver decides), while ``train`` answers it with a checkpoint.
+    On Linux the worker gets SIGTERM when the driver dies, however it dies, so that
+    no orphan keeps training; its run checkpoints and a rerun resumes it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
         PR_SET_PDEATHSIG = 1
@@ -156,25 +159,29 @@ def prepare(plan: Plan, out) -> tuple[Path, list]:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise HandreachError(f"{out} is a file, not an experiment folder")
-    saved = out / PLAN_JSON
-    fingerprint = plan.fingerprint()
-    if saved.is_file():
-        try:
-            other = json.loads(saved.read_text(encoding="utf-8")).get("fingerprint")
-        except (OSError, ValueError):
-            raise HandreachError(f"{saved}: unreadable; is {out} an experiment folder?") from None
-        if other != fingerprint:
-            raise HandreachError(f"{out} holds another plan ({saved}); give another --out or the same plan")
-    elif out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
-        raise HandreachError(f"{out} is not empty and holds no plan; choose an empty or new folder")
+    # The run folders first: their error names the folder and the key that differs.
     for run in plan.runs:
         folder = out / run.folder
         if (folder / CONFIG_FILE).is_file():
             from ..training import config_difference
             difference = config_difference(load_config(folder), run.config)
             if difference:
-                raise HandreachError(f"{folder} was made with other settings: {difference}")
-    pairs = evaluation_pairs(plan, plan.runs[0].config)
+                raise HandreachError(f"{folder} was made with other settings: {difference}; "
+                                     f"give another --out or the plan that made it")
+    saved = out / PLAN_JSON
+    if saved.is_file():
+        try:
+            other = json.loads(saved.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise HandreachError(f"{saved}: unreadable; is {out} an experiment folder?") from None
+        if other.get("fingerprint") != plan.fingerprint():
+            raise HandreachError(f"{out} holds another plan (from {other.get('source')}: other runs, seeds, "
+                                 f"evaluation points or pairs); give another --out or the same plan")
+    elif out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
+        raise HandreachError(f"{out} is not empty and holds no plan; choose an empty or new folder")
+    # The same pairs for every condition: drawn with the control's settings.
+    control = next(r.config for r in plan.runs if r.condition == plan.control)
+    pairs = evaluation_pairs(plan, control)
     return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
 
 
@@ -215,7 +222,7 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
     with _Stop() as stop:
         while pending:
             pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=context,
-                                       initializer=die_with_parent)
+                                       initializer=worker_init)
             futures = {}
             try:
                 queue = list(pending)

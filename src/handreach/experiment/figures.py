@@ -71,13 +71,30 @@ def _color(i, n):
 def _legend(ax, n_series):
     if n_series > 1:
         handles, labels = ax.get_legend_handles_labels()
-        ax.legend(handles[:MAX_LEGEND], labels[:MAX_LEGEND], fontsize=7, loc="best")
+        # Beside the panel, not on it: never hides a point, and no costly search for a free corner.
+        ax.legend(handles[:MAX_LEGEND], labels[:MAX_LEGEND], fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  borderaxespad=0.0)
 
 
-def _trials_axis(ax, points):
-    points = [p for p in points if p > 0]
-    if points and max(points) / min(points) >= LOG_X_RATIO:
+def trials_label(trials) -> str:
+    """300000 -> '300k', 1000000 -> '1M', 2500 -> '2.5k': short tick labels."""
+    for size, suffix in ((1_000_000, "M"), (1_000, "k")):
+        if abs(trials) >= size:
+            return f"{trials / size:g}{suffix}"
+    return f"{trials:g}"
+
+
+def _trials_axis(ax, points, ticks_at_points=False):
+    """Trials on x: logarithmic when they span a wide range; ticks at the evaluation points if asked."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+    positive = [p for p in points if p > 0]
+    if positive and max(positive) / min(positive) >= LOG_X_RATIO:
         ax.set_xscale("log")
+    if ticks_at_points:
+        ax.set_xticks(list(points), [trials_label(p) for p in points])
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    else:
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: trials_label(v)))
     ax.set_xlabel("trials")
 
 
@@ -110,7 +127,7 @@ def metric_figure(results: stats.Results, metric: str) -> Figure:
                 _errorbar(ax, x, [s for _, s in rows], label, _color(j, n_series))
             ax.set_xticks(np.arange(len(levels)), [level_text(v) for v in levels])
             ax.set_xlabel(factor)
-        ax.set_title(f"at {trials:,} trials", fontsize=9)
+        ax.set_title(f"at {trials_label(trials)} trials", fontsize=9)
         ax.set_ylabel(metric)
         ax.grid(alpha=0.3)
         _legend(ax, n_series)
@@ -121,7 +138,7 @@ def metric_figure(results: stats.Results, metric: str) -> Figure:
             points = [t for t in exp.trials_points if (name, t) in cell]
             if points:
                 _errorbar(ax, points, [cell[(name, t)] for t in points], name, _color(j, len(names)))
-        _trials_axis(ax, exp.trials_points)
+        _trials_axis(ax, exp.trials_points, ticks_at_points=True)
         ax.set_ylabel(metric)
         ax.set_title("against training", fontsize=9)
         ax.grid(alpha=0.3)

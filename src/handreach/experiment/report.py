@@ -22,7 +22,7 @@ REPORT_MD = "report.md"
 REPORT_HTML = "report.html"
 
 
-def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text) -> list[Path]:
+def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text, margins=None) -> list[Path]:
     """Statistics, tables, figures and report of one experiment into ``out_dir``; returns the written paths.
 
     ``runs``: one dict per finished run and evaluation point: ``condition``, one key per factor (its config
@@ -30,12 +30,14 @@ def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text
     ``curves``: {(condition, seed): {"trial_end": array, column: array, ...}} (may be empty).
     ``factors``: {config key: [levels in plan order]}; ``conditions``: {name: {config key: level}} in plan
     order; ``control``: the control condition's name; ``plan_text``: the plan as TOML text (or a dict).
+    ``margins``: optional {metric: margin}, the largest difference from the control that would not matter;
+    a comparison within it reads "equivalent within ±margin" (``stats.comparisons``).
     """
     from ..figures import check_writable
     from ..report import to_html, to_markdown
 
     exp = stats.experiment(runs, factors, conditions, control)
-    results = stats.analyse(exp)
+    results = stats.analyse(exp, margins)
     texts = tables.table_files(results)
     pngs = figures.figure_files(results, curves or {})
     blocks = report_blocks(results, plan_text, list(pngs), title=_title(out_dir))
@@ -51,6 +53,10 @@ def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text
         written.append(out / name)
     atomic_write_text(out / REPORT_MD, to_markdown(blocks))
     atomic_write_text(out / REPORT_HTML, to_html(blocks, out, title=_title(out_dir)))
+    # A figure of a metric these runs no longer have would sit beside the report as if it belonged to it.
+    for stale in (out / figures.FIGURE_DIR).glob("metric_*.png"):
+        if stale not in written:
+            stale.unlink()
     return written + [out / REPORT_MD, out / REPORT_HTML]
 
 
@@ -67,7 +73,8 @@ def _plan_text(plan_text) -> str:
 def report_blocks(results: stats.Results, plan_text, figure_names, title) -> list:
     exp = results.experiment
     n_runs = len({(r["condition"], r["seed"]) for r in exp.runs})
-    points = ", ".join(f"{t:,}" for t in exp.trials_points)
+    points = [f"{t:,}" for t in exp.trials_points]
+    points = " and ".join([", ".join(points[:-1]), points[-1]] if len(points) > 1 else points)
     blocks = [("h1", title),
               ("p", f"{len(exp.conditions)} conditions, {n_runs} runs, evaluated at {points} trials; control "
                     f"**{exp.control}**. Tables: `{tables.RUNS_CSV}` (one row per run and evaluation point), "
@@ -80,5 +87,5 @@ def report_blocks(results: stats.Results, plan_text, figure_names, title) -> lis
     for name in figure_names:
         caption = ("Learning curves per condition" if name == figures.LEARNING_FIGURE
                    else f"{Path(name).stem.removeprefix('metric_')} against the factors")
-        blocks.append(("img", name, caption))
+        blocks.append(("img", name, caption, Path(name).stem, caption))   # handreach.report's image block
     return blocks

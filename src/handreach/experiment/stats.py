@@ -24,13 +24,19 @@ t-test (``ttest_ind(equal_var=False)``) and the Mann–Whitney U test
 experiment (all conditions × metrics × evaluation points written into one
 table); Holm adjusts the Welch p-values and the verdict is "differs" when the
 adjusted p < 0.05. The Mann–Whitney p is shown unadjusted, as a check that does
-not assume normal means.
+not assume normal means. "No difference detected" is not "no effect": for a
+metric given a margin (``margins``, the largest difference that would not
+matter), a comparison that does not differ and whose 95 % CI of the difference
+lies inside ±margin reads "equivalent within ±margin" (the confidence-interval
+form of two one-sided tests; not Holm-adjusted).
 
-Along training (``training_comparisons``), when the runs were evaluated at several points: each
-point against the one before it, within each condition and paired by seed (the same run, so not
-independent groups): the mean of the per-seed changes with its 95 % bootstrap CI, the paired t-test
-(``ttest_rel``) and the Wilcoxon signed-rank test, with Holm's correction over every such comparison
-of the experiment (their own family) applied to the paired-t p-values.
+Along training (``training_comparisons``), when the runs were evaluated at
+several points: each point against the one before it, within each condition
+and paired by seed (the same run resumed, so not independent groups): the mean
+of the per-seed changes with its 95 % bootstrap CI, the paired t-test
+(``ttest_rel``) and the Wilcoxon signed-rank test; Holm's correction of the
+paired-t p-values over every such comparison of the experiment (their own
+family); verdict "changed" when the adjusted p < 0.05.
 
 Ordered factors (``trends``): for a factor whose levels are all numbers (at
 least 3 of them), Spearman's rank correlation of the per-run metric against the
@@ -45,9 +51,9 @@ the bias and the skewness of the bootstrap distribution of the mean
 interval does neither. Like every bootstrap interval it is somewhat narrow for
 small n: with 10 normal seeds its half-width is about 0.82 of the t interval's
 (√(9/10) · 1.96 / 2.26). Each interval's random stream is seeded from a fixed
-number and the interval's own name (condition, trials, metric), so outputs are
-reproducible bit for bit and one interval does not change when a condition is
-added. An interval is NaN, with a note, when fewer than 2 seeds have a value or
+number and the interval's own name (condition, trials, metric), so the same
+runs give the same intervals and one interval does not change when a condition
+is added. An interval is NaN, with a note, when fewer than 2 seeds have a value or
 when they are all equal (nothing to resample; BCa is undefined there).
 """
 from __future__ import annotations
@@ -66,6 +72,7 @@ from ..errors import HandreachError
 CONFIDENCE = 0.95          # level of every confidence interval
 ALPHA = 0.05               # family-wise error rate of the Holm-corrected verdicts
 N_RESAMPLES = 9999         # bootstrap resamples per interval
+CURVE_RESAMPLES = 999      # per point of a learning-curve band: drawn, not read off (a tenth of the cost)
 BOOTSTRAP_METHOD = "BCa"   # see the module docstring
 BOOTSTRAP_SEED = 90210     # fixed root of every bootstrap's random stream
 MIN_TREND_LEVELS = 3       # distinct numeric levels a factor needs for a trend test
@@ -74,6 +81,7 @@ RESERVED = ("condition", "seed", "trials")   # row columns that are never metric
 
 DIFFERS = "differs"
 NO_DIFFERENCE = "no difference detected"
+EQUIVALENT = "equivalent within ±{margin:g}"   # with a margin: the CI of the difference lies inside ±margin
 CHANGED = "changed"
 NO_CHANGE = "no change detected"
 NOT_TESTED = "not tested"
@@ -92,8 +100,15 @@ class Experiment:
     trials_points: tuple   # evaluation points (trials), ascending
     runs: tuple            # dicts; metric values as float (NaN where undefined)
 
-    def rows(self, condition, trials):
-        return [r for r in self.runs if r["condition"] == condition and r["trials"] == trials]
+    def __post_init__(self):
+        index = {}
+        for r in self.runs:
+            index.setdefault((r["condition"], r["trials"]), []).append(r)
+        object.__setattr__(self, "_index", index)
+
+    def rows(self, condition, trials) -> list:
+        """The runs of one condition at one evaluation point, in seed order."""
+        return self._index.get((condition, trials), [])
 
     def values(self, condition, trials, metric) -> np.ndarray:
         """The per-seed values (seed order), NaN included."""
@@ -132,6 +147,7 @@ class Comparison:
     holm_p: float = math.nan
     verdict: str = NOT_TESTED
     note: str = ""
+    margin: float = math.nan   # the equivalence margin of the metric, NaN where none was given
 
 
 @dataclass(frozen=True)
@@ -209,7 +225,7 @@ def experiment(runs, factors, conditions, control) -> Experiment:
     runs = list(runs)
     if not runs:
         raise HandreachError("no finished runs to summarise")
-    metrics, seen = _metric_columns(runs, factors)
+    metrics = _metric_columns(runs, factors)
     order = {name: i for i, name in enumerate(conditions)}
     clean = []
     for i, run in enumerate(runs):
@@ -248,9 +264,7 @@ def _metric_columns(runs, factors):
     for run in runs:
         if not isinstance(run, dict):
             raise HandreachError(f"a run must be a dict of columns, got {type(run).__name__}")
-        for key in run:
-            if key not in RESERVED and key not in factors:
-                columns.setdefault(key, [])
+        columns.update(dict.fromkeys(k for k in run if k not in RESERVED and k not in factors))
     metrics = []
     for key in columns:
         present = [run[key] for run in runs if key in run and run[key] is not None]
@@ -261,7 +275,7 @@ def _metric_columns(runs, factors):
             bad = next(v for v, ok in zip(present, numeric) if not ok)
             raise HandreachError(f"metric {key!r}: every value must be a number or NaN, got {bad!r}")
         metrics.append(key)
-    return metrics, columns
+    return metrics
 
 
 # ---- one group, two groups -----------------------------------------------------------------------
@@ -380,7 +394,10 @@ def compare_paired(before, after, name=()) -> dict:
 
 def holm(pvalues) -> np.ndarray:
     """Holm's step-down adjustment of a family of p-values; NaN (untested) entries stay NaN and are not counted."""
-    from statsmodels.stats.multitest import multipletests
+    try:
+        from statsmodels.stats.multitest import multipletests
+    except ImportError:
+        raise HandreachError("Holm's correction needs statsmodels: pip install 'handreach[experiment]'") from None
     p = np.asarray(pvalues, dtype=float)
     adjusted = np.full(p.shape, math.nan)
     tested = np.isfinite(p)
@@ -408,9 +425,23 @@ def trend(levels, values) -> dict:
 
 # ---- the whole experiment --------------------------------------------------------------------------
 
-def analyse(exp: Experiment) -> Results:
-    return Results(experiment=exp, summaries=summaries(exp), comparisons=comparisons(exp),
+def analyse(exp: Experiment, margins=None) -> Results:
+    """Every statistic of the experiment; ``margins``: {metric: equivalence margin} (see ``comparisons``)."""
+    return Results(experiment=exp, summaries=summaries(exp), comparisons=comparisons(exp, margins),
                    training=training_comparisons(exp), trends=trends(exp))
+
+
+def check_margins(exp: Experiment, margins) -> dict:
+    """{metric: margin > 0}; a one-line error for an unknown metric or a margin that is not a positive number."""
+    out = {}
+    for metric, margin in dict(margins or {}).items():
+        if metric not in exp.metrics:
+            raise HandreachError(f"margin for {metric!r}: not a metric of these runs; metrics: "
+                                 f"{', '.join(exp.metrics)}")
+        if not _is_number(margin) or not (0 < float(margin) < math.inf):
+            raise HandreachError(f"margin for {metric!r}: must be a positive number, got {margin!r}")
+        out[metric] = float(margin)
+    return out
 
 
 def summaries(exp: Experiment) -> list[Summary]:
@@ -426,8 +457,12 @@ def summaries(exp: Experiment) -> list[Summary]:
     return out
 
 
-def comparisons(exp: Experiment) -> list[Comparison]:
-    """Every condition but the control against the control at the same evaluation point; one Holm family."""
+def comparisons(exp: Experiment, margins=None) -> list[Comparison]:
+    """Every condition but the control against the control at the same evaluation point; one Holm family.
+
+    ``margins``: {metric: margin}: where given, a comparison that does not differ and whose CI of the
+    difference lies inside ±margin reads "equivalent within ±margin"."""
+    margins = check_margins(exp, margins)
     raw = []
     for metric in exp.metrics:
         for condition in exp.conditions:
@@ -440,9 +475,16 @@ def comparisons(exp: Experiment) -> list[Comparison]:
                             name=("difference", condition, exp.control, trials, metric))
                 if not exp.rows(exp.control, trials):
                     d["note"] = f"the control has no run at {trials} trials: not tested"
-                raw.append(Comparison(metric=metric, condition=condition, control=exp.control, trials=trials, **d))
+                raw.append(Comparison(metric=metric, condition=condition, control=exp.control, trials=trials,
+                                      margin=margins.get(metric, math.nan), **d))
     adjusted = holm([c.welch_p for c in raw])
-    return [_with_verdict(c, p, DIFFERS, DIFFERS, NO_DIFFERENCE) for c, p in zip(raw, adjusted)]
+    return [_equivalence(_with_verdict(c, p, DIFFERS, DIFFERS, NO_DIFFERENCE)) for c, p in zip(raw, adjusted)]
+
+
+def _equivalence(c: Comparison) -> Comparison:
+    if c.verdict == NO_DIFFERENCE and -c.margin < c.ci_low and c.ci_high < c.margin:   # False for NaN
+        return replace(c, verdict=EQUIVALENT.format(margin=c.margin))
+    return c
 
 
 def training_comparisons(exp: Experiment) -> list[TrainingComparison]:
@@ -540,7 +582,7 @@ def curve_bands(curves, exp: Experiment, x="trial_end") -> dict:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     ci = sps.bootstrap((stack[:, spread],), _mean, axis=0, vectorized=True,
-                                       n_resamples=N_RESAMPLES, confidence_level=CONFIDENCE,
+                                       n_resamples=CURVE_RESAMPLES, confidence_level=CONFIDENCE,
                                        method=BOOTSTRAP_METHOD,
                                        random_state=_rng("curve", condition, column)).confidence_interval
                 low[spread], high[spread] = ci.low, ci.high

@@ -167,10 +167,10 @@ def summary_blocks(results: stats.Results) -> list:
 # ---- comparisons, trends ----------------------------------------------------------------------------
 
 COMPARISON_FIELDS = ("metric", "condition", "control", "trials", "n", "n_control", "mean", "mean_control",
-                     "difference", "ci_low", "ci_high", "welch_p", "mwu_p", "holm_p", "verdict", "note")
+                     "difference", "ci_low", "ci_high", "welch_p", "mwu_p", "holm_p", "margin", "verdict", "note")
 COMPARISON_CSV_HEADER = ("metric", "condition", "control", "trials", "n", "n_control", "mean", "mean_control",
                          "difference", "difference_ci95_low", "difference_ci95_high", "welch_p", "mann_whitney_p",
-                         "holm_welch_p", "verdict", "note")
+                         "holm_welch_p", "equivalence_margin", "verdict", "note")
 TRAINING_FIELDS = ("metric", "condition", "trials_from", "trials_to", "n", "mean_from", "mean_to", "change",
                    "ci_low", "ci_high", "paired_t_p", "wilcoxon_p", "holm_p", "verdict", "note")
 TRAINING_CSV_HEADER = ("metric", "condition", "trials_from", "trials_to", "n", "mean_from", "mean_to",
@@ -220,6 +220,14 @@ def trend_table(results: stats.Results):
     return header, rows
 
 
+def _margins_text(results: stats.Results) -> str:
+    margins = {c.metric: c.margin for c in results.comparisons if not math.isnan(c.margin)}
+    if not margins:
+        return ""
+    return ("; \"equivalent within ±m\" where the CI of the difference lies inside ±m, the margin given for the "
+            "metric (" + ", ".join(f"{k} {v:g}" for k, v in margins.items()) + "; not Holm-adjusted)")
+
+
 def comparison_blocks(results: stats.Results) -> list:
     exp = results.experiment
     control_levels = ", ".join(f"{k} = {level_text(v)}" for k, v in zip(exp.factors, _levels(exp, exp.control)))
@@ -231,7 +239,8 @@ def comparison_blocks(results: stats.Results) -> list:
                       f"p-values over the family of every comparison in this table "
                       f"({sum(1 for c in results.comparisons if c.verdict != stats.NOT_TESTED)} tested); "
                       f"verdict \"{stats.DIFFERS}\" when the Holm p < {stats.ALPHA}, else "
-                      f"\"{stats.NO_DIFFERENCE}\" (which is not evidence of no effect: read the CI).")]
+                      f"\"{stats.NO_DIFFERENCE}\" (which is not evidence of no effect: read the CI)"
+                    + _margins_text(results) + ".")]
     if results.comparisons:
         blocks.append(("table", *comparison_table(results)))
     else:

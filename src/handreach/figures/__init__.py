@@ -13,8 +13,8 @@ height keeps each figure's aspect), ``dpi`` and ``style`` (``STYLES``: "paper"
 sets 7-8 pt type and thin lines for a figure printed at its own size, and embeds
 TrueType fonts in the PDF, as journals ask).
 
-A run without a value function (a baseline policy, ``has_value`` False) gets no
-Fig. 6, which draws the value map.
+The run folder may hold the paper's learner or a baseline (``reachers.load_any``);
+a reacher without a value function (``has_value`` False) gets no Fig. 6, the value map.
 """
 from __future__ import annotations
 
@@ -97,22 +97,6 @@ def check_style(name) -> str:
     return name
 
 
-def load_reacher(run_dir):
-    """What can reach in a run folder: ``reachers.load_any`` (the paper's policy or a
-    baseline) where it exists, else the paper's ``Policy``."""
-    try:
-        from ..reachers import load_any
-    except ImportError:
-        from ..policy import Policy
-        return Policy.load(run_dir)
-    return load_any(run_dir)
-
-
-def has_value(policy) -> bool:
-    """Whether the policy has a value function (the paper's network does; a baseline may not)."""
-    return bool(getattr(policy, "has_value", True))
-
-
 def check_writable(out: Path) -> Path:
     """Create ``out`` if needed and prove a file can be written there; a one-line error otherwise."""
     out = Path(out)
@@ -137,11 +121,12 @@ def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_row
     {name: {"paths": [Path, ...], "data": the figure's data}}; a figure the run
     cannot have (Fig. 6 without a value function) is {"skipped": why}.
     """
+    from ..reachers import has_value, load_any
     from . import data as fd
 
     names = list(FIGURES) if names is None else parse_names(",".join(names))
     dpi, width, style = check_dpi(dpi), parse_width(width), check_style(style)
-    policy = policy or load_reacher(run_dir)   # first: a missing run must not get a figures folder
+    policy = policy or load_any(run_dir)   # first: a missing run must not get a figures folder
     out = check_writable(Path(out) if out is not None else Path(run_dir) / FIGURE_DIR)
     if "learning" in names:
         learning = fd.learning_data(run_dir)  # read early: a bad log fails before the slow figures

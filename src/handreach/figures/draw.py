@@ -159,13 +159,14 @@ def draw_fig3(data, width=None):
         for handle, label in zip(*ax.get_legend_handles_labels()):
             if label in SHARED_LABELS:
                 shared.setdefault(label, handle)
-    fig.legend(list(shared.values()), list(shared), loc="outside lower center", ncols=len(shared))
+    fig.legend(list(shared.values()), list(shared), loc="outside lower center",
+               ncols=1 if _narrow(width) else len(shared))
     return fig
 
 
 def draw_fig4(data, width=None):
     """The arm with its hand at each Fig. 3 point; the axes hold every link end with a margin."""
-    fig, ax = _figure((6, 5.5), width)
+    fig, ax = _figure((6, 4.8), width)
     sensor_grid(ax)
     bx, by = data["base"]
     for k, (elbow, hand) in enumerate(zip(data["elbows"], data["hands"])):
@@ -180,7 +181,7 @@ def draw_fig4(data, width=None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    fig.legend(loc="outside lower center", ncols=2)
+    fig.legend(loc="outside lower center", ncols=1 if _narrow(width) else 2)
     return fig
 
 
@@ -229,13 +230,19 @@ def draw_fig6(data, width=None):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"target ({data['target'][0]:.2f}, {data['target'][1]:.2f})", loc="left")
-    fig.legend(loc="outside lower center", ncols=2)
+    fig.legend(loc="outside lower center", ncols=1 if _narrow(width) else 2)
     return fig
 
 
-def _path_and_speed(data, title, width=None, peaks=None, smooth=None):
+def _path_and_speed(data, title_lines, width=None, peaks=None, smooth=None):
+    """Hand path beside its speed curve (a narrow figure: path above speed); the path
+    panel's title is ``title_lines`` on one line each."""
     reach = data["reach"]
-    fig, (ax_path, ax_speed) = _figure((11, 5.2), width, nrows=1, ncols=2, gridspec_kw=dict(width_ratios=(1, 1.1)))
+    if _narrow(width):
+        fig, (ax_path, ax_speed) = _figure((5.5, 9.5), width, nrows=2, ncols=1, height_ratios=(1.2, 0.8))
+    else:
+        fig, (ax_path, ax_speed) = _figure((11, 5.8), width, nrows=1, ncols=2, width_ratios=(1, 1.1))
+    title = "\n".join(title_lines)
     sensor_grid(ax_path)
     touch_square(ax_path, reach.target, data["touch_size"])
     if "arm" in data:
@@ -273,9 +280,9 @@ def _path_and_speed(data, title, width=None, peaks=None, smooth=None):
 
 def draw_fig7(data, width=None):
     reach = data["reach"]
-    status = "" if data["reached"] else f"\nNOT reached ({reach.outcome}) from any of {data['tried']} candidates"
-    return _path_and_speed(data, f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}) outside the visual field, "
-                                 f"target ({reach.target[0]:.2f}, {reach.target[1]:.2f}){status}", width)
+    status = [] if data["reached"] else [f"NOT reached ({reach.outcome}) from any of {data['tried']} candidates"]
+    return _path_and_speed(data, [f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}) outside the visual field,",
+                                  f"target ({reach.target[0]:.2f}, {reach.target[1]:.2f})", *status], width)
 
 
 def draw_fig8(data, width=None):
@@ -286,9 +293,9 @@ def draw_fig8(data, width=None):
                           f"more speed peaks; random pairs, seed {data['seed']})", ha="center", va="center")
         return fig
     reach = data["reach"]
-    return _path_and_speed(data, f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}), target "
-                                 f"({reach.target[0]:.2f}, {reach.target[1]:.2f}): "
-                                 f"the least straight of {data['n_pairs']} random pairs",
+    return _path_and_speed(data, [f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}), target "
+                                  f"({reach.target[0]:.2f}, {reach.target[1]:.2f}):",
+                                  f"the least straight of {data['n_pairs']} random pairs"],
                            width, peaks=data["peaks"], smooth=data["smooth_speed"])
 
 

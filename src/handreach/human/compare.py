@@ -19,6 +19,11 @@ its time as a fraction of the duration. Against the learned curve: speed RMSE
 on normalised time (both over their own duration, 101 samples), speed RMSE on
 absolute time (each curve 0 after its own end), and the hand-position RMSE on
 normalised time. "Time over minimum time" = learned T / minimum time.
+
+``compare_run`` does the whole comparison of a run (``handreach compare`` is a thin
+wrapper over it) and returns its data; ``table`` turns that data into the table
+that compare.md and the report both show; ``load_comparison`` reads compare.json
+back for the report.
 """
 from __future__ import annotations
 
@@ -269,9 +274,9 @@ def compare_run(run_dir, pairs_path=None, fig3=True, out=None, end="reach", inte
     (default RUN/compare). Returns (summary, rows, output folder): the data the
     report shows."""
     from ..evaluation import read_pairs
-    from ..figures import load_reacher
     from ..files import atomic_write_text
     from ..pairs import fig3_pairs
+    from ..reachers import load_any
     from .symbolic import casadi
 
     casadi()   # fail early, with the install hint, if the solvers cannot run
@@ -279,7 +284,7 @@ def compare_run(run_dir, pairs_path=None, fig3=True, out=None, end="reach", inte
         raise HandreachError(f"--intervals {intervals}: allowed {INTERVALS_RANGE[0]}..{INTERVALS_RANGE[1]}")
     if end not in END_MODES:
         raise HandreachError(f"--end {end}: allowed {', '.join(END_MODES)}")
-    policy = policy or load_reacher(run_dir)
+    policy = policy or load_any(run_dir)
     config = policy.config
     pairs, sources = [], []
     if fig3:

@@ -1,0 +1,265 @@
+"""handreach experiment: plans validated whole, runs reused only when their config
+matches, interruptions (Ctrl-C, a killed worker, a killed driver) finish the missing
+runs only, and the local and Ray engines give the same runs.csv, bit for bit."""
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from handreach.cli import main
+from handreach.errors import HandreachError
+from handreach.experiment.plan import load_plan, plan_from_dict
+
+CMD = [sys.executable, "-m", "handreach.cli", "experiment"]
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+
+PLAN = """
+[plan]
+seeds = {seeds}
+trials = {trials}
+evaluate_at = [{first}]
+
+[base]
+training.log_block = 500
+
+[factors]
+"learner.actor_rule" = ["printed", "td"]
+"learner.zeta" = [1.0, 2.0]
+
+[evaluation]
+n = 4
+"""
+
+
+def _plan(tmp_path, seeds="[0, 1, 2]", trials=1500, first=500, name="plan.toml"):
+    path = tmp_path / name
+    path.write_text(PLAN.format(seeds=seeds, trials=trials, first=first))
+    return path
+
+
+def _fails(capsys, argv, *words):
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+    return err
+
+
+# ---- plans -------------------------------------------------------------------------------
+
+def test_a_grid_plan_expands_to_conditions_and_runs(tmp_path):
+    plan = load_plan(_plan(tmp_path))
+    assert list(plan.conditions) == ["learner.actor_rule=printed,learner.zeta=1.0",
+                                     "learner.actor_rule=printed,learner.zeta=2.0",
+                                     "learner.actor_rule=td,learner.zeta=1.0",
+                                     "learner.actor_rule=td,learner.zeta=2.0"]
+    assert plan.control == "learner.actor_rule=printed,learner.zeta=1.0"
+    assert plan.points == [500, 1500]
+    assert len(plan.runs) == 12
+    run = plan.runs[-1]
+    assert (run.seed, run.config.learner.actor_rule, run.config.learner.zeta) == (2, "td", 2.0)
+    assert (run.config.training.trials, run.config.training.log_block) == (1500, 500)
+    assert run.folder == "runs/learner.actor_rule=td,learner.zeta=2.0/seed2"
+
+
+def test_named_conditions(tmp_path):
+    plan = plan_from_dict({"plan": {"seeds": {"first": 3, "count": 2}, "trials": 100, "control": "paper"},
+                           "conditions": {"paper": {}, "fast": {"learner": {"learning_rate": 1.0}}}})
+    assert plan.seeds == [3, 4]
+    assert [(r.condition, r.seed, r.config.learner.learning_rate) for r in plan.runs] == [
+        ("paper", 3, 0.5), ("paper", 4, 0.5), ("fast", 3, 1.0), ("fast", 4, 1.0)]
+
+
+@pytest.mark.parametrize("text, words", [
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"learner.speed"=[1]', ["learner.speed", "allowed"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"learner.zeta"=[1, -3]', ["learner.zeta", "out of range"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"learner.zeta"=[]', ["learner.zeta", "no levels"]),
+    ('[plan]\nseeds=[0]\ntrials=10\ncontrol="x"\n[factors]\n"learner.zeta"=[1]', ["control", "not a condition"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"learner.zeta"=[1, 1]', ["learner.zeta", "twice"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[conditions.a]\n[conditions.b]\n"learner.zeta"=1.0', ["same settings"]),
+    ('[plan]\nseeds=[0, "a"]\ntrials=10\n[factors]\n"learner.zeta"=[1]', ["plan.seeds", "whole number"]),
+    ('[plan]\nseeds=[0.5]\ntrials=10\n[factors]\n"learner.zeta"=[1]', ["plan.seeds", "whole number"]),
+    ('[plan]\nseeds=[0]\ntrials=0\n[factors]\n"learner.zeta"=[1]', ["plan.trials"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"training.seed"=[1, 2]', ["training.seed", "seeds"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"training.trials"=[5, 10]', ["training.trials"]),
+    ('[plan]\nseeds=[0]\ntrials=10\nevaluate_at=[20]\n[factors]\n"learner.zeta"=[1]', ["evaluate_at", "beyond"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"learner.zeta"=[1]\n[evaluation]\nn=-1', ["evaluation.n"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factor]\n"learner.zeta"=[1]', ["unknown key factor"]),
+    ('[plan]\nseeds=[0]\ntrials=10', ["nothing to compare"]),
+    ('[plan\nseeds=[0]', ["not valid TOML"]),
+])
+def test_bad_plans_are_refused_before_anything_starts(tmp_path, capsys, text, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    _fails(capsys, ["experiment", str(path), "--out", str(tmp_path / "out")], *words)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_folder_holding_another_plan_is_refused(tmp_path, capsys):
+    out = str(tmp_path / "out")
+    assert main(["experiment", str(_plan(tmp_path, seeds="[0]", trials=200, first=100)), "--out", out]) == 0
+    capsys.readouterr()
+    _fails(capsys, ["experiment", str(_plan(tmp_path, seeds="[0, 1]", trials=200, first=100, name="b.toml")),
+                    "--out", out], "holds another plan")
+
+
+def test_a_run_folder_made_with_other_settings_is_named_with_its_key(tmp_path, capsys):
+    """sweep --vary learner.zeta=1, then the same with --set task.dt=0.01, reported the old runs."""
+    out = str(tmp_path / "sw")
+    argv = ["sweep", "--out", out, "--vary", "learner.zeta=1", "--seeds", "0", "--trials", "100", "--n-eval", "2"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    _fails(capsys, argv + ["--set", "task.dt=0.01"], "seed0", "task.dt", "0.02 vs 0.01")
+
+
+# ---- reuse and interruptions -------------------------------------------------------------
+
+def _runs_csv(out):
+    return (out / "runs.csv").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("undisturbed")
+    out = tmp / "out"
+    assert main(["experiment", str(_plan(tmp)), "--out", str(out), "--jobs", "2"]) == 0
+    return out
+
+
+def test_outputs_and_reuse(undisturbed, capsys):
+    rows = (undisturbed / "runs.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    assert header[:5] == ["condition", "learner.actor_rule", "learner.zeta", "seed", "trials"]
+    for column in ("success_rate", "time_to_peak_ratio_median", "fig3_success_rate", "final_block_success"):
+        assert column in header
+    assert len(rows) == 1 + 12 * 2          # 12 runs, each at 500 and 1500 trials
+    for name in ("summary.csv", "summary.md", "comparisons.md", "report.html", "plan.toml"):
+        assert (undisturbed / name).is_file(), name
+    stamps = {p: p.stat().st_mtime_ns for p in undisturbed.glob("runs/*/*/checkpoint.npz")}
+    assert len(stamps) == 12
+    before = _runs_csv(undisturbed)
+    assert main(["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(undisturbed)]) == 0
+    assert "12 complete, 0 to do" in capsys.readouterr().err
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps      # reused, not retrained
+    assert _runs_csv(undisturbed) == before
+
+
+def _holder_pid(out, timeout=120):
+    """The pid of a worker in the middle of a run (from the run folder's lock)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        for lock in out.glob("runs/*/*/.lock"):
+            try:
+                match = re.search(r"pid (\d+)", lock.read_text())
+            except OSError:
+                continue
+            if match and (lock.parent / "checkpoint.npz").exists():
+                return int(match.group(1)), lock.parent
+        time.sleep(0.01)
+    raise AssertionError("no run got under way")
+
+
+def test_a_worker_killed_mid_run_is_resumed_and_counted_once(tmp_path, undisturbed):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"], env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    pid, _ = _holder_pid(out)
+    os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "a worker died" in err
+    assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
+def test_a_killed_driver_is_finished_by_a_rerun(tmp_path, undisturbed):
+    out = tmp_path / "out"
+    argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
+    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _holder_pid(out)
+    time.sleep(1.0)
+    proc.kill()
+    proc.wait()
+    rerun = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
+def test_ctrl_c_stops_the_plan_promptly_and_a_rerun_finishes_it(tmp_path, undisturbed):
+    out = tmp_path / "out"
+    argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
+    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    _holder_pid(out)
+    t0 = time.time()
+    os.killpg(proc.pid, signal.SIGINT)      # as a terminal's Ctrl-C: the driver and its workers
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert time.time() - t0 < 30
+    assert "run the same command again" in err
+    assert len(list(out.glob("runs/*/*/evaluations/trials-1500.json"))) < 12
+    rerun = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
+# ---- Ray ---------------------------------------------------------------------------------
+
+def _free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ray_cluster(tmp_path_factory):
+    """A real Ray head on this machine (ray start --head), stopped afterwards."""
+    pytest.importorskip("ray")
+    ray_bin = shutil.which("ray", path=os.path.dirname(sys.executable)) or shutil.which("ray")
+    import secrets
+    temp = tmp_path_factory.mktemp("ray")
+    port = _free_port()
+    token = temp / "auth_token"     # Ray >= 2.5x wants token authentication: a token of our own
+    token.write_text(secrets.token_hex(32))
+    env = dict(ENV, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_TOKEN_PATH=str(token))
+    start = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2",
+                            "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", str(temp)],
+                           env=env, capture_output=True, text=True, timeout=180)
+    assert start.returncode == 0, start.stderr
+    yield f"127.0.0.1:{port}", env
+    subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
+
+
+def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturbed, ray_cluster):
+    out = tmp_path / "out"
+    address, env = ray_cluster
+    result = subprocess.run(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
+                                   "--address", address], env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
+def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbed, ray_cluster):
+    out = tmp_path / "out"
+    address, env = ray_cluster
+    proc = subprocess.Popen(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
+                                   "--address", address], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    pid, _ = _holder_pid(out)
+    os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err[-3000:]
+    assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
+def test_address_without_ray_engine_is_refused(tmp_path, capsys):
+    _fails(capsys, ["experiment", str(_plan(tmp_path)), "--out", str(tmp_path / "o"), "--address", "auto"],
+           "--address", "--engine ray")
+    assert not (tmp_path / "o").exists()

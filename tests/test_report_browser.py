@@ -1,0 +1,243 @@
+"""report.html in a real headless browser (Debian's Chromium): every image loads, the page logs no error.
+
+The browser is driven over the Chrome DevTools protocol (``--remote-debugging-port``)
+with the small websocket client below (standard library only). Where Chromium is
+missing the test is skipped, except in CI (CI=true), where scripts/install-browser.sh
+has installed it and a missing browser is a failure.
+"""
+import base64
+import json
+import os
+import shutil
+import socket
+import struct
+import subprocess
+import time
+import urllib.parse
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from handreach.report import write_report
+
+CHROMIUM = Path("/usr/bin/chromium")
+FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync")
+TIMEOUT = 60.0   # s, for the browser to start and for a page to load
+
+
+def _need_chromium():
+    if CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK):
+        return
+    if os.environ.get("CI") == "true":
+        pytest.fail(f"{CHROMIUM} is missing in CI: scripts/install-browser.sh should have installed it")
+    pytest.skip(f"{CHROMIUM} is not installed (bash scripts/install-browser.sh installs Debian's chromium)")
+
+
+class WebSocket:
+    """The client side of RFC 6455, enough for the DevTools protocol: text frames, masked out, unmasked in."""
+
+    def __init__(self, url: str, timeout: float):
+        parts = urllib.parse.urlsplit(url)
+        self.sock = socket.create_connection((parts.hostname, parts.port), timeout=timeout)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall((f"GET {parts.path} HTTP/1.1\r\nHost: {parts.hostname}:{parts.port}\r\n"
+                           f"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                           f"Sec-WebSocket-Version: 13\r\n\r\n").encode())
+        self.buffer = b""
+        while b"\r\n\r\n" not in self.buffer:
+            self._fill()
+        head, self.buffer = self.buffer.split(b"\r\n\r\n", 1)
+        status = head.split(b"\r\n", 1)[0]
+        if b" 101 " not in status:
+            raise ConnectionError(f"websocket handshake refused: {status!r}")
+
+    def _fill(self):
+        chunk = self.sock.recv(1 << 16)
+        if not chunk:
+            raise ConnectionError("the browser closed the connection")
+        self.buffer += chunk
+
+    def _take(self, n: int) -> bytes:
+        while len(self.buffer) < n:
+            self._fill()
+        out, self.buffer = self.buffer[:n], self.buffer[n:]
+        return out
+
+    def _frame(self, opcode: int, data: bytes):
+        n = len(data)
+        header = bytearray([0x80 | opcode])
+        if n < 126:
+            header.append(0x80 | n)
+        elif n < 1 << 16:
+            header += bytes([0x80 | 126]) + struct.pack(">H", n)
+        else:
+            header += bytes([0x80 | 127]) + struct.pack(">Q", n)
+        mask = os.urandom(4)
+        self.sock.sendall(bytes(header) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+    def send(self, text: str):
+        self._frame(0x1, text.encode())
+
+    def recv(self) -> str:
+        message = b""
+        while True:
+            b0, b1 = self._take(2)
+            n = b1 & 0x7F
+            if n == 126:
+                n = struct.unpack(">H", self._take(2))[0]
+            elif n == 127:
+                n = struct.unpack(">Q", self._take(8))[0]
+            mask = self._take(4) if b1 & 0x80 else None
+            payload = self._take(n)
+            if mask:
+                payload = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+            opcode = b0 & 0x0F
+            if opcode == 0x8:
+                raise ConnectionError("the browser closed the websocket")
+            if opcode == 0x9:
+                self._frame(0xA, payload)   # pong
+                continue
+            if opcode in (0x0, 0x1, 0x2):
+                message += payload
+                if b0 & 0x80:
+                    return message.decode()
+
+    def close(self):
+        self.sock.close()
+
+
+class Browser:
+    """A headless Chromium with a fresh profile, and one page driven over the DevTools protocol."""
+
+    def __init__(self, profile: Path):
+        self.process = subprocess.Popen([str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}",
+                                         "--remote-debugging-port=0", "about:blank"],
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            port = self._port(profile / "DevToolsActivePort")
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=TIMEOUT) as response:
+                targets = json.load(response)
+            page = next(t for t in targets if t.get("type") == "page")
+            self.ws = WebSocket(page["webSocketDebuggerUrl"], TIMEOUT)
+        except BaseException:
+            self.quit()
+            raise
+        self.next_id = 0
+        self.events = []
+
+    def _port(self, path: Path) -> int:
+        deadline = time.monotonic() + TIMEOUT
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"chromium exited with code {self.process.returncode} at start")
+            try:
+                return int(path.read_text().split()[0])
+            except (OSError, ValueError, IndexError):
+                time.sleep(0.1)
+        raise TimeoutError(f"chromium wrote no {path.name} within {TIMEOUT} s")
+
+    def call(self, method: str, **params):
+        """Send one command and return its result; events that arrive meanwhile are kept."""
+        self.next_id += 1
+        self.ws.send(json.dumps(dict(id=self.next_id, method=method, params=params)))
+        while True:
+            message = json.loads(self.ws.recv())
+            if message.get("id") == self.next_id:
+                if "error" in message:
+                    raise RuntimeError(f"{method}: {message['error']}")
+                return message.get("result", {})
+            self.events.append(message)
+
+    def wait_for(self, method: str):
+        for event in self.events:
+            if event.get("method") == method:
+                return event
+        while True:
+            event = json.loads(self.ws.recv())
+            self.events.append(event)
+            if event.get("method") == method:
+                return event
+
+    def quit(self):
+        if getattr(self, "ws", None):
+            self.ws.close()
+        self.process.terminate()
+        try:
+            self.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+
+
+# Runs in the page after its load event: every <img> with whether it decoded.
+IMAGES_JS = ("JSON.stringify(Array.from(document.images).map(i => "
+             "({alt: i.alt, complete: i.complete, width: i.naturalWidth, height: i.naturalHeight})))")
+
+
+def open_page(path: Path, profile: Path) -> dict:
+    """Load ``path`` in a fresh headless Chromium; returns {"images": [...], "errors": [...]}:
+    every image's decoded size, and every error the page logged (uncaught exceptions,
+    console.error / console.assert, the browser's own error log: failed loads, bad markup)."""
+    browser = Browser(profile)
+    try:
+        browser.call("Runtime.enable")
+        browser.call("Log.enable")
+        browser.call("Page.enable")
+        browser.call("Page.navigate", url=path.resolve().as_uri())
+        browser.wait_for("Page.loadEventFired")
+        browser.ws.sock.settimeout(1.0)       # late errors: listen one more second
+        try:
+            while True:
+                browser.events.append(json.loads(browser.ws.recv()))
+        except (socket.timeout, TimeoutError):
+            pass
+        browser.ws.sock.settimeout(TIMEOUT)
+        result = browser.call("Runtime.evaluate", expression=IMAGES_JS, returnByValue=True)
+        images = json.loads(result["result"]["value"])
+    finally:
+        browser.quit()
+    errors = []
+    for event in browser.events:
+        method, params = event.get("method"), event.get("params", {})
+        if method == "Runtime.exceptionThrown":
+            details = params["exceptionDetails"]
+            errors.append(f"{details.get('text', 'exception')} {details.get('exception', {}).get('description', '')}")
+        elif method == "Runtime.consoleAPICalled" and params.get("type") in ("error", "assert"):
+            errors.append(" ".join(str(a.get("value", a.get("description", ""))) for a in params.get("args", [])))
+        elif method == "Log.entryAdded" and params["entry"].get("level") == "error":
+            errors.append(params["entry"].get("text", ""))
+    return dict(images=images, errors=errors)
+
+
+@pytest.fixture(scope="module")
+def report_html(tiny_run, tmp_path_factory):
+    run = tmp_path_factory.mktemp("browser") / "run"
+    shutil.copytree(tiny_run, run)
+    return write_report(run, n=3)[1]
+
+
+def test_the_checker_sees_a_broken_image_and_a_logged_error(tmp_path):
+    """The browser check can fail: a page with an undecodable image and an error it logs."""
+    _need_chromium()
+    page = tmp_path / "bad.html"
+    page.write_text('<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>bad</title></head><body>'
+                    '<img alt="good" src="data:image/gif;base64,R0lGODlhAQABAAAAACwAAAAAAQABAAACAkQBADs=">'
+                    '<img alt="broken" src="data:image/png;base64,AAAA">'
+                    '<script>console.error("boom"); undefinedFunction();</script></body></html>')
+    seen = open_page(page, tmp_path / "profile")
+    assert [(i["alt"], i["width"] > 0) for i in seen["images"]] == [("good", True), ("broken", False)]
+    assert any("boom" in e for e in seen["errors"]) and any("undefinedFunction" in e for e in seen["errors"])
+
+
+def test_report_html_loads_every_image_and_logs_no_error(report_html, tmp_path):
+    _need_chromium()
+    seen = open_page(report_html, tmp_path / "profile")
+    html = report_html.read_text()
+    assert len(seen["images"]) == html.count("<img ") == 8   # learning curves, Figs. 3-8, the animation
+    for image in seen["images"]:
+        assert image["complete"] and image["width"] > 0 and image["height"] > 0, image
+    animation = next(i for i in seen["images"] if i["alt"].startswith("Animation"))
+    assert animation["width"] >= 800   # large enough to read
+    assert seen["errors"] == []
