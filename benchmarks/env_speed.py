@@ -83,6 +83,23 @@ def main(argv=None):
     print(f"|{'-' * 50}|{'-' * 13}:|{'-' * 14}:|")
     for name, rate in results:
         print(f"| {name:<48} | {rate:>12,.0f} | {rate / base:>12.2f}x |")
+    frame_ms = min(time_frames(args.seconds) for _ in range(args.repeats))
+    print(f"HandReach-v0 render_mode='rgb_array': {frame_ms:.2f} ms a frame (best of {args.repeats})")
+
+
+def time_frames(seconds):
+    """Milliseconds per ``render()`` frame, the arm moving."""
+    env = gymnasium.make("HandReach-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    frames = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+        env.render()
+        frames += 1
+    return 1000 * (time.perf_counter() - t0) / frames
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from handreach.cli import main  # noqa: E402
 from handreach.config import Config  # noqa: E402
 from handreach.errors import HandreachError  # noqa: E402
 from handreach.evaluation import evaluate_policy, random_pairs  # noqa: E402
-from handreach.reachers import has_value, load_any  # noqa: E402
+from handreach.reachers import has_value, learning_curve, load_any  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["--n-eval", "16", "--curve-pairs", "8"]
@@ -64,6 +64,10 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     assert {k: again[k] for k in ("success_rate", "penalty_rate", "mean_time_s")} == \
         {k: summary[k] for k in ("success_rate", "penalty_rate", "mean_time_s")}
     assert np.isnan(reacher.reach(pairs[0][:2], pairs[0][2:]).values).all()
+    # Its learning curve on the axis of the paper learner's (training episodes, with exploration).
+    common = learning_curve(out)
+    np.testing.assert_array_equal(common["env_steps"], steps_col)
+    np.testing.assert_array_equal(common["success"], [float(r["train_success"]) for r in curve])
 
 
 def test_refuses_a_folder_holding_another_baseline(tmp_path, capsys):
@@ -142,6 +146,11 @@ def test_set_refuses_unknown_names_and_bad_values(tmp_path, capsys):
     assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "b"),
                  "--set", "batch_size=0"]) == 2
     assert "PPO refused" in capsys.readouterr().err
+    # Values SB3 takes at construction and fails on only inside learn, with a traceback.
+    for bad, why in (("gamma=abc", "expected a number"), ("n_epochs=2.5", "expected a whole number"),
+                     ("normalize_advantage=1", "expected true or false")):
+        assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "b"), "--set", bad]) == 2
+        assert why in capsys.readouterr().err
     assert main(["baseline", "--algo", "ppo", "--steps", "10", "--out", str(tmp_path / "c"),
                  "--set", "learning_rate"]) == 2
     assert "expected name=value" in capsys.readouterr().err
@@ -196,6 +205,17 @@ def test_sb3_success_rate_and_eval_callback_see_is_success(tmp_path):
     assert all(len(s) == 4 and set(s) <= {True, False} for s in callback.evaluations_successes)
 
 
+@pytest.mark.parametrize("kwargs", [dict(render_mode="rgb_array"), dict(obs_mode="raw")])
+def test_passes_sb3_check_env_without_warnings(kwargs):
+    import warnings
+
+    import gymnasium
+    from stable_baselines3.common.env_checker import check_env
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gymnasium.make("HandReach-v0", **kwargs), warn=True)
+
+
 def test_paper_env_steps_from_learning_csv():
     """env steps = cumulative trials x mean_steps; checked on a stored 1M-trial run against its train.json."""
     np.testing.assert_array_equal(baselines.paper_env_steps({"trials": [10, 20], "mean_steps": [50.0, 25.5]}),
@@ -207,6 +227,21 @@ def test_paper_env_steps_from_learning_csv():
     assert abs(steps[-1] - json.loads((run / "train.json").read_text())["steps"]) <= 0.5 * rows
     with pytest.raises(HandreachError, match="trials and mean_steps"):
         baselines.paper_env_steps(run / "train.json")
+    common = learning_curve(run)
+    np.testing.assert_array_equal(common["env_steps"], steps)
+    first = read_curve(run / "learning.csv")[0]
+    assert (common["success"][0], common["mean_steps"][0]) == (float(first["success"]), float(first["mean_steps"]))
+
+
+def test_load_any_gives_the_paper_policy_for_a_training_run(tmp_path):
+    from handreach.policy import Policy
+    from handreach.runs import save_checkpoint, save_config
+    from handreach.training import fresh_checkpoint
+    config = Config()
+    save_config(tmp_path, config)
+    save_checkpoint(tmp_path, fresh_checkpoint(config))
+    reacher = load_any(tmp_path)
+    assert isinstance(reacher, Policy) and has_value(reacher)
 
 
 def test_load_reacher_refuses_missing_or_corrupt_files(tmp_path):

@@ -201,3 +201,26 @@ def test_load_comparison_of_a_missing_or_broken_file(tmp_path):
         (tmp_path / "compare.json").write_text(text)
         with pytest.raises(HandreachError, match="compare.json: not a readable comparison"):
             load_comparison(tmp_path)
+
+
+def test_every_line_of_the_comparison_figures_has_a_legend_entry():
+    """A 'learned' reach that is the minimum-jerk reach, beside minimum jerk and two failed models."""
+    from test_figures import uncovered_lines
+
+    from handreach.config import Config
+    from handreach.human import figures as figs
+    from handreach.human import minimum_jerk
+    from handreach.human.trajectory import failed
+    from handreach.policy import Reach
+    config = Config()
+    p, hp = config.arm_params(), config.task_params()
+    mj = minimum_jerk.minimum_jerk_reach((0.24, 0.06), (0.06, 0.24), 0.6, p, samples=101)
+    reach = Reach(start=(0.24, 0.06), target=(0.06, 0.24), dt=0.006, outcome="reached", t=mj.t, states=mj.states,
+                  hand=mj.hand, hand_velocity=mj.hand_velocity, torques=mj.torques[:-1],
+                  values=np.zeros(len(mj.t) - 1))
+    models = dict(mj=mj, mtc=failed("minimum_torque_change", "not solved"), mt=failed("minimum_time", "not solved"),
+                  mtr=failed("minimum_time_rest", "not solved"))
+    rows = [compare.pair_row(0, "test", reach, models), compare.pair_row(1, "test", reach, models)]
+    for fig in (figs.draw_pair(reach, models, hp.speed_limit, hp.touch_size, title="t"),
+                figs.draw_summary([reach, reach], [models, models], rows, hp.touch_size)):
+        assert uncovered_lines(fig) == []

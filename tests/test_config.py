@@ -51,6 +51,7 @@ def test_partial_file_keeps_defaults(tmp_path):
     ("[task]\ndt = true\n", ["task.dt", "not a number"]),
     ("[task]\ntarget_low = 0.2\ntarget_high = 0.1\n", ["target_low", "target_high"]),
     ("[learner\n", ["not valid TOML"]),
+    ("[task]\nreward = 0.0\npenalty = 0.0\n", ["task.reward", "task.penalty"]),
 ])
 def test_bad_config_gives_one_line_error(tmp_path, text, words):
     path = tmp_path / "bad.toml"

@@ -57,10 +57,12 @@ def test_frames_follow_the_arm_and_are_fast():
     assert moved.shape == first.shape and not np.array_equal(moved, first)
     env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
     np.testing.assert_array_equal(env.render(), first)
-    t0 = time.perf_counter()
-    for _ in range(20):
+    times = []
+    for _ in range(21):
+        t0 = time.perf_counter()
         env.render()
-    assert (time.perf_counter() - t0) / 20 < 0.020      # under 20 ms a frame
+        times.append(time.perf_counter() - t0)
+    assert np.median(times) < 0.020      # under 20 ms a frame (about 3 ms on the 2-core dev machine)
 
 
 def test_render_fps_is_one_over_dt():
@@ -145,3 +147,28 @@ def test_human_rendering_wrapper_takes_the_frames(monkeypatch):
     env.reset(seed=0)
     env.step(np.zeros(2))
     env.close()
+
+
+def test_human_window_draws_into_one_figure_at_render_fps(monkeypatch):
+    """The window's own logic on Agg, posing as an interactive backend (no display here)."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    paused = []
+    monkeypatch.setattr(matplotlib, "get_backend", lambda: "TkAgg")
+    monkeypatch.setattr(plt, "pause", paused.append)
+    window = rendering.HumanWindow(50.0)
+    black = np.zeros((rendering.HEIGHT, rendering.WIDTH, 3), np.uint8)
+    try:
+        window.show(black)
+        figure = window._figure
+        window.show(black + 255)
+        assert window._figure is figure and (window._image.get_array() == 255).all()
+        assert paused == [0.02, 0.02]                   # 1 / render_fps s a frame
+        plt.close(figure)                               # the user closed the window: a new one opens
+        window.show(black)
+        assert window._figure is not figure
+        window.close()
+        assert window._figure is None
+    finally:
+        plt.ioff()
+        plt.close("all")

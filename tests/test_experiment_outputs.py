@@ -103,11 +103,15 @@ def test_summary_csv_names_its_columns_by_key_and_has_the_hand_means(written):
     assert big100["n_seeds"] == "2"
 
 
-def test_summary_md_shows_mean_and_ci_and_the_notes(written):
+def test_summary_md_shows_mean_and_ci_and_why_a_cell_has_none(written):
     text = (written[0] / "summary.md").read_text()
-    assert "| condition | learner.hidden | trials | seeds | success_rate | mean_time_s |" in text
-    assert re.search(r"\| big \| 40 \| 100 \| 2 \| 0\.75 \[[0-9.]+, [0-9.]+\] \| 0\.3333 \(n = 1\) \|", text)
-    assert "mean_time_s: all seeds equal: no CI" in text
+    at100 = text[text.index("## At 100 trials"):text.index("## At 300 trials")]
+    lines = [line for line in at100.splitlines() if line.startswith("|")]
+    assert lines[0] == "| metric | control (control) | big |"
+    assert lines[2:4] == ["| seeds | 2 | 2 |", "| learner.hidden | 20 | 40 |"]
+    assert re.fullmatch(r"\| success_rate \| 0\.25 \[0\.2, 0\.3\] \| 0\.75 \[0\.7, 0\.8\] \|", lines[4])
+    assert lines[5] == "| mean_time_s | 0.3333 (all 2 equal) | 0.3333 (n = 1) |"
+    assert "With as few as 2 seeds a bootstrap interval is too narrow" in text
 
 
 def test_comparisons_have_difference_ci_p_values_holm_and_verdict(written):
@@ -180,6 +184,17 @@ def test_figures_are_png(written):
     for p in paths:
         if p.suffix == ".png":
             assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_named_conditions_show_their_settings(tmp_path):
+    conditions = {"paper": {}, "effort": {"learner.effort": 0.5, "task.dt": 0.01}}
+    runs = [{"condition": name, "seed": s, "trials": 7, "m": float(s)} for name in conditions for s in range(3)]
+    write_outputs(tmp_path, runs, {}, {}, conditions, "paper", PLAN)
+    md = (tmp_path / "summary.md").read_text()
+    assert "| metric | paper (control) | effort |\n|---|---|---|\n| seeds | 3 | 3 |\n" \
+           "| settings | — | learner.effort = 0.5, task.dt = 0.01 |\n| m | 1 [0, 2] | 1 [0, 2] |" in md
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "summary.csv").read_text())))
+    assert [r["settings"] for r in rows] == ["", "learner.effort = 0.5, task.dt = 0.01"]
 
 
 def test_figures_without_factors_and_with_text_levels():

@@ -52,13 +52,15 @@ def test_nan_values_are_left_out_and_counted():
 
 
 @pytest.mark.parametrize("values, note", [([], "no seed"), ([float("nan")], "no seed"), ([0.7], "one seed"),
-                                          ([0.9] * 10, "all seeds equal")])
+                                          ([0.95] * 3, "all seeds equal")])
 def test_too_few_or_constant_values_give_a_nan_ci_with_a_note(values, note):
     d = stats.describe(values)
     assert math.isnan(d["ci_low"]) and math.isnan(d["ci_high"])
     assert note in d["note"]
     if values and not math.isnan(values[0]):
         assert d["mean"] == values[0]
+    if len(values) > 1:
+        assert d["sd"] == 0.0        # exactly, though np.std of three 0.95 is 1.4e-16 (and their np.mean 0.95 + 1 ulp)
 
 
 def test_intervals_are_reproducible_and_depend_on_their_name_only():
@@ -82,6 +84,18 @@ def test_a_known_difference_is_covered_by_the_ci_and_detected():
     assert c.welch_p < 0.05 and c.mwu_p < 0.05
     assert c.holm_p == c.welch_p          # a family of one
     assert c.verdict == stats.DIFFERS
+
+
+def test_welch_and_mann_whitney_on_hand_cases():
+    # Welch: x = 1..4 (mean 2.5, var 5/3), y = 2, 4, ..., 10 (mean 6, var 10); se² = 5/12 + 2;
+    # Welch–Satterthwaite df = se⁴ / ((5/12)² / 3 + 2² / 4).
+    se2 = 5 / 12 + 2
+    t, df = (2.5 - 6) / math.sqrt(se2), se2 ** 2 / ((5 / 12) ** 2 / 3 + 4 / 4)
+    d = stats.compare([1.0, 2.0, 3.0, 4.0], [2.0, 4.0, 6.0, 8.0, 10.0])
+    assert d["difference"] == -3.5
+    assert d["welch_p"] == pytest.approx(2 * sps.t.sf(abs(t), df), rel=1e-9)
+    # Mann–Whitney: every x below every y, no ties: U = 0, exact two-sided p = 2 / C(6, 3) = 0.1.
+    assert stats.compare([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])["mwu_p"] == pytest.approx(0.1)
 
 
 def test_no_difference_is_not_claimed():
@@ -148,7 +162,7 @@ def test_holm_on_a_hand_case():
     np.testing.assert_allclose(stats.holm([0.5, 0.9]), [1.0, 1.0])
 
 
-def test_holm_family_is_every_comparison_of_the_experiment():
+def test_holm_family_is_every_comparison_of_one_metric():
     rng = np.random.default_rng(8)
     groups = {"control": (10, rng.normal(0, 1, 10)), "a": (20, rng.normal(1.2, 1, 10)),
               "b": (30, rng.normal(0.5, 1, 10)), "c": (40, rng.normal(2, 1, 10))}
@@ -162,6 +176,21 @@ def test_holm_family_is_every_comparison_of_the_experiment():
         expected[i] = running
     np.testing.assert_allclose([c.holm_p for c in comparisons], expected)
     assert [c.verdict == stats.DIFFERS for c in comparisons] == list(expected < 0.05)
+
+
+def test_another_metric_does_not_change_a_metrics_holm_p():
+    rng = np.random.default_rng(9)
+    groups = {"control": (10, rng.normal(0, 1, 10)), "a": (20, rng.normal(1.5, 1, 10))}
+    alone = analyse(groups, "control").comparisons
+    runs = make_runs(groups)
+    for i, run in enumerate(runs):
+        run["other"] = float(rng.normal(0, 1))       # a second, unrelated metric
+    factors = {HIDDEN: [10, 20]}
+    conditions = {"control": {HIDDEN: 10}, "a": {HIDDEN: 20}}
+    both = stats.analyse(stats.experiment(runs, factors, conditions, "control")).comparisons
+    m = [c for c in both if c.metric == "m"]
+    assert len(alone) == len(m) == 1
+    assert m[0].holm_p == alone[0].holm_p == alone[0].welch_p    # a family of one: unadjusted
 
 
 # ---- along training -------------------------------------------------------------------------------------
@@ -284,7 +313,6 @@ def _bad(mutate, message):
     (lambda runs, plan: runs[0].update({HIDDEN: 80}), r"learner.hidden = 80, but condition 'control' sets 20"),
     (lambda runs, plan: runs[0].update(m="high"), r"metric 'm': every value must be a number or NaN, got 'high'"),
     (lambda runs, plan: plan["factors"].update({"sensor.cells": []}), r"factor 'sensor.cells': no levels"),
-    (lambda runs, plan: plan["conditions"]["big"].update(zeta=1), r"condition 'big' sets 'zeta', which is not a"),
     (lambda runs, plan: runs.clear(), r"no finished runs"),
 ])
 def test_bad_input_is_a_one_line_error_naming_the_culprit(mutate, message):
@@ -307,7 +335,11 @@ def test_curve_bands_hand_case():
     assert (low[1:], high[1:]) == (pytest.approx([0.5, 1.0]), pytest.approx([0.5, 1.0]))  # no spread
 
 
-def test_curve_of_an_unknown_condition_is_an_error():
+def test_bad_curves_are_one_line_errors():
     exp = stats.experiment(make_runs({"c": (20, [1.0, 2.0])}), {HIDDEN: [20]}, {"c": {HIDDEN: 20}}, "c")
     with pytest.raises(HandreachError, match=r"learning curve \('ghost', 0\)"):
         stats.curve_bands({("ghost", 0): {"trial_end": np.arange(3)}}, exp)
+    with pytest.raises(HandreachError, match=r"\('c', seed 0\): no column 'trial_end'; columns: success"):
+        stats.curve_bands({("c", 0): {"success": np.arange(3)}}, exp)
+    with pytest.raises(HandreachError, match=r"\('c', seed 0\): column 'success' has 2 values, 'trial_end' 3"):
+        stats.curve_bands({("c", 0): {"trial_end": np.arange(3), "success": np.arange(2)}}, exp)

@@ -107,18 +107,19 @@ def _drawn_figures(results):
             yield name, getattr(draw, f"draw_{name}")(result["data"])
 
 
+def uncovered_lines(fig) -> list:
+    """Labels of the lines with data that no legend of ``fig`` shows ('_...' labels: none)."""
+    legend_texts = {text.get_text() for legend in [ax.get_legend() for ax in fig.axes] + fig.legends
+                    if legend is not None for text in legend.get_texts()}
+    return [line.get_label() for ax in fig.axes for line in ax.get_lines()
+            if len(line.get_xdata()) and (line.get_label().startswith("_") or line.get_label() not in legend_texts)]
+
+
 def test_every_line_has_a_legend_entry(drawn, trained):
     figures = list(_drawn_figures(drawn[1])) + [("fig8 found", draw.draw_fig8(fd.fig8_data(trained, n_pairs=200)))]
     for name, fig in figures:
         assert fig.get_suptitle() == "", name   # the caption lives beside the figure (report), not in it
-        legend_texts = {text.get_text() for legend in [ax.get_legend() for ax in fig.axes] + fig.legends
-                        if legend is not None for text in legend.get_texts()}
-        for ax in fig.axes:
-            for line in ax.get_lines():
-                if len(line.get_xdata()) == 0:
-                    continue
-                label = line.get_label()
-                assert not label.startswith("_") and label in legend_texts, (name, label, legend_texts)
+        assert uncovered_lines(fig) == [], name
         draw.plt.close(fig)
 
 
@@ -223,6 +224,36 @@ def test_nothing_drawn_outside_the_page(drawn, width):
 def test_bad_print_options(tiny_run, tmp_path, capsys, args, words):
     _fails(capsys, ["figures", str(tiny_run), "--out", str(tmp_path / "o"), "--only", "fig4", *args], *words)
     assert not (tmp_path / "o").exists()
+
+
+def make_baseline_folder(tiny_run, folder, hidden=8, seed=0):
+    """A folder as 'handreach baseline' writes one, without training: a PPO policy of random
+    weights (the layout ``baselines.NumpyPolicy`` reads) and a three-row learning curve."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True)
+    (folder / "config.toml").write_text((tiny_run / "config.toml").read_text())
+    (folder / "baseline.json").write_text('{"algo": "ppo", "steps": 3000}')
+    np.savez(folder / "policy.npz", **{"mlp_extractor/policy_net/0/weight": rng.normal(0, 0.3, (hidden, 65)),
+                                       "mlp_extractor/policy_net/0/bias": np.zeros(hidden),
+                                       "action_net/weight": rng.normal(0, 0.3, (2, hidden)),
+                                       "action_net/bias": np.zeros(2)})
+    (folder / "learning.csv").write_text("env_steps,success,penalty,timeout,mean_steps\n0,0.0,0.5,0.5,120\n"
+                                         "1000,0.25,0.25,0.5,100\n3000,0.5,0.25,0.25,80\n")
+    return folder
+
+
+def test_a_baseline_folder_gets_every_figure_but_the_value_map(tiny_run, tmp_path):
+    folder = make_baseline_folder(tiny_run, tmp_path / "ppo")
+    results = make_figures(folder, tmp_path / "figs", names=["fig4", "fig5", "fig6", "learning"])
+    assert "value" in results["fig6"]["skipped"]
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["fig4.png", "fig5.png", "learning.png"]
+    learning = results["learning"]["data"]
+    assert learning["kind"] == "baseline" and learning["env_steps"].tolist() == [0, 1000, 3000]
+    assert learning["success"].tolist() == [0.0, 0.25, 0.5]
+    fig = draw.draw_learning(learning)
+    assert {ax.get_xlabel() for ax in fig.axes} == {"environment steps"}
+    draw.plt.close(fig)
+    assert fd.learning_data(tiny_run)["kind"] == "paper"
 
 
 class _NoValue:

@@ -340,3 +340,17 @@ def test_compiled_peaks_and_bell_fit_equal_scipy():
         dt = t[1] - t[0]
         assert metrics.speed_peaks(speed, dt).tolist() == _scipy_peaks(speed, dt).tolist()
         assert metrics.bell_rmse(t, speed) == pytest.approx(_scipy_bell_rmse(t, speed), abs=1e-9)
+
+
+def test_a_reach_of_one_step_and_odd_sampling_give_nan_not_errors():
+    # A trial that ends after one step (start already touching the target): speed 0 then v.
+    t, speed = np.array([0.0, 0.01]), np.array([0.0, 0.148])
+    hand = np.array([[0.21, 0.26], [0.2115, 0.2615]])
+    m = metrics.movement_metrics(t, hand, speed, target=(0.205, 0.203))
+    assert math.isnan(m["speed_skewness"]) and math.isnan(m["speed_kurtosis"]) and math.isnan(m["ldlj"])
+    assert m["peak_to_mean_speed_ratio"] == pytest.approx(2.0)     # mean of a ramp from 0 is half its top
+    assert m["accel_decel_time_ratio"] == math.inf and not m["bell_shaped"]
+    assert math.isnan(metrics.sparc(speed, 0.0))
+    # Repeated times (not a uniform clock): undefined derivatives are NaN.
+    m = metrics.movement_metrics(np.array([0.0, 0.0, 1.0]), np.array([[0, 0], [0, 0], [1, 0.0]]), np.array([0, 1, 0.0]))
+    assert math.isnan(m["time_to_peak_accel_ratio"]) and math.isnan(m["ldlj"])

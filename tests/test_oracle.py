@@ -28,6 +28,7 @@ from handreach.core.learner import HAS_PREV, N_MAX
 STEP_TOL = 1e-12
 FREE_TOL = 1e-6
 KEYS = ("state", "w_in", "w_out", "ls")
+RNG = np.zeros(4, np.uint64)   # motor noise is off: never drawn from
 
 
 def partly_trained(cfg, trials):
@@ -76,7 +77,7 @@ def run_both(cfg, n_steps, resync, tol):
     for i in range(n_steps):
         u1, u2 = g.random(2)
         got = learner.learning_step(core["state"], tx, ty, u1, u2, core["w_in"], core["w_out"],
-                                    core["ls"], hp, p, buf)
+                                    core["ls"], hp, p, buf, RNG)
         want = reference.learning_step(ref["state"], tx, ty, u1, u2, ref["w_in"], ref["w_out"],
                                        ref["ls"], hp, p, memory)
         assert got[0] == want[0], f"step {i}: outcome {got[0]} != {want[0]}"

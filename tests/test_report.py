@@ -144,18 +144,8 @@ def test_summary_box_measures_the_bell_by_the_standard_metrics():
     assert bell.startswith("bell-shaped 12.5 % of reached pairs")
     # The minimum-jerk bell, closed form: peak at T/2, peak / mean speed 1.875.
     assert "time to peak / time 0.30 (minimum jerk 0.50)" in bell
-    assert "peak / mean speed 1.60 (minimum jerk 1.88)" in bell
+    assert "peak / mean speed 1.600 (minimum jerk 1.875)" in bell
     assert "SPARC -1.70" in bell and "LDLJ" not in bell   # a metric without a value is left out
-
-
-def test_summary_box_reads_the_evaluation_json(tiny_run, tmp_path):
-    run = tmp_path / "run"
-    shutil.copytree(tiny_run, run)
-    (run / "evaluation.json").write_text(json.dumps(SUMMARY))
-    md = write_report(run, n=3)[0].read_text()
-    box = _box(md)
-    assert "success 98.7 %" in box and "from `evaluation.json` (1000 pairs, random (seed 12345))" in box
-    assert "bell-shaped speed" not in box
 
 
 def test_corrupt_evaluation_json_is_a_one_line_error_before_any_output(tiny_run, tmp_path, capsys):
@@ -272,13 +262,20 @@ def test_comparison_is_read_as_data_not_from_the_markdown(compared):
     assert "<th>RMSE_v MJ</th>" in html
 
 
-def test_comparison_passed_in_is_what_the_report_shows(tiny_run, tmp_path):
+def test_evaluation_json_and_a_comparison_passed_in(tiny_run, tmp_path):
+    """The summary box reads RUN/evaluation.json; a comparison passed in is shown instead of any on disk."""
     from handreach.policy import Policy
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
+    (run / "evaluation.json").write_text(json.dumps(SUMMARY))
+    (run / "compare").mkdir()
+    (run / "compare" / "compare.json").write_text("{corrupt")   # not read: the data is passed in
     data = _comparison(Policy.load(run))
     data["summary"]["run"] = "passed in"
     md = write_report(run, n=3, comparison=data)[0].read_text()
+    box = _box(md)
+    assert "success 98.7 %" in box and "from `evaluation.json` (1000 pairs, random (seed 12345))" in box
+    assert "bell-shaped speed" not in box
     assert "run `passed in`" in _section(md)
 
 
@@ -292,3 +289,13 @@ def test_corrupt_comparison_is_a_one_line_error_before_any_output(tiny_run, tmp_
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "compare.json" in err and "handreach compare" in err
     assert sorted(p.name for p in run.iterdir()) == before
+
+
+def test_report_of_a_baseline_folder(tiny_run, tmp_path):
+    from test_figures import make_baseline_folder
+    folder = make_baseline_folder(tiny_run, tmp_path / "ppo")
+    md, html = (path.read_text() for path in write_report(folder, n=3))
+    assert "A Stable-Baselines3 baseline (`baseline.json`): PPO, 3,000 environment steps" in md
+    assert "Fig. 6 is not drawn" in md and "figures/fig6.png" not in md and 'id="fig6"' not in html
+    assert "against environment steps (learning.csv)" in md
+    assert len(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)) == 7   # every image but the value map

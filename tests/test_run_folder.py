@@ -98,6 +98,7 @@ def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "at trial 0" in err and "checkpoint saved" in err and "--resume" in err
+    assert "compiling the learning loop" in err          # announced, since a cold compile takes a while
     assert int(_arrays(out)["learner_state"][10]) == 0
     assert subprocess.run(CMD + ["--out", str(out), "--resume", "--quiet"], env=ENV).returncode == 0
     assert subprocess.run(CMD + ["--out", str(tmp_path / "whole"), "--trials", "600", "--seed", "3", "--quiet"],

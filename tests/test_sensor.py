@@ -103,3 +103,25 @@ def test_total_area_is_conserved_when_apart_and_in_view():
 def test_one_field_size_defines_the_cells():
     from handreach.core import sensor as core
     assert core.FIELD_SIZE == 0.3 and core.CELL_SIZE == 0.06 and core.N_CELLS * core.CELL_SIZE == 0.3
+
+
+@pytest.mark.parametrize("shape", [0, 1])
+def test_the_sparse_encoder_lists_exactly_the_non_zero_inputs(shape):
+    """core.sensor.encode_active (the learner's path) against the dense encoder:
+    the same values, bit for bit, at exactly the non-zero inputs, ascending;
+    including hands on cell borders and angles on field centres."""
+    import math
+    from handreach.core import sensor as core
+    g = np.random.default_rng(3)
+    cases = [((0.06, 0.12), (0.18, 0.24), (math.pi / 9 * 3, math.pi / 9 * 5, 0.0, math.pi)),
+             ((-0.2, 0.5), (0.03, 0.03), (0.0, math.pi, -4.0, 4.0))]
+    cases += [(tuple(g.uniform(-0.1, 0.4, 2)), tuple(g.uniform(0.03, 0.27, 2)),
+               tuple(g.uniform([-0.2, -0.2, -4, -4], [3.4, 3.4, 4, 4]))) for _ in range(300)]
+    for hand, target, state in cases:
+        dense = np.empty(core.N_INPUTS)
+        core.encode_inputs(np.array(state), *hand, *target, shape, dense)
+        sparse = np.full(core.N_INPUTS, 7.0)          # stale values must not matter
+        active = np.zeros(core.N_INPUTS, np.int64)
+        n = core.encode_active(np.array(state), *hand, *target, shape, sparse, active)
+        np.testing.assert_array_equal(active[:n], np.flatnonzero(dense))
+        np.testing.assert_array_equal(sparse[active[:n]], dense[active[:n]])

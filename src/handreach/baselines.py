@@ -36,6 +36,7 @@ from . import __version__
 from .config import Config, parse_assignment
 from .core.sensor import N_INPUTS
 from .core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
+from .envs import ENV_ID
 from .errors import HandreachError
 from .evaluation import evaluate_policy, random_pairs, read_pairs, write_outputs
 from .files import atomic_savez, atomic_write_bytes, atomic_write_text
@@ -43,7 +44,6 @@ from .policy import Reach
 from .runs import LEARNING_FILE, load_config
 
 ALGOS = ("ppo", "sac")
-ENV_ID = "HandReach-v0"
 MODEL_FILE = "model.zip"
 WEIGHTS_FILE = "policy.npz"
 BASELINE_FILE = "baseline.json"
@@ -106,16 +106,38 @@ def settings_for(algo: str, assignments=()) -> dict:
     settings = dict(PPO_SETTINGS if algo == "ppo" else SAC_SETTINGS)
     if assignments:
         allowed = allowed_settings(algo)
+        defaults = {n: p.default for n, p in inspect.signature(algo_class(algo).__init__).parameters.items()}
         for text in assignments:
             name, value = _parse_setting(text)
             if name not in allowed:
                 raise HandreachError(f"--set {text}: unknown {algo.upper()} setting '{name}'; "
                                      f"allowed: {', '.join(allowed)}")
+            _check_kind(text, value, settings.get(name, defaults.get(name)))
             settings[name] = value
     n_envs = settings["n_envs"]
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= 1024:
         raise HandreachError(f"--set n_envs={n_envs!r}: must be a whole number in 1..1024")
     return settings
+
+
+def _check_kind(text, value, default):
+    """The value's kind must fit SB3's default: a whole number for a whole number, a number
+    for a float (SB3 fails only later, inside learn, on e.g. gamma = "abc" or n_epochs = 2.5),
+    true/false for a flag; a word is allowed where SB3's default is a word or None
+    (ent_coef = "auto", target_kl = None)."""
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(default, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "a whole number"
+    elif isinstance(default, float):
+        ok, kind = number, "a number"
+    elif default is None or isinstance(default, str):
+        ok, kind = number or isinstance(value, str), "a number or a word"
+    else:
+        ok, kind = True, ""
+    if not ok:
+        raise HandreachError(f"--set {text}: expected {kind} (SB3's default is {default!r})")
 
 
 def _parse_setting(text: str):
@@ -231,8 +253,9 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps
 
 
 def evaluate_model(model, config: Config, pairs: np.ndarray, dt: float | None = None):
-    """(summary, rows) of ``evaluate_policy`` for an SB3 model acting deterministically,
-    all pairs at once (the learning curve's evaluation)."""
+    """(summary, rows) of ``evaluate_policy`` for an SB3 model acting deterministically
+    through its own ``predict``, all pairs at once (for models in memory, e.g. in
+    benchmarks/sample_efficiency.py and the tutorial)."""
     dt = config.task.eval_dt if dt is None else dt
     reaches = reach_pairs(lambda obs: model.predict(obs, deterministic=True)[0], config, pairs, dt)
     by_pair = iter(reaches)
@@ -496,10 +519,13 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
     model = make_model(algo, config, seed, start_radius, settings=chosen, tensorboard=tensorboard)
 
     def evaluate_curve(model):
-        # At the training dt, so that mean_steps counts the paper learner's steps (all reaches).
-        summary, rows = evaluate_model(model, config, curve_at, dt=config.task.dt)
-        return (summary["success_rate"], summary["penalty_rate"], summary["timeout_rate"],
-                float(np.mean([r["time_s"] for r in rows])) / config.task.dt)
+        # The current weights in numpy (as the final evaluation; ~50x faster than SB3's predict
+        # per step), all pairs at once, at the training dt so that mean_steps counts the paper
+        # learner's steps (all reaches).
+        reaches = reach_pairs(NumpyPolicy(algo, _state_dict(model)), config, curve_at, config.task.dt)
+        n = len(reaches)
+        return (sum(r.outcome == "reached" for r in reaches) / n, sum(r.outcome == "penalty" for r in reaches) / n,
+                sum(r.outcome == "timeout" for r in reaches) / n, float(np.mean([len(r.torques) for r in reaches])))
 
     curve = _curve_callback(evaluate_curve, eval_every)
     model.learn(total_timesteps=steps, callback=curve, progress_bar=progress)

@@ -92,6 +92,45 @@ class CurriculumConfig:
 
 
 @dataclass(frozen=True)
+class CriticConfig:
+    """Issue 10 variant: the critic. Defaults are the paper's (Temporal Smoothing, Adaptive Slope)."""
+    rule: str = setting("ts", "-", doc="'ts': Temporal Smoothing, eq. (5); 'td0': TD(0), target gamma V(t) - cost "
+                        "(docs/readings.md)", choices=("ts", "td0"))
+    gamma: float = setting(0.98, "1/step", 0.0, 1.0, "TD(0) discount per step (critic.rule = 'td0' only)")
+    adaptive_slope: bool = setting(True, "-", doc="eq. (4) shrinks N_max with faster successes; false: N_max stays "
+                                   "learner.n_max_start")
+
+
+@dataclass(frozen=True)
+class EffortConfig:
+    """Issue 10 variant: an effort cost per step of commanded torque (0: none, the paper)."""
+    weight: float = setting(0.0, "value/s", 0.0, 100.0, "cost w sum_i (tau_i / tau_max_i)^2 dt per step, "
+                            "subtracted from the value's rise (docs/readings.md)")
+
+
+@dataclass(frozen=True)
+class ActuatorConfig:
+    """Issue 10 variant: first-order actuator dynamics (0: the torque is the command, the paper)."""
+    time_constant: float = setting(0.0, "s", 0.0, 1.0, "low-pass from command to joint torque, exact per step; "
+                                   "reset to 0 at each trial start; not seen by the network")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Issue 10 variant: motor noise while learning (both 0: none, the paper)."""
+    signal_dependent: float = setting(0.0, "-", 0.0, 2.0, "torque noise SD per unit of |commanded torque|")
+    constant: float = setting(0.0, "-", 0.0, 1.0, "constant torque noise SD as a fraction of the joint's tau_max")
+
+
+@dataclass(frozen=True)
+class StoppingConfig:
+    """Issue 10 variant: the reward needs the hand at rest on the target (dwell 0: the paper's rule)."""
+    dwell: float = setting(0.0, "s", 0.0, 2.0, "time the hand must stay touching the target below stopping.speed "
+                           "before the reward; 0: off (touch below task.speed_limit)")
+    speed: float = setting(0.05, "m/s", 0.0, 10.0, "hand speed under which a touching step counts toward the dwell")
+
+
+@dataclass(frozen=True)
 class TrainingConfig:
     """The run: budget, seed, logging and checkpoints."""
     trials: int = setting(1_000_000, "trials", 1, 10**9, "learning budget (paper: 1,000,000)")
@@ -115,7 +154,8 @@ MIN_START_FRACTION = 0.02
 
 
 SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
-                curriculum=CurriculumConfig, training=TrainingConfig, evaluation=EvaluationConfig)
+                curriculum=CurriculumConfig, critic=CriticConfig, effort=EffortConfig, actuator=ActuatorConfig,
+                noise=NoiseConfig, stopping=StoppingConfig, training=TrainingConfig, evaluation=EvaluationConfig)
 
 
 @dataclass(frozen=True)
@@ -124,6 +164,11 @@ class Config:
     task: TaskConfig = field(default_factory=TaskConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    critic: CriticConfig = field(default_factory=CriticConfig)
+    effort: EffortConfig = field(default_factory=EffortConfig)
+    actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    stopping: StoppingConfig = field(default_factory=StoppingConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
 
@@ -228,7 +273,24 @@ class Config:
             task=self.task_params(),
             learner=_record(learner_core.LearnerParams, lr,
                             actor_rule=learner_core.PRINTED if lr.actor_rule == "printed" else learner_core.TD_ERROR),
-            curriculum=_record(learner_core.CurriculumParams, self.curriculum))
+            curriculum=_record(learner_core.CurriculumParams, self.curriculum),
+            critic=_record(learner_core.CriticParams, self.critic,
+                           rule=learner_core.TS if self.critic.rule == "ts" else learner_core.TD0),
+            effort=_record(learner_core.EffortParams, self.effort),
+            actuator=_record(task_core.ActuatorParams, self.actuator),
+            noise=_record(task_core.NoiseParams, self.noise),
+            stopping=self.stopping_params(self.task.dt))
+
+    def stopping_params(self, dt: float) -> task_core.StoppingParams:
+        """[stopping] at step ``dt`` (the dwell in whole steps; 0 = off)."""
+        s = self.stopping
+        return _record(task_core.StoppingParams, s,
+                       dwell_steps=task_core.step_count(s.dwell, dt) if s.dwell > 0.0 else 0)
+
+    def rollout_params(self, dt: float) -> learner_core.Params:
+        """``params()`` for a greedy reach at step ``dt`` (evaluation's eval_dt): the
+        stopping dwell counted in steps of ``dt``."""
+        return self.params()._replace(stopping=self.stopping_params(dt))
 
     def _check_relations(self, source):
         t, c = self.task, self.curriculum
@@ -241,6 +303,9 @@ class Config:
         if not c.radius_start > t.touch_size:
             raise HandreachError(f"{source}: curriculum.radius_start must exceed task.touch_size "
                                  f"({t.touch_size}), or no start would be apart from the target")
+        if not t.reward > t.penalty:
+            raise HandreachError(f"{source}: task.reward must exceed task.penalty (both 0 leaves the value no range: "
+                                 f"dV_ideal = (reward - penalty) / N_max would be 0)")
         if self.learner.amplitude_min > self.learner.amplitude_max:
             raise HandreachError(f"{source}: learner.amplitude_min must not exceed learner.amplitude_max")
         self._check_geometry(source)

@@ -112,6 +112,7 @@ ROW_KEYS = ("index", "hand_x", "hand_y", "target_x", "target_y", "outcome") + tu
 
 
 def _row(index, pair, outcome, m: dict) -> dict:
+    """A row of ROW_KEYS from a pair, its outcome name and ``metrics.movement_metrics``' dict."""
     row = dict(index=index, hand_x=float(pair[0]), hand_y=float(pair[1]), target_x=float(pair[2]),
                target_y=float(pair[3]), outcome=outcome)
     row.update((name, m[name]) for name in metrics.METRIC_NAMES)
@@ -145,8 +146,9 @@ CHUNK = 500
 
 def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = False):
     """``evaluate_policy(policy.reach, pairs, dt)`` for a ``policy.Policy``, with the reach and
-    every metric in compiled code (``metrics_kernels.reach_pairs``): the same rows to ~1e-12
-    (tests/test_evaluate.py), about 20 times faster."""
+    every metric in compiled code (``metrics_kernels.reach_pairs``): the same rows (the same
+    core functions in the same order; tests/test_evaluate.py compares them), over ten times
+    faster per pair (benchmarks/evaluate_speed.py)."""
     pairs = np.ascontiguousarray(pairs, dtype=np.float64).reshape(-1, 4)
     # Policy.reach's step count for the trial's time limit at this dt.
     max_steps = max(1, int(round(policy.config.task.max_time / dt)))
@@ -157,7 +159,7 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
         for lo in range(0, len(pairs), CHUNK):
             hi = min(lo + CHUNK, len(pairs))
             metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out,
-                                        policy.task_params, policy.arm_params, *settings,
+                                        policy.config.rollout_params(float(dt)), policy.arm_params, *settings,
                                         values[lo:hi], outcomes[lo:hi])
             bar.update(hi)
     rows = _rows_from_arrays(pairs, outcomes, values)

@@ -4,7 +4,9 @@
 start/target pairs with the core's greedy rollout and measures each, so that
 ``handreach evaluate`` stays in compiled code from the arm to the numbers.
 Definitions and formulas: docs/metrics.md; the Python wrappers in metrics.py
-hold the thresholds. No fastmath, so that results are the same on every machine.
+hold the thresholds. Compiled as the core is (``core.compile``: cached, no
+fastmath, so that results are the same on every machine); every division that
+could meet a zero is tested first, so a degenerate curve gives NaN by design.
 """
 from __future__ import annotations
 
@@ -12,9 +14,9 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
 
 from .core import arm as arm_core
+from .core.compile import compiled
 from .core import rollout as rollout_core
 
 # Every continuous metric of one movement, in the order of the per-reach CSV (all floats;
@@ -34,7 +36,7 @@ PLATEAU_TOLERANCE = 1e-9
 NAN = math.nan
 
 
-@njit(cache=True)
+@compiled
 def smooth(speed, width):
     """Centred moving average over ``width`` (odd) samples; near the ends the window shrinks
     to the samples that exist. ``width`` 1, or a curve shorter than it, is returned as is."""
@@ -53,7 +55,7 @@ def smooth(speed, width):
     return out
 
 
-@njit(cache=True)
+@compiled
 def peak_indices(x, min_prominence):
     """Indices of the local maxima of ``x`` whose prominence is at least ``min_prominence``:
     scipy.signal.find_peaks(x, prominence=min_prominence) (a plateau's peak is its middle
@@ -87,7 +89,7 @@ def peak_indices(x, min_prominence):
     return peaks[:count]
 
 
-@njit(cache=True)
+@compiled
 def speed_peak_indices(speed, width, prominence_fraction):
     """Peaks of the smoothed speed, padded with a zero at both ends (the hand starts at rest; a
     curve still rising at its end has its maximum there), prominence at least
@@ -103,7 +105,7 @@ def speed_peak_indices(speed, width, prominence_fraction):
     return peak_indices(padded, prominence_fraction * top) - 1
 
 
-@njit(cache=True)
+@compiled
 def _bell_residual(rel, speed, top, duration, ratio, bell):
     """(residual over ``top``, least-squares amplitude) of the bell lasting ``ratio * duration``;
     ``bell`` is scratch space for its samples."""
@@ -124,7 +126,7 @@ def _bell_residual(rel, speed, top, duration, ratio, bell):
     return math.sqrt(squares / rel.size) / top, amplitude
 
 
-@njit(cache=True)
+@compiled
 def _bounded_minimum(rel, speed, top, duration, low, high, xatol, maxiter, bell):
     """(x, f(x)) minimising the bell residual over ratio in [low, high]: Brent's bounded
     method, step for step scipy.optimize.minimize_scalar(method='bounded')."""
@@ -200,7 +202,7 @@ def _bounded_minimum(rel, speed, top, duration, low, high, xatol, maxiter, bell)
     return xf, fx
 
 
-@njit(cache=True)
+@compiled
 def bell_fit(t, speed, grid, xatol):
     """(rmse, duration ratio, amplitude [m/s]) of the minimum-jerk bell that fits best:
     the grid of duration ratios first, then Brent's bounded search between the best grid
@@ -231,7 +233,7 @@ def bell_fit(t, speed, grid, xatol):
     return rmse, best, amplitude
 
 
-@njit(cache=True)
+@compiled
 def _dft_magnitude(x, nfft, bins):
     """|X_k| for k = 0 .. bins - 1 of ``x`` zero-padded to ``nfft`` points, X_k = sum_j x_j e^(-2 pi i jk / nfft):
     numpy.fft.fft's values at those bins, by a direct sum (only the bins below the cut-off are
@@ -259,14 +261,14 @@ def _dft_magnitude(x, nfft, bins):
     return out
 
 
-@njit(cache=True)
+@compiled
 def sparc(speed, dt, padlevel, fc, amplitude_threshold):
     """Spectral arc length of the speed profile: the reference algorithm of Balasubramanian,
     Melendez-Calderon, Roby-Brami & Burdet (2015), step for step. The speed is not negative,
     so its magnitude spectrum peaks at 0 Hz (|V(f)| <= sum |v| = V(0)) and only the bins up
     to ``fc`` are computed. NaN for a zero curve."""
     n = speed.size
-    if n == 0:
+    if n == 0 or not dt > 0.0:
         return NAN
     power = 0
     while (1 << power) < n:
@@ -294,7 +296,7 @@ def sparc(speed, dt, padlevel, fc, amplitude_threshold):
     return -arc
 
 
-@njit(cache=True)
+@compiled
 def path_length_ratio(hand):
     """Length of the hand path over the chord from its start to its end (NaN for no chord)."""
     n = hand.shape[0]
@@ -305,7 +307,7 @@ def path_length_ratio(hand):
     return length / chord if chord > 0.0 else NAN
 
 
-@njit(cache=True)
+@compiled
 def max_deviation(hand):
     """Largest perpendicular distance [m] of the path from the line through its start and end."""
     n = hand.shape[0]
@@ -320,12 +322,12 @@ def max_deviation(hand):
     return largest / chord   # |cross| / chord is the distance to the line
 
 
-@njit(cache=True)
+@compiled
 def time_to_peak_accel(t, speed):
     """Time [s] from t[0] of the largest tangential acceleration d speed / dt (numpy.gradient:
     central differences inside, one-sided at the ends); a plateau counts from its start."""
     n = t.size
-    if n < 2:
+    if n < 2 or not t[1] - t[0] > 0.0:
         return NAN
     dt = t[1] - t[0]
     accel = np.empty(n)
@@ -340,7 +342,7 @@ def time_to_peak_accel(t, speed):
     return t[k] - t[0]
 
 
-@njit(cache=True)
+@compiled
 def speed_density_moments(t, speed):
     """(peak over mean speed, skewness, kurtosis) of the speed curve taken as a density over
     normalised time s = (t - t0) / T: f(s) = v / integral v ds; skewness = m3 / m2^1.5 and
@@ -359,6 +361,8 @@ def speed_density_moments(t, speed):
         w = 0.5 * (t[min(k + 1, n - 1)] - t[max(k - 1, 0)]) * speed[k]
         mass += w
         first += w * (t[k] - t[0]) / duration
+    if not mass > 0.0:
+        return NAN, NAN, NAN
     mean = first / mass
     m2 = 0.0
     m3 = 0.0
@@ -369,16 +373,18 @@ def speed_density_moments(t, speed):
         m2 += w * d * d
         m3 += w * d * d * d
         m4 += w * d * d * d * d
+    if not m2 > 0.0:   # all of the distance covered at one instant (a reach of one step): no spread
+        return peak / (mass / duration), NAN, NAN
     return peak / (mass / duration), m3 / m2 ** 1.5, m4 / (m2 * m2)
 
 
-@njit(cache=True)
+@compiled
 def log_dimensionless_jerk(t, speed):
     """-ln(T^3 / v_peak^2 * integral (d^2 v / dt^2)^2 dt), speed-based (Balasubramanian et al.
     2015's LDLJ of Hogan & Sternad 2009's dimensionless jerk); second differences, summed over
     the inner samples times dt. NaN when it is undefined (fewer than 3 samples, no jerk)."""
     n = t.size
-    if n < 3:
+    if n < 3 or not t[1] - t[0] > 0.0:
         return NAN
     dt = t[1] - t[0]
     duration = t[n - 1] - t[0]
@@ -392,7 +398,7 @@ def log_dimensionless_jerk(t, speed):
     return -math.log(duration ** 3 / (peak * peak) * squares)
 
 
-@njit(cache=True)
+@compiled
 def direction_error_deg(hand, k, target_x, target_y):
     """Angle [deg] between the chord from the start to the target and the hand's displacement
     from the start to sample ``k`` (NaN if either is zero)."""
@@ -405,7 +411,7 @@ def direction_error_deg(hand, k, target_x, target_y):
     return math.degrees(math.atan2(abs(ax * by - ay * bx), ax * bx + ay * by))
 
 
-@njit(cache=True)
+@compiled
 def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fraction, grid, xatol,
                     padlevel, fc, amplitude_threshold):
     """Every metric of one movement sampled at uniform times ``t`` [s] (docs/metrics.md):
@@ -443,7 +449,7 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
                            endpoint_error)
 
 
-@njit(cache=True)
+@compiled
 def reach_pairs(pairs, dt, max_steps, w_in, w_out, hp, p, width, prominence_fraction, grid, xatol,
                 padlevel, fc, amplitude_threshold, metrics_out, outcomes_out):
     """Reach every (hand_x, hand_y, target_x, target_y) row of ``pairs`` greedily

@@ -85,7 +85,7 @@ class Policy:
         torques = np.zeros((max_steps, 2))
         values = np.zeros(max_steps)
         outcome, n = rollout_core.rollout(float(start[0]), float(start[1]), float(target[0]), float(target[1]),
-                                          dt, max_steps, self.w_in, self.w_out, self.task_params,
+                                          dt, max_steps, self.w_in, self.w_out, self.config.rollout_params(dt),
                                           self.arm_params, states, torques, values)
         return Reach.from_states(start, target, dt, OUTCOME_NAMES[outcome], states[:n + 1].copy(),
                                  torques[:n].copy(), values[:n].copy(), self.arm_params)

@@ -1,5 +1,6 @@
 """Anything that can reach, loaded from its folder: a run of the paper's learner
-(``handreach train``) or a Stable-Baselines3 baseline (``handreach baseline``).
+(``handreach train``) or a Stable-Baselines3 baseline (``handreach baseline``);
+and either folder's learning curve on one axis of environment steps.
 
 Every reacher has ``config``, ``task_params``, ``arm_params``, ``run_dir``,
 ``reach(start, target, dt=None, max_time=None) -> policy.Reach`` and ``has_value``:
@@ -9,9 +10,14 @@ and there is no ``outputs``), so value-function figures are skipped there.
 """
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
-from .baselines import is_baseline, load_reacher
+import numpy as np
+
+from .baselines import is_baseline, load_reacher, paper_env_steps
+from .errors import HandreachError
+from .runs import LEARNING_FILE
 
 
 def load_any(run_dir):
@@ -27,3 +33,30 @@ def load_any(run_dir):
 def has_value(reacher) -> bool:
     """True when ``reacher`` has a critic (``outputs`` and ``Reach.values``); see the module doc."""
     return bool(getattr(reacher, "has_value", True))
+
+
+def learning_curve(run_dir) -> dict:
+    """The learning curve of a run or a baseline, like for like: {"env_steps", "success",
+    "mean_steps"} as arrays, one entry per row of the folder's learning.csv.
+
+    ``success`` and ``mean_steps`` are those of the training trials or episodes, with
+    exploration, since the previous row: the paper learner's learning.csv columns, with
+    env_steps from ``baselines.paper_env_steps``; a baseline's train_success and
+    train_mean_steps (NaN where no episode ended), against its env_steps.
+    """
+    path = Path(run_dir) / LEARNING_FILE
+    baseline = is_baseline(run_dir)
+    columns = ("env_steps", "train_success", "train_mean_steps") if baseline else ("trials", "success", "mean_steps")
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+        table = {c: np.array([float(r[c]) for r in rows]) for c in columns}
+    except OSError as exc:
+        raise HandreachError(f"{path}: cannot read the learning curve ({exc.strerror or exc})") from None
+    except (KeyError, TypeError, ValueError, UnicodeDecodeError) as exc:
+        raise HandreachError(f"{path}: not a learning curve with columns {', '.join(columns)} "
+                             f"({type(exc).__name__}: {exc})") from None
+    if baseline:
+        return dict(env_steps=table["env_steps"], success=table["train_success"],
+                    mean_steps=table["train_mean_steps"])
+    return dict(env_steps=paper_env_steps(table), success=table["success"], mean_steps=table["mean_steps"])

@@ -52,7 +52,7 @@ METRIC_COLUMNS = (("time_s", "time [s]", 2), ("path_length_ratio", "path ratio",
 
 # The standard metrics of a speed curve's shape the summary box shows for "bell-shaped"
 # (docs/metrics.md), each beside its value for a minimum-jerk bell.
-BELL_METRICS = (("time_to_peak_ratio", "time to peak / time", 2), ("peak_to_mean_speed_ratio", "peak / mean speed", 2),
+BELL_METRICS = (("time_to_peak_ratio", "time to peak / time", 2), ("peak_to_mean_speed_ratio", "peak / mean speed", 3),
                 ("sparc", "SPARC", 2), ("ldlj", "LDLJ", 1))
 
 
@@ -209,7 +209,7 @@ def summary_blocks(summary: dict, source: str) -> list:
                      "; ".join(parts)])
     blocks = [("h2", "Summary")]
     if rows:
-        blocks += [("table", ["", "the paper", "this run"], rows),
+        blocks += [("table", ["claim", "the paper", "this run"], rows),
                    ("p", f"This run: from {source}, reaches without exploration. Rules and metrics: "
                          f"`docs/metrics.md`.")]
     else:
@@ -257,12 +257,21 @@ def _summary_rows(s: dict) -> list[list[str]]:
 
 
 def _training_blocks(run_dir: Path, learning, caption) -> list:
+    from .baselines import BASELINE_FILE, is_baseline
+
     blocks = []
+    baseline = is_baseline(run_dir)
     try:
-        info = json.loads((run_dir / TRAIN_FILE).read_text(encoding="utf-8"))
+        info = json.loads((run_dir / (BASELINE_FILE if baseline else TRAIN_FILE)).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         info = None
-    if isinstance(info, dict):
+    if baseline:
+        info = info if isinstance(info, dict) else {}
+        steps = info.get("steps")
+        blocks.append(("p", f"A Stable-Baselines3 baseline (`{BASELINE_FILE}`): {str(info.get('algo', '?')).upper()}"
+                            + (f", {steps:,} environment steps" if isinstance(steps, int) else "")
+                            + ". It has no value function, so Fig. 6 is not drawn."))
+    elif isinstance(info, dict):
         us = info.get("us_per_step")
         blocks.append(("p", f"{info.get('trials', 0):,} trials ({'finished' if info.get('finished') else 'not finished'}, "
                             f"budget {info.get('target_trials', 0):,}), {info.get('steps', 0):,} learning steps, "
@@ -273,9 +282,11 @@ def _training_blocks(run_dir: Path, learning, caption) -> list:
     else:
         blocks.append(("p", f"No readable `{TRAIN_FILE}` in the run folder."))
     if learning is not None and "paths" in learning:
+        what = ("success and steps per reach without exploration against environment steps"
+                if learning["data"].get("kind") == "baseline"
+                else "success, steps per trial and the learning schedule against trials")
         blocks.append(("img", learning["paths"][0].relative_to(run_dir).as_posix(),
-                       f"{caption}: success, steps per trial and the learning schedule against trials "
-                       f"(learning.csv).", "learning", caption))
+                       f"{caption}: {what} (learning.csv).", "learning", caption))
     return blocks
 
 
@@ -395,7 +406,7 @@ pre{background:#f5f5f5;padding:0.8em;overflow-x:auto;font-size:0.85em}code{backg
 figure{margin:1.2em 0}figcaption{color:#444;font-size:0.92em;margin-top:0.3em}
 figure.animation img{width:100%;max-width:960px}
 .summary{border:2px solid #4a7ab0;background:#f4f8fc;padding:0.2em 1.2em 0.6em;margin:1.2em 0;border-radius:4px}
-.summary td{text-align:left;vertical-align:top}nav.toc ul{margin:0.2em 0}"""
+.summary td,.summary th{text-align:left;vertical-align:top}nav.toc ul{margin:0.2em 0}"""
 
 
 def to_html(blocks: list, base: Path, title: str) -> str:

@@ -47,14 +47,15 @@ def config_from_args(args) -> Config | None:
 
 
 def run(args) -> int:
-    from ..training import TrainingInterrupted, train
+    from .. import api
+    from ..training import TrainingInterrupted
     if args.trials is not None and args.trials < 1:
         raise HandreachError(f"--trials {args.trials}: must be at least 1")
     if args.resume and not Path(args.out).is_dir():
         raise HandreachError(f"--resume: {args.out} does not exist; start a new run without --resume")
     try:
-        summary = train(args.out, config_from_args(args), resume=args.resume, trials=args.trials,
-                        progress=not args.quiet)
+        summary = api.train(args.out, config_from_args(args), resume=args.resume, trials=args.trials,
+                            progress=not args.quiet).summary
     except TrainingInterrupted as stop:
         print(f"handreach train: {stop}; checkpoint saved, continue with "
               f"'handreach train --out {args.out} --resume'", file=sys.stderr)

@@ -16,7 +16,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from .compile import compiled
 
 
 class ArmParams(NamedTuple):
@@ -52,7 +52,7 @@ def make_arm_params(mass1=2.0, mass2=2.0, length1=0.3, length2=0.3,
 ARM_PARAMS = make_arm_params()
 
 
-@njit(cache=True)
+@compiled
 def mass_matrix(th2, p):
     """The mass matrix in (theta1, phi = -theta2), the textbook form, and k = M2 l1 s2:
     (m11, m12, m22, k) with m11 = I1 + I2 + M2 l1^2 + 2 k cos(phi), m12 = I2 + k cos(phi),
@@ -62,7 +62,7 @@ def mass_matrix(th2, p):
     return p.i1 + p.i2 + p.m2 * p.l1 * p.l1 + 2.0 * k * c, p.i2 + k * c, p.i2, k
 
 
-@njit(cache=True)
+@compiled
 def accelerations(th2, dth1, dth2, tau1, tau2, p):
     """Joint accelerations (ddtheta1, ddtheta2) from the equations of motion."""
     # Work in phi = -theta2 (counter-clockwise relative angle), the textbook form.
@@ -79,21 +79,28 @@ def accelerations(th2, dth1, dth2, tau1, tau2, p):
     return ddth1, -ddphi
 
 
-@njit(cache=True)
+@compiled
 def rk4_step(state, tau1, tau2, dt, p, out):
     """One classical 4th-order Runge-Kutta step under constant torque, written into ``out``.
 
     No clipping and no joint limits: those belong to the task, not the arm.
     """
+    rk4_step_varying(state, tau1, tau2, tau1, tau2, tau1, tau2, dt, p, out)
+
+
+@compiled
+def rk4_step_varying(state, tau1_start, tau2_start, tau1_mid, tau2_mid, tau1_end, tau2_end, dt, p, out):
+    """One RK4 step under a torque known at the step's start, middle and end
+    (the RK4 stage times; an actuator's filtered torque), written into ``out``."""
     th1, th2, w1, w2 = state[0], state[1], state[2], state[3]
-    a1, b1 = accelerations(th2, w1, w2, tau1, tau2, p)
+    a1, b1 = accelerations(th2, w1, w2, tau1_start, tau2_start, p)
     k1 = (w1, w2, a1, b1)
     h = 0.5 * dt
-    a2, b2 = accelerations(th2 + h * k1[1], w1 + h * k1[2], w2 + h * k1[3], tau1, tau2, p)
+    a2, b2 = accelerations(th2 + h * k1[1], w1 + h * k1[2], w2 + h * k1[3], tau1_mid, tau2_mid, p)
     k2 = (w1 + h * k1[2], w2 + h * k1[3], a2, b2)
-    a3, b3 = accelerations(th2 + h * k2[1], w1 + h * k2[2], w2 + h * k2[3], tau1, tau2, p)
+    a3, b3 = accelerations(th2 + h * k2[1], w1 + h * k2[2], w2 + h * k2[3], tau1_mid, tau2_mid, p)
     k3 = (w1 + h * k2[2], w2 + h * k2[3], a3, b3)
-    a4, b4 = accelerations(th2 + dt * k3[1], w1 + dt * k3[2], w2 + dt * k3[3], tau1, tau2, p)
+    a4, b4 = accelerations(th2 + dt * k3[1], w1 + dt * k3[2], w2 + dt * k3[3], tau1_end, tau2_end, p)
     k4 = (w1 + dt * k3[2], w2 + dt * k3[3], a4, b4)
     sixth = dt / 6.0
     out[0] = th1 + sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
@@ -102,7 +109,7 @@ def rk4_step(state, tau1, tau2, dt, p, out):
     out[3] = w2 + sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
 
 
-@njit(cache=True)
+@compiled
 def hand_position(th1, th2, p):
     """Hand (x, y) in sensor coordinates [m]."""
     x = p.base_x + p.l1 * math.cos(th1) + p.l2 * math.cos(th1 - th2)
@@ -110,7 +117,7 @@ def hand_position(th1, th2, p):
     return x, y
 
 
-@njit(cache=True)
+@compiled
 def hand_velocity(th1, th2, dth1, dth2, p):
     """Hand velocity (vx, vy) [m/s]: the Jacobian times the joint velocities."""
     d12 = dth1 - dth2
@@ -119,7 +126,7 @@ def hand_velocity(th1, th2, dth1, dth2, p):
     return vx, vy
 
 
-@njit(cache=True)
+@compiled
 def joint_angles(x, y, p):
     """Inverse kinematics: the unique (theta1, theta2) with theta2 in [0, pi].
 

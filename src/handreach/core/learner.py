@@ -23,14 +23,14 @@ Block statistics ``stats`` (float64, reset by the caller per block of trials):
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from .compile import compiled
 
 from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, TaskParams, advance,
-                   motion_to_torque, outcome_at, sample_start, sample_target)
+from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, ActuatorParams, NoiseParams, StoppingParams, TaskParams,
+                   actuate, motion_to_torque, noisy_torque, outcome_with_stopping, sample_start, sample_target)
 
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,
  CUR_TRIALS, CUR_SUCCESS, TRIALS, STEPS) = range(12)
@@ -46,6 +46,7 @@ HAS_PREV, N_ACTIVE_PREV = 0, 1
 RUN_OK, RUN_NO_START = 0, 1
 
 PRINTED, TD_ERROR = 0, 1   # actor rules: m_s = m + zeta rnd dV  |  m + zeta rnd (dV - dV_ideal)
+TS, TD0 = 0, 1             # critics: Temporal Smoothing (the paper) | TD(0) with discount gamma
 
 
 class LearnerParams(NamedTuple):
@@ -71,11 +72,29 @@ class CurriculumParams(NamedTuple):
     target_pull: float           # fraction of the way the target moves toward the hand after a timeout
 
 
+class CriticParams(NamedTuple):
+    """Config section [critic]: which critic, and whether N_max adapts (eq. 4)."""
+    rule: int                    # TS or TD0
+    gamma: float                 # TD(0) discount per step
+    adaptive_slope: bool         # eq. (4) after each success; False: N_max stays learner.n_max_start
+
+
+class EffortParams(NamedTuple):
+    """Config section [effort]: a cost c = weight sum_i (tau_i / tau_max_i)^2 dt per
+    step of commanded torque, in value units (docs/readings.md: how it enters)."""
+    weight: float                # value units per second
+
+
 class Params(NamedTuple):
     """Every setting of a learning run, by group."""
     task: TaskParams
     learner: LearnerParams
     curriculum: CurriculumParams
+    critic: CriticParams
+    effort: EffortParams
+    actuator: ActuatorParams
+    noise: NoiseParams
+    stopping: StoppingParams
 
 
 class LearnerBuffers(NamedTuple):
@@ -97,6 +116,9 @@ class LearnerBuffers(NamedTuple):
     flags: np.ndarray            # int64: [HAS_PREV, N_ACTIVE_PREV]
     hand: np.ndarray             # (theta1, theta2, hand x, hand y) of the last state integrated, so
                                  # the next step does not compute the same hand position again
+    applied: np.ndarray          # the actuator's torques on the joints [N m] (arm state; 0 at a trial start)
+    cost_prev: np.ndarray        # (1,) effort cost of the previous step's command
+    dwell: np.ndarray            # (1,) int64, steps touching at rest so far ([stopping])
 
 
 def initial_learner_state(n_max_start, radius_start):
@@ -106,7 +128,7 @@ def initial_learner_state(n_max_start, radius_start):
     return ls
 
 
-@njit(cache=True)
+@compiled
 def make_buffers(n_inputs, n_hidden):
     """Zeroed ``LearnerBuffers`` for a network of ``n_inputs`` and ``n_hidden``."""
     return LearnerBuffers(np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
@@ -114,10 +136,28 @@ def make_buffers(n_inputs, n_hidden):
                           np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
                           np.zeros(network.N_OUTPUTS),
                           np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
-                          np.zeros(4), np.zeros(2, np.int64), np.full(4, np.nan))
+                          np.zeros(4), np.zeros(2, np.int64), np.full(4, np.nan),
+                          np.zeros(2), np.zeros(1), np.zeros(1, np.int64))
 
 
-@njit(cache=True)
+@compiled
+def start_trial(buf):
+    """Forget the previous trial: no step to train, the actuator at rest, no dwell."""
+    buf.flags[HAS_PREV] = 0
+    buf.applied[0] = 0.0
+    buf.applied[1] = 0.0
+    buf.dwell[0] = 0
+
+
+@compiled
+def effort_cost(tau1, tau2, dt, ef, p):
+    """c = w ((tau1 / tau_max1)^2 + (tau2 / tau_max2)^2) dt (``EffortParams``)."""
+    r1 = tau1 / p.tau_max1
+    r2 = tau2 / p.tau_max2
+    return ef.weight * (r1 * r1 + r2 * r2) * dt
+
+
+@compiled
 def exploration_amplitude(gain, lp):
     """A = clip(A_max (1 - gain), A_min, A_max): large while the value does not
     rise as it should (gain << 1), small once it rises at the ideal slope.
@@ -125,23 +165,34 @@ def exploration_amplitude(gain, lp):
     return min(lp.amplitude_max, max(lp.amplitude_min, lp.amplitude_max * (1.0 - gain)))
 
 
-@njit(cache=True)
+@compiled
 def _actor_signal(dv, dv_ideal, rule):
     if rule == PRINTED:
         return dv
     return dv - dv_ideal
 
 
-@njit(cache=True, inline="always")
-def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf):
-    """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws,
-    ``params`` a ``Params``, ``p`` the ``arm.ArmParams``, ``buf`` the ``LearnerBuffers``.
+@compiled
+def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf, rng):
+    """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws for
+    the exploration, ``params`` a ``Params``, ``p`` the ``arm.ArmParams``, ``buf``
+    the ``LearnerBuffers``; ``rng`` (xoshiro state) gives the motor noise, if any.
 
     Observe and evaluate the network at s(t); train the previous step toward the
-    TS targets (eq. 5, 6); act with m + rnd; integrate; at a reward or penalty
-    train this step toward +-0.4. Returns (outcome, exploration amplitude).
+    critic's and actor's targets; act with m + rnd; integrate; at a reward or
+    penalty train this step toward the final value. Returns (outcome, amplitude).
+
+    Critic targets for the previous step (V = V(t), V_p = V(t-1), c_p = effort
+    cost of the previous step's command, 0 without [effort]):
+      TS (eq. 5):  V_p - eta (dV_ideal - (V - V_p - c_p)),   actor signal V - V_p - c_p
+                   (minus dV_ideal with actor_rule 'td');
+      TD(0):       V_p + eta delta, delta = gamma V - c_p - V_p (eta = 1: the TD
+                   target gamma V - c_p);                        actor signal delta.
+    At the end of a trial (c = this step's cost): target final - c, actor signal
+    final - c - V (TS 'td': minus dV_ideal). Critic targets are clipped to
+    [V_min, V_max] with clip_value_signal.
     """
-    tp, lp = params.task, params.learner
+    tp, lp, cr, ef = params.task, params.learner, params.critic, params.effort
     x, active, out, out_p, target, flags = buf.x, buf.active, buf.out, buf.out_prev, buf.target, buf.flags
     hand = buf.hand
     if state[0] == hand[0] and state[1] == hand[1]:
@@ -151,16 +202,26 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.localization, x, active)
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
+    with_cost = ef.weight > 0.0
 
     if flags[HAS_PREV]:
         dv = out[0] - out_p[0]
+        if with_cost:
+            dv -= buf.cost_prev[0]
+        if cr.rule == TS:
+            target[0] = out_p[0] - lp.eta * (dv_ideal - dv)
+            a = lp.zeta * _actor_signal(dv, dv_ideal, lp.actor_rule)
+        else:
+            delta = cr.gamma * out[0] - out_p[0]
+            if with_cost:
+                delta -= buf.cost_prev[0]
+            target[0] = out_p[0] + lp.eta * delta
+            a = lp.zeta * delta
         # V_max and V_min are the limits of the value (§2.3): the training signal stays
         # inside them, or a flat value curve would be pushed down into the sigmoid's
         # saturation, where neither critic nor actor can learn any more.
-        target[0] = out_p[0] - lp.eta * (dv_ideal - dv)
         if lp.clip_value_signal:
             target[0] = min(tp.value_max, max(tp.value_min, target[0]))
-        a = lp.zeta * _actor_signal(dv, dv_ideal, lp.actor_rule)
         target[1] = out_p[1] + a * buf.rnd_prev[0]
         target[2] = out_p[2] + a * buf.rnd_prev[1]
         network.backprop(buf.x_prev, buf.active_prev, flags[N_ACTIVE_PREV], buf.hidden_prev, out_p, target,
@@ -175,15 +236,26 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     rnd[1] = amplitude * c2 * c2 * c2
     tau1 = motion_to_torque(out[1], rnd[0], p.tau_max1)
     tau2 = motion_to_torque(out[2], rnd[1], p.tau_max2)
-    advance(state, tau1, tau2, tp.dt, tp.velocity_limit, p, buf.scratch)
+    cost = effort_cost(tau1, tau2, tp.dt, ef, p) if with_cost else 0.0
+    act(state, tau1, tau2, tp.dt, params, p, buf, rng, True)
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy
-    outcome = outcome_at(state, hx, hy, target_x, target_y, tp, p)
+    outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell)
 
     if outcome != CONTINUE:
         final = tp.value_max if outcome == REACHED else tp.value_min
-        a = lp.zeta * _actor_signal(final - out[0], dv_ideal, lp.actor_rule)
-        target[0] = final
+        if with_cost:
+            final_signal = final - cost - out[0]
+            target[0] = final - cost
+            if lp.clip_value_signal:
+                target[0] = min(tp.value_max, max(tp.value_min, target[0]))
+        else:
+            final_signal = final - out[0]
+            target[0] = final
+        if cr.rule == TS:
+            a = lp.zeta * _actor_signal(final_signal, dv_ideal, lp.actor_rule)
+        else:
+            a = lp.zeta * final_signal
         target[1] = out[1] + a * rnd[0]
         target[2] = out[2] + a * rnd[1]
         network.backprop(x, active, n_active, buf.hidden, out, target,
@@ -191,21 +263,34 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
         flags[HAS_PREV] = 0
     else:
         x_p, active_p = buf.x_prev, buf.active_prev
-        for a in range(n_active):     # only the listed inputs are ever read
-            i = active[a]
-            active_p[a] = i
+        for a_i in range(n_active):     # only the listed inputs are ever read
+            i = active[a_i]
+            active_p[a_i] = i
             x_p[i] = x[i]
         hidden, hidden_p = buf.hidden, buf.hidden_prev
         for j in range(hidden.shape[0]):    # element loops: no slice views or shape checks per step
             hidden_p[j] = hidden[j]
         out_p[0], out_p[1], out_p[2] = out[0], out[1], out[2]
         buf.rnd_prev[0], buf.rnd_prev[1] = rnd[0], rnd[1]
+        buf.cost_prev[0] = cost
         flags[N_ACTIVE_PREV] = n_active
         flags[HAS_PREV] = 1
     return outcome, amplitude
 
 
-@njit(cache=True)
+@compiled
+def act(state, tau1, tau2, dt, params, p, buf, rng, noisy):
+    """The commanded torques through motor noise (``noisy`` and [noise] on) and the
+    actuator ([actuator]) to one step of the arm: the one physical step of
+    learning and of the greedy rollout."""
+    nz = params.noise
+    if noisy and (nz.signal_dependent > 0.0 or nz.constant > 0.0):
+        tau1 = noisy_torque(tau1, p.tau_max1, nz, rng)
+        tau2 = noisy_torque(tau2, p.tau_max2, nz, rng)
+    actuate(state, tau1, tau2, dt, params.task, params.actuator, p, buf.applied, buf.scratch)
+
+
+@compiled
 def choose_trial(ls, rng, params, p):
     """Set START_*/TARGET_* for the next trial; returns False, leaving ``ls``
     unchanged, when ``task.sample_start`` found no valid start.
@@ -230,12 +315,13 @@ def choose_trial(ls, rng, params, p):
     return True
 
 
-@njit(cache=True)
+@compiled
 def finish_trial(outcome, steps, ls, params):
-    """Eq. (4) on success, the retry rule, and the curriculum of start ranges."""
+    """Eq. (4) on success (unless critic.adaptive_slope is off), the retry rule,
+    and the curriculum of start ranges."""
     cp = params.curriculum
     fresh = ls[RETRY] == 0.0
-    if outcome == REACHED:
+    if outcome == REACHED and params.critic.adaptive_slope:
         decayed = params.learner.beta * ls[N_MAX]
         ls[N_MAX] = steps if steps > decayed else decayed
     ls[RETRY] = 1.0 if outcome == TIMEOUT else 0.0
@@ -252,7 +338,7 @@ def finish_trial(outcome, steps, ls, params):
     ls[STEPS] += steps
 
 
-@njit(cache=True)
+@compiled
 def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
     """Learn for ``n_trials`` trials, updating weights, ``ls``, ``rng`` and ``stats`` in place
     (``params``: ``Params``; ``p``: ``arm.ArmParams``).
@@ -265,7 +351,6 @@ def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
     counts the trials done), so the caller can report and save a consistent state.
     """
     buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])
-    flags = buf.flags
     state = np.zeros(4)
     rng_before = rng.copy()
     for _ in range(n_trials):
@@ -276,14 +361,14 @@ def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
             return RUN_NO_START
         th1, th2 = arm_core.joint_angles(ls[START_X], ls[START_Y], p)
         state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
-        flags[HAS_PREV] = 0
+        start_trial(buf)
         outcome = TIMEOUT
         steps = 0
         for _step in range(params.task.max_steps):
             u1 = rng_core.uniform(rng)
             u2 = rng_core.uniform(rng)
             result, amplitude = learning_step(state, ls[TARGET_X], ls[TARGET_Y], u1, u2,
-                                              w_in, w_out, ls, params, p, buf)
+                                              w_in, w_out, ls, params, p, buf, rng)
             stats[S_AMPLITUDE] += amplitude
             steps += 1
             if result != CONTINUE:

@@ -14,7 +14,7 @@ non-zero inputs; ``active`` holds their indices and ``n_active`` their count.
 import math
 
 import numpy as np
-from numba import njit
+from .compile import compiled
 
 from . import rng as rng_core
 
@@ -22,12 +22,12 @@ N_OUTPUTS = 3
 VALUE, MOTION1, MOTION2 = 0, 1, 2
 
 
-@njit(cache=True)
+@compiled
 def sigmoid(u):
     return 1.0 / (1.0 + math.exp(-u)) - 0.5
 
 
-@njit(cache=True)
+@compiled
 def init_weights(n_inputs, n_hidden, init_range, rng):
     """Input->hidden weights uniform in +-init_range; hidden->output weights zero.
 
@@ -42,7 +42,7 @@ def init_weights(n_inputs, n_hidden, init_range, rng):
     return w_in, w_out
 
 
-@njit(cache=True)
+@compiled
 def nonzero_inputs(x, active):
     """Write the indices of the non-zero entries of ``x``, ascending, into ``active``; returns their count."""
     n_active = 0
@@ -53,7 +53,7 @@ def nonzero_inputs(x, active):
     return n_active
 
 
-@njit(cache=True)
+@compiled
 def forward_active(x, active, n_active, w_in, w_out, hidden, out):
     """Forward pass over the inputs listed in ``active[:n_active]`` (ascending;
     every other input is taken as zero); fills ``hidden`` and ``out``."""
@@ -83,7 +83,7 @@ def forward_active(x, active, n_active, w_in, w_out, hidden, out):
     out[MOTION2] = sigmoid(u2)
 
 
-@njit(cache=True)
+@compiled
 def forward(x, w_in, w_out, active, hidden, out):
     """Forward pass of a dense input vector; fills ``active`` (non-zero input
     indices), ``hidden`` and ``out``. Returns n_active."""
@@ -92,7 +92,7 @@ def forward(x, w_in, w_out, active, hidden, out):
     return n_active
 
 
-@njit(cache=True)
+@compiled
 def backprop(x, active, n_active, hidden, out, target, lr, w_in, w_out, delta_hidden):
     """One step of error back-propagation on squared error toward ``target``.
 

@@ -5,15 +5,17 @@ saved in a checkpoint and resumed exactly, with no pickle and no dependence on
 numba's internal generator.
 """
 import numpy as np
-from numba import njit, uint64
+from numba import uint64
+
+from .compile import compiled
 
 
-@njit(cache=True)
+@compiled
 def _rotl(x, k):
     return (x << uint64(k)) | (x >> uint64(64 - k))
 
 
-@njit(cache=True)
+@compiled
 def next_uint64(s):
     result = _rotl(s[1] * uint64(5), 7) * uint64(9)
     t = s[1] << uint64(17)
@@ -26,13 +28,13 @@ def next_uint64(s):
     return result
 
 
-@njit(cache=True)
+@compiled
 def uniform(s):
     """A double uniform on [0, 1) from the top 53 bits."""
     return float(next_uint64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@compiled
 def uniform_range(s, low, high):
     return low + (high - low) * uniform(s)
 

@@ -1,15 +1,16 @@
 """The learned policy without exploration or learning: for evaluation, figures,
 the value map and the comparison with human models."""
 import numpy as np
-from numba import njit
 
 from . import arm as arm_core
 from . import network
 from . import sensor
-from .task import CONTINUE, TIMEOUT, advance, motion_to_torque, trial_outcome
+from .compile import compiled
+from .learner import act, make_buffers
+from .task import CONTINUE, TIMEOUT, motion_to_torque, outcome_with_stopping
 
 
-@njit(cache=True)
+@compiled
 def network_outputs(state, target_x, target_y, w_in, w_out, localization, p, x, active, hidden, out):
     """Evaluate the network at a state: fills ``out`` with (V, m1, m2)."""
     hx, hy = arm_core.hand_position(state[0], state[1], p)
@@ -17,35 +18,36 @@ def network_outputs(state, target_x, target_y, w_in, w_out, localization, p, x, 
     network.forward(x, w_in, w_out, active, hidden, out)
 
 
-@njit(cache=True)
-def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, hp, p,
+@compiled
+def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, params, p,
             states, torques, values):
     """Reach greedily (rnd = 0) from rest at the start.
 
-    Fills ``states[0..n]`` (n + 1 rows), ``torques[0..n-1]`` and ``values[0..n-1]``
-    (V at each state acted on). Returns (outcome, n); outcome is TIMEOUT after
-    ``max_steps`` steps.
+    ``params`` is a ``learner.Params`` (``Config.rollout_params(dt)``): the reach
+    runs every variant the learner does (actuator filter, stopping rule), with
+    the same physical step (``learner.act``) and without motor noise.
+    Fills ``states[0..n]`` (n + 1 rows), ``torques[0..n-1]`` (the commanded
+    torques) and ``values[0..n-1]`` (V at each state acted on). Returns
+    (outcome, n); outcome is TIMEOUT after ``max_steps`` steps.
     """
-    n_inputs = w_in.shape[0] - 1
-    x = np.zeros(n_inputs)
-    active = np.zeros(n_inputs, np.int64)
-    hidden = np.zeros(w_in.shape[1])
-    out = np.zeros(network.N_OUTPUTS)
-    scratch = np.zeros(4)
+    tp = params.task
+    buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])     # scratch, actuator and dwell state, at rest
+    no_rng = np.zeros(4, np.uint64)                           # never drawn from: no noise here
     state = np.zeros(4)
     th1, th2 = arm_core.joint_angles(start_x, start_y, p)
     state[0], state[1] = th1, th2
     states[0, :] = state
     for n in range(max_steps):
-        network_outputs(state, target_x, target_y, w_in, w_out, hp.localization, p,
-                        x, active, hidden, out)
-        tau1 = motion_to_torque(out[1], 0.0, p.tau_max1)
-        tau2 = motion_to_torque(out[2], 0.0, p.tau_max2)
+        network_outputs(state, target_x, target_y, w_in, w_out, tp.localization, p,
+                        buf.x, buf.active, buf.hidden, buf.out)
+        tau1 = motion_to_torque(buf.out[1], 0.0, p.tau_max1)
+        tau2 = motion_to_torque(buf.out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2
-        values[n] = out[0]
-        advance(state, tau1, tau2, dt, hp.velocity_limit, p, scratch)
+        values[n] = buf.out[0]
+        act(state, tau1, tau2, dt, params, p, buf, no_rng, False)
         states[n + 1, :] = state
-        outcome = trial_outcome(state, target_x, target_y, hp, p)
+        hx, hy = arm_core.hand_position(state[0], state[1], p)
+        outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell)
         if outcome != CONTINUE:
             return outcome, n + 1
     return TIMEOUT, max_steps

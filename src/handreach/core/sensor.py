@@ -15,7 +15,7 @@ Network input vector (65 values, ``N_INPUTS``):
 import math
 
 import numpy as np
-from numba import njit
+from .compile import compiled
 
 N_CELLS = 5
 FIELD_SIZE = 0.3      # m, side of the square visual field, whose bottom-left corner is the origin
@@ -33,12 +33,12 @@ TRIANGLE = 0
 GAUSSIAN = 1
 
 
-@njit(cache=True)
+@compiled
 def _overlap(a_lo, a_hi, b_lo, b_hi):
     return max(0.0, min(a_hi, b_hi) - max(a_lo, b_lo))
 
 
-@njit(cache=True)
+@compiled
 def visual_cells(hand_x, hand_y, target_x, target_y, out, offset):
     """Write the 25 cell outputs into ``out[offset:offset + 25]`` (index ix * 5 + iy)."""
     for i in range(N_VISUAL):
@@ -46,7 +46,7 @@ def visual_cells(hand_x, hand_y, target_x, target_y, out, offset):
     _visual_active(hand_x, hand_y, target_x, target_y, out, offset, np.empty(0, np.int64), 0, False)
 
 
-@njit(cache=True)
+@compiled
 def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_active, record):
     """Write the non-zero cell outputs into ``out[offset + ix * 5 + iy]``; with
     ``record`` = 1 also append their indices, ascending, to ``active`` from
@@ -79,7 +79,7 @@ def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_ac
     return n_active
 
 
-@njit(cache=True)
+@compiled
 def _field(value, low, spacing, k, shape):
     """Output of receptive field ``k`` (centre low + k spacing) for a value already in range."""
     d = (value - (low + k * spacing)) / spacing
@@ -88,7 +88,7 @@ def _field(value, low, spacing, k, shape):
     return math.exp(-0.5 * d * d)
 
 
-@njit(cache=True)
+@compiled
 def localize_into(value, low, high, n, shape, out, offset):
     """Code ``value`` into ``n`` overlapping receptive fields evenly spaced on [low, high].
 
@@ -102,7 +102,7 @@ def localize_into(value, low, high, n, shape, out, offset):
         out[offset + k] = _field(v, low, spacing, k, shape)
 
 
-@njit(cache=True)
+@compiled
 def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
     """``localize_into`` for the non-zero fields only, their indices appended to
     ``active``: a triangle is non-zero only for the field just below the value
@@ -122,7 +122,7 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
     return n_active
 
 
-@njit(cache=True)
+@compiled
 def encode_active(state, hand_x, hand_y, target_x, target_y, shape, out, active):
     """The network inputs for a state, sparsely: writes the non-zero inputs into
     ``out`` (other entries are left as they were) and their indices, ascending,
@@ -138,7 +138,7 @@ def encode_active(state, hand_x, hand_y, target_x, target_y, shape, out, active)
     return n
 
 
-@njit(cache=True)
+@compiled
 def encode_inputs(state, hand_x, hand_y, target_x, target_y, shape, out):
     """Fill the 65 network inputs for a state (see module docstring for the layout)."""
     visual_cells(hand_x, hand_y, target_x, target_y, out, 0)

@@ -8,7 +8,7 @@ The learner's own records are in ``core.learner``.
 import math
 from typing import NamedTuple
 
-from numba import njit
+from .compile import compiled
 
 from . import arm as arm_core
 from . import rng as rng_core
@@ -34,20 +34,52 @@ class TaskParams(NamedTuple):
     localization: int            # sensor.TRIANGLE or sensor.GAUSSIAN
 
 
-@njit(cache=True)
+class ActuatorParams(NamedTuple):
+    """Config section [actuator]: a first-order low-pass from the commanded torque
+    to the torque on the joints, d tau / dt = (command - tau) / time_constant,
+    solved exactly over each step (the command is held for the step). The
+    filtered torque is arm state (``applied``), reset to 0 at each trial start;
+    the network does not see it. time_constant = 0: no filter (the paper)."""
+    time_constant: float         # s
+
+
+class NoiseParams(NamedTuple):
+    """Config section [noise]: motor noise on the commanded torque while learning,
+    tau_i + sd_i xi_i with xi_i ~ N(0, 1) from the run's xoshiro stream and
+    sd_i = sqrt((signal_dependent tau_i)^2 + (constant tau_max_i)^2): SD
+    proportional to |tau| plus a constant floor. Both 0: no noise, no draws."""
+    signal_dependent: float      # -, SD per unit of |tau|
+    constant: float              # -, SD as a fraction of tau_max
+
+
+class StoppingParams(NamedTuple):
+    """Config section [stopping]: with dwell_steps > 0 the reward needs the hand
+    touching the target at below ``speed`` for dwell_steps consecutive steps
+    (the reach ends at rest); 0: the paper's rule (touch below task.speed_limit)."""
+    speed: float                 # m/s
+    dwell_steps: int             # steps, step_count(stopping.dwell, dt); 0 = off
+
+
+@compiled
 def motion_to_torque(m, rnd, tau_max):
     """tau = tau_max * 2 * clip(m + rnd, -0.5, 0.5): the sigmoid's range onto +-tau_max."""
     return tau_max * 2.0 * min(0.5, max(-0.5, m + rnd))
 
 
-@njit(cache=True)
+@compiled
 def advance(state, tau1, tau2, dt, velocity_limit, p, scratch):
     """One RK4 step of the arm, then the joint velocities clipped, in place."""
     arm_core.rk4_step(state, tau1, tau2, dt, p, scratch)
-    state[0] = scratch[0]
-    state[1] = scratch[1]
-    state[2] = min(velocity_limit, max(-velocity_limit, scratch[2]))
-    state[3] = min(velocity_limit, max(-velocity_limit, scratch[3]))
+    clip_velocities(state, scratch, velocity_limit)
+
+
+@compiled
+def clip_velocities(state, new, velocity_limit):
+    """state = ``new`` (an RK4 result) with the joint velocities clipped to +-velocity_limit."""
+    state[0] = new[0]
+    state[1] = new[1]
+    state[2] = min(velocity_limit, max(-velocity_limit, new[2]))
+    state[3] = min(velocity_limit, max(-velocity_limit, new[3]))
 
 
 def step_count(duration, dt):
@@ -55,7 +87,7 @@ def step_count(duration, dt):
     return max(1, int(round(duration / dt)))
 
 
-@njit(cache=True)
+@compiled
 def within_joint_limits(th1, th2):
     """Both joint angles in the closed range [0, pi] [rad]; False for NaN.
 
@@ -67,33 +99,86 @@ def within_joint_limits(th1, th2):
     return 0.0 <= th1 <= math.pi and 0.0 <= th2 <= math.pi
 
 
-@njit(cache=True)
+@compiled
 def trial_outcome(state, target_x, target_y, hp, p):
     """PENALTY if a joint left [0, pi], REACHED if the hand touches the target slowly enough."""
     hx, hy = arm_core.hand_position(state[0], state[1], p)
-    return outcome_at(state, hx, hy, target_x, target_y, hp, p)
+    return outcome_at(state, hx, hy, target_x, target_y, hp.touch_size, hp.speed_limit, p)
 
 
-@njit(cache=True)
-def outcome_at(state, hand_x, hand_y, target_x, target_y, hp, p):
+@compiled
+def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limit, p):
     """``trial_outcome`` with the hand position of ``state`` already known (the learner reuses it)."""
     if not within_joint_limits(state[0], state[1]):
         return PENALTY
-    if abs(hand_x - target_x) < hp.touch_size and abs(hand_y - target_y) < hp.touch_size:
+    if abs(hand_x - target_x) < touch_size and abs(hand_y - target_y) < touch_size:
         vx, vy = arm_core.hand_velocity(state[0], state[1], state[2], state[3], p)
-        if math.sqrt(vx * vx + vy * vy) < hp.speed_limit:
+        if math.sqrt(vx * vx + vy * vy) < speed_limit:
             return REACHED
     return CONTINUE
 
 
-@njit(cache=True)
+@compiled
+def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, dwell):
+    """The outcome under [stopping]; ``dwell`` (int64 array of 1) counts the
+    consecutive steps spent touching below ``sp.speed`` so far in this trial."""
+    if sp.dwell_steps <= 0:
+        return outcome_at(state, hand_x, hand_y, target_x, target_y, hp.touch_size, hp.speed_limit, p)
+    outcome = outcome_at(state, hand_x, hand_y, target_x, target_y, hp.touch_size, sp.speed, p)
+    if outcome == REACHED:
+        dwell[0] += 1
+        if dwell[0] < sp.dwell_steps:
+            return CONTINUE
+    else:
+        dwell[0] = 0
+    return outcome
+
+
+@compiled
+def standard_normal(rng):
+    """One N(0, 1) draw from the xoshiro stream (Box-Muller, two uniforms, cosine branch)."""
+    u1 = rng_core.uniform(rng)
+    u2 = rng_core.uniform(rng)
+    return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@compiled
+def noisy_torque(tau, tau_max, nz, rng):
+    """tau + sd xi, sd = sqrt((signal_dependent tau)^2 + (constant tau_max)^2) (``NoiseParams``)."""
+    a = nz.signal_dependent * tau
+    b = nz.constant * tau_max
+    return tau + math.sqrt(a * a + b * b) * standard_normal(rng)
+
+
+@compiled
+def actuate(state, command1, command2, dt, hp, ap, p, applied, scratch):
+    """One physical step from a torque command: through the actuator filter if
+    ``ap.time_constant`` > 0 (``applied`` holds its torque and is updated), then
+    RK4 and the velocity clip (``advance``)."""
+    if ap.time_constant <= 0.0:
+        advance(state, command1, command2, dt, hp.velocity_limit, p, scratch)
+        return
+    # Exact first-order response to a held command: tau(s) = c + (tau0 - c) exp(-s / tau_m),
+    # sampled at the RK4 stage times 0, dt / 2 and dt.
+    e_mid = math.exp(-0.5 * dt / ap.time_constant)
+    e_end = math.exp(-dt / ap.time_constant)
+    d1 = applied[0] - command1
+    d2 = applied[1] - command2
+    arm_core.rk4_step_varying(state, applied[0], applied[1], command1 + d1 * e_mid, command2 + d2 * e_mid,
+                              command1 + d1 * e_end, command2 + d2 * e_end, dt, p, scratch)
+    applied[0] = command1 + d1 * e_end
+    applied[1] = command2 + d2 * e_end
+    clip_velocities(state, scratch, hp.velocity_limit)
+
+
+@compiled
 def reachable_start(x, y, p):
     """Within the arm's reach, with both joints within their limits (``within_joint_limits``)."""
     th1, th2 = arm_core.joint_angles(x, y, p)   # NaN out of reach: within_joint_limits is then False
     return within_joint_limits(th1, th2)
 
 
-@njit(cache=True)
+@compiled
 def valid_start(x, y, target_x, target_y, hp, p):
     """Inside the full start range, reachable (``reachable_start``), and not already
     touching the target."""
@@ -104,7 +189,7 @@ def valid_start(x, y, target_x, target_y, hp, p):
     return not (abs(x - target_x) < hp.touch_size and abs(y - target_y) < hp.touch_size)
 
 
-@njit(cache=True)
+@compiled
 def sample_target(rng, hp):
     return (rng_core.uniform_range(rng, hp.target_low, hp.target_high),
             rng_core.uniform_range(rng, hp.target_low, hp.target_high))
@@ -117,7 +202,7 @@ def sample_target(rng, hp):
 MAX_SAMPLER_TRIES = 10_000
 
 
-@njit(cache=True)
+@compiled
 def sample_start(target_x, target_y, radius, rng, hp, p):
     """A start uniform in the square of half-width ``radius`` around the target,
     restricted to valid starts (rejection sampling).
@@ -140,7 +225,7 @@ def sample_start(target_x, target_y, radius, rng, hp, p):
     return math.nan, math.nan, False
 
 
-@njit(cache=True)
+@compiled
 def valid_start_fraction(target_x, target_y, radius, n, hp, p):
     """Fraction of an n x n grid of cell centres over the start square of
     ``sample_start`` (half-width ``radius`` around the target, clipped to the
@@ -165,7 +250,7 @@ def valid_start_fraction(target_x, target_y, radius, n, hp, p):
     return valid / (n * n)
 
 
-@njit(cache=True)
+@compiled
 def worst_start_fraction(radius, n_targets, n_starts, hp, p):
     """The smallest ``valid_start_fraction`` over an n_targets x n_targets grid
     spanning the closed target range (corners included), and the target where
@@ -182,7 +267,7 @@ def worst_start_fraction(radius, n_targets, n_starts, hp, p):
     return worst, worst_x, worst_y
 
 
-@njit(cache=True)
+@compiled
 def unreachable_target(n_targets, hp, p):
     """The first point of an n_targets x n_targets grid spanning the closed
     target range (corners included) that the hand cannot reach within its joint

@@ -91,7 +91,7 @@ class HumanWindow:
 
     def show(self, frame: np.ndarray):
         import matplotlib.pyplot as plt
-        if self._figure is None:
+        if self._figure is None or not plt.fignum_exists(self._figure.number):   # first frame, or window closed
             plt.ion()
             self._figure, ax = plt.subplots(figsize=(WIDTH / 100, HEIGHT / 100), dpi=100)
             ax.set_axis_off()

@@ -393,8 +393,7 @@ def collect(plan: Plan, out: Path) -> tuple[list, dict]:
 def collect_and_write(plan: Plan, out: Path) -> list:
     from .report import write_outputs
     runs, curves = collect(plan, out)
-    conditions = plan.conditions if plan.factors else {name: {} for name in plan.conditions}
-    return write_outputs(out, runs, curves, plan.factors, conditions, plan.control, plan.text)
+    return write_outputs(out, runs, curves, plan.factors, plan.conditions, plan.control, plan.text)
 
 
 def echo_stderr(text):

@@ -6,8 +6,9 @@
                             levels (slightly offset sideways so the bars do not hide each other), and, when
                             the runs were evaluated at several points, a panel of M against trials with one
                             series per condition.
-  figures/learning_curves.png  every learning-curve column against trials, one line per condition: the mean
-                            over seeds, the band its 95 % bootstrap CI at each point (``stats.curve_bands``).
+  figures/learning_curves.png  the learning curves (CURVE_COLUMNS of learning.csv) against trials, one line
+                            per condition: the mean over seeds, the band its 95 % bootstrap CI at each point
+                            (``stats.curve_bands``).
 
 Nothing here computes a number that a figure shows.
 """
@@ -30,6 +31,12 @@ DPI = 110
 DODGE = 0.06          # sideways offset between series, in units of the level spacing
 MAX_LEGEND = 16       # series named in a legend; more are drawn but not named
 LOG_X_RATIO = 30      # trials axes span at least this ratio: logarithmic
+MARKERS_UP_TO = 20    # a curve of this few points also gets markers (one point alone is no line)
+# Learning-curve columns drawn, with their axis labels (learning.csv, handreach.training): the success rate
+# while learning, the mean steps per trial and the Adaptive Slope Method's N_max; curves without any of
+# them get every column.
+CURVE_COLUMNS = {"success": "success rate while learning (block)", "mean_steps": "mean steps per trial",
+                 "n_max": "N_max (Adaptive Slope)"}
 
 
 def metric_figure_name(metric: str) -> str:
@@ -114,11 +121,12 @@ def metric_figure(results: stats.Results, metric: str) -> Figure:
             n_series = 1
         else:
             levels = exp.factors[factor]
+            column = list(exp.factors).index(factor)
             groups = stats.slices(exp, factor)
             n_series = len(groups)
             for j, (fixed, names) in enumerate(groups.items()):
-                rows = [(levels.index(_level(exp, c, factor)), cell[(c, trials)])
-                        for c in names if (c, trials) in cell and _level(exp, c, factor) in levels]
+                rows = [(levels.index(exp.levels(c)[column]), cell[(c, trials)])
+                        for c in names if (c, trials) in cell and exp.levels(c)[column] in levels]
                 rows.sort(key=lambda item: item[0])
                 if not rows:
                     continue
@@ -147,16 +155,12 @@ def metric_figure(results: stats.Results, metric: str) -> Figure:
     return fig
 
 
-def _level(exp, condition, factor):
-    row = next((r for r in exp.runs if r["condition"] == condition), exp.conditions[condition])
-    return row.get(factor)
-
-
 def learning_figure(bands: dict, exp: stats.Experiment) -> Figure | None:
     """Learning curves per condition (mean over seeds, band: 95 % bootstrap CI of the mean); None without curves."""
     if not bands:
         return None
     columns = list(dict.fromkeys(c for band in bands.values() for c in band if c not in ("x", "n")))
+    labels = {c: CURVE_COLUMNS.get(c, c) for c in columns}
     fig, axes = _grid(len(columns), width=5.2)
     names = [c for c in exp.conditions if c in bands]
     for ax, column in zip(axes, columns):
@@ -166,10 +170,16 @@ def learning_figure(bands: dict, exp: stats.Experiment) -> Figure | None:
                 continue
             mean, low, high = band[column]
             color = _color(j, len(names))
-            ax.plot(band["x"], mean, color=color, lw=1.2, label=f"{name} (n = {band['n']})")
+            label = f"{name} (n = {band['n']})"
+            if len(band["x"]) < 2:      # a band needs two points: the CI as an error bar
+                ax.errorbar(band["x"], mean, yerr=np.nan_to_num([mean - low, high - mean]), fmt="o", ms=3,
+                            capsize=3, color=color, label=label)
+                continue
+            ax.plot(band["x"], mean, color=color, lw=1.2, label=label,
+                    marker="o" if len(band["x"]) <= MARKERS_UP_TO else None, ms=3)
             ax.fill_between(band["x"], low, high, color=color, alpha=0.2, lw=0)
         _trials_axis(ax, [x for b in bands.values() for x in (b["x"][:1].tolist() + b["x"][-1:].tolist())])
-        ax.set_ylabel(column)
+        ax.set_ylabel(labels[column])
         ax.grid(alpha=0.3)
         _legend(ax, len(names))
     fig.suptitle(f"Learning curves: mean over seeds, band {100 * stats.CONFIDENCE:.0f} % bootstrap CI of the mean",
@@ -181,7 +191,9 @@ def figure_files(results: stats.Results, curves=None) -> dict[str, bytes]:
     """{path relative to the output folder: PNG bytes} of every figure; nothing is written here."""
     files = {metric_figure_name(m): png_bytes(metric_figure(results, m)) for m in results.experiment.metrics}
     if curves:
-        fig = learning_figure(stats.curve_bands(curves, results.experiment), results.experiment)
+        present = {c for table in curves.values() for c in table}
+        columns = [c for c in CURVE_COLUMNS if c in present] or None
+        fig = learning_figure(stats.curve_bands(curves, results.experiment, columns=columns), results.experiment)
         if fig is not None:
             files[LEARNING_FIGURE] = png_bytes(fig)
     return files

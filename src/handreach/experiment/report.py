@@ -81,7 +81,7 @@ def report_blocks(results: stats.Results, plan_text, figure_names, title) -> lis
                     f"`{tables.SUMMARY_CSV}`, `{tables.COMPARISONS_CSV}`, `{tables.TRAINING_CSV}`, "
                     f"`{tables.TRENDS_CSV}`."),
               ("h2", "Plan"), ("code", _plan_text(plan_text)),
-              ("h2", "Summary per condition"), *tables.summary_blocks(results),
+              ("h2", "Summary per condition"), *tables.summary_blocks(results, heading="h3"),
               ("h2", "Comparisons with the control"), *tables.comparison_blocks(results),
               ("h2", "Figures")]
     for name in figure_names:

@@ -20,9 +20,10 @@ mean, SD (n − 1) and a 95 % bootstrap confidence interval of the mean.
 Against the control at the same trials (``compare``): the difference of means
 with its 95 % two-sample bootstrap CI (the two groups resampled apart), Welch's
 t-test (``ttest_ind(equal_var=False)``) and the Mann–Whitney U test
-(two-sided). The family for Holm's correction is every comparison of one
-experiment (all conditions × metrics × evaluation points written into one
-table); Holm adjusts the Welch p-values and the verdict is "differs" when the
+(two-sided). The family for Holm's correction is one metric's comparisons
+(every condition against the control at every evaluation point): each metric
+answers its own question, so adding a metric to a plan does not blunt the
+others; Holm adjusts the Welch p-values and the verdict is "differs" when the
 adjusted p < 0.05. The Mann–Whitney p is shown unadjusted, as a check that does
 not assume normal means. "No difference detected" is not "no effect": for a
 metric given a margin (``margins``, the largest difference that would not
@@ -35,13 +36,12 @@ several points: each point against the one before it, within each condition
 and paired by seed (the same run resumed, so not independent groups): the mean
 of the per-seed changes with its 95 % bootstrap CI, the paired t-test
 (``ttest_rel``) and the Wilcoxon signed-rank test; Holm's correction of the
-paired-t p-values over every such comparison of the experiment (their own
-family); verdict "changed" when the adjusted p < 0.05.
+paired-t p-values over one metric's such comparisons; verdict "changed" when the adjusted p < 0.05.
 
 Ordered factors (``trends``): for a factor whose levels are all numbers (at
 least 3 of them), Spearman's rank correlation of the per-run metric against the
 level, within each slice where the other factors are fixed (so a second factor
-cannot confound it), with its own Holm family.
+cannot confound it), Holm-corrected over one metric's trend tests.
 
 Bootstrap: BCa (bias-corrected and accelerated; scipy's default), 9,999
 resamples. BCa rather than percentile because the metrics are bounded and
@@ -85,6 +85,7 @@ EQUIVALENT = "equivalent within ±{margin:g}"   # with a margin: the CI of the d
 CHANGED = "changed"
 NO_CHANGE = "no change detected"
 NOT_TESTED = "not tested"
+ALL_EQUAL = "all seeds equal: no CI"   # the note of a group with no spread
 INCREASING = "increasing"
 DECREASING = "decreasing"
 NO_TREND = "no trend detected"
@@ -94,7 +95,7 @@ NO_TREND = "no trend detected"
 class Experiment:
     """Validated runs of one experiment; ``runs`` sorted by plan order of conditions, seed, trials."""
     factors: dict          # config key -> levels in plan order
-    conditions: dict       # name -> {config key: level}, plan order
+    conditions: dict       # name -> {config key: level}, plan order (keys that are not factors: its settings)
     control: str
     metrics: tuple         # metric names, in the order they first appear in the rows
     trials_points: tuple   # evaluation points (trials), ascending
@@ -109,6 +110,11 @@ class Experiment:
     def rows(self, condition, trials) -> list:
         """The runs of one condition at one evaluation point, in seed order."""
         return self._index.get((condition, trials), [])
+
+    def levels(self, condition) -> list:
+        """The condition's factor levels (factor order), as its runs have them; the plan's where it has none."""
+        row = next((r for r in self.runs if r["condition"] == condition), self.conditions[condition])
+        return [row.get(k) for k in self.factors]
 
     def values(self, condition, trials, metric) -> np.ndarray:
         """The per-seed values (seed order), NaN included."""
@@ -217,11 +223,6 @@ def experiment(runs, factors, conditions, control) -> Experiment:
         raise HandreachError("no conditions: the plan needs at least one")
     if control not in conditions:
         raise HandreachError(f"control {control!r} is not a condition; allowed: {', '.join(conditions)}")
-    for name, settings in conditions.items():
-        unknown = [k for k in settings if k not in factors]
-        if unknown:
-            raise HandreachError(f"condition {name!r} sets {unknown[0]!r}, which is not a factor; "
-                                 f"factors: {', '.join(factors) or 'none'}")
     runs = list(runs)
     if not runs:
         raise HandreachError("no finished runs to summarise")
@@ -302,6 +303,11 @@ def _bootstrap(samples, statistic, name):
     return float(ci.low), float(ci.high)
 
 
+def _group_mean(x) -> float:
+    """np.mean, but exactly the value when all agree (np.mean of three 0.95 is 0.9500000000000001)."""
+    return float(x[0]) if np.all(x == x[0]) else float(np.mean(x))
+
+
 def _finite(values):
     x = np.asarray(values, dtype=float)
     return x[np.isfinite(x)]
@@ -318,14 +324,15 @@ def describe(values, name=()) -> dict:
     if x.size == 0:
         out["note"] = "no seed has a value"
         return out
-    out["mean"] = float(np.mean(x))
+    out["mean"] = _group_mean(x)
     if x.size < 2:
         out["note"] = "one seed: no SD or CI"
         return out
-    out["sd"] = float(np.std(x, ddof=1))
     if np.all(x == x[0]):
-        out["note"] = "all seeds equal: no CI"
+        out["sd"] = 0.0           # exactly: np.std of three 0.95 is 1.4e-16
+        out["note"] = ALL_EQUAL
         return out
+    out["sd"] = float(np.std(x, ddof=1))
     out["ci_low"], out["ci_high"] = _bootstrap((x,), _mean, name)
     if math.isnan(out["ci_low"]):
         out["note"] = "bootstrap CI undefined"
@@ -338,9 +345,9 @@ def compare(values, control_values, name=()) -> dict:
     out = dict(n=int(x.size), n_control=int(y.size), mean=math.nan, mean_control=math.nan, difference=math.nan,
                ci_low=math.nan, ci_high=math.nan, welch_p=math.nan, mwu_p=math.nan, note="")
     if x.size:
-        out["mean"] = float(np.mean(x))
+        out["mean"] = _group_mean(x)
     if y.size:
-        out["mean_control"] = float(np.mean(y))
+        out["mean_control"] = _group_mean(y)
     out["difference"] = out["mean"] - out["mean_control"]
     if x.size < 2 or y.size < 2:
         out["note"] = "fewer than 2 seeds with a value in a group: not tested"
@@ -397,12 +404,22 @@ def holm(pvalues) -> np.ndarray:
     try:
         from statsmodels.stats.multitest import multipletests
     except ImportError:
-        raise HandreachError("Holm's correction needs statsmodels: pip install 'handreach[experiment]'") from None
+        raise HandreachError("Holm's correction needs statsmodels: pip install statsmodels") from None
     p = np.asarray(pvalues, dtype=float)
     adjusted = np.full(p.shape, math.nan)
     tested = np.isfinite(p)
     if tested.any():
         adjusted[tested] = multipletests(p[tested], alpha=ALPHA, method="holm")[1]
+    return adjusted
+
+
+def holm_per_metric(items, p_field: str) -> list:
+    """Holm-adjusted ``p_field`` of each item, each metric's items one family."""
+    adjusted = [math.nan] * len(items)
+    for metric in dict.fromkeys(item.metric for item in items):
+        where = [i for i, item in enumerate(items) if item.metric == metric]
+        for i, value in zip(where, holm([getattr(items[i], p_field) for i in where])):
+            adjusted[i] = float(value)
     return adjusted
 
 
@@ -458,7 +475,7 @@ def summaries(exp: Experiment) -> list[Summary]:
 
 
 def comparisons(exp: Experiment, margins=None) -> list[Comparison]:
-    """Every condition but the control against the control at the same evaluation point; one Holm family.
+    """Every condition but the control against the control at the same evaluation point; Holm per metric.
 
     ``margins``: {metric: margin}: where given, a comparison that does not differ and whose CI of the
     difference lies inside ±margin reads "equivalent within ±margin"."""
@@ -477,7 +494,7 @@ def comparisons(exp: Experiment, margins=None) -> list[Comparison]:
                     d["note"] = f"the control has no run at {trials} trials: not tested"
                 raw.append(Comparison(metric=metric, condition=condition, control=exp.control, trials=trials,
                                       margin=margins.get(metric, math.nan), **d))
-    adjusted = holm([c.welch_p for c in raw])
+    adjusted = holm_per_metric(raw, "welch_p")
     return [_equivalence(_with_verdict(c, p, DIFFERS, DIFFERS, NO_DIFFERENCE)) for c, p in zip(raw, adjusted)]
 
 
@@ -488,7 +505,7 @@ def _equivalence(c: Comparison) -> Comparison:
 
 
 def training_comparisons(exp: Experiment) -> list[TrainingComparison]:
-    """Each evaluation point of a condition against the one before it, paired by seed; one Holm family."""
+    """Each evaluation point of a condition against the one before it, paired by seed; Holm per metric."""
     raw = []
     for metric in exp.metrics:
         for condition in exp.conditions:
@@ -500,7 +517,7 @@ def training_comparisons(exp: Experiment) -> list[TrainingComparison]:
                                    name=("training", condition, before, after, metric))
                 raw.append(TrainingComparison(metric=metric, condition=condition, trials_from=before,
                                               trials_to=after, **d))
-    adjusted = holm([c.paired_t_p for c in raw])
+    adjusted = holm_per_metric(raw, "paired_t_p")
     return [_with_verdict(c, p, CHANGED, CHANGED, NO_CHANGE) for c, p in zip(raw, adjusted)]
 
 
@@ -515,14 +532,14 @@ def slices(exp: Experiment, factor: str) -> dict:
     others = [k for k in exp.factors if k != factor]
     groups = {}
     for name in exp.conditions:
-        row = next((r for r in exp.runs if r["condition"] == name), None)
-        if row is not None:
-            groups.setdefault(tuple((k, row[k]) for k in others), []).append(name)
+        if any(r["condition"] == name for r in exp.runs):
+            levels = dict(zip(exp.factors, exp.levels(name)))
+            groups.setdefault(tuple((k, levels[k]) for k in others), []).append(name)
     return groups
 
 
 def trends(exp: Experiment) -> list[Trend]:
-    """Spearman trend of every metric over each ordered factor, within each slice; one Holm family."""
+    """Spearman trend of every metric over each ordered factor, within each slice; Holm per metric."""
     raw = []
     for factor in ordered_factors(exp):
         for fixed, names in slices(exp, factor).items():
@@ -533,7 +550,7 @@ def trends(exp: Experiment) -> list[Trend]:
                 for metric in exp.metrics:
                     d = trend([r[factor] for r in rows], [r[metric] for r in rows])
                     raw.append(Trend(factor=factor, fixed=fixed, trials=trials, metric=metric, **d))
-    adjusted = holm([t.p for t in raw])
+    adjusted = holm_per_metric(raw, "p")
     return [_with_verdict(t, p, INCREASING, DECREASING, NO_TREND, sign=t.rho) for t, p in zip(raw, adjusted)]
 
 
@@ -546,12 +563,13 @@ def _with_verdict(item, holm_p, positive, negative, none, sign=1.0):
 
 # ---- learning curves ---------------------------------------------------------------------------------
 
-def curve_bands(curves, exp: Experiment, x="trial_end") -> dict:
+def curve_bands(curves, exp: Experiment, x="trial_end", columns=None) -> dict:
     """Per condition and curve column: the mean over seeds and its 95 % bootstrap CI at each point.
 
-    ``curves``: {(condition, seed): {column: array}}. Seeds are aligned on the ``x`` values they
-    all have. Returns {condition: {"x": array, "n": seeds, column: (mean, low, high)}}; where every
-    seed has the same value the band is that value (no spread to resample)."""
+    ``curves``: {(condition, seed): {column: array}}; ``columns``: the ones wanted (default: every
+    column all seeds have). Seeds are aligned on the ``x`` values they all have. Returns
+    {condition: {"x": array, "n": seeds, column: (mean, low, high)}}; where every seed has the same
+    value the band is that value (no spread to resample)."""
     for key in curves:
         if not (isinstance(key, tuple) and len(key) == 2 and key[0] in exp.conditions):
             raise HandreachError(f"learning curve {key!r}: expected (condition, seed) with a condition of the "
@@ -566,13 +584,18 @@ def curve_bands(curves, exp: Experiment, x="trial_end") -> dict:
             if x not in table:
                 raise HandreachError(f"learning curve of ({condition!r}, seed {seed}): no column {x!r}; "
                                      f"columns: {', '.join(table)}")
+            uneven = [c for c in table if len(table[c]) != len(table[x])]
+            if uneven:
+                raise HandreachError(f"learning curve of ({condition!r}, seed {seed}): column {uneven[0]!r} has "
+                                     f"{len(table[uneven[0]])} values, {x!r} {len(table[x])}")
         common = tables[0][x]
         for table in tables[1:]:
             common = np.intersect1d(common, table[x])
         common = np.asarray(common)
-        columns = [c for c in tables[0] if c != x and all(c in t for t in tables)]
+        present = [c for c in tables[0] if c != x and all(c in t for t in tables)]
+        wanted = [c for c in present if columns is None or c in columns]
         band = {"x": common, "n": len(seeds)}
-        for column in columns:
+        for column in wanted:
             stack = np.array([np.asarray(t[column], dtype=float)[np.searchsorted(np.asarray(t[x]), common)]
                               for t in tables])
             mean = np.mean(stack, axis=0)

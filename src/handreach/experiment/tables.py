@@ -5,9 +5,11 @@ Files (``table_files``; written by ``write_outputs`` in ``experiment.report``):
                    config key), seed, trials, every metric. Rows in plan order of the conditions, then
                    seed, then trials; floats written with ``repr`` (shortest round-trip form, ``nan``
                    where undefined), so the same runs give the same bytes whatever order they finished in.
-  summary.csv      per condition and evaluation point: the factor levels, trials, n_seeds, and for every
-                   metric M the columns M.n (seeds with a value), M.mean, M.sd, M.ci95_low, M.ci95_high.
-  summary.md       the same as one table, each cell "mean [95 % CI]", and the notes of undefined CIs.
+  summary.csv      per condition and evaluation point: its settings (named conditions: the keys they set
+                   that are not factors, as 'key = value, ...'), the factor levels, trials, n_seeds, and for
+                   every metric M the columns M.n (seeds with a value), M.mean, M.sd, M.ci95_low, M.ci95_high.
+  summary.md       per evaluation point a table: a column per condition, a row per metric, each cell
+                   "mean [95 % CI]" (or why it has no CI).
   comparisons.csv  every condition against the control, per metric and evaluation point.
   training.csv     along training: each evaluation point against the one before, per condition, paired by seed.
   trends.csv       the trend tests of the ordered factors.
@@ -101,19 +103,24 @@ def _cells(results: stats.Results):
     return [(condition, trials, by_metric) for (condition, trials), by_metric in cells.items()]
 
 
-def _levels(exp, condition):
-    """The condition's factor levels, as its runs have them (the plan's, where it has no run yet)."""
-    row = next((r for r in exp.runs if r["condition"] == condition), exp.conditions[condition])
-    return [row.get(k) for k in exp.factors]
+def settings_text(exp, condition) -> str:
+    """The settings of a named condition besides the factors: 'key = value, ...' ('' for none)."""
+    return ", ".join(f"{k} = {level_text(v)}" for k, v in exp.conditions[condition].items() if k not in exp.factors)
+
+
+def _has_settings(exp) -> bool:
+    return any(settings_text(exp, c) for c in exp.conditions)
 
 
 def summary_csv(results: stats.Results) -> str:
     exp = results.experiment
-    header = ["condition", *exp.factors, "trials", "n_seeds"]
+    settings = ["settings"] if _has_settings(exp) else []
+    header = ["condition", *settings, *exp.factors, "trials", "n_seeds"]
     header += [f"{m}.{s}" for m in exp.metrics for s in SUMMARY_STATISTICS]
     rows = []
     for condition, trials, by_metric in _cells(results):
-        row = [condition, *_levels(exp, condition), trials, len(exp.rows(condition, trials))]
+        row = [condition, *([settings_text(exp, condition)] if settings else []), *exp.levels(condition), trials,
+               len(exp.rows(condition, trials))]
         for m in exp.metrics:
             s = by_metric[m]
             row += [s.n, s.mean, s.sd, s.ci_low, s.ci_high]
@@ -121,46 +128,53 @@ def summary_csv(results: stats.Results) -> str:
     return _csv(header, rows)
 
 
-def summary_table(results: stats.Results):
-    """(header, rows) of strings: per condition and evaluation point, every metric as mean [95 % CI]."""
+def summary_cell(s: stats.Summary) -> str:
+    """'mean [low, high]', or the mean with the reason it has no CI; '(n = k)' when seeds lack a value."""
+    if s.n == 0:
+        return "— (n = 0)"
+    if s.n == 1:
+        return f"{number_text(s.mean)} (n = 1)"
+    if math.isnan(s.ci_low):
+        reason = f"all {s.n} equal" if s.note == stats.ALL_EQUAL else "no CI"
+        return f"{number_text(s.mean)} ({reason})"
+    return interval_text(s.mean, s.ci_low, s.ci_high) + (f" (n = {s.n})" if s.n_missing else "")
+
+
+def summary_tables(results: stats.Results) -> list:
+    """[(trials, header, rows)]: per evaluation point one table of strings, a column per condition (plan
+    order) and a row per metric, each cell mean [95 % CI]; rows on top give the seeds, the factor levels
+    and the settings of named conditions."""
     exp = results.experiment
-    header = ["condition", *exp.factors, "trials", "seeds", *exp.metrics]
-    rows = []
-    for condition, trials, by_metric in _cells(results):
-        cells = []
-        for m in exp.metrics:
-            s = by_metric[m]
-            text = interval_text(s.mean, s.ci_low, s.ci_high)
-            cells.append(text + (f" (n = {s.n})" if s.n_missing else ""))
-        rows.append([condition + (" (control)" if condition == exp.control else ""),
-                     *[level_text(v) for v in _levels(exp, condition)], f"{trials:,}",
-                     str(len(exp.rows(condition, trials))), *cells])
-    return header, rows
+    cells = {(s.condition, s.trials, s.metric): s for s in results.summaries}
+    tables = []
+    for trials in exp.trials_points:
+        names = [c for c in exp.conditions if exp.rows(c, trials)]
+        header = ["metric", *[c + (" (control)" if c == exp.control else "") for c in names]]
+        rows = [["seeds", *[str(len(exp.rows(c, trials))) for c in names]]]
+        for i, key in enumerate(exp.factors):
+            rows.append([key, *[level_text(exp.levels(c)[i]) for c in names]])
+        if _has_settings(exp):
+            rows.append(["settings", *[settings_text(exp, c) or "—" for c in names]])
+        rows += [[m, *[summary_cell(cells[(c, trials, m)]) for c in names]] for m in exp.metrics]
+        tables.append((trials, header, rows))
+    return tables
 
 
-def summary_notes(results: stats.Results) -> list[str]:
-    """One line per (metric, note): which cells have no CI, and why."""
-    grouped = {}
-    for s in results.summaries:
-        if s.note:
-            grouped.setdefault((s.metric, s.note), []).append(f"{s.condition} at {s.trials:,}")
-    return [f"{metric}: {note} ({'; '.join(cells)})" for (metric, note), cells in grouped.items()]
+def method_text(results: stats.Results) -> str:
+    fewest = min((s.n for s in results.summaries if not math.isnan(s.ci_low)), default=math.inf)
+    return (f"Statistics over training seeds (one value per run). Each cell: the mean and its "
+            f"{100 * stats.CONFIDENCE:.0f} % {stats.BOOTSTRAP_METHOD} bootstrap CI ({stats.N_RESAMPLES:,} "
+            f"resamples, scipy.stats.bootstrap, a fixed random stream per cell; SDs in `{SUMMARY_CSV}`). "
+            f"\"(n = k)\": only k seeds have a value (e.g. no mean time without a successful reach); "
+            f"\"(all k equal)\": no spread to resample, so no CI."
+            + (f" With as few as {fewest} seeds a bootstrap interval is too narrow (it cannot see beyond the "
+               f"spread of the few values): read it with the p-values of the comparisons." if fewest < 10 else ""))
 
 
-def method_text() -> str:
-    return (f"Statistics over training seeds (one value per run). Mean, SD (n − 1) and the "
-            f"{100 * stats.CONFIDENCE:.0f} % {stats.BOOTSTRAP_METHOD} bootstrap CI of the mean "
-            f"({stats.N_RESAMPLES:,} resamples, scipy.stats.bootstrap, fixed random stream per cell). "
-            f"A cell whose seeds do not all have a value (e.g. mean time without a successful reach) "
-            f"shows its n.")
-
-
-def summary_blocks(results: stats.Results) -> list:
-    header, rows = summary_table(results)
-    blocks = [("p", method_text()), ("table", header, rows)]
-    notes = summary_notes(results)
-    if notes:
-        blocks.append(("p", "No CI where: " + " · ".join(notes) + "."))
+def summary_blocks(results: stats.Results, heading="h2") -> list:
+    blocks = [("p", method_text(results))]
+    for trials, header, rows in summary_tables(results):
+        blocks += [(heading, f"At {trials:,} trials"), ("table", header, rows)]
     return blocks
 
 
@@ -230,14 +244,14 @@ def _margins_text(results: stats.Results) -> str:
 
 def comparison_blocks(results: stats.Results) -> list:
     exp = results.experiment
-    control_levels = ", ".join(f"{k} = {level_text(v)}" for k, v in zip(exp.factors, _levels(exp, exp.control)))
+    control_levels = ", ".join(f"{k} = {level_text(v)}" for k, v in zip(exp.factors, exp.levels(exp.control)))
     blocks = [("p", f"Each condition against the control **{exp.control}**"
                     + (f" ({control_levels})" if control_levels else "")
                     + f" at the same evaluation point, over training seeds. Difference of means with its "
                       f"{100 * stats.CONFIDENCE:.0f} % two-sample {stats.BOOTSTRAP_METHOD} bootstrap CI; "
                       f"Welch's t-test and the Mann–Whitney U test (two-sided). Holm's correction of the Welch "
-                      f"p-values over the family of every comparison in this table "
-                      f"({sum(1 for c in results.comparisons if c.verdict != stats.NOT_TESTED)} tested); "
+                      f"p-values over each metric's comparisons (its conditions × evaluation points; "
+                      f"{sum(1 for c in results.comparisons if c.verdict != stats.NOT_TESTED)} tested in all); "
                       f"verdict \"{stats.DIFFERS}\" when the Holm p < {stats.ALPHA}, else "
                       f"\"{stats.NO_DIFFERENCE}\" (which is not evidence of no effect: read the CI)"
                     + _margins_text(results) + ".")]
@@ -251,7 +265,7 @@ def comparison_blocks(results: stats.Results) -> list:
                          f"seed (the same runs, resumed): the mean change with its "
                          f"{100 * stats.CONFIDENCE:.0f} % {stats.BOOTSTRAP_METHOD} bootstrap CI, the paired "
                          f"t-test and the Wilcoxon signed-rank test; Holm's correction of the paired-t p-values "
-                         f"over every comparison in this table; verdict \"{stats.CHANGED}\" when the Holm p < "
+                         f"over each metric's comparisons; verdict \"{stats.CHANGED}\" when the Holm p < "
                          f"{stats.ALPHA}."),
                    ("table", *training_table(results))]
     blocks.append(("h2", "Trend tests"))
@@ -260,7 +274,7 @@ def comparison_blocks(results: stats.Results) -> list:
         blocks.append(("p", f"For each factor with at least {stats.MIN_TREND_LEVELS} numeric levels "
                             f"({', '.join(ordered)}): Spearman's rank correlation of the per-run metric with the "
                             f"level, within each slice where the other factors are fixed; Holm's correction over "
-                            f"every trend test in this table; verdict by the sign of ρ when the Holm p < "
+                            f"each metric's trend tests; verdict by the sign of ρ when the Holm p < "
                             f"{stats.ALPHA}."))
         blocks.append(("table", *trend_table(results)))
     else:

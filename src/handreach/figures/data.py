@@ -213,26 +213,36 @@ def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
 
 LEARNING_COLUMNS = ("trial_end", "success", "penalty", "timeout", "mean_steps", "mean_steps_success",
                     "n_max", "amplitude", "start_radius")
+# A baseline's learning.csv (``handreach baseline``): success without exploration against environment steps.
+BASELINE_LEARNING_COLUMNS = ("env_steps", "success", "penalty", "timeout", "mean_steps")
 
 
 def learning_data(run_dir) -> dict:
-    """Columns of RUN/learning.csv as float arrays (one value per block of trials)."""
+    """Columns of RUN/learning.csv as float arrays, and "kind": "paper" (the paper
+    learner's log, one value per block of trials, LEARNING_COLUMNS) or "baseline" (a
+    baseline's curve, one value per evaluation, BASELINE_LEARNING_COLUMNS)."""
     path = Path(run_dir) / LEARNING_FILE
     try:
         text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise HandreachError(f"{path}: cannot read the learning log ({exc.strerror})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise HandreachError(f"{path}: cannot read the learning log ({getattr(exc, 'strerror', None) or exc})") \
+            from None
     reader = csv.DictReader(text.splitlines())
-    missing = [c for c in LEARNING_COLUMNS if c not in (reader.fieldnames or [])]
+    header = reader.fieldnames or []
+    kind, columns = "paper", LEARNING_COLUMNS
+    if "env_steps" in header and "trial_end" not in header:
+        kind, columns = "baseline", BASELINE_LEARNING_COLUMNS
+    missing = [c for c in columns if c not in header]
     if missing:
         raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}")
     records = list(reader)
     if not records:
         raise HandreachError(f"{path}: no rows (has the run done a block of trials?)")
     try:
-        return {c: np.array([float(r[c]) for r in records]) for c in LEARNING_COLUMNS}
-    except ValueError as exc:
+        data = {c: np.array([float(r[c]) for r in records]) for c in columns}
+    except (TypeError, ValueError) as exc:
         raise HandreachError(f"{path}: not a number ({exc})") from None
+    return dict(data, kind=kind)
 
 
 def animation_data(policy, pairs=ANIMATION_PAIRS, frames_per_reach=40, hold=5) -> dict:

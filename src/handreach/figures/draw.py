@@ -302,6 +302,8 @@ def draw_fig8(data, width=None):
 def draw_learning(data, width=None, log_x=False):
     """Five panels of the learning log against trials, 2 x 3 (narrow: 3 x 2). ``log_x``: trials on a
     log axis, which spreads out the first tens of thousands of trials where most of the learning happens."""
+    if data.get("kind") == "baseline":
+        return _draw_baseline_learning(data, width, log_x)
     trials = data["trial_end"]
     if _narrow(width):
         fig, axes = _figure((7, 9), width, nrows=3, ncols=2, sharex=True)
@@ -330,6 +332,26 @@ def draw_learning(data, width=None, log_x=False):
     for ax in (d, e) + ((c,) if not _narrow(width) else ()):   # the panels with no panel below them
         ax.xaxis.set_tick_params(labelbottom=True)
         ax.set_xlabel("trials")
+    return fig
+
+
+def _draw_baseline_learning(data, width=None, log_x=False):
+    """A baseline's curve: outcomes and steps per reach, without exploration, against environment steps."""
+    steps = data["env_steps"]
+    fig, (a, b) = _figure((10, 4), width, nrows=2 if _narrow(width) else 1, ncols=1 if _narrow(width) else 2,
+                          sharex=True)
+    for key, color in (("success", "C2"), ("penalty", "C3"), ("timeout", "C7")):
+        a.plot(steps, data[key], color=color, label=key)
+    a.set_ylabel("fraction of evaluation reaches")
+    a.set_ylim(-0.02, 1.02)
+    b.plot(steps, data["mean_steps"], color="C0", label="mean steps per reach")
+    b.set_ylabel("mean steps per reach")
+    for ax in (a, b):
+        _legend(ax)
+        if log_x:
+            ax.set_xscale("log")
+        ax.xaxis.set_tick_params(labelbottom=True)
+        ax.set_xlabel("environment steps")
     return fig
 
 
@@ -364,6 +386,9 @@ def save_animation(data, path: Path, fps=15) -> Path:
     ax_eye.set_title("5 x 5 visual sensor")
     ax_eye.set_xticks([])
     ax_eye.set_yticks([])
+    title.set_text("reach 1, t = 0.00 s (blue: hand, red: target)")   # the longest title, for the layout
+    fig.canvas.draw()
+    fig.set_layout_engine("none")   # lay out once: every frame has the same panels (5x faster)
 
     pictures = []
     for k, frame in enumerate(frames):
@@ -380,7 +405,7 @@ def save_animation(data, path: Path, fps=15) -> Path:
         pictures.append(rgb)
     plt.close(fig)
     palette = pictures[0].quantize(colors=64)
-    pictures = [p.quantize(palette=palette) for p in pictures]
+    pictures = [p.quantize(palette=palette, dither=Image.Dither.NONE) for p in pictures]   # flat colours: no dither
     buffer = io.BytesIO()
     pictures[0].save(buffer, format="GIF", save_all=True, append_images=pictures[1:],
                      duration=int(1000 / fps), loop=0)

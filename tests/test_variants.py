@@ -1,0 +1,238 @@
+"""Issue 10's variants of the paper's learner, each on a hand-computed case.
+
+Every variant is off by default (the paper's run is unchanged: the 30,000-trial
+seed-0 run is checked byte for byte outside the suite). Training signals are
+read back from the output-bias change, as in test_learning_rule.py: back-
+propagation adds lr (t_k - o_k)(0.25 - o_k^2) to output k's bias.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from handreach import arm, sensor
+from handreach.config import Config
+from handreach.core import learner, rollout, task
+from handreach.core import rng as rng_core
+from handreach.core.learner import GAIN, N_MAX
+
+BASE = Config().replace("learner", eta=0.7, zeta=2.0, learning_rate=0.3, gain_rate=0.05)
+P = BASE.arm_params()
+N_IN, N_HID = 65, 20
+NO_RNG = np.zeros(4, np.uint64)
+
+
+def sig(u):
+    return 1.0 / (1.0 + np.exp(-u)) - 0.5
+
+
+def outputs(state, target, w_in, w_out):
+    x = sensor.network_inputs(state, target)
+    h = sig(w_in[:N_IN].T @ x + w_in[N_IN])
+    return sig(w_out[:N_HID].T @ h + w_out[N_HID])
+
+
+def net(seed, out_scale):
+    g = np.random.default_rng(seed)
+    return g.uniform(-1.0, 1.0, (N_IN + 1, N_HID)), g.uniform(-out_scale, out_scale, (N_HID + 1, 3))
+
+
+def at_rest(x, y):
+    th1, th2 = arm.joint_angles(x, y)
+    return np.array([th1, th2, 0.0, 0.0])
+
+
+def two_steps(params):
+    """Two learning steps from rest; returns (o0, o1, rnd0, torques0, recovered targets of step 0)."""
+    w_in, w_out = net(0, 0.5)
+    ls = learner.initial_learner_state(50.0, 0.1)
+    ls[GAIN] = 0.4
+    buf = learner.make_buffers(N_IN, N_HID)
+    target = (0.22, 0.2)
+    s0 = at_rest(0.08, 0.1)
+    state = s0.copy()
+    o0 = outputs(s0, target, w_in, w_out)
+    w_out1 = w_out.copy()
+    learner.learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, params, P, buf, NO_RNG)
+    amplitude = min(1.0, max(0.05, 1.0 - 0.4))
+    rnd0 = amplitude * (2.0 * np.array([0.9, 0.3]) - 1.0) ** 3
+    tau0 = np.array([8.0, 4.0]) * 2.0 * np.clip(o0[1:] + rnd0, -0.5, 0.5)
+    o1 = outputs(state, target, w_in, w_out)
+    learner.learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, params, P, buf, NO_RNG)
+    delta = w_out1[N_HID] - w_out[N_HID]
+    got = o0 + delta / (params.learner.learning_rate * (0.25 - o0 * o0))
+    return o0, o1, rnd0, tau0, got
+
+
+# ---- 2. critic: TD(0) and a fixed N_max ---------------------------------
+
+def test_td0_target_and_actor_signal():
+    """TD(0): V(t-1) -> V_p + eta (gamma V - V_p); the actor's signal is the TD error."""
+    params = BASE.replace("critic", rule="td0", gamma=0.9).params()
+    o0, o1, rnd0, _, got = two_steps(params)
+    delta = 0.9 * o1[0] - o0[0]
+    want = [o0[0] + 0.7 * delta, o0[1] + 2.0 * delta * rnd0[0], o0[2] + 2.0 * delta * rnd0[1]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+
+
+def test_ts_is_still_the_default_critic():
+    o0, o1, rnd0, _, got = two_steps(BASE.params())
+    dv = o1[0] - o0[0]
+    want = [o0[0] - 0.7 * (0.8 / 50.0 - dv), o0[1] + 2.0 * dv * rnd0[0], o0[2] + 2.0 * dv * rnd0[1]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+
+
+def test_fixed_n_max_ignores_eq4():
+    params = BASE.replace("critic", adaptive_slope=False).params()
+    ls = learner.initial_learner_state(100.0, 0.1)
+    learner.finish_trial(task.REACHED, 10, ls, params)
+    assert ls[N_MAX] == 100.0
+    learner.finish_trial(task.REACHED, 10, ls, BASE.params())
+    assert ls[N_MAX] == pytest.approx(100.0 * 0.9996, rel=1e-15)
+
+
+# ---- 3. effort cost ---------------------------------------------------------
+
+def test_effort_cost_size():
+    """c = w ((tau1 / 8)^2 + (tau2 / 4)^2) dt: w = 2, tau = (4, -2), dt = 0.02 -> 2 * 0.5 * 0.02 = 0.02."""
+    ef = learner.EffortParams(weight=2.0)
+    assert learner.effort_cost(4.0, -2.0, 0.02, ef, P) == pytest.approx(0.02, rel=1e-15)
+
+
+def test_effort_cost_lowers_the_critic_and_actor_signals_by_the_cost():
+    """TS with cost c_p of step 0's command: the value's rise counts as dV - c_p."""
+    w = 5.0
+    o0, o1, rnd0, tau0, got = two_steps(BASE.replace("effort", weight=w).params())
+    c = w * ((tau0[0] / 8.0) ** 2 + (tau0[1] / 4.0) ** 2) * 0.02
+    assert c > 0.0
+    signal = (o1[0] - o0[0]) - c
+    want = [o0[0] - 0.7 * (0.8 / 50.0 - signal), o0[1] + 2.0 * signal * rnd0[0], o0[2] + 2.0 * signal * rnd0[1]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+    _, _, _, _, free = two_steps(BASE.params())
+    assert got[0] == pytest.approx(free[0] - 0.7 * c, abs=1e-10)      # lower by eta c
+
+
+def test_effort_cost_enters_the_td0_error():
+    w = 5.0
+    o0, o1, rnd0, tau0, got = two_steps(BASE.replace("critic", rule="td0", gamma=0.9)
+                                        .replace("effort", weight=w).params())
+    c = w * ((tau0[0] / 8.0) ** 2 + (tau0[1] / 4.0) ** 2) * 0.02
+    delta = 0.9 * o1[0] - c - o0[0]
+    np.testing.assert_allclose(got, [o0[0] + 0.7 * delta, o0[1] + 2.0 * delta * rnd0[0],
+                                     o0[2] + 2.0 * delta * rnd0[1]], rtol=0, atol=1e-10)
+
+
+# ---- 4. actuator dynamics ------------------------------------------------
+
+def test_actuator_step_response_is_one_minus_exp():
+    tau_m, dt = 0.04, 0.01
+    params = BASE.replace("actuator", time_constant=tau_m).params()
+    state = at_rest(0.15, 0.15)
+    applied = np.zeros(2)
+    for n in range(1, 31):
+        task.actuate(state, 6.0, -3.0, dt, params.task, params.actuator, P, applied, np.zeros(4))
+        response = 1.0 - math.exp(-n * dt / tau_m)
+        np.testing.assert_allclose(applied, [6.0 * response, -3.0 * response], rtol=1e-12, atol=1e-14)
+
+
+def test_no_actuator_is_the_plain_step():
+    params = BASE.params()
+    a, b = at_rest(0.15, 0.15), at_rest(0.15, 0.15)
+    task.actuate(a, 6.0, -3.0, 0.02, params.task, params.actuator, P, np.zeros(2), np.zeros(4))
+    task.advance(b, 6.0, -3.0, 0.02, np.pi, P, np.zeros(4))
+    np.testing.assert_array_equal(a, b)
+
+
+def test_filtered_torque_moves_the_arm_less_at_first():
+    """Over one step the filtered torque (0 -> 1 - e^{-dt/tau_m} of the command) accelerates less."""
+    params = BASE.replace("actuator", time_constant=0.04).params()
+    a, b = at_rest(0.15, 0.15), at_rest(0.15, 0.15)
+    task.actuate(a, 6.0, 0.0, 0.02, params.task, params.actuator, P, np.zeros(2), np.zeros(4))
+    task.advance(b, 6.0, 0.0, 0.02, np.pi, P, np.zeros(4))
+    assert 0.0 < a[2] < b[2]
+
+
+# ---- 5. motor noise --------------------------------------------------------
+
+def test_noise_sd_follows_the_formula():
+    """sd = sqrt((k tau)^2 + (c tau_max)^2): k = 0.2, c = 0.05, tau = 5, tau_max = 8 -> sqrt(1.16)."""
+    nz = task.NoiseParams(signal_dependent=0.2, constant=0.05)
+    rng = rng_core.seed_state(7)
+    n = 200_000
+    draws = np.array([task.noisy_torque(5.0, 8.0, nz, rng) for _ in range(n)])
+    sd = math.sqrt(1.16)
+    var_ci = stats.chi2.ppf([0.0005, 0.9995], n - 1) / (n - 1) * sd ** 2
+    assert var_ci[0] < draws.var(ddof=1) < var_ci[1]
+    assert abs(draws.mean() - 5.0) < stats.norm.ppf(0.9995) * sd / math.sqrt(n)
+    assert stats.kstest((draws - 5.0) / sd, "norm").pvalue > 1e-3
+
+
+def test_zero_torque_keeps_the_constant_floor():
+    nz = task.NoiseParams(signal_dependent=0.5, constant=0.1)
+    rng = rng_core.seed_state(8)
+    draws = np.array([task.noisy_torque(0.0, 4.0, nz, rng) for _ in range(50_000)])
+    ci = stats.chi2.ppf([0.0005, 0.9995], len(draws) - 1) / (len(draws) - 1) * 0.4 ** 2
+    assert ci[0] < draws.var(ddof=1) < ci[1]
+
+
+def test_noise_draws_only_when_on():
+    """Without [noise] a learning step leaves the run's generator alone (the default stream)."""
+    for params, moved in ((BASE.params(), False), (BASE.replace("noise", constant=0.1).params(), True)):
+        rng = rng_core.seed_state(9)
+        before = rng.copy()
+        w_in, w_out = net(0, 0.5)
+        learner.learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out,
+                              learner.initial_learner_state(50.0, 0.1), params, P,
+                              learner.make_buffers(N_IN, N_HID), rng)
+        assert (not np.array_equal(rng, before)) is moved
+
+
+# ---- 7. stopping -------------------------------------------------------------
+
+def test_reward_needs_the_dwell_at_rest():
+    """dwell 0.1 s at dt 0.02 = 5 steps touching below stopping.speed."""
+    cfg = BASE.replace("stopping", dwell=0.1, speed=0.05)
+    tp, sp = cfg.task_params(), cfg.params().stopping
+    assert sp.dwell_steps == 5
+    on_target = at_rest(0.2, 0.2)
+    dwell = np.zeros(1, np.int64)
+    got = [task.outcome_with_stopping(on_target, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell) for _ in range(5)]
+    assert got == [task.CONTINUE] * 4 + [task.REACHED]
+    moving = on_target.copy()
+    moving[2] = 0.5                                  # hand speed 0.5 rad/s x ~0.3 m: above 0.05 m/s
+    dwell[0] = 0
+    seq = [on_target, on_target, moving, on_target, on_target, on_target, on_target, on_target]
+    got = [task.outcome_with_stopping(s, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell) for s in seq]
+    assert got == [task.CONTINUE] * 7 + [task.REACHED]   # the fast step started the count again
+
+
+def test_without_stopping_a_slow_touch_is_rewarded_at_once():
+    cfg = BASE
+    dwell = np.zeros(1, np.int64)
+    assert task.outcome_with_stopping(at_rest(0.2, 0.2), 0.2, 0.2, 0.2, 0.2, cfg.task_params(),
+                                      cfg.params().stopping, P, dwell) == task.REACHED
+
+
+def test_rollout_runs_the_stopping_rule_at_its_own_dt():
+    """A still network (zero output weights: tau = 0) on the target: reached after the dwell, 0.1 s."""
+    w_in, w_out = net(0, 0.0)
+    for dwell, dt, steps in ((0.0, 0.01, 1), (0.1, 0.01, 10), (0.1, 0.02, 5)):
+        cfg = BASE.replace("stopping", dwell=dwell)
+        states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
+        outcome, n = rollout.rollout(0.2, 0.2, 0.2, 0.2, dt, 400, w_in, w_out, cfg.rollout_params(dt), P,
+                                     states, torques, values)
+        assert (outcome, n) == (task.REACHED, steps)
+
+
+def test_rollout_runs_the_actuator():
+    """The rollout's first step under a filter moves the arm less than without it."""
+    w_in, w_out = net(3, 0.5)
+    moved = []
+    for tau_m in (0.0, 0.05):
+        cfg = BASE.replace("actuator", time_constant=tau_m)
+        states = np.zeros((3, 4)); torques = np.zeros((2, 2)); values = np.zeros(2)
+        rollout.rollout(0.05, 0.05, 0.25, 0.25, 0.01, 2, w_in, w_out, cfg.rollout_params(0.01), P,
+                        states, torques, values)
+        moved.append(abs(states[1, 2]) + abs(states[1, 3]))
+    assert 0.0 < moved[1] < moved[0]
