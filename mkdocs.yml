@@ -14,6 +14,7 @@ nav:
   - Tuning: tuning.md
   - Movement metrics: metrics.md
   - Human reaching models: human-models.md
+  - Experiments: experiments.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md

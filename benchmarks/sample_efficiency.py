@@ -80,7 +80,8 @@ def sb3_method(algo, config, step_budgets, pairs, seed, start_radius=None):
 
 
 def _line(r):
-    return (f"| {r['method']:<36} | {r['steps']:>11,} | {r['wall_seconds']:>8.1f} | "
+    method = r["method"] + ("" if r["trials"] is None else f", {r['trials']:,} trials")
+    return (f"| {method:<50} | {r['steps']:>11,} | {r['wall_seconds']:>8.1f} | "
             f"{100 * r['success_rate']:>6.1f} | {100 * r['penalty_rate']:>6.1f} | {100 * r['timeout_rate']:>6.1f} |")
 
 
@@ -106,8 +107,8 @@ def main(argv=None):
     print(f"# success on {args.pairs} random pairs (evaluation seed {config.evaluation.seed}), from rest, "
           f"dt {config.task.eval_dt} s; {platform.machine()}, Python {platform.python_version()}, "
           f"stable-baselines3 {sb3.__version__}, torch {torch.__version__} ({torch.get_num_threads()} thread)")
-    print(f"| {'method':<36} | {'env steps':>11} | {'wall s':>8} | {'succ %':>6} | {'pen %':>6} | {'tout %':>6} |")
-    print(f"|{'-' * 38}|{'-' * 12}:|{'-' * 9}:|{'-' * 7}:|{'-' * 7}:|{'-' * 7}:|")
+    print(f"| {'method':<50} | {'env steps':>11} | {'wall s':>8} | {'succ %':>6} | {'pen %':>6} | {'tout %':>6} |")
+    print(f"|{'-' * 52}|{'-' * 12}:|{'-' * 9}:|{'-' * 7}:|{'-' * 7}:|{'-' * 7}:|")
     rows = paper_learner(config, args.trials, pairs)
     rows += sb3_method("ppo", config, args.ppo_steps, pairs, args.seed)
     if args.ppo_start_radius is not None:

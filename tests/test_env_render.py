@@ -1,5 +1,6 @@
 """HandReach-v0's render modes: rgb_array frames (what they show, their speed), the human
 window's contract, render_fps, and Gymnasium's RecordVideo / HumanRendering wrappers."""
+import pickle
 import time
 
 import gymnasium
@@ -164,6 +165,8 @@ def test_human_window_draws_into_one_figure_at_render_fps(monkeypatch):
         window.show(black + 255)
         assert window._figure is figure and (window._image.get_array() == 255).all()
         assert paused == [0.02, 0.02]                   # 1 / render_fps s a frame
+        clone = pickle.loads(pickle.dumps(window))      # a pickled env opens its own window
+        assert clone._figure is None and clone.fps == 50.0
         plt.close(figure)                               # the user closed the window: a new one opens
         window.show(black)
         assert window._figure is not figure

@@ -354,3 +354,19 @@ def test_a_reach_of_one_step_and_odd_sampling_give_nan_not_errors():
     # Repeated times (not a uniform clock): undefined derivatives are NaN.
     m = metrics.movement_metrics(np.array([0.0, 0.0, 1.0]), np.array([[0, 0], [0, 0], [1, 0.0]]), np.array([0, 1, 0.0]))
     assert math.isnan(m["time_to_peak_accel_ratio"]) and math.isnan(m["ldlj"])
+
+
+def test_ldlj_is_the_reference_code_with_the_movement_time_t_n_minus_t_0():
+    # The published code (Balasubramanian et al. 2015) takes the duration as n * dt; this one as
+    # (n - 1) * dt, the time from the first sample to the last: a difference of 3 ln(n / (n - 1)).
+    def reference_ldlj(movement, fs):
+        dt = 1.0 / fs
+        scale = (len(movement) * dt) ** 3 / np.max(np.abs(movement)) ** 2
+        return -np.log(abs(-scale * np.sum((np.diff(movement, 2) / dt**2) ** 2) * dt))
+
+    rng = np.random.default_rng(3)
+    for n in (5, 31, 400):
+        speed = np.abs(rng.normal(size=n))
+        t = np.arange(n) * 0.01
+        assert metrics.log_dimensionless_jerk(t, speed) == pytest.approx(
+            reference_ldlj(speed, 100.0) + 3 * math.log(n / (n - 1)), abs=1e-9)

@@ -119,9 +119,10 @@ def test_the_sparse_encoder_lists_exactly_the_non_zero_inputs(shape):
                tuple(g.uniform([-0.2, -0.2, -4, -4], [3.4, 3.4, 4, 4]))) for _ in range(300)]
     for hand, target, state in cases:
         dense = np.empty(core.N_INPUTS)
-        core.encode_inputs(np.array(state), *hand, *target, shape, dense)
+        sp = core.SENSOR_PARAMS._replace(localization=shape)
+        core.encode_inputs(np.array(state), *hand, *target, sp, dense)
         sparse = np.full(core.N_INPUTS, 7.0)          # stale values must not matter
         active = np.zeros(core.N_INPUTS, np.int64)
-        n = core.encode_active(np.array(state), *hand, *target, shape, sparse, active)
+        n = core.encode_active(np.array(state), *hand, *target, sp, sparse, active)
         np.testing.assert_array_equal(active[:n], np.flatnonzero(dense))
         np.testing.assert_array_equal(sparse[active[:n]], dense[active[:n]])

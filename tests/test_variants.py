@@ -236,3 +236,85 @@ def test_rollout_runs_the_actuator():
                         states, torques, values)
         moved.append(abs(states[1, 2]) + abs(states[1, 3]))
     assert 0.0 < moved[1] < moved[0]
+
+
+# ---- 1. sensor resolution and oracle coordinates -------------------------
+
+def test_n_inputs_follows_the_sensor():
+    assert Config().n_inputs == 65 == sensor.N_INPUTS
+    assert Config().replace("sensor", cells=10).n_inputs == 100 + 40
+    assert Config().replace("sensor", input="oracle").n_inputs == 40 + 40
+
+
+def test_ten_by_ten_cells_of_three_centimetres():
+    """Hand at (0.045, 0.045): its 0.06 m square spans 0.015..0.075, i.e. half of cell 0, all of
+    cell 1, half of cell 2 along each axis (cells of 0.03 m); the target at (0.27, 0.27) fills
+    cells 8 and 9 on both axes. Output = covered area / 0.0009 m^2."""
+    from handreach.core import sensor as core
+    sp = Config().replace("sensor", cells=10).sensor_params()
+    assert (sp.n_cells, sp.cell_size, sp.object_size) == (10, 0.03, 0.06)
+    x = np.empty(140)
+    core.encode_inputs(np.array([1.0, 1.0, 0.0, 0.0]), 0.045, 0.045, 0.27, 0.27, sp, x)
+    cells = x[:100].reshape(10, 10)
+    want = np.zeros((10, 10))
+    edge = np.array([0.5, 1.0, 0.5])
+    want[:3, :3] = np.outer(edge, edge)
+    want[8:, 8:] = 1.0
+    np.testing.assert_allclose(cells, want, rtol=0, atol=1e-12)
+
+
+def test_oracle_codes_the_coordinates_like_the_joint_angles():
+    """Fields every 0.3 / 9 m over 0..0.3: x = 0.05 is 1.5 spacings (fields 1, 2 at 0.5 each),
+    0.1 is field 3 exactly, 0.3 the last field; y = -0.1 is clipped to 0 (field 0)."""
+    from handreach.core import sensor as core
+    sp = Config().replace("sensor", input="oracle").sensor_params()
+    state = np.array([np.pi / 2, np.pi / 3, 0.0, 0.0])
+    x = np.empty(80)
+    core.encode_inputs(state, 0.05, -0.1, 0.1, 0.3, sp, x)
+    want = np.zeros(40)
+    want[1] = want[2] = 0.5
+    want[10 + 0] = 1.0
+    want[20 + 3] = 1.0
+    want[30 + 9] = 1.0
+    np.testing.assert_allclose(x[:40], want, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(x[40:], sensor.network_inputs(state, (0.2, 0.2))[25:])   # joints as before
+
+
+@pytest.mark.parametrize("changes, n_in", [(dict(cells=10), 140), (dict(input="oracle"), 80)])
+def test_learning_and_reaching_run_with_another_sensor(changes, n_in):
+    from handreach.core import network
+    cfg = Config().replace("sensor", **changes)
+    rng = rng_core.seed_state(0)
+    w_in, w_out = network.init_weights(cfg.n_inputs, 20, 1.0, rng)
+    ls = learner.initial_learner_state(100.0, 0.1)
+    stats = np.zeros(learner.N_STATS)
+    assert learner.run_trials(50, w_in, w_out, ls, rng, cfg.params(), P, stats) == learner.RUN_OK
+    assert w_in.shape[0] == n_in + 1 and stats[learner.S_TRIALS] == 50
+    states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
+    outcome, n = rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, w_in, w_out, cfg.rollout_params(0.01), P,
+                                 states, torques, values)
+    assert 1 <= n <= 400
+
+
+# ---- 6. joint-speed limit ------------------------------------------------------
+
+def test_velocity_coding_follows_the_limit():
+    """velocity_limit = 2 pi: dtheta1 = pi sits 3 pi / (4 pi / 9) = 6.75 spacings from -2 pi."""
+    from handreach.core import sensor as core
+    sp = Config().replace("task", velocity_limit=2 * np.pi).sensor_params()
+    x = np.empty(65)
+    core.encode_inputs(np.array([1.0, 1.0, np.pi, 0.0]), 0.1, 0.1, 0.2, 0.2, sp, x)
+    want = np.zeros(10)
+    want[6], want[7] = 0.25, 0.75
+    np.testing.assert_allclose(x[45:55], want, rtol=0, atol=1e-12)
+
+
+def test_no_velocity_clip():
+    state = np.array([1.0, 1.0, 3.1, 3.1])
+    free = arm.step(state, (8.0, 4.0), 0.02)
+    assert free[2] > np.pi
+    for clip, want in ((True, np.pi), (False, free[2])):
+        tp = Config().replace("task", velocity_clip=clip).task_params()
+        s = state.copy()
+        task.advance(s, 8.0, 4.0, 0.02, tp.velocity_limit, P, np.zeros(4))
+        assert s[2] == want

@@ -50,7 +50,10 @@ class TaskConfig:
     max_time: float = setting(4.0, "s", 0.1, 60.0, "a trial that has not reached by then times out (paper: 'many' steps)")
     touch_size: float = setting(0.06, "m", 0.0, sensor_core.FIELD_SIZE, "hand and target squares touch when |dx| and |dy| are below this")
     speed_limit: float = setting(0.06 * math.sqrt(8.0), "m/s", 0.0, 10.0, "hand speed below which touching is rewarded")
-    velocity_limit: float = setting(math.pi, "rad/s", 0.1, 100.0, "joint velocities are clipped to +-this")
+    velocity_limit: float = setting(math.pi, "rad/s", 0.1, 100.0, "joint velocities are clipped to +-this and "
+                                    "coded over +-this")
+    velocity_clip: bool = setting(True, "-", doc="clip joint velocities at task.velocity_limit (the paper); false: no "
+                                  "limit (the coding range stays +-velocity_limit)")
     reward: float = setting(0.4, "value", 0.0, 0.5, "reward on reaching, and V_max")
     penalty: float = setting(-0.4, "value", -0.5, 0.0, "penalty at a joint limit, and V_min")
     target_low: float = setting(0.03, "m", 0.0, sensor_core.FIELD_SIZE, "targets are uniform in (target_low, target_high)^2")
@@ -89,6 +92,16 @@ class CurriculumConfig:
     block: int = setting(100, "trials", 1, 1_000_000, "fresh trials per curriculum decision")
     threshold: float = setting(0.8, "-", 0.0, 1.0, "success fraction over a block that widens the range")
     target_pull: float = setting(0.25, "-", 0.0, 1.0, "after a timeout, the retried target moves this fraction toward the start")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Issue 10 variant: the sensor's resolution, or exact coordinates in place of the image."""
+    cells: int = setting(5, "cells", 1, 30, "cells per side of the visual field (the paper: 5)")
+    field_size: float = setting(sensor_core.FIELD_SIZE, "m", 0.06, 1.0, "side of the square visual field; the hand "
+                                "and target squares keep their 0.06 m")
+    input: str = setting("visual", "-", doc="'visual': the cells; 'oracle': hand and target x, y each localised "
+                         "over 0..field_size (10 fields, like the joint angles)", choices=("visual", "oracle"))
 
 
 @dataclass(frozen=True)
@@ -154,7 +167,7 @@ MIN_START_FRACTION = 0.02
 
 
 SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
-                curriculum=CurriculumConfig, critic=CriticConfig, effort=EffortConfig, actuator=ActuatorConfig,
+                curriculum=CurriculumConfig, sensor=SensorConfig, critic=CriticConfig, effort=EffortConfig, actuator=ActuatorConfig,
                 noise=NoiseConfig, stopping=StoppingConfig, training=TrainingConfig, evaluation=EvaluationConfig)
 
 
@@ -164,6 +177,7 @@ class Config:
     task: TaskConfig = field(default_factory=TaskConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     critic: CriticConfig = field(default_factory=CriticConfig)
     effort: EffortConfig = field(default_factory=EffortConfig)
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
@@ -264,7 +278,23 @@ class Config:
         """The [task] group: what the task's own functions (outcome, samplers) read."""
         t = self.task
         return _record(task_core.TaskParams, t, max_steps=self.max_steps, value_max=t.reward, value_min=t.penalty,
-                       localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN)
+                       velocity_limit=t.velocity_limit if t.velocity_clip else math.inf,
+                       sensor=self.sensor_params())
+
+    def sensor_params(self) -> sensor_core.SensorParams:
+        """What the network sees (``core.sensor.SensorParams``)."""
+        s, t = self.sensor, self.task
+        return sensor_core.SensorParams(
+            n_cells=s.cells, cell_size=s.field_size / s.cells, field_size=s.field_size,
+            object_size=sensor_core.OBJECT_SIZE,
+            input_mode=sensor_core.VISUAL if s.input == "visual" else sensor_core.ORACLE,
+            localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
+            velocity_range=t.velocity_limit)
+
+    @property
+    def n_inputs(self) -> int:
+        """Network inputs of this config (``core.sensor.n_inputs``): 65 for the paper's sensor."""
+        return int(sensor_core.n_inputs(self.sensor_params()))
 
     def params(self) -> learner_core.Params:
         """Every group the learning loop reads (``core.learner.Params``)."""
@@ -303,6 +333,9 @@ class Config:
         if not c.radius_start > t.touch_size:
             raise HandreachError(f"{source}: curriculum.radius_start must exceed task.touch_size "
                                  f"({t.touch_size}), or no start would be apart from the target")
+        if not t.target_high <= self.sensor.field_size:
+            raise HandreachError(f"{source}: task.target_high ({t.target_high}) must lie inside the visual field "
+                                 f"(sensor.field_size = {self.sensor.field_size} m)")
         if not t.reward > t.penalty:
             raise HandreachError(f"{source}: task.reward must exceed task.penalty (both 0 leaves the value no range: "
                                  f"dV_ideal = (reward - penalty) / N_max would be 0)")

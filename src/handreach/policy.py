@@ -98,6 +98,6 @@ class Policy:
         hidden = np.zeros(self.w_in.shape[1])
         out = np.zeros(network_core.N_OUTPUTS)
         rollout_core.network_outputs(np.asarray(state, dtype=float), float(target[0]), float(target[1]),
-                                     self.w_in, self.w_out, self.task_params.localization, self.arm_params,
+                                     self.w_in, self.w_out, self.task_params.sensor, self.arm_params,
                                      x, active, hidden, out)
         return float(out[0]), float(out[1]), float(out[2])

@@ -197,7 +197,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
        m + zeta rnd (final - V(t)) (minus dV_ideal for 'td'); the trial ends.
     """
     tp, lp = params.task, params.learner
-    x = observe(state, target_x, target_y, tp.localization, p)
+    x = observe(state, target_x, target_y, tp.sensor.localization, p)
     hidden, out = forward(x, w_in, w_out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
 

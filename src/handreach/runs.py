@@ -31,6 +31,8 @@ CHECKPOINT_FILE = "checkpoint.npz"
 LEARNING_FILE = "learning.csv"
 TRAIN_FILE = "train.json"
 LOCK_FILE = ".lock"
+LEARNING_COLUMNS = ("trial_end", "trials", "success", "penalty", "timeout", "mean_steps",
+                    "mean_steps_success", "n_max", "amplitude", "start_radius")   # learning.csv, in order
 RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, LEARNING_FILE, TRAIN_FILE, LOCK_FILE)  # a run's own files
 CHECKPOINT_FORMAT = 1
 

@@ -35,6 +35,7 @@ def network_inputs(state, target_xy, params=None, shape="triangle"):
     state = np.asarray(state, dtype=float)
     from .core import arm as arm_core
     hx, hy = arm_core.hand_position(state[0], state[1], p)
-    out = np.empty(_core.N_INPUTS)
-    _core.encode_inputs(state, hx, hy, float(target_xy[0]), float(target_xy[1]), _SHAPES[shape], out)
+    sp = _core.SENSOR_PARAMS._replace(localization=_SHAPES[shape])
+    out = np.empty(int(_core.n_inputs(sp)))
+    _core.encode_inputs(state, hx, hy, float(target_xy[0]), float(target_xy[1]), sp, out)
     return out

@@ -40,11 +40,8 @@ from .core import rng as rng_core
 from .core import sensor as sensor_core
 from .errors import HandreachError
 from .files import FolderLock, atomic_write_text, remove_stale_temporaries, write_error
-from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
+from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
                    load_checkpoint, load_config, save_checkpoint, save_config)
-
-LEARNING_COLUMNS = ("trial_end", "trials", "success", "penalty", "timeout", "mean_steps",
-                    "mean_steps_success", "n_max", "amplitude", "start_radius")
 
 CHUNK_TRIALS = 1000         # longest call into the core: Ctrl-C is answered within one chunk
 CHECKPOINT_SECONDS = 15.0   # also checkpoint this often, so a kill loses at most this much work

@@ -199,7 +199,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
         hx, hy = hand[2], hand[3]
     else:
         hx, hy = arm_core.hand_position(state[0], state[1], p)
-    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.localization, x, active)
+    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active)
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
     with_cost = ef.weight > 0.0
@@ -237,7 +237,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     tau1 = motion_to_torque(out[1], rnd[0], p.tau_max1)
     tau2 = motion_to_torque(out[2], rnd[1], p.tau_max2)
     cost = effort_cost(tau1, tau2, tp.dt, ef, p) if with_cost else 0.0
-    act(state, tau1, tau2, tp.dt, params, p, buf, rng, True)
+    act(state, tau1, tau2, tp.dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, rng, True)
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy
     outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell)
@@ -279,15 +279,14 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
 
 
 @compiled
-def act(state, tau1, tau2, dt, params, p, buf, rng, noisy):
+def act(state, tau1, tau2, dt, tp, ap, nz, p, applied, scratch, rng, noisy):
     """The commanded torques through motor noise (``noisy`` and [noise] on) and the
     actuator ([actuator]) to one step of the arm: the one physical step of
-    learning and of the greedy rollout."""
-    nz = params.noise
+    learning and of the greedy rollout. ``applied`` is the actuator's state."""
     if noisy and (nz.signal_dependent > 0.0 or nz.constant > 0.0):
         tau1 = noisy_torque(tau1, p.tau_max1, nz, rng)
         tau2 = noisy_torque(tau2, p.tau_max2, nz, rng)
-    actuate(state, tau1, tau2, dt, params.task, params.actuator, p, buf.applied, buf.scratch)
+    actuate(state, tau1, tau2, dt, tp, ap, p, applied, scratch)
 
 
 @compiled

@@ -11,10 +11,10 @@ from .task import CONTINUE, TIMEOUT, motion_to_torque, outcome_with_stopping
 
 
 @compiled
-def network_outputs(state, target_x, target_y, w_in, w_out, localization, p, x, active, hidden, out):
-    """Evaluate the network at a state: fills ``out`` with (V, m1, m2)."""
+def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hidden, out):
+    """Evaluate the network at a state: fills ``out`` with (V, m1, m2); ``sp`` the ``sensor.SensorParams``."""
     hx, hy = arm_core.hand_position(state[0], state[1], p)
-    sensor.encode_inputs(state, hx, hy, target_x, target_y, localization, x)
+    sensor.encode_inputs(state, hx, hy, target_x, target_y, sp, x)
     network.forward(x, w_in, w_out, active, hidden, out)
 
 
@@ -38,13 +38,13 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     state[0], state[1] = th1, th2
     states[0, :] = state
     for n in range(max_steps):
-        network_outputs(state, target_x, target_y, w_in, w_out, tp.localization, p,
+        network_outputs(state, target_x, target_y, w_in, w_out, tp.sensor, p,
                         buf.x, buf.active, buf.hidden, buf.out)
         tau1 = motion_to_torque(buf.out[1], 0.0, p.tau_max1)
         tau2 = motion_to_torque(buf.out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2
         values[n] = buf.out[0]
-        act(state, tau1, tau2, dt, params, p, buf, no_rng, False)
+        act(state, tau1, tau2, dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, no_rng, False)
         states[n + 1, :] = state
         hx, hy = arm_core.hand_position(state[0], state[1], p)
         outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell)

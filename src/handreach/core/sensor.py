@@ -1,20 +1,27 @@
-"""The 5 x 5 visual sensor and the localisation of continuous inputs (paper §2.1).
+"""The visual sensor and the localisation of continuous inputs (paper §2.1).
 
-Sensor geometry (docs/readings.md): cells of 0.06 x 0.06 m covering 0 <= x, y <= 0.3 m,
-origin at the bottom-left corner. Hand and target are squares of side 0.06 m
-centred on their points; a cell's output is (area covered by target + area
-covered by hand) / cell area, clipped at 1.
+Sensor geometry (docs/readings.md): by default 5 x 5 cells of 0.06 x 0.06 m
+covering the field 0 <= x, y <= 0.3 m (``FIELD_SIZE``), origin at its
+bottom-left corner. Hand and target are squares of side 0.06 m centred on their
+points; a cell's output is (area covered by target + area covered by hand) /
+cell area, clipped at 1. ``SensorParams`` (config [sensor]) sets the cells per
+side and the field (the objects keep their size), or replaces the image by the
+"oracle" coordinates.
 
-Network input vector (65 values, ``N_INPUTS``):
-  [0:25]  visual cells, flattened as ix * 5 + iy (ix along x, iy along y)
-  [25:35] theta1 localised over [0, pi]
-  [35:45] theta2 localised over [0, pi]
-  [45:55] dtheta1 localised over [-pi, pi]
-  [55:65] dtheta2 localised over [-pi, pi]
+Network input vector (``n_inputs(sensor)``; 65 by default, ``N_INPUTS``):
+  [0:V]     visual cells, flattened as ix * n + iy (ix along x, iy along y), V = n^2;
+            or, in "oracle" mode, hand x, hand y, target x, target y, each
+            localised over [0, field size] (V = 40)
+  [V:V+10]  theta1 localised over [0, pi]
+  then      theta2 localised over [0, pi]
+  then      dtheta1 localised over [-v, v], v = the joint-speed limit (pi rad/s by default)
+  then      dtheta2 localised over [-v, v]
 """
 import math
+from typing import NamedTuple
 
 import numpy as np
+
 from .compile import compiled
 
 N_CELLS = 5
@@ -23,14 +30,39 @@ CELL_SIZE = FIELD_SIZE / N_CELLS   # m (0.06, exactly the double 0.06)
 OBJECT_SIZE = 0.06    # m, side of the hand and target squares
 N_LOCAL = 10          # signals per localised variable
 N_VISUAL = N_CELLS * N_CELLS
-N_INPUTS = N_VISUAL + 4 * N_LOCAL
+N_INPUTS = N_VISUAL + 4 * N_LOCAL   # the paper's 65 inputs
 
 ANGLE_LOW, ANGLE_HIGH = 0.0, math.pi
-VELOCITY_LOW, VELOCITY_HIGH = -math.pi, math.pi
+VELOCITY_LOW, VELOCITY_HIGH = -math.pi, math.pi   # the default coding range (task.velocity_limit = pi)
 
 # Localisation shapes (config ``localization``).
 TRIANGLE = 0
 GAUSSIAN = 1
+
+# Input modes (config ``sensor.input``).
+VISUAL = 0
+ORACLE = 1
+
+
+class SensorParams(NamedTuple):
+    """What the network sees ([sensor], task.localization, task.velocity_limit)."""
+    n_cells: int                 # cells per side of the visual field
+    cell_size: float             # m, field_size / n_cells
+    field_size: float            # m, side of the visual field
+    object_size: float           # m, side of the hand and target squares
+    input_mode: int              # VISUAL or ORACLE
+    localization: int            # TRIANGLE or GAUSSIAN
+    velocity_range: float        # rad/s, joint velocities are coded over [-this, this]
+
+
+SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL, TRIANGLE, VELOCITY_HIGH)
+
+
+@compiled
+def n_inputs(sp):
+    """The number of network inputs for ``SensorParams`` ``sp`` (65 for the paper's sensor)."""
+    first = sp.n_cells * sp.n_cells if sp.input_mode == VISUAL else 4 * N_LOCAL
+    return first + 4 * N_LOCAL
 
 
 @compiled
@@ -39,15 +71,15 @@ def _overlap(a_lo, a_hi, b_lo, b_hi):
 
 
 @compiled
-def visual_cells(hand_x, hand_y, target_x, target_y, out, offset):
-    """Write the 25 cell outputs into ``out[offset:offset + 25]`` (index ix * 5 + iy)."""
-    for i in range(N_VISUAL):
+def visual_cells(hand_x, hand_y, target_x, target_y, out, offset, sp=SENSOR_PARAMS):
+    """Write the n x n cell outputs into ``out[offset:offset + n * n]`` (index ix * n + iy)."""
+    for i in range(sp.n_cells * sp.n_cells):
         out[offset + i] = 0.0
-    _visual_active(hand_x, hand_y, target_x, target_y, out, offset, np.empty(0, np.int64), 0, False)
+    _visual_active(hand_x, hand_y, target_x, target_y, out, offset, np.empty(0, np.int64), 0, False, sp)
 
 
 @compiled
-def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_active, record):
+def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_active, record, sp):
     """Write the non-zero cell outputs into ``out[offset + ix * 5 + iy]``; with
     ``record`` = 1 also append their indices, ascending, to ``active`` from
     ``n_active`` on. Returns the new count.
@@ -56,22 +88,23 @@ def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_ac
     overlap (products of per-axis overlaps); a column that neither square
     touches is skipped, as is a cell with nothing covered.
     """
-    half = 0.5 * OBJECT_SIZE
-    area = CELL_SIZE * CELL_SIZE
-    for ix in range(N_CELLS):
-        x0 = ix * CELL_SIZE
-        x1 = x0 + CELL_SIZE
+    n, cell = sp.n_cells, sp.cell_size
+    half = 0.5 * sp.object_size
+    area = cell * cell
+    for ix in range(n):
+        x0 = ix * cell
+        x1 = x0 + cell
         ox_h = _overlap(x0, x1, hand_x - half, hand_x + half)
         ox_t = _overlap(x0, x1, target_x - half, target_x + half)
         if ox_h == 0.0 and ox_t == 0.0:
             continue
-        for iy in range(N_CELLS):
-            y0 = iy * CELL_SIZE
-            y1 = y0 + CELL_SIZE
+        for iy in range(n):
+            y0 = iy * cell
+            y1 = y0 + cell
             covered = (ox_h * _overlap(y0, y1, hand_y - half, hand_y + half)
                        + ox_t * _overlap(y0, y1, target_y - half, target_y + half))
             if covered > 0.0:
-                i = offset + ix * N_CELLS + iy
+                i = offset + ix * n + iy
                 out[i] = min(1.0, covered / area)
                 if record:
                     active[n_active] = i
@@ -123,26 +156,32 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
 
 
 @compiled
-def encode_active(state, hand_x, hand_y, target_x, target_y, shape, out, active):
+def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active):
     """The network inputs for a state, sparsely: writes the non-zero inputs into
     ``out`` (other entries are left as they were) and their indices, ascending,
     into ``active``. Returns their count. The learner's path: the network reads
-    only the listed inputs."""
-    n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, 1)
-    n = _localize_active(state[0], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL, active, n)
-    n = _localize_active(state[1], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL + N_LOCAL, active, n)
-    n = _localize_active(state[2], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 2 * N_LOCAL,
-                         active, n)
-    n = _localize_active(state[3], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 3 * N_LOCAL,
-                         active, n)
+    only the listed inputs. ``sp``: ``SensorParams``."""
+    shape = sp.localization
+    if sp.input_mode == VISUAL:
+        n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, True, sp)
+        first = sp.n_cells * sp.n_cells
+    else:
+        n = _localize_active(hand_x, 0.0, sp.field_size, N_LOCAL, shape, out, 0, active, 0)
+        n = _localize_active(hand_y, 0.0, sp.field_size, N_LOCAL, shape, out, N_LOCAL, active, n)
+        n = _localize_active(target_x, 0.0, sp.field_size, N_LOCAL, shape, out, 2 * N_LOCAL, active, n)
+        n = _localize_active(target_y, 0.0, sp.field_size, N_LOCAL, shape, out, 3 * N_LOCAL, active, n)
+        first = 4 * N_LOCAL
+    v = sp.velocity_range
+    n = _localize_active(state[0], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, first, active, n)
+    n = _localize_active(state[1], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, first + N_LOCAL, active, n)
+    n = _localize_active(state[2], -v, v, N_LOCAL, shape, out, first + 2 * N_LOCAL, active, n)
+    n = _localize_active(state[3], -v, v, N_LOCAL, shape, out, first + 3 * N_LOCAL, active, n)
     return n
 
 
 @compiled
-def encode_inputs(state, hand_x, hand_y, target_x, target_y, shape, out):
-    """Fill the 65 network inputs for a state (see module docstring for the layout)."""
-    visual_cells(hand_x, hand_y, target_x, target_y, out, 0)
-    localize_into(state[0], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL)
-    localize_into(state[1], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, N_VISUAL + N_LOCAL)
-    localize_into(state[2], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 2 * N_LOCAL)
-    localize_into(state[3], VELOCITY_LOW, VELOCITY_HIGH, N_LOCAL, shape, out, N_VISUAL + 3 * N_LOCAL)
+def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out):
+    """Fill the ``n_inputs(sp)`` network inputs for a state (layout in the module docstring)."""
+    for i in range(n_inputs(sp)):
+        out[i] = 0.0
+    encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, np.empty(n_inputs(sp), np.int64))

@@ -12,6 +12,7 @@ from .compile import compiled
 
 from . import arm as arm_core
 from . import rng as rng_core
+from .sensor import SensorParams
 
 CONTINUE, REACHED, PENALTY, TIMEOUT = 0, 1, 2, 3
 OUTCOME_NAMES = ("continue", "reached", "penalty", "timeout")
@@ -24,14 +25,14 @@ class TaskParams(NamedTuple):
     max_steps: int               # steps before a trial times out (``step_count(max_time, dt)``)
     touch_size: float            # m, hand and target touch when |dx|, |dy| < this
     speed_limit: float           # m/s, the hand must be slower than this to be rewarded
-    velocity_limit: float        # rad/s, joint velocities are clipped to +-this
+    velocity_limit: float        # rad/s, joint velocities are clipped to +-this (inf: task.velocity_clip off)
     value_max: float             # reward and V_max (task.reward)
     value_min: float             # penalty and V_min (task.penalty)
     target_low: float            # m, targets are uniform in (target_low, target_high)^2
     target_high: float
     start_low: float             # m, the widest start range is [start_low, start_high]^2
     start_high: float            #    inside the reach circle
-    localization: int            # sensor.TRIANGLE or sensor.GAUSSIAN
+    sensor: SensorParams         # what the network sees (``core.sensor``)
 
 
 class ActuatorParams(NamedTuple):

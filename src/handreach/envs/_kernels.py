@@ -14,12 +14,13 @@ N_RAW = 8                   # theta1, theta2, dtheta1, dtheta2, hand_x, hand_y, 
 
 
 @njit(cache=True)
-def observe(state, target_x, target_y, mode, localization, p, x, obs):
-    """Write the observation of ``state`` into ``obs`` (float32); ``x`` is float64 scratch of 65."""
+def observe(state, target_x, target_y, mode, sensor, p, x, obs):
+    """Write the observation of ``state`` into ``obs`` (float32); ``x`` is float64 scratch of
+    ``core.sensor.n_inputs(sensor)`` (65 by default); ``sensor``: ``core.sensor.SensorParams``."""
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     if mode == INPUTS:
-        sensor_core.encode_inputs(state, hx, hy, target_x, target_y, localization, x)
-        for i in range(sensor_core.N_INPUTS):
+        sensor_core.encode_inputs(state, hx, hy, target_x, target_y, sensor, x)
+        for i in range(x.shape[0]):
             obs[i] = x[i]
     else:
         obs[0], obs[1], obs[2], obs[3] = state[0], state[1], state[2], state[3]
@@ -40,7 +41,7 @@ def env_step(state, target_x, target_y, a1, a2, dt, mode, hp, p, scratch, x, obs
     """One step of the single env in one compiled call (a call's dispatch costs about as much
     as the step): ``step_arm``, the new observation into ``obs``; returns (outcome, reward)."""
     outcome = step_arm(state, target_x, target_y, a1, a2, dt, hp, p, scratch)
-    observe(state, target_x, target_y, mode, hp.localization, p, x, obs)
+    observe(state, target_x, target_y, mode, hp.sensor, p, x, obs)
     return outcome, reward_of(outcome, hp)
 
 
@@ -71,13 +72,13 @@ def reset_arm(state, targets, i, radius, rng, hp, p):
 def reset_arms(mask, rngs, radius, mode, hp, p, states, targets, steps, obs):
     """Reset the arms where ``mask`` is true, each from its own xoshiro state ``rngs[i]``.
     Returns False when the start sampler found no valid start for one of them."""
-    x = np.zeros(sensor_core.N_INPUTS)
+    x = np.zeros(sensor_core.n_inputs(hp.sensor))
     for i in range(states.shape[0]):
         if mask[i]:
             if not reset_arm(states[i], targets, i, radius, rngs[i], hp, p):
                 return False
             steps[i] = 0
-            observe(states[i], targets[i, 0], targets[i, 1], mode, hp.localization, p, x, obs[i])
+            observe(states[i], targets[i, 0], targets[i, 1], mode, hp.sensor, p, x, obs[i])
     return True
 
 
@@ -90,7 +91,7 @@ def step_arms(actions, resetting, rngs, radius, mode, dt, max_steps, hp, p,
     CONTINUE. Truncation follows Gymnasium's ``TimeLimit``: after ``max_steps``
     steps, whether or not that step also terminated.
     Returns False when the start sampler found no valid start for such an arm."""
-    x = np.zeros(sensor_core.N_INPUTS)
+    x = np.zeros(sensor_core.n_inputs(hp.sensor))
     scratch = np.zeros(4)
     for i in range(states.shape[0]):
         if resetting[i]:
@@ -109,7 +110,7 @@ def step_arms(actions, resetting, rngs, radius, mode, dt, max_steps, hp, p,
             terminated[i] = outcome != task_core.CONTINUE
             truncated[i] = steps[i] >= max_steps
             outcomes[i] = outcome
-        observe(states[i], targets[i, 0], targets[i, 1], mode, hp.localization, p, x, obs[i])
+        observe(states[i], targets[i, 0], targets[i, 1], mode, hp.sensor, p, x, obs[i])
     return True
 
 

@@ -65,7 +65,7 @@ def resolve_settings(config, obs_mode, start_radius, dt):
 
 def observation_space(config: Config, mode: int) -> spaces.Box:
     if mode == _kernels.INPUTS:
-        return spaces.Box(0.0, 1.0, shape=(sensor_core.N_INPUTS,), dtype=np.float32)
+        return spaces.Box(0.0, 1.0, shape=(config.n_inputs,), dtype=np.float32)
     # Angles can leave [0, pi] by one step before the penalty ends the episode,
     # so the raw box is wide enough for that last observation.
     reach = config.arm.length1 + config.arm.length2
@@ -251,7 +251,7 @@ class HandReachEnv(gym.Env):
         self._state = np.zeros(4)
         self._targets = np.zeros((1, 2))
         self._scratch = np.zeros(4)
-        self._x = np.zeros(sensor_core.N_INPUTS)
+        self._x = np.zeros(self.config.n_inputs)
         self._obs = np.zeros(self.observation_space.shape, np.float32)
         self._steps = 0
 
@@ -324,5 +324,5 @@ class HandReachEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         tx, ty = self._targets[0]
-        _kernels.observe(self._state, tx, ty, self._mode, self._hp.localization, self._p, self._x, self._obs)
+        _kernels.observe(self._state, tx, ty, self._mode, self._hp.sensor, self._p, self._x, self._obs)
         return self._obs.copy()

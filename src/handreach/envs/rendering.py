@@ -89,6 +89,10 @@ class HumanWindow:
         self.fps = fps
         self._figure = self._image = None
 
+    def __getstate__(self):
+        """A pickled or copied env gets its own window, opened at its first frame."""
+        return {"fps": self.fps, "_figure": None, "_image": None}
+
     def show(self, frame: np.ndarray):
         import matplotlib.pyplot as plt
         if self._figure is None or not plt.fignum_exists(self._figure.number):   # first frame, or window closed

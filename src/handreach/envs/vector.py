@@ -9,7 +9,6 @@ from gymnasium.vector.utils import batch_space
 
 from ..core import rng as rng_core
 from ..core import task as task_core
-from ..core.sensor import N_INPUTS
 from ..errors import HandreachError
 from . import _kernels
 from .hand_reach import NO_START, action_space, check_render_mode, observation_space, resolve_settings, start_state, target_point
@@ -126,10 +125,10 @@ class HandReachVectorEnv(VectorEnv):
                 self._states[i] = start_state(starts[i], self.config)
                 self._targets[i] = target_point(targets[i])
             self._steps[mask] = 0
-            x = np.zeros(N_INPUTS)
+            x = np.zeros(self.config.n_inputs)
             for i in np.flatnonzero(mask):
                 _kernels.observe(self._states[i], self._targets[i, 0], self._targets[i, 1], self._mode,
-                                 self._hp.localization, self._p, x, self._obs[i])
+                                 self._hp.sensor, self._p, x, self._obs[i])
         else:
             self._draw_rngs(mask)
             if not _kernels.reset_arms(mask, self._rngs, self.start_radius, self._mode, self._hp, self._p,

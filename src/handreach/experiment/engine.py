@@ -4,7 +4,7 @@ on a local process pool (the default, no server) or as Ray tasks.
 DIR/
   plan.toml          the plan as given;  plan.json: its fingerprint (a DIR holds one plan)
   runs/<condition>/seed<S>/                 an ordinary run folder (``handreach.runs``) ...
-      evaluations/trials-<T>.json           ... with its evaluation at each point T
+      evaluations/trials-<T>.json, .csv     ... its evaluation at each point T (summary; the reaches)
   runs.csv, summary.*, comparisons.*, figures/, report.html   (``experiment.report``)
   timings.csv        wall seconds per run (kept apart: runs.csv is the same on any engine)
 
@@ -57,7 +57,7 @@ def job_spec(plan: Plan, run, out: Path, pairs) -> dict:
 
 def run_job(spec: dict) -> dict:
     """Train the run to each evaluation point in turn and evaluate it there."""
-    from ..evaluation import evaluate_policy
+    from ..evaluation import evaluate_learned, write_rows_csv
     from ..pairs import fig3_pairs
     from ..policy import Policy
     import numpy as np
@@ -75,11 +75,13 @@ def run_job(spec: dict) -> dict:
         _train_when_free(run_dir, config.replace("training", trials=trials))
         policy = Policy.load(run_dir)
         result = dict(trials=trials)
-        if len(pairs):
-            result["pairs"], _ = evaluate_policy(policy.reach, pairs, dt)
-        result["fig3"], _ = evaluate_policy(policy.reach, fig3, dt)
         path.parent.mkdir(exist_ok=True)
-        atomic_write_text(path, json.dumps(result, indent=1) + "\n")
+        if len(pairs):
+            # The per-reach rows too, so that a metric defined later can be computed without reaching again.
+            result["pairs"], rows = evaluate_learned(policy, pairs, dt)
+            write_rows_csv(path.with_suffix(".csv"), rows)
+        result["fig3"], _ = evaluate_learned(policy, fig3, dt)
+        atomic_write_text(path, json.dumps(result, indent=1) + "\n")   # last: it marks the point done
     return dict(run_dir=str(run_dir), seconds=time.perf_counter() - t0)
 
 

@@ -9,9 +9,11 @@ Files written to the output folder (default RUN/figures):
   animation.gif
 
 Print-ready options: ``width`` (a journal column, ``WIDTHS``, or inches; the
-height keeps each figure's aspect), ``dpi`` and ``style`` (``STYLES``: "paper"
-sets 7-8 pt type and thin lines for a figure printed at its own size, and embeds
-TrueType fonts in the PDF, as journals ask).
+height keeps each figure's aspect; below ``draw.NARROW_WIDTH`` the figures with
+panels side by side stack them), ``dpi`` and ``style`` (``STYLES``: "paper" sets
+7-8 pt type and thin lines for a figure printed at its own size; both embed
+TrueType fonts in the PDF, as journals ask). A PNG is exactly width x dpi pixels
+wide. The figures carry no title: the caption (``FIGURES``) goes beside them.
 
 The run folder may hold the paper's learner or a baseline (``reachers.load_any``);
 a reacher without a value function (``has_value`` False) gets no Fig. 6, the value map.

@@ -112,4 +112,4 @@ def draw_summary(reaches, all_models, rows, touch_size):
     ax_time.set_ylabel("learned T / minimum time")
     ax_time.set_title("time over minimum time (reward condition)", fontsize=9)
     fig.tight_layout()
-    save_png(fig, path)
+    return fig
