@@ -280,6 +280,19 @@ def test_the_bell_rule_tells_a_triangle_and_a_half_sine_from_the_bell():
         assert m["bell_shaped"] is bell, name
 
 
+def test_the_human_like_rule_on_closed_forms_and_a_curved_bell():
+    """The bell passes (0.5, 0.211, 1.875, straight); the triangle fails on time to peak
+    acceleration (0), the half sine on it and on peak/mean (pi/2 < 1.7); a bell along a
+    detour of path ratio pi/2 fails on straightness."""
+    for name, human in (("bell", True), ("triangle", False), ("half_sine", False)):
+        t, speed = _profile(name, n=201)
+        assert metrics.movement_metrics(t, _straight(t, speed), speed)["human_like"] is human, name
+    t, speed = _profile("bell", n=201)
+    s = _straight(t, speed)[:, 0] / _straight(t, speed)[-1, 0]           # 0 -> 1 along the way
+    half_circle = np.column_stack([0.5 - 0.5 * np.cos(math.pi * s), 0.5 * np.sin(math.pi * s)])
+    assert metrics.movement_metrics(t, half_circle, speed)["human_like"] is False
+
+
 def test_initial_direction_error_and_endpoint_error():
     # Start (0, 0), target (1, 0). At peak speed (the middle sample) the hand is at (0.3, 0.3): 45 degrees
     # off the chord; it ends at (0.9, 0.05), 0.05 * sqrt(5) from the target.

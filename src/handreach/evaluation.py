@@ -108,7 +108,7 @@ def read_pairs(path, config: Config) -> np.ndarray:
 
 
 ROW_KEYS = ("index", "hand_x", "hand_y", "target_x", "target_y", "outcome") + tuple(metrics.METRIC_NAMES) + (
-    "straight", "bell_shaped")   # the per-reach CSV's columns
+    metrics.FLAG_NAMES)   # the per-reach CSV's columns
 
 
 def _row(index, pair, outcome, m: dict) -> dict:
@@ -116,7 +116,7 @@ def _row(index, pair, outcome, m: dict) -> dict:
     row = dict(index=index, hand_x=float(pair[0]), hand_y=float(pair[1]), target_x=float(pair[2]),
                target_y=float(pair[3]), outcome=outcome)
     row.update((name, m[name]) for name in metrics.METRIC_NAMES)
-    row["straight"], row["bell_shaped"] = int(m["straight"]), int(m["bell_shaped"])
+    row.update((flag, int(m[flag])) for flag in metrics.FLAG_NAMES)
     return row
 
 
@@ -171,10 +171,10 @@ def _rows_from_arrays(pairs, outcomes, values) -> list:
     flags = metrics.classify(dict(zip(metrics.METRIC_NAMES, values.T)))
     n_peaks = ROW_KEYS.index("n_peaks")
     rows = []
-    for i, (pair, code, numbers, straight, bell) in enumerate(zip(
-            pairs.tolist(), outcomes.tolist(), values.tolist(), flags["straight"].tolist(),
-            flags["bell_shaped"].tolist())):
-        cells = [i, *pair, OUTCOME_NAMES[code], *numbers, int(straight), int(bell)]
+    flag_columns = [flags[flag].tolist() for flag in metrics.FLAG_NAMES]
+    for i, (pair, code, numbers, *flag_values) in enumerate(zip(
+            pairs.tolist(), outcomes.tolist(), values.tolist(), *flag_columns)):
+        cells = [i, *pair, OUTCOME_NAMES[code], *numbers, *(int(f) for f in flag_values)]
         cells[n_peaks] = int(cells[n_peaks])
         rows.append(dict(zip(ROW_KEYS, cells)))
     return rows
@@ -236,8 +236,7 @@ def summarize(rows: list, dt: float) -> dict:
         mean_time_s=float(np.mean(column["time_s"])) if reached else None,
         single_peak_fraction=float(np.mean(column["n_peaks"] == 1)) if reached else None,
         peak_speed_mean=float(np.mean(column["peak_speed"])) if reached else None,
-        straight_fraction=_fraction(reached, "straight"),
-        bell_shaped_fraction=_fraction(reached, "bell_shaped"),
+        **{f"{flag}_fraction": _fraction(reached, flag) for flag in metrics.FLAG_NAMES},
         **{name: _stats(values) for name, values in column.items()},
     )
 

@@ -37,7 +37,16 @@ STRAIGHT_MAX_DEVIATION = 0.10   # max perpendicular deviation / chord
 BELL_MAX_RMSE = 0.15            # residual of the fitted bell over the peak speed
 BELL_ONSET_RANGE = (0.25, 0.75)  # time to peak acceleration / time to peak speed (bell 0.423, bang-bang 0)
 
+# "Human-like" (the goal of docs/findings.md): straight, single-peaked, and the speed curve's
+# timing and shape within bands around the minimum-jerk bell's values (time to peak speed
+# 0.5, time to peak acceleration 0.211, peak/mean 1.875), measured on the same movement.
+HUMAN_PEAK_TIME_RANGE = (0.4, 0.6)    # time to peak speed / movement time
+HUMAN_MIN_ACCEL_TIME = 0.1            # time to peak acceleration / movement time, at least
+HUMAN_PEAK_TO_MEAN_RANGE = (1.7, 2.1)  # peak speed / mean speed
+HUMAN_MAX_PATH_RATIO = 1.05           # path length / chord, at most
+
 METRIC_NAMES = kernels.MovementMetrics._fields   # every continuous metric, the per-reach CSV's order
+FLAG_NAMES = ("straight", "bell_shaped", "human_like")   # the classes of ``classify``
 
 
 def _floats(x) -> np.ndarray:
@@ -149,14 +158,21 @@ def kernel_settings(dt: float) -> tuple:
 
 
 def classify(m: dict) -> dict:
-    """The 'straight' and 'bell_shaped' flags of METRIC_NAMES -> value (floats or arrays of
-    them, elementwise); NaN is neither."""
+    """The FLAG_NAMES flags ('straight', 'bell_shaped', 'human_like') of METRIC_NAMES -> value
+    (floats or arrays of them, elementwise); NaN is none of them."""
     onset = np.asarray(m["accel_to_speed_peak_time_ratio"])
     straight = ((np.asarray(m["path_length_ratio"]) <= STRAIGHT_MAX_RATIO)
                 & (np.asarray(m["deviation_ratio"]) <= STRAIGHT_MAX_DEVIATION))
     bell_shaped = ((np.asarray(m["n_peaks"]) == 1) & (np.asarray(m["bell_rmse"]) <= BELL_MAX_RMSE)
                    & (BELL_ONSET_RANGE[0] <= onset) & (onset <= BELL_ONSET_RANGE[1]))
-    return dict(straight=straight, bell_shaped=bell_shaped)
+    peak_time = np.asarray(m["time_to_peak_ratio"])
+    peak_to_mean = np.asarray(m["peak_to_mean_speed_ratio"])
+    human_like = ((np.asarray(m["n_peaks"]) == 1)
+                  & (HUMAN_PEAK_TIME_RANGE[0] <= peak_time) & (peak_time <= HUMAN_PEAK_TIME_RANGE[1])
+                  & (np.asarray(m["time_to_peak_accel_ratio"]) >= HUMAN_MIN_ACCEL_TIME)
+                  & (HUMAN_PEAK_TO_MEAN_RANGE[0] <= peak_to_mean) & (peak_to_mean <= HUMAN_PEAK_TO_MEAN_RANGE[1])
+                  & (np.asarray(m["path_length_ratio"]) <= HUMAN_MAX_PATH_RATIO))
+    return dict(straight=straight, bell_shaped=bell_shaped, human_like=human_like)
 
 
 def metrics_dict(values) -> dict:
@@ -172,7 +188,7 @@ def movement_metrics(t: np.ndarray, hand: np.ndarray, speed: np.ndarray, target=
     """Every metric of one movement sampled at uniform times ``t`` [s]: hand (n, 2) [m],
     tangential speed (n,) [m/s], and the target (x, y) [m] if there is one (without it,
     initial_direction_error_deg and endpoint_error_m are NaN).
-    Keys: METRIC_NAMES, plus 'straight' and 'bell_shaped'."""
+    Keys: METRIC_NAMES, plus FLAG_NAMES."""
     t = _floats(t)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     tx, ty = (float("nan"), float("nan")) if target is None else (float(target[0]), float(target[1]))

@@ -109,11 +109,11 @@ def speed_peak_indices(speed, width, prominence_fraction):
 def _bell_residual(rel, speed, top, duration, ratio, bell):
     """(residual over ``top``, least-squares amplitude) of the bell lasting ``ratio * duration``;
     ``bell`` is scratch space for its samples."""
-    length = ratio * duration
+    scale = 1.0 / (ratio * duration)    # one division, then products: the loop runs ~60 times per fit
     bb = 0.0
     bv = 0.0
     for k in range(rel.size):
-        s = min(max(rel[k] / length, 0.0), 1.0)
+        s = min(max(rel[k] * scale, 0.0), 1.0)
         b = 16.0 * (s * (1.0 - s)) ** 2
         bell[k] = b
         bb += b * b
@@ -450,11 +450,12 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
 
 
 @compiled
-def reach_pairs(pairs, dt, max_steps, w_in, w_out, hp, p, width, prominence_fraction, grid, xatol,
+def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_fraction, grid, xatol,
                 padlevel, fc, amplitude_threshold, metrics_out, outcomes_out):
     """Reach every (hand_x, hand_y, target_x, target_y) row of ``pairs`` greedily
     (``core.rollout.rollout``, as ``Policy.reach``) and measure it: fills
-    ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes."""
+    ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes.
+    ``params``: what ``Policy.reach`` hands the rollout (``Config.rollout_params(dt)``)."""
     states = np.zeros((max_steps + 1, 4))
     torques = np.zeros((max_steps, 2))
     values = np.zeros(max_steps)
@@ -463,7 +464,7 @@ def reach_pairs(pairs, dt, max_steps, w_in, w_out, hp, p, width, prominence_frac
     t = np.zeros(max_steps + 1)
     for i in range(pairs.shape[0]):
         outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
-                                          w_in, w_out, hp, p, states, torques, values)
+                                          w_in, w_out, params, p, states, torques, values)
         for k in range(n + 1):
             hand[k, 0], hand[k, 1] = arm_core.hand_position(states[k, 0], states[k, 1], p)
             vx, vy = arm_core.hand_velocity(states[k, 0], states[k, 1], states[k, 2], states[k, 3], p)

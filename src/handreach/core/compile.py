@@ -7,7 +7,47 @@
   divisor) instead of a zero test and a Python exception on each of the ~60
   divisions of a learning step. Validated settings never divide by zero
   (``Config`` refuses task.reward == task.penalty, the only setting that could).
+
+numba's cache checks only the source file of the function it compiled, not the
+files of the functions it calls, so after an edit (or an upgrade) of a callee in
+another module it would load stale machine code. The cache therefore lives in a
+folder named after a digest of every module that holds compiled code
+(``KERNEL_MODULES``): any change to any of them starts a fresh cache. The folder
+is under ``NUMBA_CACHE_DIR`` when that is set, else under the user's cache
+(``$XDG_CACHE_HOME`` or ``~/.cache``)/handreach.
 """
+import hashlib
+import os
+from pathlib import Path
+
+import numba
 from numba import njit
 
+PACKAGE = Path(__file__).resolve().parent.parent
+KERNEL_MODULES = ("core/*.py", "metrics_kernels.py", "envs/_kernels.py", "human/trajectory.py")
+
+
+def source_digest(package: Path = PACKAGE, patterns=KERNEL_MODULES) -> str:
+    """A digest of the compiled modules' names and bytes."""
+    digest = hashlib.sha256()
+    for pattern in patterns:
+        for path in sorted(package.glob(pattern)):
+            digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "handreach")
+    return Path(base) / f"numba-{numba.__version__}-{source_digest()}"
+
+
+# Read by numba when each compiled function is decorated, which is after this line.
+numba.config.CACHE_DIR = str(cache_dir())
+
 compiled = njit(cache=True, error_model="numpy")
+
+# For the small steps between the learner's big blocks (the physical step, the
+# reward rule): inlined into their caller at numba's level, so that a variant
+# switched off costs a branch and not a call that hands over every setting.
+compiled_inline = njit(cache=True, error_model="numpy", inline="always")

@@ -23,7 +23,7 @@ Block statistics ``stats`` (float64, reset by the caller per block of trials):
 from typing import NamedTuple
 
 import numpy as np
-from .compile import compiled
+from .compile import compiled, compiled_inline
 
 from . import arm as arm_core
 from . import network
@@ -278,7 +278,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     return outcome, amplitude
 
 
-@compiled
+@compiled_inline
 def act(state, tau1, tau2, dt, tp, ap, nz, p, applied, scratch, rng, noisy):
     """The commanded torques through motor noise (``noisy`` and [noise] on) and the
     actuator ([actuator]) to one step of the arm: the one physical step of

@@ -8,7 +8,7 @@ The learner's own records are in ``core.learner``.
 import math
 from typing import NamedTuple
 
-from .compile import compiled
+from .compile import compiled, compiled_inline
 
 from . import arm as arm_core
 from . import rng as rng_core
@@ -119,7 +119,7 @@ def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limi
     return CONTINUE
 
 
-@compiled
+@compiled_inline
 def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, dwell):
     """The outcome under [stopping]; ``dwell`` (int64 array of 1) counts the
     consecutive steps spent touching below ``sp.speed`` so far in this trial."""
@@ -151,7 +151,7 @@ def noisy_torque(tau, tau_max, nz, rng):
     return tau + math.sqrt(a * a + b * b) * standard_normal(rng)
 
 
-@compiled
+@compiled_inline
 def actuate(state, command1, command2, dt, hp, ap, p, applied, scratch):
     """One physical step from a torque command: through the actuator filter if
     ``ap.time_constant`` > 0 (``applied`` holds its torque and is updated), then

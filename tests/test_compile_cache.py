@@ -1,0 +1,39 @@
+"""numba's cache checks only the file of the function it compiled, so the core's
+cache lives in a folder named after a digest of every compiled module: an edit
+of a callee in another module must start a fresh cache, not load stale code."""
+import os
+import subprocess
+import sys
+
+from handreach.core import compile as compile_core
+
+
+def _package(tmp_path):
+    (tmp_path / "core").mkdir()
+    (tmp_path / "core" / "callee.py").write_text("def f():\n    return 1\n")
+    (tmp_path / "core" / "caller.py").write_text("from .callee import f\n")
+    (tmp_path / "figures.py").write_text("# not compiled\n")
+    return tmp_path
+
+
+def test_an_edit_of_any_compiled_module_changes_the_digest(tmp_path):
+    package = _package(tmp_path)
+    before = compile_core.source_digest(package)
+    (package / "core" / "callee.py").write_text("def f():\n    return 2\n")
+    assert compile_core.source_digest(package) != before
+
+
+def test_an_edit_elsewhere_keeps_the_cache(tmp_path):
+    package = _package(tmp_path)
+    before = compile_core.source_digest(package)
+    (package / "figures.py").write_text("# still not compiled\n")
+    assert compile_core.source_digest(package) == before
+
+
+def test_numba_uses_the_digest_folder_under_numba_cache_dir(tmp_path):
+    code = ("import numba, handreach.core.rng as r; print(numba.config.CACHE_DIR); "
+            "s = r.seed_state(3); r.uniform(s)")
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert out == str(tmp_path / f"numba-{compile_core.numba.__version__}-{compile_core.source_digest()}")
+    assert any(p.suffix == ".nbi" for p in (tmp_path).rglob("*")), "the compiled function was cached there"
