@@ -172,7 +172,7 @@ def _actor_signal(dv, dv_ideal, rule):
     return dv - dv_ideal
 
 
-@compiled
+@compiled_inline
 def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf, rng):
     """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws for
     the exploration, ``params`` a ``Params``, ``p`` the ``arm.ArmParams``, ``buf``
