@@ -1,4 +1,5 @@
 """Every figure from a tiny trained run: the files, and the numbers behind each plot."""
+import json
 import csv
 import math
 
@@ -428,3 +429,12 @@ def test_run_without_checkpoint(tiny_run, tmp_path, capsys):
 def test_missing_run_folder(tmp_path, capsys):
     _fails(capsys, ["figures", str(tmp_path / "nope")], "no such run folder")
     assert not (tmp_path / "nope").exists()
+
+
+def test_evaluate_accepts_a_baseline_folder(tiny_run, tmp_path, capsys):
+    """``handreach evaluate`` reaches with whatever the folder holds: here a baseline's policy."""
+    from handreach.cli import main
+    folder = make_baseline_folder(tiny_run, tmp_path / "ppo")
+    assert main(["evaluate", str(folder), "--n", "5", "--quiet"]) == 0
+    summary = json.loads((folder / "evaluation.json").read_text())
+    assert summary["n"] == 5 and 0.0 <= summary["success_rate"] <= 1.0

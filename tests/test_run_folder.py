@@ -90,15 +90,13 @@ def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp
     out = tmp_path / "cut"
     proc = subprocess.Popen(CMD + ["--out", str(out), "--trials", "600", "--seed", "3"], env=env,
                             stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while not (out / "checkpoint.npz").exists() and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.5)
+    for line in proc.stderr:   # announced, since a cold compile takes a while: stop it right there
+        if "compiling the learning loop" in line:
+            break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "at trial 0" in err and "checkpoint saved" in err and "--resume" in err
-    assert "compiling the learning loop" in err          # announced, since a cold compile takes a while
     assert int(_arrays(out)["learner_state"][10]) == 0
     assert subprocess.run(CMD + ["--out", str(out), "--resume", "--quiet"], env=ENV).returncode == 0
     assert subprocess.run(CMD + ["--out", str(tmp_path / "whole"), "--trials", "600", "--seed", "3", "--quiet"],

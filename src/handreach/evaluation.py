@@ -346,7 +346,8 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
     Returns (summary, rows, json path, csv path).
     """
     from .policy import Policy
-    policy = Policy.load(run_dir)
+    from .reachers import load_any
+    policy = load_any(run_dir)   # the paper's network, or a baseline's policy
     config = policy.config
     if n is not None and n < 1:
         raise HandreachError(f"--n {n}: must be at least 1")
@@ -358,7 +359,10 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
         pairs = read_pairs(pairs_path, config)
     else:
         pairs = random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
-    summary, rows = evaluate_learned(policy, pairs, dt, progress)
+    if isinstance(policy, Policy):
+        summary, rows = evaluate_learned(policy, pairs, dt, progress)
+    else:
+        summary, rows = evaluate_policy(policy.reach, pairs, dt, progress)
     summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
     write_outputs(json_path, csv_path, summary, rows)
     return summary, rows, json_path, csv_path

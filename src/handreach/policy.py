@@ -60,6 +60,8 @@ class Reach:
 class Policy:
     """The learned network of a run, with the run's config and arm."""
 
+    has_value = True   # its critic output V (a baseline's policy has none: ``reachers``)
+
     def __init__(self, config: Config, w_in: np.ndarray, w_out: np.ndarray):
         self.config = config
         self.w_in = np.ascontiguousarray(w_in, dtype=np.float64)

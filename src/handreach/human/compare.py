@@ -135,6 +135,8 @@ def _guarded(model, fn, *args, **kwargs):
     """A solver error becomes that pair's status, not a crash."""
     try:
         return fn(*args, **kwargs)
+    except HandreachError:
+        raise   # the user's input, not the solver: a one-line error (HandreachError is a ValueError)
     except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         return failed(model, f"error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
 
