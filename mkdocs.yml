@@ -15,6 +15,7 @@ nav:
   - Movement metrics: metrics.md
   - Human reaching models: human-models.md
   - Experiments: experiments.md
+  - "Findings: what makes the reach human-like": findings.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md

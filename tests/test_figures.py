@@ -1,6 +1,6 @@
 """Every figure from a tiny trained run: the files, and the numbers behind each plot."""
-import json
 import csv
+import json
 import math
 
 import numpy as np

@@ -98,3 +98,14 @@ def test_random_pairs_with_an_impossible_start_range_is_an_error():
     config = Config(task=TaskConfig(start_low=0.45, start_high=0.8))
     with pytest.raises(HandreachError, match="no valid start"):
         random_pairs(config, 3, seed=0)
+
+
+def test_run_trials_refuses_a_network_of_another_sensor():
+    """A 65-input network with a 10 x 10 sensor (140 inputs): status RUN_WRONG_INPUTS, nothing changed."""
+    w_in, w_out, ls, rng = fresh_learner()
+    stats = np.zeros(learner.N_STATS)
+    before = [a.copy() for a in (w_in, w_out, ls, rng, stats)]
+    params = Config().replace("sensor", cells=10).params()
+    assert learner.run_trials(3, w_in, w_out, ls, rng, params, P, stats) == learner.RUN_WRONG_INPUTS == 2
+    for got, want in zip((w_in, w_out, ls, rng, stats), before):
+        np.testing.assert_array_equal(got, want)

@@ -43,7 +43,7 @@ N_STATS = 7
 HAS_PREV, N_ACTIVE_PREV = 0, 1
 
 # run_trials status codes.
-RUN_OK, RUN_NO_START = 0, 1
+RUN_OK, RUN_NO_START, RUN_WRONG_INPUTS = 0, 1, 2
 
 PRINTED, TD_ERROR = 0, 1   # actor rules: m_s = m + zeta rnd dV  |  m + zeta rnd (dV - dV_ideal)
 TS, TD0 = 0, 1             # critics: Temporal Smoothing (the paper) | TD(0) with discount gamma
@@ -348,7 +348,12 @@ def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
     ``ls[RADIUS]``). It then stops before that trial, with the weights, ``ls``,
     ``rng`` and ``stats`` exactly as after the last whole trial (``ls[TRIALS]``
     counts the trials done), so the caller can report and save a consistent state.
+    ``RUN_WRONG_INPUTS`` (2), before any trial, when the network's inputs
+    (``w_in.shape[0] - 1``) are not the sensor's (``sensor.n_inputs``, i.e.
+    ``Config.n_inputs``).
     """
+    if w_in.shape[0] - 1 != sensor.n_inputs(params.task.sensor):
+        return RUN_WRONG_INPUTS
     buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])
     state = np.zeros(4)
     rng_before = rng.copy()

@@ -31,6 +31,8 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     (outcome, n); outcome is TIMEOUT after ``max_steps`` steps.
     """
     tp = params.task
+    if w_in.shape[0] - 1 != sensor.n_inputs(tp.sensor):
+        raise ValueError("rollout: the network's inputs differ from the sensor's (Config.n_inputs)")
     buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])     # scratch, actuator and dwell state, at rest
     no_rng = np.zeros(4, np.uint64)                           # never drawn from: no noise here
     state = np.zeros(4)

@@ -5,6 +5,7 @@ DIR/
   plan.toml          the plan as given;  plan.json: its fingerprint (a DIR holds one plan)
   runs/<condition>/seed<S>/                 an ordinary run folder (``handreach.runs``) ...
       evaluations/trials-<T>.json, .csv     ... its evaluation at each point T (summary; the reaches)
+      evaluations/checkpoint-<T>.npz        ... and its weights there
   runs.csv, summary.*, comparisons.*, figures/, report.html   (``experiment.report``)
   timings.csv        wall seconds per run (kept apart: runs.csv is the same on any engine)
 
@@ -30,10 +31,11 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from pathlib import Path
 
+from .. import metrics
 from ..config import Config
 from ..errors import HandreachError
-from ..files import FolderLock, atomic_write_text
-from ..runs import CONFIG_FILE, LEARNING_FILE, load_config
+from ..files import FolderLock, atomic_write_bytes, atomic_write_text
+from ..runs import CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, load_config
 from ..training import TrainingInterrupted
 from .plan import Plan, evaluation_pairs
 
@@ -76,6 +78,8 @@ def run_job(spec: dict) -> dict:
         policy = Policy.load(run_dir)
         result = dict(trials=trials)
         path.parent.mkdir(exist_ok=True)
+        # The weights at this point (the run goes on past it), for analyses of these very reaches.
+        atomic_write_bytes(path.with_name(f"checkpoint-{trials}.npz"), (run_dir / CHECKPOINT_FILE).read_bytes())
         if len(pairs):
             # The per-reach rows too, so that a metric defined later can be computed without reaching again.
             result["pairs"], rows = evaluate_learned(policy, pairs, dt)
@@ -358,6 +362,22 @@ def summary_metrics(summary: dict, rates=RATE_METRICS, medians=MEDIAN_METRICS, p
     return row
 
 
+def _with_late_flags(summary: dict, rows_csv: Path) -> dict:
+    """The summary with the fraction of every ``metrics.FLAG_NAMES`` class it lacks (a class
+    defined after the run was evaluated), computed from its per-reach rows."""
+    missing = [flag for flag in metrics.FLAG_NAMES if f"{flag}_fraction" not in summary]
+    if not missing or not rows_csv.is_file():
+        return summary
+    import numpy as np
+    with open(rows_csv, encoding="utf-8") as f:
+        reached = [r for r in csv.DictReader(f) if r["outcome"] == "reached"]
+    if not reached:
+        return dict(summary, **{f"{flag}_fraction": None for flag in missing})
+    columns = {name: np.array([float(r[name]) for r in reached]) for name in metrics.METRIC_NAMES}
+    flags = metrics.classify(columns)
+    return dict(summary, **{f"{flag}_fraction": float(np.mean(flags[flag])) for flag in missing})
+
+
 def _number(value) -> float:
     return math.nan if value is None else float(value)
 
@@ -382,7 +402,7 @@ def collect(plan: Plan, out: Path) -> tuple[list, dict]:
             row = dict(condition=run.condition, **plan.conditions[run.condition] if plan.factors else {},
                        seed=run.seed, trials=trials)
             if "pairs" in result:
-                row.update(summary_metrics(result["pairs"]))
+                row.update(summary_metrics(_with_late_flags(result["pairs"], path.with_suffix(".csv"))))
             row.update(summary_metrics(result["fig3"], FIG3_RATES, FIG3_MEDIANS, prefix="fig3_"))
             ends = curve.get("trial_end")
             if ends is not None and len(ends):

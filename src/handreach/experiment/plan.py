@@ -78,11 +78,15 @@ class Plan:
     eval_dt: float | None
     runs: list = field(default_factory=list)      # RunSpec, in plan order: condition, then seed
 
+    base: dict = field(default_factory=dict)      # the [base] settings, {section: {key: value}}
+
     def fingerprint(self) -> str:
-        """What makes two plans the same plan: every run's config and the evaluation."""
+        """What makes two plans the same plan: the settings they give (not the defaults they
+        leave, so that a setting added to handreach later does not orphan a plan), the
+        seeds, the evaluation points and the evaluation."""
         data = dict(points=self.points, n_random=self.n_random, eval_dt=self.eval_dt,
-                    pairs=_pairs_digest(self) if self.pairs_file else None,
-                    runs=[[r.condition, r.seed, r.config.to_dict()] for r in self.runs])
+                    pairs=_pairs_digest(self) if self.pairs_file else None, base=self.base,
+                    conditions=self.conditions, seeds=self.seeds)
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
@@ -177,7 +181,7 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
 
     plan = Plan(source=source, text=text, factors=factors, conditions=conditions, control=control,
                 seeds=seeds, trials=trials, points=points, n_random=n_random, pairs_file=pairs_file,
-                eval_dt=None if eval_dt is None else float(eval_dt))
+                eval_dt=None if eval_dt is None else float(eval_dt), base=base)
     seen = {}
     for name, assignment in conditions.items():
         data_c = json.loads(json.dumps(base))
