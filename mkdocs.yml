@@ -15,7 +15,11 @@ nav:
   - Movement metrics: metrics.md
   - Human reaching models: human-models.md
   - Experiments: experiments.md
-  - "Findings: what makes the reach human-like": findings.md
+  - "Findings: what makes the reach human-like":
+      - Findings: findings.md
+      - "E1 learning: summary": results/e1/summary.md
+      - "E1 learning: comparisons": results/e1/comparisons.md
+      - "E1: the joint-speed clip": results/e1/clip_analysis_3M.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
