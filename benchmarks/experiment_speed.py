@@ -37,11 +37,16 @@ n = 20
 """
 
 
-def run_plan(plan: Path, out: Path, *extra, env=None) -> float:
+def run_plan(plan: Path, out: Path, *extra, env=None) -> tuple[float, float]:
+    """(wall seconds of the whole command, seconds of its runs phase as the engine reports it)."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "handreach.cli", "experiment", str(plan), "--out", str(out), *extra],
-                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    return time.perf_counter() - t0
+    result = subprocess.run([sys.executable, "-m", "handreach.cli", "experiment", str(plan), "--out", str(out),
+                             *extra], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if result.returncode != 0:
+        sys.exit(f"experiment {' '.join(extra)} failed:\n{result.stderr[-3000:]}")
+    runs = [line for line in result.stderr.splitlines() if line.startswith("runs ")]
+    return wall, float(runs[-1].split()[1]) if runs else float("nan")
 
 
 def main():
@@ -57,10 +62,11 @@ def main():
     warm.write_text(PLAN.format(seeds=1, trials=50))
     run_plan(warm, work / "warm")   # numba cache, imports: paid once, before any clock
     print(f"{args.runs}-run plan, {args.trials:,} trials a run, {os.cpu_count()} CPUs")
-    t1 = run_plan(plan, work / "jobs1", "--jobs", "1")
-    t2 = run_plan(plan, work / "jobs2", "--jobs", "2")
-    print(f"local --jobs 1: {t1:7.1f} s")
-    print(f"local --jobs 2: {t2:7.1f} s   ratio {t2 / t1:.3f} (goal <= 0.55)")
+    (t1, r1) = run_plan(plan, work / "jobs1", "--jobs", "1")
+    (t2, r2) = run_plan(plan, work / "jobs2", "--jobs", "2")
+    print("wall seconds: whole command (runs phase: training and evaluation, without the one statistics step)")
+    print(f"local --jobs 1: {t1:7.1f} s ({r1:.1f} s)")
+    print(f"local --jobs 2: {t2:7.1f} s ({r2:.1f} s)   ratio {t2 / t1:.3f}, runs phase {r2 / r1:.3f} (goal <= 0.55)")
     same = (work / "jobs1" / "runs.csv").read_bytes() == (work / "jobs2" / "runs.csv").read_bytes()
     print(f"runs.csv identical: {same}")
     if not args.no_ray:
@@ -71,17 +77,22 @@ def main():
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
-        subprocess.run([ray, "start", "--head", "--port", str(port), "--num-cpus", "2", "--include-dashboard=false",
-                        "--disable-usage-stats", "--temp-dir", str(work / "ray")], check=True, env=env,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # --block: stopping this process stops this head alone (not every Ray on the machine).
+        head = subprocess.Popen([ray, "start", "--head", "--block", "--port", str(port), "--num-cpus", "2",
+                                 "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", str(work / "ray-temp")],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for line in head.stdout:
+            if "Ray runtime started" in line:
+                break
         try:
             address = f"127.0.0.1:{port}"
             run_plan(warm, work / "ray-warm", "--engine", "ray", "--address", address, env=env)
-            tr = run_plan(plan, work / "ray", "--jobs", "2", "--engine", "ray", "--address", address, env=env)
+            (tr, rr) = run_plan(plan, work / "ray", "--jobs", "2", "--engine", "ray", "--address", address, env=env)
         finally:
-            subprocess.run([ray, "stop", "--force"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        print(f"ray    --jobs 2: {tr:7.1f} s   overhead {100 * (tr / t2 - 1):+.1f} % against local --jobs 2 "
-              f"(goal <= 10 %)")
+            head.terminate()
+            head.wait(timeout=120)
+        print(f"ray    --jobs 2: {tr:7.1f} s ({rr:.1f} s)   overhead {100 * (tr / t2 - 1):+.1f} %, runs phase "
+              f"{100 * (rr / r2 - 1):+.1f} % against local --jobs 2 (goal <= 10 %)")
         same = (work / "ray" / "runs.csv").read_bytes() == (work / "jobs2" / "runs.csv").read_bytes()
         print(f"runs.csv identical to local: {same}")
     shutil.rmtree(work, ignore_errors=True)

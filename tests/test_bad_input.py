@@ -4,69 +4,61 @@ import shutil
 import numpy as np
 import pytest
 
-from handreach.cli import main
+from helpers import fails
 
 
-def _fails(capsys, argv, *words):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code != 0
-    assert len(err.splitlines()) == 1, err
-    for w in words:
-        assert w in err, err
-    return err
 
 
 def test_unknown_config_key(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[learner]\nspeed = 1\n")
-    _fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)], "learner.speed", "allowed")
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)], "learner.speed", "allowed")
     assert not (tmp_path / "r").exists()
 
 
 def test_out_of_range_config_value(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[task]\ndt = 5.0\n")
-    _fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)], "task.dt", "0.001..0.1")
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)], "task.dt", "0.001..0.1")
     assert not (tmp_path / "r").exists()
 
 
 def test_resume_on_an_empty_folder(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
-    _fails(capsys, ["train", "--out", str(tmp_path / "empty"), "--resume"], "holds no run")
+    fails(capsys, ["train", "--out", str(tmp_path / "empty"), "--resume"], "holds no run")
     assert list((tmp_path / "empty").iterdir()) == []
 
 
 def test_resume_on_a_missing_folder(tmp_path, capsys):
-    _fails(capsys, ["train", "--out", str(tmp_path / "nope"), "--resume"], "does not exist")
+    fails(capsys, ["train", "--out", str(tmp_path / "nope"), "--resume"], "does not exist")
 
 
 def test_train_into_a_folder_with_a_different_run(tiny_run, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
     before = {p.name: p.read_bytes() for p in run.iterdir()}
-    _fails(capsys, ["train", "--out", str(run), "--seed", "99", "--trials", "10"], "different run", "training.seed")
+    fails(capsys, ["train", "--out", str(run), "--seed", "99", "--trials", "10"], "different run", "training.seed")
     assert {p.name: p.read_bytes() for p in run.iterdir()} == before
 
 
 def test_train_into_a_folder_with_the_same_run_needs_resume(tiny_run, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
-    _fails(capsys, ["train", "--out", str(run), "--config", str(tiny_run / "config.toml")], "--resume")
+    fails(capsys, ["train", "--out", str(run), "--config", str(tiny_run / "config.toml")], "--resume")
 
 
 def test_train_into_a_non_empty_folder(tmp_path, capsys):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "notes.txt").write_text("mine")
-    _fails(capsys, ["train", "--out", str(tmp_path / "full")], "not empty")
+    fails(capsys, ["train", "--out", str(tmp_path / "full")], "not empty")
 
 
 def test_missing_checkpoint(tiny_run, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
     (run / "checkpoint.npz").unlink()
-    _fails(capsys, ["evaluate", str(run)], "checkpoint.npz", "no checkpoint")
-    _fails(capsys, ["train", "--out", str(run), "--resume"], "checkpoint.npz")
+    fails(capsys, ["evaluate", str(run)], "checkpoint.npz", "no checkpoint")
+    fails(capsys, ["train", "--out", str(run), "--resume"], "checkpoint.npz")
     assert not (run / "evaluation.json").exists()
 
 
@@ -90,14 +82,14 @@ def test_corrupt_checkpoint(tiny_run, tmp_path, capsys, damage):
         good["w_in"] = np.array([object()], dtype=object)
         np.savez(path, **good)
     before = path.read_bytes()
-    _fails(capsys, ["evaluate", str(run)], "checkpoint.npz", "corrupt")
-    _fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "corrupt")
+    fails(capsys, ["evaluate", str(run)], "checkpoint.npz", "corrupt")
+    fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "corrupt")
     assert path.read_bytes() == before
     assert not (run / "evaluation.json").exists()
 
 
 def test_evaluate_a_folder_that_is_not_a_run(tmp_path, capsys):
-    _fails(capsys, ["evaluate", str(tmp_path / "nothing")], "no such run folder")
+    fails(capsys, ["evaluate", str(tmp_path / "nothing")], "no such run folder")
 
 
 @pytest.mark.parametrize("text, words", [
@@ -113,9 +105,21 @@ def test_malformed_pairs_file(tiny_run, tmp_path, capsys, text, words):
     pairs = tmp_path / "pairs.csv"
     pairs.write_text(text)
     out = tmp_path / "e.json"
-    _fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(pairs), "--json", str(out)], str(pairs), *words)
+    fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(pairs), "--json", str(out)], str(pairs), *words)
     assert not out.exists() and not (tmp_path / "e.csv").exists()
 
 
 def test_missing_pairs_file(tiny_run, tmp_path, capsys):
-    _fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(tmp_path / "none.csv")], "none.csv", "cannot read")
+    fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(tmp_path / "none.csv")], "none.csv", "cannot read")
+
+
+@pytest.mark.parametrize("index, value, words", [(0, 0.0, ["N_max", ">= 1"]), (2, 0.0, ["start radius", "touch_size"])])
+def test_a_hand_edited_checkpoint_that_would_hang_is_refused(tiny_run, tmp_path, capsys, index, value, words):
+    """A start radius of 0 made the start sampler spin forever; N_max 0 divides by zero."""
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    path = run / "checkpoint.npz"
+    arrays = dict(np.load(path))
+    arrays["learner_state"][index] = value
+    np.savez(path, **arrays)
+    fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "corrupt checkpoint", *words)

@@ -8,18 +8,11 @@ import pytest
 
 from handreach import evaluation
 from handreach.cli import main
+from helpers import fails
 
 RUN_FILES = ("config.toml", "checkpoint.npz", "learning.csv", "train.json")
 
 
-def _fails(capsys, argv, *words):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1, err
-    for w in words:
-        assert w in err, err
-    return err
 
 
 @pytest.fixture
@@ -49,7 +42,7 @@ def test_outputs_never_replace_a_run_file(run, capsys, name, words):
         assert set(after) == set(before) | {"checkpoint.json", "checkpoint.csv"}
         assert all(after[k] == v for k, v in before.items())
         return
-    _fails(capsys, argv, *words)
+    fails(capsys, argv, *words)
     assert _snapshot(run) == before
 
 
@@ -57,11 +50,11 @@ def test_a_file_evaluate_did_not_write_is_not_replaced(run, tmp_path, capsys):
     notes = tmp_path / "notes.csv"
     notes.write_text("my,own\n1,2\n")
     mine = tmp_path / "notes.json"
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.csv", "did not write")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.csv", "did not write")
     assert notes.read_text() == "my,own\n1,2\n" and not mine.exists()
     mine.write_text('{"mine": 1}')
     notes.unlink()
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.json", "did not write")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.json", "did not write")
     assert mine.read_text() == '{"mine": 1}' and not notes.exists()
 
 
@@ -75,20 +68,20 @@ def test_evaluate_replaces_its_own_outputs(run):
 def test_a_folder_is_refused(run, tmp_path, capsys):
     folder = tmp_path / "out"
     folder.mkdir()
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(folder)], str(folder), "folder")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(folder)], str(folder), "folder")
     assert list(folder.iterdir()) == [] and not (tmp_path / "out.csv").exists()
     (tmp_path / "x.csv").mkdir()   # the CSV path is a folder
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / "x.json")], "x.csv", "folder")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / "x.json")], "x.csv", "folder")
     assert not (tmp_path / "x.json").exists()
 
 
 def test_a_top_level_folder_is_refused(run, capsys):
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", "/tmp"], "/tmp", "folder")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", "/tmp"], "/tmp", "folder")
 
 
 @pytest.mark.parametrize("name", ["e.txt", "e", "e.JSON.bak"])
 def test_the_summary_path_must_end_in_json(run, tmp_path, capsys, name):
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / name)], ".json")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / name)], ".json")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
@@ -106,7 +99,7 @@ def test_a_failed_write_is_one_line_and_leaves_nothing(run, tmp_path, capsys, mo
     monkeypatch.setattr(evaluation, "atomic_write_text", write)
     out = tmp_path / "e.json"
     failed = ("e.csv", "e.json")[failing_call]
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(out)], failed, __import__("os").strerror(code))
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(out)], failed, __import__("os").strerror(code))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
@@ -122,7 +115,7 @@ def test_a_full_disk_during_the_summary_leaves_neither_file(run, tmp_path, capsy
         real_fsync(fd)
 
     monkeypatch.setattr(os, "fsync", fsync)
-    _fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(tmp_path / "e.json")], "e.json",
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(tmp_path / "e.json")], "e.json",
            os.strerror(errno.ENOSPC))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]   # no CSV, no .tmp
 

@@ -12,8 +12,8 @@ import time
 import pytest
 
 from handreach.cli import main
-from handreach.errors import HandreachError
 from handreach.experiment.plan import load_plan, plan_from_dict
+from helpers import fails
 
 CMD = [sys.executable, "-m", "handreach.cli", "experiment"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -42,14 +42,6 @@ def _plan(tmp_path, seeds="[0, 1, 2]", trials=1500, first=500, name="plan.toml")
     return path
 
 
-def _fails(capsys, argv, *words):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert len(err.splitlines()) == 1, err
-    for w in words:
-        assert w in err, err
-    return err
 
 
 # ---- plans -------------------------------------------------------------------------------
@@ -98,7 +90,7 @@ def test_named_conditions(tmp_path):
 def test_bad_plans_are_refused_before_anything_starts(tmp_path, capsys, text, words):
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    _fails(capsys, ["experiment", str(path), "--out", str(tmp_path / "out")], *words)
+    fails(capsys, ["experiment", str(path), "--out", str(tmp_path / "out")], *words)
     assert not (tmp_path / "out").exists()
 
 
@@ -106,7 +98,7 @@ def test_a_folder_holding_another_plan_is_refused(tmp_path, capsys):
     out = str(tmp_path / "out")
     assert main(["experiment", str(_plan(tmp_path, seeds="[0]", trials=200, first=100)), "--out", out]) == 0
     capsys.readouterr()
-    _fails(capsys, ["experiment", str(_plan(tmp_path, seeds="[0, 1]", trials=200, first=100, name="b.toml")),
+    fails(capsys, ["experiment", str(_plan(tmp_path, seeds="[0, 1]", trials=200, first=100, name="b.toml")),
                     "--out", out], "holds another plan")
 
 
@@ -116,7 +108,7 @@ def test_a_run_folder_made_with_other_settings_is_named_with_its_key(tmp_path, c
     argv = ["sweep", "--out", out, "--vary", "learner.zeta=1", "--seeds", "0", "--trials", "100", "--n-eval", "2"]
     assert main(argv) == 0
     capsys.readouterr()
-    _fails(capsys, argv + ["--set", "task.dt=0.01"], "seed0", "task.dt", "0.02 vs 0.01")
+    fails(capsys, argv + ["--set", "task.dt=0.01"], "seed0", "task.dt", "0.02 vs 0.01")
 
 
 # ---- reuse and interruptions -------------------------------------------------------------
@@ -229,12 +221,23 @@ def ray_cluster(tmp_path_factory):
     token = temp / "auth_token"     # Ray >= 2.5x wants token authentication: a token of our own
     token.write_text(secrets.token_hex(32))
     env = dict(ENV, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_TOKEN_PATH=str(token))
-    start = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2",
-                            "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", str(temp)],
-                           env=env, capture_output=True, text=True, timeout=180)
-    assert start.returncode == 0, start.stderr
+    # --block keeps `ray start` in the foreground; stopping it stops this head alone (`ray stop`
+    # would stop every Ray process on the machine, a user's own cluster too).
+    head = subprocess.Popen([ray_bin, "start", "--head", "--block", "--port", str(port), "--num-cpus", "2",
+                             "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", str(temp)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    seen = []
+    for line in head.stdout:
+        seen.append(line)
+        if "Ray runtime started" in line:
+            break
+    assert head.poll() is None, "".join(seen)
     yield f"127.0.0.1:{port}", env
-    subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
+    head.send_signal(signal.SIGTERM)
+    try:
+        head.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        head.kill()
 
 
 def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturbed, ray_cluster):
@@ -260,6 +263,6 @@ def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbe
 
 
 def test_address_without_ray_engine_is_refused(tmp_path, capsys):
-    _fails(capsys, ["experiment", str(_plan(tmp_path)), "--out", str(tmp_path / "o"), "--address", "auto"],
+    fails(capsys, ["experiment", str(_plan(tmp_path)), "--out", str(tmp_path / "o"), "--address", "auto"],
            "--address", "--engine ray")
     assert not (tmp_path / "o").exists()

@@ -17,6 +17,7 @@ import pytest
 
 from handreach.config import Config
 from handreach.training import train
+from helpers import assert_same_run
 
 TRIALS = 6000
 
@@ -26,20 +27,8 @@ def _config():
     return Config().replace("training", trials=TRIALS, seed=5, log_block=500, checkpoint_every=200)
 
 
-def _snapshot(run):
-    with np.load(run / "checkpoint.npz") as data:
-        arrays = {k: data[k].copy() for k in data.files}
-    return (run / "learning.csv").read_text(), (run / "config.toml").read_text(), arrays
 
 
-def _assert_same(a, b):
-    csv_a, cfg_a, ck_a = _snapshot(a)
-    csv_b, cfg_b, ck_b = _snapshot(b)
-    assert csv_a == csv_b
-    assert cfg_a == cfg_b
-    assert ck_a.keys() == ck_b.keys()
-    for key in ck_a:
-        assert np.array_equal(ck_a[key], ck_b[key]), key
 
 
 def _state(run):
@@ -95,7 +84,7 @@ def _kill_and_check(tmp_path, n_kills):
             train(copy, _config(), progress=False)
         else:
             train(copy, resume=True, progress=False)
-        _assert_same(reference, copy)
+        assert_same_run(reference, copy)
         assert not list(copy.glob(".*.tmp"))
     return seen
 

@@ -11,21 +11,11 @@ import pytest
 from handreach.config import Config
 from handreach.errors import HandreachError
 from handreach.training import train
+from helpers import assert_same_run
 
 
-def _files(path):
-    with np.load(path / "checkpoint.npz") as data:
-        arrays = {k: data[k].copy() for k in data.files}
-    return (path / "learning.csv").read_text(), (path / "config.toml").read_text(), arrays
 
 
-def _assert_same_run(a, b):
-    csv_a, cfg_a, ck_a = _files(a)
-    csv_b, cfg_b, ck_b = _files(b)
-    assert csv_a == csv_b
-    assert cfg_a == cfg_b
-    for key in ck_a:
-        assert np.array_equal(ck_a[key], ck_b[key]), key
 
 
 def _config(trials):
@@ -38,7 +28,7 @@ def test_resume_to_2n_equals_2n_in_one_go(tmp_path):
     train(tmp_path / "straight", _config(2 * n), progress=False)
     train(tmp_path / "split", _config(n), progress=False)
     train(tmp_path / "split", resume=True, trials=2 * n, progress=False)
-    _assert_same_run(tmp_path / "straight", tmp_path / "split")
+    assert_same_run(tmp_path / "straight", tmp_path / "split")
 
 
 def test_resume_with_a_matching_config_file_is_allowed(tmp_path):
@@ -81,4 +71,4 @@ def test_ctrl_c_saves_a_whole_checkpoint_and_resume_equals_uninterrupted(tmp_pat
     straight = subprocess.run(cmd + ["--out", str(tmp_path / "straight"), "--quiet"],
                               capture_output=True, text=True, env=env)
     assert straight.returncode == 0, straight.stderr
-    _assert_same_run(tmp_path / "straight", tmp_path / "cut")
+    assert_same_run(tmp_path / "straight", tmp_path / "cut")

@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from handreach.cli import main
 from handreach.config import Config
 from handreach.errors import HandreachError
 from handreach.training import TrainingInterrupted, train
+from helpers import assert_same_run, fails
 
 CMD = [sys.executable, "-m", "handreach.cli", "train"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -32,23 +32,8 @@ def _arrays(path):
         return {k: data[k].copy() for k in data.files}
 
 
-def _same_run(a, b):
-    assert (a / "learning.csv").read_text() == (b / "learning.csv").read_text()
-    assert (a / "config.toml").read_text() == (b / "config.toml").read_text()
-    ca, cb = _arrays(a), _arrays(b)
-    assert ca.keys() == cb.keys()
-    for key in ca:
-        assert np.array_equal(ca[key], cb[key]), key
 
 
-def _fails(capsys, argv, *words):
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code != 0
-    assert len(err.splitlines()) == 1, err
-    for w in words:
-        assert w in err, err
-    return err
 
 
 # ---- 1. interrupted before the first periodic checkpoint -------------------------------
@@ -62,7 +47,7 @@ def test_a_new_run_is_resumable_from_its_first_moment(tmp_path):
     train(cut, config.replace("training", trials=1), progress=False)   # stands in for a run cut at once
     (cut / "train.json").unlink()   # a killed run writes no train.json
     train(cut, resume=True, trials=2000, progress=False)
-    _same_run(tmp_path / "whole", cut)
+    assert_same_run(tmp_path / "whole", cut)
 
 
 def test_a_folder_with_only_a_config_restarts_from_trial_0(tmp_path):
@@ -73,7 +58,7 @@ def test_a_folder_with_only_a_config_restarts_from_trial_0(tmp_path):
     cut.mkdir()
     (cut / "config.toml").write_text(config.to_toml())
     train(cut, resume=True, progress=False)
-    _same_run(tmp_path / "whole", cut)
+    assert_same_run(tmp_path / "whole", cut)
 
 
 def test_a_lost_checkpoint_of_a_trained_run_is_not_silently_restarted(tmp_path):
@@ -101,7 +86,7 @@ def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp
     assert subprocess.run(CMD + ["--out", str(out), "--resume", "--quiet"], env=ENV).returncode == 0
     assert subprocess.run(CMD + ["--out", str(tmp_path / "whole"), "--trials", "600", "--seed", "3", "--quiet"],
                           env=ENV).returncode == 0
-    _same_run(tmp_path / "whole", out)
+    assert_same_run(tmp_path / "whole", out)
 
 
 def test_sigterm_saves_a_checkpoint_and_exits_143(tmp_path):
@@ -127,7 +112,7 @@ def test_a_second_writer_is_refused_naming_the_holder(tmp_path, capsys):
     out.mkdir()
     holder = files.FolderLock(out, "handreach train").acquire()
     try:
-        err = _fails(capsys, ["train", "--out", str(out), "--trials", "10"], "in use by", f"pid {os.getpid()}")
+        err = fails(capsys, ["train", "--out", str(out), "--trials", "10"], "in use by", f"pid {os.getpid()}")
         assert "handreach train" in err
     finally:
         holder.release()
@@ -155,7 +140,7 @@ def test_two_concurrent_trainers_one_wins_and_the_run_is_whole(tmp_path):
     loser = [err for code, err in results if code == 2][0]
     assert "in use by" in loser or "already holds this run" in loser
     train(tmp_path / "alone", Config().replace("training", trials=20000, seed=3), progress=False)
-    _same_run(tmp_path / "alone", out)
+    assert_same_run(tmp_path / "alone", out)
 
 
 # ---- 5. finished means finished ----------------------------------------------------------
@@ -182,7 +167,7 @@ def test_an_interrupted_run_inside_one_block_is_not_finished(tmp_path, monkeypat
     monkeypatch.undo()
     train(tmp_path / "r", resume=True, progress=False)
     train(tmp_path / "whole", config, progress=False)
-    _same_run(tmp_path / "whole", tmp_path / "r")
+    assert_same_run(tmp_path / "whole", tmp_path / "r")
     assert len((tmp_path / "r" / "learning.csv").read_text().splitlines()) == 2
 
 
@@ -203,7 +188,7 @@ def _failing_replace(after_n, error):
 @pytest.mark.parametrize("error", [errno.ENOSPC, errno.EROFS, errno.EACCES])
 def test_a_write_failure_is_one_line_and_leaves_no_temporary(tmp_path, capsys, monkeypatch, error):
     monkeypatch.setattr(files.os, "replace", _failing_replace(0, error))
-    err = _fails(capsys, ["train", "--out", str(tmp_path / "r"), "--trials", "10", "--quiet"],
+    err = fails(capsys, ["train", "--out", str(tmp_path / "r"), "--trials", "10", "--quiet"],
                  "cannot write", os.strerror(error))
     assert not list((tmp_path / "r").glob(".*.tmp")) if (tmp_path / "r").exists() else True
     assert "Traceback" not in err
@@ -224,19 +209,19 @@ def test_a_full_disk_during_resume_keeps_learning_csv_with_the_checkpoint(tmp_pa
     assert not list(out.glob(".*.tmp"))
     train(out, resume=True, trials=4000, progress=False)
     train(tmp_path / "whole", _config(trials=4000), progress=False)
-    _same_run(tmp_path / "whole", out)
+    assert_same_run(tmp_path / "whole", out)
 
 
 def test_out_naming_a_file(tmp_path, capsys):
     (tmp_path / "f").write_text("x")
-    _fails(capsys, ["train", "--out", str(tmp_path / "f"), "--trials", "10"], "is a file")
+    fails(capsys, ["train", "--out", str(tmp_path / "f"), "--trials", "10"], "is a file")
 
 
 def test_learning_csv_with_non_utf8_bytes(tmp_path, capsys):
     out = tmp_path / "r"
     train(out, _config(trials=1000), progress=False)
     (out / "learning.csv").write_bytes(b"\xff\xfe garbage")
-    _fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "learning.csv", "UTF-8")
+    fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "learning.csv", "UTF-8")
 
 
 def test_stale_temporaries_of_a_killed_write_are_removed(tmp_path):
@@ -254,13 +239,13 @@ def test_resume_flags_apply_to_the_saved_config(tmp_path, capsys):
     assert main(["train", "--out", out, "--trials", "500", "--set", "learner.zeta=2", "--quiet"]) == 0
     assert main(["train", "--out", out, "--resume", "--seed", "0", "--trials", "800", "--quiet"]) == 0
     assert main(["train", "--out", out, "--resume", "--set", "learner.zeta=2", "--trials", "900", "--quiet"]) == 0
-    _fails(capsys, ["train", "--out", out, "--resume", "--set", "learner.zeta=3"], "learner.zeta", "2.0 vs 3.0")
+    fails(capsys, ["train", "--out", out, "--resume", "--set", "learner.zeta=3"], "learner.zeta", "2.0 vs 3.0")
 
 
 def test_reproduce_into_another_seeds_folder_names_no_missing_flag(tmp_path, capsys):
     out = str(tmp_path / "r")
     assert main(["train", "--out", out, "--trials", "300", "--quiet"]) == 0   # reproduce's config, seed 0
     capsys.readouterr()
-    err = _fails(capsys, ["reproduce", "--out", out, "--seed", "1", "--trials", "300", "--quiet"],
+    err = fails(capsys, ["reproduce", "--out", out, "--seed", "1", "--trials", "300", "--quiet"],
                  "training.seed", "another folder")
     assert "--resume" not in err

@@ -151,7 +151,7 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
     faster per pair (benchmarks/evaluate_speed.py)."""
     pairs = np.ascontiguousarray(pairs, dtype=np.float64).reshape(-1, 4)
     # Policy.reach's step count for the trial's time limit at this dt.
-    max_steps = max(1, int(round(policy.config.task.max_time / dt)))
+    max_steps = task_core.step_count(policy.config.task.max_time, dt)
     values = np.empty((len(pairs), len(metrics.METRIC_NAMES)))
     outcomes = np.empty(len(pairs), np.int64)
     settings = metrics.kernel_settings(dt)

@@ -14,6 +14,7 @@ import numpy as np
 from .arm import hand_kinematics
 from .config import Config
 from .core import network as network_core
+from .core import task as task_core
 from .core import rollout as rollout_core
 from .core.task import OUTCOME_NAMES
 from .runs import load_checkpoint, load_config
@@ -82,7 +83,7 @@ class Policy:
         """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt)."""
         dt = self.config.task.eval_dt if dt is None else float(dt)
         max_time = self.config.task.max_time if max_time is None else float(max_time)
-        max_steps = max(1, int(round(max_time / dt)))
+        max_steps = task_core.step_count(max_time, dt)
         states = np.zeros((max_steps + 1, 4))
         torques = np.zeros((max_steps, 2))
         values = np.zeros(max_steps)

@@ -22,7 +22,6 @@ import numpy as np
 
 from .config import Config
 from .core import learner as learner_core
-from .core import sensor as sensor_core
 from .errors import HandreachError
 from .files import atomic_savez, atomic_write_text
 
@@ -69,7 +68,7 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
     hidden = config.learner.hidden
     expected = {
         "format": ((), np.integer),
-        "w_in": ((sensor_core.N_INPUTS + 1, hidden), np.floating),
+        "w_in": ((config.n_inputs + 1, hidden), np.floating),
         "w_out": ((hidden + 1, 3), np.floating),
         "learner_state": ((learner_core.N_LEARNER_STATE,), np.floating),
         "rng_state": ((4,), np.unsignedinteger),
@@ -95,6 +94,12 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
     for key in ("w_in", "w_out", "learner_state", "block_stats"):
         if not np.all(np.isfinite(arrays[key])):
             raise HandreachError(f"{path}: corrupt checkpoint ('{key}' holds NaN or infinity)")
+    ls = arrays["learner_state"]
+    if not ls[learner_core.N_MAX] >= 1.0:
+        raise HandreachError(f"{path}: corrupt checkpoint (N_max = {ls[learner_core.N_MAX]!r} steps; allowed: >= 1)")
+    if not ls[learner_core.RADIUS] > config.task.touch_size:
+        raise HandreachError(f"{path}: corrupt checkpoint (start radius = {ls[learner_core.RADIUS]!r} m; allowed: "
+                             f"above task.touch_size, {config.task.touch_size} m)")
     ckpt = Checkpoint(w_in=arrays["w_in"].astype(np.float64), w_out=arrays["w_out"].astype(np.float64),
                       learner_state=arrays["learner_state"].astype(np.float64),
                       rng_state=arrays["rng_state"].astype(np.uint64),

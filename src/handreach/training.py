@@ -37,7 +37,6 @@ from .config import Config
 from .core import learner as learner_core
 from .core import network as network_core
 from .core import rng as rng_core
-from .core import sensor as sensor_core
 from .errors import HandreachError
 from .files import FolderLock, atomic_write_text, remove_stale_temporaries, write_error
 from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
@@ -66,7 +65,7 @@ class TrainingInterrupted(Exception):
 def fresh_checkpoint(config: Config) -> Checkpoint:
     """Initial weights and learner state, all drawn from the run's seed."""
     rng = rng_core.seed_state(config.training.seed)
-    w_in, w_out = network_core.init_weights(sensor_core.N_INPUTS, config.learner.hidden,
+    w_in, w_out = network_core.init_weights(config.n_inputs, config.learner.hidden,
                                             config.learner.init_range, rng)
     ls = learner_core.initial_learner_state(config.learner.n_max_start, config.curriculum.radius_start)
     return Checkpoint(w_in=w_in, w_out=w_out, learner_state=ls, rng_state=rng,
@@ -393,7 +392,10 @@ def _train_locked(out: Path, config, resume, trials, progress) -> dict:
                 status = learner_core.run_trials(next_stop - done, ckpt.w_in, ckpt.w_out, ckpt.learner_state,
                                                  ckpt.rng_state, hp, p, ckpt.block_stats)
                 core_seconds += time.perf_counter() - t0
-                if status:
+                if status == learner_core.RUN_WRONG_INPUTS:
+                    raise HandreachError(f"the checkpoint's network has {ckpt.w_in.shape[0] - 1} inputs, the config's "
+                                         f"sensor {config.n_inputs}")
+                if status != learner_core.RUN_OK:
                     raise HandreachError(f"no valid start could be drawn near target "
                                          f"({ckpt.learner_state[learner_core.TARGET_X]:.3f}, "
                                          f"{ckpt.learner_state[learner_core.TARGET_Y]:.3f}); "

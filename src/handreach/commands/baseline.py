@@ -6,10 +6,9 @@ import sys
 
 from ..config import Config
 
-ALGOS = ("ppo", "sac")
-
 
 def add_parser(sub):
+    from ..baselines import ALGOS
     p = sub.add_parser("baseline", help="train a Stable-Baselines3 PPO or SAC on HandReach-v0 and evaluate it",
                        description="Train Stable-Baselines3 PPO or SAC on HandReach-v0 (the 65 network inputs, "
                                    "the paper's sparse reward) for N environment steps, writing a learning curve "

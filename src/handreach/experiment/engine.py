@@ -213,11 +213,15 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
         echo(f"{len(specs)} runs in the plan, {len(specs) - len(todo)} complete, {len(todo)} to do "
              f"({engine} engine, {jobs} at a time)")
         timings = {}
+        t0 = time.perf_counter()
         if todo:
             runner = _run_local if engine == "local" else _run_ray
             timings = runner(todo, jobs, address, echo, total=len(specs))
+        t1 = time.perf_counter()
         _write_timings(out, timings)
-        return collect_and_write(plan, out)
+        written = collect_and_write(plan, out)
+        echo(f"runs {t1 - t0:.1f} s, statistics and outputs {time.perf_counter() - t1:.1f} s")
+        return written
 
 
 def _run_local(todo, jobs, address, echo, total) -> dict:

@@ -24,7 +24,7 @@ from ..core import task as task_core
 from ..errors import HandreachError
 from ..evaluation import random_pairs, reach_row
 from ..pairs import FIG3_POINTS, fig3_pairs
-from ..runs import LEARNING_FILE
+from ..runs import LEARNING_COLUMNS, LEARNING_FILE
 
 SENSOR_SIZE = sensor_core.FIELD_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
 FIG5_PAIR = ((0.06, 0.06), (0.24, 0.24))                    # paper: Fig. 3 (3) 2
@@ -211,8 +211,6 @@ def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
     return data
 
 
-LEARNING_COLUMNS = ("trial_end", "success", "penalty", "timeout", "mean_steps", "mean_steps_success",
-                    "n_max", "amplitude", "start_radius")
 # A baseline's learning.csv (``handreach baseline``): success without exploration against environment steps.
 BASELINE_LEARNING_COLUMNS = ("env_steps", "success", "penalty", "timeout", "mean_steps")
 

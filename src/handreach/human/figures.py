@@ -10,13 +10,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from ..core.sensor import FIELD_SIZE as SENSOR   # m, side of the visual field
 from ..files import atomic_write_bytes
 from .minimum_jerk import profile
 
 STYLES = dict(mj=dict(color="tab:orange", ls="--", label="minimum jerk"),
               mtc=dict(color="tab:green", ls="-.", label="min. torque change"),
               mt=dict(color="tab:red", ls=":", label="minimum time"))
-SENSOR = 0.3   # m, side of the visual field
 
 
 def save_png(fig: Figure, path, dpi=120):
