@@ -110,3 +110,35 @@ def test_kill_9_twenty_times_every_folder_resumes_to_the_same_run(tmp_path):
     assert sum(counts.values()) == 20
     # The kills must have hit the run at different stages, not only before or after it.
     assert counts.get("mid-run", 0) + counts.get("inside a write", 0) >= 3
+
+
+@pytest.mark.parametrize("nth_replace", [1, 2, 3, 5, 9])
+def test_kill_9_inside_a_write_leaves_a_folder_that_resumes_to_the_same_run(tmp_path, nth_replace):
+    """SIGKILL with a file's new version written and synced but not yet renamed into place:
+    the 1st replace is config.toml, the 2nd the trial-0 checkpoint, the 3rd learning.csv's
+    header, then checkpoints, each after its rows were appended."""
+    reference = tmp_path / "reference"
+    train(reference, _config(), progress=False)
+    config_file = tmp_path / "config.toml"
+    config_file.write_text(_config().to_toml())
+    run = tmp_path / "run"
+    code = ("import os, sys, signal\n"
+            "from handreach import files\n"
+            "real, calls = os.replace, [0]\n"
+            "def replace(src, dst):\n"
+            "    calls[0] += 1\n"
+            f"    if calls[0] == {nth_replace}:\n"
+            "        os.kill(os.getpid(), signal.SIGKILL)\n"
+            "    return real(src, dst)\n"
+            "files.os.replace = replace\n"
+            "from handreach.cli import main\n"
+            f"sys.exit(main(['train', '--out', {str(run)!r}, '--config', {str(config_file)!r}, '--quiet']))\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True)
+    assert result.returncode == -signal.SIGKILL
+    assert list(run.glob(".*.tmp")), "the kill should leave the half-done write's temporary file"
+    if (run / "config.toml").exists():
+        train(run, resume=True, progress=False)
+    else:
+        train(run, _config(), progress=False)
+    assert not list(run.glob(".*.tmp"))
+    assert_same_run(reference, run)
