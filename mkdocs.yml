@@ -14,7 +14,10 @@ nav:
   - Tuning: tuning.md
   - Movement metrics: metrics.md
   - Human reaching models: human-models.md
-  - Experiments: experiments.md
+  - Experiments:
+      - Experiments: experiments.md
+      - "Example: summary": results/example/summary.md
+      - "Example: comparisons": results/example/comparisons.md
   - "Findings: what makes the reach human-like":
       - Findings: findings.md
       - "E1 learning: summary": results/e1/summary.md
