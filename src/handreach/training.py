@@ -295,12 +295,14 @@ def _check_never_checkpointed(out: Path):
     """A config without a checkpoint is a run stopped before its first write; refuse
     if anything says it had trained (its checkpoint was lost, not never written)."""
     done = _read_train_json(out).get("trials", 0)
-    if not done and (out / LEARNING_FILE).is_file():
-        with open(out / LEARNING_FILE, "rb") as f:
-            done = "some" if len(f.read(4096).splitlines()) > 1 else 0
     if done:
-        raise HandreachError(f"{out / CHECKPOINT_FILE}: no checkpoint here, although train.json says the run did "
-                             f"{done} trials; restore the checkpoint or train into another folder")
+        evidence = f"train.json says the run did {done:,} trials"
+    elif (out / LEARNING_FILE).is_file() and len((out / LEARNING_FILE).read_bytes()[:4096].splitlines()) > 1:
+        evidence = "learning.csv holds rows"
+    else:
+        return
+    raise HandreachError(f"{out / CHECKPOINT_FILE}: no checkpoint here, although {evidence}; "
+                         f"restore the checkpoint or train into another folder")
 
 
 def config_difference(a: Config, b: Config) -> str | None:
