@@ -27,3 +27,13 @@ def test_other_seed_other_run(tmp_path):
     csv_c, ckpt_c = _train(tmp_path / "c", seed=6)
     assert csv_a != csv_c
     assert not np.array_equal(ckpt_a["w_in"], ckpt_c["w_in"])
+
+
+def test_the_papers_default_run_is_unchanged(tmp_path):
+    """A 30,000-trial seed-0 run of the default config gives the same learning.csv, byte for
+    byte, as before the variants (sensor, critic, effort, actuator, noise, stopping) existed:
+    every new setting at its default leaves the paper's run alone."""
+    import hashlib
+    train(tmp_path / "r", Config().replace("training", trials=30_000, seed=0), progress=False)
+    digest = hashlib.md5((tmp_path / "r" / "learning.csv").read_bytes()).hexdigest()
+    assert digest == "24d354ef3aefa360e757b83ad761e9dd"
