@@ -266,3 +266,26 @@ def test_address_without_ray_engine_is_refused(tmp_path, capsys):
     fails(capsys, ["experiment", str(_plan(tmp_path)), "--out", str(tmp_path / "o"), "--address", "auto"],
            "--address", "--engine ray")
     assert not (tmp_path / "o").exists()
+
+
+def test_partial_outputs_of_a_plan_under_way(tmp_path, undisturbed, capsys):
+    """--partial summarises the runs evaluated at every point so far, says so, and trains nothing."""
+    out = tmp_path / "out"
+    shutil.copytree(undisturbed, out)
+    for path in (out / "runs" / "learner.actor_rule=td,learner.zeta=2.0" / "seed2" / "evaluations").glob("trials-1500*"):
+        path.unlink()                                   # one run not finished yet
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/checkpoint.npz")}
+    assert main(["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(out), "--partial"]) == 0
+    rows = (out / "runs.csv").read_text().splitlines()
+    assert len(rows) == 1 + 11 * 2                       # 11 complete runs at two points
+    assert "PARTIAL: 11 of 12 runs" in (out / "report.md").read_text()
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+
+
+def test_partial_without_a_finished_control_is_refused(tmp_path, undisturbed, capsys):
+    out = tmp_path / "out"
+    shutil.copytree(undisturbed, out)
+    for path in out.glob("runs/learner.actor_rule=printed,learner.zeta=1.0/*/evaluations/trials-*"):
+        path.unlink()
+    fails(capsys, ["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(out), "--partial"],
+          "no run of the control")

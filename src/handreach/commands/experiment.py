@@ -16,12 +16,15 @@ def add_parser(sub):
                    help="with --engine ray: a running cluster ('auto' or HOST:PORT); default: start a local Ray")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="runs at once (default 1)")
     p.add_argument("--dry-run", action="store_true", help="validate the plan and list its runs; run nothing")
+    p.add_argument("--partial", action="store_true",
+                   help="write the statistics and outputs of the runs finished so far (a plan under way, e.g. "
+                        "while another process runs it); train nothing. The plan text in the outputs says PARTIAL")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from ..errors import HandreachError
-    from ..experiment.engine import ExperimentInterrupted, echo_stderr, prepare, run_plan
+    from ..experiment.engine import ExperimentInterrupted, echo_stderr, prepare, run_plan, write_partial
     from ..experiment.plan import load_plan
     if args.jobs < 1:
         raise HandreachError(f"--jobs {args.jobs}: must be at least 1")
@@ -32,6 +35,9 @@ def run(args) -> int:
             print(f"{r.folder}  trials {', '.join(f'{t:,}' for t in plan.points)}")
         print(f"{len(plan.runs)} runs; {len(plan.conditions)} conditions x {len(plan.seeds)} seeds; "
               f"control {plan.control}")
+        return 0
+    if args.partial:
+        write_partial(plan, args.out, echo=echo_stderr)
         return 0
     try:
         written = run_plan(plan, args.out, engine=args.engine, jobs=args.jobs, address=args.address,

@@ -393,11 +393,14 @@ def read_learning(run_dir: Path) -> dict:
     return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
 
 
-def collect(plan: Plan, out: Path) -> tuple[list, dict]:
-    """The rows of runs.csv and the learning curves, from the files of the plan's runs."""
+def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
+    """The rows of runs.csv and the learning curves, from the files of the plan's runs;
+    ``partial``: only the runs evaluated at every point so far (a plan under way)."""
     runs, curves = [], {}
     for run in plan.runs:
         folder = out / run.folder
+        if partial and not all(point_file(folder, t).is_file() for t in plan.points):
+            continue
         curve = read_learning(folder)
         curves[(run.condition, run.seed)] = curve
         for trials in plan.points:
@@ -416,10 +419,28 @@ def collect(plan: Plan, out: Path) -> tuple[list, dict]:
     return runs, curves
 
 
-def collect_and_write(plan: Plan, out: Path) -> list:
+def collect_and_write(plan: Plan, out: Path, partial: bool = False) -> list:
     from .report import write_outputs
-    runs, curves = collect(plan, out)
-    return write_outputs(out, runs, curves, plan.factors, plan.conditions, plan.control, plan.text)
+    runs, curves = collect(plan, out, partial)
+    if partial and not any(r["condition"] == plan.control for r in runs):
+        raise HandreachError(f"{out}: no run of the control ({plan.control}) is complete yet: nothing to compare")
+    text = plan.text
+    if partial:
+        done = len({(r["condition"], r["seed"]) for r in runs})
+        text = f"# PARTIAL: {done} of {len(plan.runs)} runs complete when these outputs were written\n" + text
+    return write_outputs(out, runs, curves, plan.factors, plan.conditions, plan.control, text)
+
+
+def write_partial(plan: Plan, out, echo=print) -> list:
+    """The statistics and outputs of the runs a plan has finished so far; trains nothing."""
+    out, _ = prepare(plan, out)
+    if not (out / PLAN_JSON).is_file():
+        raise HandreachError(f"{out} holds no plan yet; run it first")
+    with FolderLock(out, "handreach experiment --partial"):
+        written = collect_and_write(plan, out, partial=True)
+    runs = [line for line in (out / "runs.csv").read_text(encoding="utf-8").splitlines()[1:]]
+    echo(f"outputs of the runs complete so far ({len(runs)} rows of runs.csv) -> {out}")
+    return written
 
 
 def echo_stderr(text):
