@@ -276,9 +276,10 @@ def test_partial_outputs_of_a_plan_under_way(tmp_path, undisturbed, capsys):
         path.unlink()                                   # one run not finished yet
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/checkpoint.npz")}
     assert main(["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(out), "--partial"]) == 0
-    rows = (out / "runs.csv").read_text().splitlines()
+    rows = (out / "partial" / "runs.csv").read_text().splitlines()
     assert len(rows) == 1 + 11 * 2                       # 11 complete runs at two points
-    assert "PARTIAL: 11 of 12 runs" in (out / "report.md").read_text()
+    assert "PARTIAL: 11 of 12 runs" in (out / "partial" / "report.md").read_text()
+    assert (out / "runs.csv").read_bytes() == (undisturbed / "runs.csv").read_bytes()   # the plan's own, untouched
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
 

@@ -8,6 +8,7 @@ DIR/
       evaluations/checkpoint-<T>.npz        ... and its weights there
   runs.csv, summary.*, comparisons.*, figures/, report.html   (``experiment.report``)
   timings.csv        wall seconds per run (kept apart: runs.csv is the same on any engine)
+  partial/           the same outputs of the runs finished so far (``--partial``)
 
 A job trains its run to the first missing point, evaluates it there, and goes
 on; everything it does is on disk, so a rerun of the plan (after Ctrl-C, a
@@ -43,6 +44,7 @@ ENGINES = ("local", "ray")
 MAX_ATTEMPTS = 3
 EVALUATIONS = "evaluations"
 PLAN_TEXT, PLAN_JSON = "plan.toml", "plan.json"
+PARTIAL_DIR = "partial"   # ``--partial``'s outputs, apart from the plan's own
 
 
 def point_file(run_dir: Path, trials: int) -> Path:
@@ -420,26 +422,29 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
 
 
 def collect_and_write(plan: Plan, out: Path, partial: bool = False) -> list:
+    """The outputs into DIR; ``partial``: of the runs finished so far, into DIR/partial."""
     from .report import write_outputs
     runs, curves = collect(plan, out, partial)
-    if partial and not any(r["condition"] == plan.control for r in runs):
-        raise HandreachError(f"{out}: no run of the control ({plan.control}) is complete yet: nothing to compare")
-    text = plan.text
+    text, target = plan.text, out
     if partial:
+        if not any(r["condition"] == plan.control for r in runs):
+            raise HandreachError(f"{out}: no run of the control ({plan.control}) is complete yet: nothing to compare")
         done = len({(r["condition"], r["seed"]) for r in runs})
         text = f"# PARTIAL: {done} of {len(plan.runs)} runs complete when these outputs were written\n" + text
-    return write_outputs(out, runs, curves, plan.factors, plan.conditions, plan.control, text)
+        target = out / PARTIAL_DIR
+        target.mkdir(exist_ok=True)
+    return write_outputs(target, runs, curves, plan.factors, plan.conditions, plan.control, text)
 
 
 def write_partial(plan: Plan, out, echo=print) -> list:
-    """The statistics and outputs of the runs a plan has finished so far; trains nothing."""
+    """The statistics and outputs of the runs a plan has finished so far, into DIR/partial;
+    trains nothing and takes no lock, so the plan may be running meanwhile."""
     out, _ = prepare(plan, out)
     if not (out / PLAN_JSON).is_file():
         raise HandreachError(f"{out} holds no plan yet; run it first")
-    with FolderLock(out, "handreach experiment --partial"):
-        written = collect_and_write(plan, out, partial=True)
-    runs = [line for line in (out / "runs.csv").read_text(encoding="utf-8").splitlines()[1:]]
-    echo(f"outputs of the runs complete so far ({len(runs)} rows of runs.csv) -> {out}")
+    written = collect_and_write(plan, out, partial=True)
+    rows = (out / PARTIAL_DIR / "runs.csv").read_text(encoding="utf-8").splitlines()[1:]
+    echo(f"outputs of the runs complete so far ({len(rows)} rows of runs.csv) -> {out / PARTIAL_DIR}")
     return written
 
 
