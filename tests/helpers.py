@@ -1,5 +1,8 @@
-"""Checks shared by the test files: a one-line CLI error, and two run folders being the same run."""
+"""Checks shared by the test files: a one-line CLI error, two run folders being the same run,
+and the network's outputs by the dense formula (an oracle independent of the sparse core)."""
 import numpy as np
+
+from handreach import sensor
 
 from handreach.cli import main
 
@@ -31,3 +34,23 @@ def assert_same_run(a, b):
     assert ck_a.keys() == ck_b.keys()
     for key in ck_a:
         assert np.array_equal(ck_a[key], ck_b[key]), key
+
+
+N_IN, N_HID = 65, 20
+
+
+def sig(u):
+    return 1.0 / (1.0 + np.exp(-u)) - 0.5
+
+
+def outputs(state, target, w_in, w_out):
+    """(V, m1, m2) by the dense formula on the 65 inputs."""
+    x = sensor.network_inputs(state, target)
+    h = sig(w_in[:N_IN].T @ x + w_in[N_IN])
+    return sig(w_out[:N_HID].T @ h + w_out[N_HID])
+
+
+def net(seed, out_scale):
+    """Random weights: input->hidden in +-1, hidden->output in +-out_scale."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.0, 1.0, (N_IN + 1, N_HID)), rng.uniform(-out_scale, out_scale, (N_HID + 1, 3))

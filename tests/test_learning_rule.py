@@ -11,10 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from handreach import arm, sensor
+from handreach import arm
 from handreach.config import Config
 from handreach.core import learner, task
 from handreach.core.learner import GAIN, HAS_PREV, N_MAX
+from helpers import N_HID, N_IN, net, outputs
 
 CFG = Config()
 RNG = np.zeros(4, np.uint64)   # motor noise is off: never drawn from
@@ -22,23 +23,6 @@ P = CFG.arm_params()
 TEST_CFG = CFG.replace("learner", eta=0.7, zeta=2.0, learning_rate=0.3, gain_rate=0.05,
                        amplitude_max=1.0, amplitude_min=0.05)
 HP = TEST_CFG.params()
-N_IN, N_HID = 65, 20
-
-
-def sig(u):
-    return 1.0 / (1.0 + np.exp(-u)) - 0.5
-
-
-def outputs(state, target, w_in, w_out):
-    """(V, m1, m2) by the dense formula on the 65 inputs."""
-    x = sensor.network_inputs(state, target)
-    h = sig(w_in[:N_IN].T @ x + w_in[N_IN])
-    return sig(w_out[:N_HID].T @ h + w_out[N_HID])
-
-
-def net(seed, out_scale):
-    rng = np.random.default_rng(seed)
-    return rng.uniform(-1.0, 1.0, (N_IN + 1, N_HID)), rng.uniform(-out_scale, out_scale, (N_HID + 1, 3))
 
 
 def learner_state(n_max, gain):

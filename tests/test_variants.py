@@ -16,26 +16,11 @@ from handreach.config import Config
 from handreach.core import learner, rollout, task
 from handreach.core import rng as rng_core
 from handreach.core.learner import GAIN, N_MAX
+from helpers import N_HID, N_IN, net, outputs
 
 BASE = Config().replace("learner", eta=0.7, zeta=2.0, learning_rate=0.3, gain_rate=0.05)
 P = BASE.arm_params()
-N_IN, N_HID = 65, 20
 NO_RNG = np.zeros(4, np.uint64)
-
-
-def sig(u):
-    return 1.0 / (1.0 + np.exp(-u)) - 0.5
-
-
-def outputs(state, target, w_in, w_out):
-    x = sensor.network_inputs(state, target)
-    h = sig(w_in[:N_IN].T @ x + w_in[N_IN])
-    return sig(w_out[:N_HID].T @ h + w_out[N_HID])
-
-
-def net(seed, out_scale):
-    g = np.random.default_rng(seed)
-    return g.uniform(-1.0, 1.0, (N_IN + 1, N_HID)), g.uniform(-out_scale, out_scale, (N_HID + 1, 3))
 
 
 def at_rest(x, y):
