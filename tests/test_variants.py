@@ -13,6 +13,8 @@ from scipy import stats
 
 from handreach import arm, sensor
 from handreach.config import Config
+from handreach.policy import Policy
+from handreach.core import arm as arm_core
 from handreach.core import learner, rollout, task
 from handreach.core import rng as rng_core
 from handreach.core.learner import GAIN, N_MAX
@@ -182,13 +184,13 @@ def test_reward_needs_the_dwell_at_rest():
     assert sp.dwell_steps == 5
     on_target = at_rest(0.2, 0.2)
     dwell = np.zeros(1, np.int64)
-    got = [task.outcome_with_stopping(on_target, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell) for _ in range(5)]
+    got = [task.outcome_with_stopping(on_target, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell, 0.0) for _ in range(5)]
     assert got == [task.CONTINUE] * 4 + [task.REACHED]
     moving = on_target.copy()
     moving[2] = 0.5                                  # hand speed 0.5 rad/s x ~0.3 m: above 0.05 m/s
     dwell[0] = 0
     seq = [on_target, on_target, moving, on_target, on_target, on_target, on_target, on_target]
-    got = [task.outcome_with_stopping(s, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell) for s in seq]
+    got = [task.outcome_with_stopping(s, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell, 0.0) for s in seq]
     assert got == [task.CONTINUE] * 7 + [task.REACHED]   # the fast step started the count again
 
 
@@ -196,7 +198,61 @@ def test_without_stopping_a_slow_touch_is_rewarded_at_once():
     cfg = BASE
     dwell = np.zeros(1, np.int64)
     assert task.outcome_with_stopping(at_rest(0.2, 0.2), 0.2, 0.2, 0.2, 0.2, cfg.task_params(),
-                                      cfg.params().stopping, P, dwell) == task.REACHED
+                                      cfg.params().stopping, P, dwell, 0.0) == task.REACHED
+
+
+def hand_moving_at(speed):
+    """An arm state with the hand on (0.2, 0.2) moving at ``speed`` [m/s] (the shoulder turning alone)."""
+    state = at_rest(0.2, 0.2)
+    hx, hy = arm_core.hand_position(state[0], state[1], P)
+    state[2] = speed / math.hypot(hx - P.base_x, hy - P.base_y)   # v = omega * shoulder-to-hand distance
+    return state
+
+
+def test_the_stopping_curriculum_ramps_the_dwell_speed():
+    """from_trial 1000, ramp 1000, speed limit 0.17 (the paper's, task.speed_limit) down to 0.05:
+    before trial 1000 the paper's rule; at 1500 halfway, 0.11 m/s; from 2000 on, 0.05 m/s."""
+    cfg = BASE.replace("stopping", dwell=0.1, speed=0.05, from_trial=1000, ramp_trials=1000)
+    tp, sp = cfg.task_params(), cfg.params().stopping
+    limit = tp.speed_limit
+    assert task.dwell_speed(tp, sp, 999.0) == -1.0
+    assert task.dwell_speed(tp, sp, 1000.0) == pytest.approx(limit)
+    assert task.dwell_speed(tp, sp, 1500.0) == pytest.approx((limit + 0.05) / 2)
+    assert task.dwell_speed(tp, sp, 2000.0) == task.dwell_speed(tp, sp, 9e9) == pytest.approx(0.05)
+    # The hand touching at 0.08 m/s: rewarded at once under the paper's rule, never at 0.05 m/s,
+    # after the 5-step dwell halfway through the ramp (0.08 < 0.11).
+    moving = hand_moving_at(0.08)
+    dwell = np.zeros(1, np.int64)
+    assert task.outcome_with_stopping(moving, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell, 999.0) == task.REACHED
+    got = [task.outcome_with_stopping(moving, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell, 1500.0) for _ in range(5)]
+    assert got == [task.CONTINUE] * 4 + [task.REACHED]
+    dwell[0] = 0
+    got = [task.outcome_with_stopping(moving, 0.2, 0.2, 0.2, 0.2, tp, sp, P, dwell, 2000.0) for _ in range(9)]
+    assert got == [task.CONTINUE] * 9
+
+
+def test_evaluation_uses_the_rule_at_the_curriculums_end():
+    cfg = BASE.replace("stopping", dwell=0.1, speed=0.05, from_trial=10**6, ramp_trials=10**6)
+    sp = cfg.rollout_params(0.01).stopping
+    assert (sp.from_trial, sp.ramp_trials, sp.dwell_steps, sp.speed) == (0.0, 0.0, 10, 0.05)
+    assert task.dwell_speed(cfg.task_params(), sp, 0.0) == 0.05
+
+
+def test_the_movement_ends_where_the_dwell_began():
+    """A reach rewarded after a 10-step dwell in n = 30 steps: its last 9 samples held still, so
+    the movement has 31 - 9 = 22 samples; without a dwell, or not reached, all 31."""
+    assert task.movement_samples(task.REACHED, 30, 10) == 22
+    assert task.movement_samples(task.REACHED, 30, 0) == 31
+    assert task.movement_samples(task.REACHED, 30, 1) == 31
+    assert task.movement_samples(task.TIMEOUT, 30, 10) == 31
+
+
+def test_a_still_network_on_the_target_has_no_movement_after_its_dwell():
+    """Policy.reach of a still network on the target under a 0.1 s dwell (10 steps at 0.01 s):
+    reached after 10 steps, the first of them already at rest, so the movement is that one step."""
+    w_in, w_out = net(0, 0.0)
+    reach = Policy(BASE.replace("stopping", dwell=0.1), w_in, w_out).reach((0.2, 0.2), (0.2, 0.2), dt=0.01)
+    assert reach.outcome == "reached" and len(reach.t) == 2 and reach.torques.shape == (1, 2)
 
 
 def test_rollout_runs_the_stopping_rule_at_its_own_dt():

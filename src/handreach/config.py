@@ -141,6 +141,10 @@ class StoppingConfig:
     dwell: float = setting(0.0, "s", 0.0, 2.0, "time the hand must stay touching the target below stopping.speed "
                            "before the reward; 0: off (touch below task.speed_limit)")
     speed: float = setting(0.05, "m/s", 0.0, 10.0, "hand speed under which a touching step counts toward the dwell")
+    from_trial: int = setting(0, "trials", 0, 1_000_000_000, "learning uses the paper's rule before this trial "
+                              "and the dwell from it on (a stopping curriculum); evaluation always uses the dwell")
+    ramp_trials: int = setting(0, "trials", 0, 1_000_000_000, "from stopping.from_trial, the dwell's speed falls "
+                               "linearly from task.speed_limit to stopping.speed over this many trials; 0: at once")
 
 
 @dataclass(frozen=True)
@@ -311,16 +315,19 @@ class Config:
             noise=_record(task_core.NoiseParams, self.noise),
             stopping=self.stopping_params(self.task.dt))
 
-    def stopping_params(self, dt: float) -> task_core.StoppingParams:
-        """[stopping] at step ``dt`` (the dwell in whole steps; 0 = off)."""
+    def stopping_params(self, dt: float, final: bool = False) -> task_core.StoppingParams:
+        """[stopping] at step ``dt`` (the dwell in whole steps; 0 = off); ``final``:
+        the rule at the curriculum's end (no schedule), as evaluation uses it."""
         s = self.stopping
         return _record(task_core.StoppingParams, s,
-                       dwell_steps=task_core.step_count(s.dwell, dt) if s.dwell > 0.0 else 0)
+                       dwell_steps=task_core.step_count(s.dwell, dt) if s.dwell > 0.0 else 0,
+                       from_trial=0.0 if final else float(s.from_trial),
+                       ramp_trials=0.0 if final else float(s.ramp_trials))
 
     def rollout_params(self, dt: float) -> learner_core.Params:
         """``params()`` for a greedy reach at step ``dt`` (evaluation's eval_dt): the
-        stopping dwell counted in steps of ``dt``."""
-        return self.params()._replace(stopping=self.stopping_params(dt))
+        stopping dwell counted in steps of ``dt``, at the end of its curriculum."""
+        return self.params()._replace(stopping=self.stopping_params(dt, final=True))
 
     def _check_relations(self, source):
         t, c = self.task, self.curriculum

@@ -18,6 +18,7 @@ import numpy as np
 from .core import arm as arm_core
 from .core.compile import compiled
 from .core import rollout as rollout_core
+from .core import task as task_core
 
 # Every continuous metric of one movement, in the order of the per-reach CSV (all floats;
 # n_peaks is a count held as a float so that the record is one homogeneous tuple).
@@ -470,7 +471,8 @@ def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_
             vx, vy = arm_core.hand_velocity(states[k, 0], states[k, 1], states[k, 2], states[k, 3], p)
             speed[k] = math.hypot(vx, vy)
             t[k] = k * dt
-        m = movement_kernel(t[:n + 1], hand[:n + 1], speed[:n + 1], pairs[i, 2], pairs[i, 3], width,
+        k = task_core.movement_samples(outcome, n, params.stopping.dwell_steps)
+        m = movement_kernel(t[:k], hand[:k], speed[:k], pairs[i, 2], pairs[i, 3], width,
                             prominence_fraction, grid, xatol, padlevel, fc, amplitude_threshold)
         for j in range(N_METRICS):
             metrics_out[i, j] = m[j]

@@ -80,18 +80,23 @@ class Policy:
         return policy
 
     def reach(self, start, target, dt=None, max_time=None) -> Reach:
-        """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt)."""
+        """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt).
+
+        Under a [stopping] dwell the reach ends where the hand came to rest on
+        the target (``core.task.movement_samples``), not after the hold."""
         dt = self.config.task.eval_dt if dt is None else float(dt)
         max_time = self.config.task.max_time if max_time is None else float(max_time)
         max_steps = task_core.step_count(max_time, dt)
         states = np.zeros((max_steps + 1, 4))
         torques = np.zeros((max_steps, 2))
         values = np.zeros(max_steps)
+        params = self.config.rollout_params(dt)
         outcome, n = rollout_core.rollout(float(start[0]), float(start[1]), float(target[0]), float(target[1]),
-                                          dt, max_steps, self.w_in, self.w_out, self.config.rollout_params(dt),
+                                          dt, max_steps, self.w_in, self.w_out, params,
                                           self.arm_params, states, torques, values)
-        return Reach.from_states(start, target, dt, OUTCOME_NAMES[outcome], states[:n + 1].copy(),
-                                 torques[:n].copy(), values[:n].copy(), self.arm_params)
+        k = task_core.movement_samples(outcome, n, params.stopping.dwell_steps)   # the dwell at rest is not movement
+        return Reach.from_states(start, target, dt, OUTCOME_NAMES[outcome], states[:k].copy(),
+                                 torques[:k - 1].copy(), values[:k - 1].copy(), self.arm_params)
 
     def outputs(self, state, target):
         """Network outputs (V, m1, m2) at an arm state for a target."""

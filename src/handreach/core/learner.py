@@ -240,7 +240,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     act(state, tau1, tau2, tp.dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, rng, True)
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy
-    outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell)
+    outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell, ls[TRIALS])
 
     if outcome != CONTINUE:
         final = tp.value_max if outcome == REACHED else tp.value_min

@@ -56,9 +56,15 @@ class NoiseParams(NamedTuple):
 class StoppingParams(NamedTuple):
     """Config section [stopping]: with dwell_steps > 0 the reward needs the hand
     touching the target at below ``speed`` for dwell_steps consecutive steps
-    (the reach ends at rest); 0: the paper's rule (touch below task.speed_limit)."""
+    (the reach ends at rest); 0: the paper's rule (touch below task.speed_limit).
+
+    A curriculum: before trial ``from_trial`` the paper's rule holds; from it the
+    dwell's speed falls linearly from task.speed_limit to ``speed`` over
+    ``ramp_trials`` trials (0: at once)."""
     speed: float                 # m/s
     dwell_steps: int             # steps, step_count(stopping.dwell, dt); 0 = off
+    from_trial: float            # trials
+    ramp_trials: float           # trials
 
 
 @compiled
@@ -81,6 +87,16 @@ def clip_velocities(state, new, velocity_limit):
     state[1] = new[1]
     state[2] = min(velocity_limit, max(-velocity_limit, new[2]))
     state[3] = min(velocity_limit, max(-velocity_limit, new[3]))
+
+
+@compiled
+def movement_samples(outcome, n, dwell_steps):
+    """Samples of a reach of ``n`` steps (n + 1 states) that belong to the movement:
+    a reach rewarded after a dwell at rest ends where the dwell began, so that
+    the time spent holding still is not measured as movement."""
+    if outcome == REACHED and dwell_steps > 1:
+        return n + 1 - (dwell_steps - 1)
+    return n + 1
 
 
 def step_count(duration, dt):
@@ -119,13 +135,27 @@ def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limi
     return CONTINUE
 
 
+@compiled
+def dwell_speed(hp, sp, trials_done):
+    """The dwell's speed limit [m/s] after ``trials_done`` trials; -1 while the paper's rule holds."""
+    if sp.dwell_steps <= 0 or trials_done < sp.from_trial:
+        return -1.0
+    if sp.ramp_trials > 0.0:
+        fraction = (trials_done - sp.from_trial) / sp.ramp_trials
+        if fraction < 1.0:
+            return hp.speed_limit + fraction * (sp.speed - hp.speed_limit)
+    return sp.speed
+
+
 @compiled_inline
-def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, dwell):
-    """The outcome under [stopping]; ``dwell`` (int64 array of 1) counts the
-    consecutive steps spent touching below ``sp.speed`` so far in this trial."""
-    if sp.dwell_steps <= 0:
+def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, dwell, trials_done):
+    """The outcome under [stopping] after ``trials_done`` trials (its curriculum);
+    ``dwell`` (int64 array of 1) counts the consecutive steps spent touching
+    below the dwell's speed so far in this trial."""
+    speed = dwell_speed(hp, sp, trials_done)
+    if speed < 0.0:
         return outcome_at(state, hand_x, hand_y, target_x, target_y, hp.touch_size, hp.speed_limit, p)
-    outcome = outcome_at(state, hand_x, hand_y, target_x, target_y, hp.touch_size, sp.speed, p)
+    outcome = outcome_at(state, hand_x, hand_y, target_x, target_y, hp.touch_size, speed, p)
     if outcome == REACHED:
         dwell[0] += 1
         if dwell[0] < sp.dwell_steps:
