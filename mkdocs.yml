@@ -23,6 +23,8 @@ nav:
       - "E1 learning: summary": results/e1/summary.md
       - "E1 learning: comparisons": results/e1/comparisons.md
       - "E1: the joint-speed clip": results/e1/clip_analysis_3M.md
+      - "E2 sensor: summary": results/e2/summary.md
+      - "E2 sensor: comparisons": results/e2/comparisons.md
       - "E5 levers: summary": results/e5/summary.md
       - "E5 levers: comparisons": results/e5/comparisons.md
   - Baselines (Stable-Baselines3): baselines.md

@@ -51,3 +51,12 @@ compiled = njit(cache=True, error_model="numpy")
 # reward rule): inlined into their caller at numba's level, so that a variant
 # switched off costs a branch and not a call that hands over every setting.
 compiled_inline = njit(cache=True, error_model="numpy", inline="always")
+
+# For the learner's hot path, which creates no arrays: compiled without numba's
+# reference counting (NRT). With it, every array handed to an inlined helper or
+# read from a record of arrays (``LearnerBuffers``) costs an atomic increment and
+# decrement, some 70 a learning step, which numba's pruning pass cannot remove
+# across the step's branches: about a sixth of the step's time. Arrays are only
+# borrowed here (the caller owns them), and numba refuses to compile an array
+# allocation in such a function, which keeps the step allocation-free.
+kernel = njit(cache=True, error_model="numpy", _nrt=False)
