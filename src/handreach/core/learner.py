@@ -23,7 +23,7 @@ Block statistics ``stats`` (float64, reset by the caller per block of trials):
 from typing import NamedTuple
 
 import numpy as np
-from .compile import compiled, compiled_inline
+from .compile import compiled, compiled_inline, kernel
 
 from . import arm as arm_core
 from . import network
@@ -337,6 +337,23 @@ def finish_trial(outcome, steps, ls, params):
     ls[STEPS] += steps
 
 
+@kernel
+def trial_steps(state, w_in, w_out, ls, rng, params, p, buf, stats):
+    """The learning steps of one trial from ``state`` toward the target in ``ls``,
+    until an outcome or ``task.max_steps``; adds the exploration amplitudes to
+    ``stats``. Returns (outcome, steps). The learner's hot loop: a ``kernel``, so
+    that the arrays it hands around cost no reference counting."""
+    for step in range(params.task.max_steps):
+        u1 = rng_core.uniform(rng)
+        u2 = rng_core.uniform(rng)
+        result, amplitude = learning_step(state, ls[TARGET_X], ls[TARGET_Y], u1, u2,
+                                          w_in, w_out, ls, params, p, buf, rng)
+        stats[S_AMPLITUDE] += amplitude
+        if result != CONTINUE:
+            return result, step + 1
+    return TIMEOUT, params.task.max_steps
+
+
 @compiled
 def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
     """Learn for ``n_trials`` trials, updating weights, ``ls``, ``rng`` and ``stats`` in place
@@ -366,18 +383,7 @@ def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
         th1, th2 = arm_core.joint_angles(ls[START_X], ls[START_Y], p)
         state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
         start_trial(buf)
-        outcome = TIMEOUT
-        steps = 0
-        for _step in range(params.task.max_steps):
-            u1 = rng_core.uniform(rng)
-            u2 = rng_core.uniform(rng)
-            result, amplitude = learning_step(state, ls[TARGET_X], ls[TARGET_Y], u1, u2,
-                                              w_in, w_out, ls, params, p, buf, rng)
-            stats[S_AMPLITUDE] += amplitude
-            steps += 1
-            if result != CONTINUE:
-                outcome = result
-                break
+        outcome, steps = trial_steps(state, w_in, w_out, ls, rng, params, p, buf, stats)
         finish_trial(outcome, steps, ls, params)
         stats[S_TRIALS] += 1.0
         stats[S_STEPS] += steps

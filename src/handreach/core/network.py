@@ -14,7 +14,7 @@ non-zero inputs; ``active`` holds their indices and ``n_active`` their count.
 import math
 
 import numpy as np
-from .compile import compiled
+from .compile import compiled, compiled_inline
 
 from . import rng as rng_core
 
@@ -53,7 +53,7 @@ def nonzero_inputs(x, active):
     return n_active
 
 
-@compiled
+@compiled_inline
 def forward_active(x, active, n_active, w_in, w_out, hidden, out):
     """Forward pass over the inputs listed in ``active[:n_active]`` (ascending;
     every other input is taken as zero); fills ``hidden`` and ``out``."""
@@ -92,7 +92,7 @@ def forward(x, w_in, w_out, active, hidden, out):
     return n_active
 
 
-@compiled
+@compiled_inline
 def backprop(x, active, n_active, hidden, out, target, lr, w_in, w_out, delta_hidden):
     """One step of error back-propagation on squared error toward ``target``.
 
