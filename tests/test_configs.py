@@ -1,0 +1,27 @@
+"""The shipped configs: they load, and each experiment that measured one ran it key for key."""
+from pathlib import Path
+
+from handreach.config import Config
+from handreach.experiment.plan import load_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_human_like_config_is_what_e8_confirmed():
+    """configs/human-like.toml equals E8's human_like condition at seed 0 (the plan's budget
+    is the config's training.trials), so the numbers in docs/findings.md are this config's."""
+    shipped = Config.load(ROOT / "configs" / "human-like.toml")
+    plan = load_plan(ROOT / "experiments" / "e8_human_like.toml")
+    run = next(r for r in plan.runs if r.condition == "human_like" and r.seed == 0)
+    assert run.config == shipped.replace("training", seed=0)
+    assert plan.trials == shipped.training.trials == 2_000_000
+
+
+def test_the_human_like_config_changes_only_the_levers_it_names():
+    shipped, paper = Config.load(ROOT / "configs" / "human-like.toml"), Config()
+    changed = {(section, key) for section in ("task", "actuator", "stopping", "training", "learner", "sensor",
+                                              "critic", "effort", "noise", "curriculum", "arm")
+               for key, value in vars(getattr(shipped, section)).items() if getattr(getattr(paper, section), key) != value}
+    assert changed == {("actuator", "time_constant"), ("task", "velocity_clip"), ("stopping", "dwell"),
+                       ("stopping", "speed"), ("stopping", "from_trial"), ("stopping", "ramp_trials"),
+                       ("training", "trials")}
