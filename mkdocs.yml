@@ -27,6 +27,10 @@ nav:
       - "E2 sensor: comparisons": results/e2/comparisons.md
       - "E5 levers: summary": results/e5/summary.md
       - "E5 levers: comparisons": results/e5/comparisons.md
+      - "E6 stopping screen (partial): summary": results/e6/summary.md
+      - "E6 stopping screen (partial): comparisons": results/e6/comparisons.md
+      - "E7 gentle stop screen: summary": results/e7/summary.md
+      - "E7 gentle stop screen: comparisons": results/e7/comparisons.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
