@@ -37,3 +37,19 @@ def test_numba_uses_the_digest_folder_under_numba_cache_dir(tmp_path):
                          capture_output=True, text=True, check=True).stdout.strip()
     assert out == str(tmp_path / f"numba-{compile_core.numba.__version__}-{compile_core.source_digest()}")
     assert any(p.suffix == ".nbi" for p in (tmp_path).rglob("*")), "the compiled function was cached there"
+
+
+def test_the_learning_step_is_compiled_without_reference_counting():
+    """compile.kernel: the learner's hot loop and each function it calls with an
+    array argument without inlining it skip numba's reference counting (an atomic
+    increment and decrement per array handed around); the step's blocks are
+    inlined into the loop. A callee left a plain ``compiled`` would bring the
+    counting back whenever it is compiled first from elsewhere."""
+    from handreach.core import arm, learner, network, rng, sensor, task
+
+    for f in (learner.trial_steps, task.advance, task.clip_velocities, task.outcome_at, task.noisy_torque,
+              task.standard_normal, arm.rk4_step, arm.rk4_step_varying, rng.uniform, rng.next_uint64):
+        assert f.targetoptions.get("_nrt") is False, f.py_func.__name__
+    for f in (learner.learning_step, learner.act, task.actuate, task.outcome_with_stopping, sensor.encode_active,
+              sensor._visual_active, sensor._localize_active, network.forward_active, network.backprop):
+        assert f.targetoptions.get("inline") == "always", f.py_func.__name__

@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 
 import numba
+import numba.core.cpu
 from numba import njit
 
 PACKAGE = Path(__file__).resolve().parent.parent
@@ -47,16 +48,31 @@ numba.config.CACHE_DIR = str(cache_dir())
 
 compiled = njit(cache=True, error_model="numpy")
 
-# For the small steps between the learner's big blocks (the physical step, the
-# reward rule): inlined into their caller at numba's level, so that a variant
-# switched off costs a branch and not a call that hands over every setting.
+# For the learner's step and its blocks (the sensor, the network's forward and
+# backward passes, the actuator and motor noise, the reward rule): inlined into
+# their caller at numba's level, so that a variant switched off costs a branch
+# and not a call that hands over every setting and array (7 words an array).
 compiled_inline = njit(cache=True, error_model="numpy", inline="always")
 
-# For the learner's hot path, which creates no arrays: compiled without numba's
-# reference counting (NRT). With it, every array handed to an inlined helper or
-# read from a record of arrays (``LearnerBuffers``) costs an atomic increment and
-# decrement, some 70 a learning step, which numba's pruning pass cannot remove
-# across the step's branches: about a sixth of the step's time. Arrays are only
-# borrowed here (the caller owns them), and numba refuses to compile an array
-# allocation in such a function, which keeps the step allocation-free.
-kernel = njit(cache=True, error_model="numpy", _nrt=False)
+# For the learner's hot loop (``learner.trial_steps``) and every function it calls
+# with an array argument that is not inlined into it (the RK4 step, the outcome,
+# the random stream): compiled without numba's reference counting (NRT). With it,
+# every array handed to an inlined helper or read from a record of arrays
+# (``LearnerBuffers``) costs an atomic increment and decrement, some 70 a learning
+# step, which numba's pruning pass cannot remove across the step's branches: about
+# a sixth of the step's time. Arrays are only borrowed here (the caller owns them),
+# and numba refuses to compile an array allocation in such a function, which keeps
+# the step allocation-free.
+#
+# A function called from a kernel would inherit the setting only when that call
+# compiles it first; compiled first from Python or other code (a test, the
+# environment) it keeps its reference counting, also in the disk cache, and the
+# step would link that version. Hence the explicit ``kernel`` on each such callee.
+#
+# ``_nrt`` is an underscore option of numba (0.59-0.68 at least), not public API:
+# where a numba no longer knows it, kernels compile as ``compiled`` (same results,
+# slower), rather than failing at import.
+if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt"):
+    kernel = njit(cache=True, error_model="numpy", _nrt=False)
+else:  # pragma: no cover - a numba without the option
+    kernel = compiled

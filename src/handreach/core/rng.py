@@ -7,7 +7,7 @@ numba's internal generator.
 import numpy as np
 from numba import uint64
 
-from .compile import compiled
+from .compile import compiled, kernel
 
 
 @compiled
@@ -15,7 +15,7 @@ def _rotl(x, k):
     return (x << uint64(k)) | (x >> uint64(64 - k))
 
 
-@compiled
+@kernel
 def next_uint64(s):
     result = _rotl(s[1] * uint64(5), 7) * uint64(9)
     t = s[1] << uint64(17)
@@ -28,7 +28,7 @@ def next_uint64(s):
     return result
 
 
-@compiled
+@kernel
 def uniform(s):
     """A double uniform on [0, 1) from the top 53 bits."""
     return float(next_uint64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)

@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compile import compiled
+from .compile import compiled, compiled_inline
 
 N_CELLS = 5
 FIELD_SIZE = 0.3      # m, side of the square visual field, whose bottom-left corner is the origin
@@ -78,7 +78,7 @@ def visual_cells(hand_x, hand_y, target_x, target_y, out, offset, sp=SENSOR_PARA
     _visual_active(hand_x, hand_y, target_x, target_y, out, offset, np.empty(0, np.int64), 0, False, sp)
 
 
-@compiled
+@compiled_inline
 def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_active, record, sp):
     """Write the non-zero cell outputs into ``out[offset + ix * 5 + iy]``; with
     ``record`` = 1 also append their indices, ascending, to ``active`` from
@@ -135,7 +135,7 @@ def localize_into(value, low, high, n, shape, out, offset):
         out[offset + k] = _field(v, low, spacing, k, shape)
 
 
-@compiled
+@compiled_inline
 def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
     """``localize_into`` for the non-zero fields only, their indices appended to
     ``active``: a triangle is non-zero only for the field just below the value
@@ -155,7 +155,7 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
     return n_active
 
 
-@compiled
+@compiled_inline
 def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active):
     """The network inputs for a state, sparsely: writes the non-zero inputs into
     ``out`` (other entries are left as they were) and their indices, ascending,

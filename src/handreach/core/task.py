@@ -8,7 +8,7 @@ The learner's own records are in ``core.learner``.
 import math
 from typing import NamedTuple
 
-from .compile import compiled, compiled_inline
+from .compile import compiled, compiled_inline, kernel
 
 from . import arm as arm_core
 from . import rng as rng_core
@@ -73,14 +73,14 @@ def motion_to_torque(m, rnd, tau_max):
     return tau_max * 2.0 * min(0.5, max(-0.5, m + rnd))
 
 
-@compiled
+@kernel
 def advance(state, tau1, tau2, dt, velocity_limit, p, scratch):
     """One RK4 step of the arm, then the joint velocities clipped, in place."""
     arm_core.rk4_step(state, tau1, tau2, dt, p, scratch)
     clip_velocities(state, scratch, velocity_limit)
 
 
-@compiled
+@kernel
 def clip_velocities(state, new, velocity_limit):
     """state = ``new`` (an RK4 result) with the joint velocities clipped to +-velocity_limit."""
     state[0] = new[0]
@@ -123,7 +123,7 @@ def trial_outcome(state, target_x, target_y, hp, p):
     return outcome_at(state, hx, hy, target_x, target_y, hp.touch_size, hp.speed_limit, p)
 
 
-@compiled
+@kernel
 def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limit, p):
     """``trial_outcome`` with the hand position of ``state`` already known (the learner reuses it)."""
     if not within_joint_limits(state[0], state[1]):
@@ -165,7 +165,7 @@ def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, 
     return outcome
 
 
-@compiled
+@kernel
 def standard_normal(rng):
     """One N(0, 1) draw from the xoshiro stream (Box-Muller, two uniforms, cosine branch)."""
     u1 = rng_core.uniform(rng)
@@ -173,7 +173,7 @@ def standard_normal(rng):
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@compiled
+@kernel
 def noisy_torque(tau, tau_max, nz, rng):
     """tau + sd xi, sd = sqrt((signal_dependent tau)^2 + (constant tau_max)^2) (``NoiseParams``)."""
     a = nz.signal_dependent * tau
