@@ -160,3 +160,45 @@ def test_summary_has_mean_median_p90_of_every_metric(run):
         assert set(summary[name]) == {"mean", "median", "p90"}, name
     header = (run / "evaluation.csv").read_text().splitlines()[0].split(",")
     assert header == list(evaluation.ROW_KEYS)
+
+
+def _compiled_equals_python(policy, pairs, dt):
+    fast_summary, fast = evaluation.evaluate_learned(policy, pairs, dt)
+    slow_summary, slow = evaluation.evaluate_policy(policy.reach, pairs, dt)
+    assert [r["outcome"] for r in fast] == [r["outcome"] for r in slow]
+    for a, b in zip(fast, slow):
+        for key in a:
+            if isinstance(b[key], float):
+                assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12, nan_ok=True), key
+            else:
+                assert a[key] == b[key], key
+    return fast
+
+
+def test_noisy_evaluation_is_seeded_by_the_pair(tiny_run):
+    """[noise] in_evaluation: the compiled evaluation and Policy.reach draw the same noise for a pair
+    (whatever its place in the list), a second evaluation repeats it exactly, and it moves the reach."""
+    from handreach.pairs import fig3_pairs
+    from handreach.policy import Policy
+    quiet = Policy.load(tiny_run)
+    noisy_config = quiet.config.replace("noise", signal_dependent=0.3, constant=0.05, in_evaluation=True)
+    noisy = Policy(noisy_config, quiet.w_in, quiet.w_out)
+    pairs = fig3_pairs()
+    rows = _compiled_equals_python(noisy, pairs, 0.01)
+    again = evaluation.evaluate_learned(noisy, pairs[::-1], 0.01)[1][::-1]
+    assert [r["time_s"] for r in again] == [r["time_s"] for r in rows]
+    a, b = quiet.reach(pairs[0][:2], pairs[0][2:]), noisy.reach(pairs[0][:2], pairs[0][2:])
+    assert not np.array_equal(a.states[:5], b.states[:5])
+    # Learning-only noise (the default) leaves evaluation as without noise.
+    learning_only = Policy(noisy_config.replace("noise", in_evaluation=False), quiet.w_in, quiet.w_out)
+    assert np.array_equal(learning_only.reach(pairs[0][:2], pairs[0][2:]).states, a.states)
+
+
+def test_the_compiled_evaluation_trims_the_dwell_like_policy_reach(tiny_run):
+    """Under a [stopping] dwell both paths measure the movement up to the dwell's first sample."""
+    from handreach.pairs import fig3_pairs
+    from handreach.policy import Policy
+    base = Policy.load(tiny_run)
+    held = Policy(base.config.replace("stopping", dwell=0.05, speed=0.5), base.w_in, base.w_out)
+    rows = _compiled_equals_python(held, fig3_pairs(), 0.01)
+    assert any(r["outcome"] == "reached" for r in rows)

@@ -130,9 +130,12 @@ class ActuatorConfig:
 
 @dataclass(frozen=True)
 class NoiseConfig:
-    """Issue 10 variant: motor noise while learning (both 0: none, the paper)."""
+    """Issue 10 variant: motor noise while learning, optionally in evaluation (both 0: none, the paper)."""
     signal_dependent: float = setting(0.0, "-", 0.0, 2.0, "torque noise SD per unit of |commanded torque|")
     constant: float = setting(0.0, "-", 0.0, 1.0, "constant torque noise SD as a fraction of the joint's tau_max")
+    in_evaluation: bool = setting(False, "-", doc="the same noise in evaluation's reaches too, drawn from a stream "
+                                  "seeded by evaluation.seed and the pair (the same noisy reach for the same pair); "
+                                  "false: evaluation reaches without noise")
 
 
 @dataclass(frozen=True)

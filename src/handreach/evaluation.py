@@ -28,6 +28,7 @@ from .core import task as task_core
 from .core.task import OUTCOME_NAMES
 from .errors import HandreachError
 from .files import atomic_write_text, write_error
+from .policy import noise_stream
 
 PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
 
@@ -158,9 +159,11 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
     with _Progress(len(pairs), progress) as bar:
         for lo in range(0, len(pairs), CHUNK):
             hi = min(lo + CHUNK, len(pairs))
+            streams = [noise_stream(policy.config, pair[:2], pair[2:]) for pair in pairs[lo:hi]]
+            noise_rngs = None if streams[0] is None else np.stack(streams)
             metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out,
                                         policy.config.rollout_params(float(dt)), policy.arm_params, *settings,
-                                        values[lo:hi], outcomes[lo:hi])
+                                        values[lo:hi], outcomes[lo:hi], noise_rngs)
             bar.update(hi)
     rows = _rows_from_arrays(pairs, outcomes, values)
     return summarize(rows, dt), rows

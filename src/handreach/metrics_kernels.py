@@ -452,11 +452,12 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
 
 @compiled
 def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_fraction, grid, xatol,
-                padlevel, fc, amplitude_threshold, metrics_out, outcomes_out):
+                padlevel, fc, amplitude_threshold, metrics_out, outcomes_out, noise_rngs=None):
     """Reach every (hand_x, hand_y, target_x, target_y) row of ``pairs`` greedily
     (``core.rollout.rollout``, as ``Policy.reach``) and measure it: fills
     ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes.
-    ``params``: what ``Policy.reach`` hands the rollout (``Config.rollout_params(dt)``)."""
+    ``params``: what ``Policy.reach`` hands the rollout (``Config.rollout_params(dt)``);
+    ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``policy.noise_stream``), or None."""
     states = np.zeros((max_steps + 1, 4))
     torques = np.zeros((max_steps, 2))
     values = np.zeros(max_steps)
@@ -464,8 +465,12 @@ def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_
     speed = np.zeros(max_steps + 1)
     t = np.zeros(max_steps + 1)
     for i in range(pairs.shape[0]):
-        outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
-                                          w_in, w_out, params, p, states, torques, values)
+        if noise_rngs is None:
+            outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
+                                              w_in, w_out, params, p, states, torques, values)
+        else:
+            outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
+                                              w_in, w_out, params, p, states, torques, values, noise_rngs[i])
         for k in range(n + 1):
             hand[k, 0], hand[k, 1] = arm_core.hand_position(states[k, 0], states[k, 1], p)
             vx, vy = arm_core.hand_velocity(states[k, 0], states[k, 1], states[k, 2], states[k, 3], p)

@@ -6,6 +6,8 @@ Figures, evaluation and the comparison with human models all use it.
 """
 from __future__ import annotations
 
+import hashlib
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,9 +17,24 @@ from .arm import hand_kinematics
 from .config import Config
 from .core import network as network_core
 from .core import task as task_core
+from .core import rng as rng_core
 from .core import rollout as rollout_core
 from .core.task import OUTCOME_NAMES
 from .runs import load_checkpoint, load_config
+
+
+def noise_stream(config: Config, start, target):
+    """The random stream of a noisy evaluation reach ([noise] in_evaluation), or None.
+
+    Seeded by evaluation.seed and the pair's four coordinates, so that a pair gets
+    the same noisy reach wherever it is reached (evaluate, figures, compare) and
+    in whatever order."""
+    nz = config.noise
+    if not nz.in_evaluation or (nz.signal_dependent == 0.0 and nz.constant == 0.0):
+        return None
+    key = struct.pack("<Q4d", config.evaluation.seed, float(start[0]), float(start[1]),
+                      float(target[0]), float(target[1]))
+    return rng_core.seed_state(int.from_bytes(hashlib.blake2b(key, digest_size=8).digest(), "little"))
 
 
 @dataclass
@@ -83,7 +100,8 @@ class Policy:
         """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt).
 
         Under a [stopping] dwell the reach ends where the hand came to rest on
-        the target (``core.task.movement_samples``), not after the hold."""
+        the target (``core.task.movement_samples``), not after the hold. With
+        [noise] in_evaluation the reach is noisy (``noise_stream``)."""
         dt = self.config.task.eval_dt if dt is None else float(dt)
         max_time = self.config.task.max_time if max_time is None else float(max_time)
         max_steps = task_core.step_count(max_time, dt)
@@ -91,9 +109,10 @@ class Policy:
         torques = np.zeros((max_steps, 2))
         values = np.zeros(max_steps)
         params = self.config.rollout_params(dt)
-        outcome, n = rollout_core.rollout(float(start[0]), float(start[1]), float(target[0]), float(target[1]),
-                                          dt, max_steps, self.w_in, self.w_out, params,
-                                          self.arm_params, states, torques, values)
+        args = (float(start[0]), float(start[1]), float(target[0]), float(target[1]), dt, max_steps,
+                self.w_in, self.w_out, params, self.arm_params, states, torques, values)
+        rng = noise_stream(self.config, start, target)
+        outcome, n = rollout_core.rollout(*args) if rng is None else rollout_core.rollout(*args, rng)
         k = task_core.movement_samples(outcome, n, params.stopping.dwell_steps)   # the dwell at rest is not movement
         return Reach.from_states(start, target, dt, OUTCOME_NAMES[outcome], states[:k].copy(),
                                  torques[:k - 1].copy(), values[:k - 1].copy(), self.arm_params)

@@ -20,12 +20,13 @@ def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hi
 
 @compiled
 def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, params, p,
-            states, torques, values):
+            states, torques, values, noise_rng=None):
     """Reach greedily (rnd = 0) from rest at the start.
 
     ``params`` is a ``learner.Params`` (``Config.rollout_params(dt)``): the reach
     runs every variant the learner does (actuator filter, stopping rule), with
-    the same physical step (``learner.act``) and without motor noise.
+    the same physical step (``learner.act``); without motor noise unless a
+    random stream ``noise_rng`` (4 uint64 words, advanced in place) is given.
     Fills ``states[0..n]`` (n + 1 rows), ``torques[0..n-1]`` (the commanded
     torques) and ``values[0..n-1]`` (V at each state acted on). Returns
     (outcome, n); outcome is TIMEOUT after ``max_steps`` steps.
@@ -34,7 +35,12 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     if w_in.shape[0] - 1 != sensor.n_inputs(tp.sensor):
         raise ValueError("rollout: the network's inputs differ from the sensor's (Config.n_inputs)")
     buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])     # scratch, actuator and dwell state, at rest
-    no_rng = np.zeros(4, np.uint64)                           # never drawn from: no noise here
+    if noise_rng is None:
+        rng = np.zeros(4, np.uint64)                          # never drawn from: no noise
+        noisy = False
+    else:
+        rng = noise_rng
+        noisy = True
     state = np.zeros(4)
     th1, th2 = arm_core.joint_angles(start_x, start_y, p)
     state[0], state[1] = th1, th2
@@ -46,7 +52,7 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
         tau2 = motion_to_torque(buf.out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2
         values[n] = buf.out[0]
-        act(state, tau1, tau2, dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, no_rng, False)
+        act(state, tau1, tau2, dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, rng, noisy)
         states[n + 1, :] = state
         hx, hy = arm_core.hand_position(state[0], state[1], p)
         outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell,
