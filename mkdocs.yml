@@ -25,6 +25,8 @@ nav:
       - "E1: the joint-speed clip": results/e1/clip_analysis_3M.md
       - "E2 sensor: summary": results/e2/summary.md
       - "E2 sensor: comparisons": results/e2/comparisons.md
+      - "E3 hidden neurons: summary": results/e3/summary.md
+      - "E3 hidden neurons: comparisons": results/e3/comparisons.md
       - "E5 levers: summary": results/e5/summary.md
       - "E5 levers: comparisons": results/e5/comparisons.md
       - "E6 stopping screen (partial): summary": results/e6/summary.md
