@@ -438,3 +438,11 @@ def test_evaluate_accepts_a_baseline_folder(tiny_run, tmp_path, capsys):
     assert main(["evaluate", str(folder), "--n", "5", "--quiet"]) == 0
     summary = json.loads((folder / "evaluation.json").read_text())
     assert summary["n"] == 5 and 0.0 <= summary["success_rate"] <= 1.0
+
+
+def test_the_speed_line_is_the_runs_own_reward_limit(policy):
+    """Under a [stopping] dwell the dashed line marks stopping.speed, the limit evaluation rewards."""
+    from handreach.figures.data import fig3_data
+    from handreach.policy import Policy
+    held = Policy(policy.config.replace("stopping", dwell=0.01, speed=0.1), policy.w_in, policy.w_out)
+    assert fig3_data(held)["speed_limit"] == 0.1

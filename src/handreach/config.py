@@ -299,6 +299,12 @@ class Config:
             velocity_range=t.velocity_limit)
 
     @property
+    def reward_speed_limit(self) -> float:
+        """The hand speed [m/s] under which a touch is rewarded at the end of learning (and in
+        evaluation): stopping.speed under a [stopping] dwell, else the paper's task.speed_limit."""
+        return self.stopping.speed if self.stopping.dwell > 0.0 else self.task.speed_limit
+
+    @property
     def n_inputs(self) -> int:
         """Network inputs of this config (``core.sensor.n_inputs``): 65 for the paper's sensor."""
         return int(sensor_core.n_inputs(self.sensor_params()))

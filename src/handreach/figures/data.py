@@ -59,7 +59,7 @@ def fig3_data(policy) -> dict:
     hp = _task(policy)
     return dict(points=FIG3_POINTS, reaches=reaches,
                 metrics=[metrics.movement_metrics(r.t, r.hand, r.speed) for r in reaches],
-                speed_limit=hp.speed_limit, touch_size=hp.touch_size)
+                speed_limit=policy.config.reward_speed_limit, touch_size=hp.touch_size)
 
 
 def fig4_data(policy) -> dict:
@@ -165,7 +165,7 @@ def fig7_data(policy, candidates=FIG7_CANDIDATES) -> dict:
     chosen = next((r for r in tried if r.reached), tried[0])
     return dict(reach=chosen, reached=chosen.reached, tried=len(tried),
                 metrics=metrics.movement_metrics(chosen.t, chosen.hand, chosen.speed),
-                speed_limit=hp.speed_limit, touch_size=hp.touch_size, arm=arm_pose(chosen.states[0], p))
+                speed_limit=policy.config.reward_speed_limit, touch_size=hp.touch_size, arm=arm_pose(chosen.states[0], p))
 
 
 def arm_pose(state, p):
@@ -202,7 +202,7 @@ def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
         rows = [reach_row(i, policy.reach(*_pair(row))) for i, row in enumerate(pairs)]
     chosen = pick_fig8(rows)
     data = dict(n_pairs=len(rows), seed=seed, found=chosen is not None, reach=None, metrics=None, row=chosen,
-                speed_limit=_task(policy).speed_limit, touch_size=_task(policy).touch_size)
+                speed_limit=policy.config.reward_speed_limit, touch_size=_task(policy).touch_size)
     if chosen is not None:
         reach = policy.reach((chosen["hand_x"], chosen["hand_y"]), (chosen["target_x"], chosen["target_y"]))
         data.update(reach=reach, metrics=metrics.movement_metrics(reach.t, reach.hand, reach.speed),
