@@ -33,6 +33,9 @@ nav:
       - "E6 stopping screen (partial): comparisons": results/e6/comparisons.md
       - "E7 gentle stop screen: summary": results/e7/summary.md
       - "E7 gentle stop screen: comparisons": results/e7/comparisons.md
+      - "E8 human-like config: summary": results/e8/summary.md
+      - "E8 human-like config: comparisons": results/e8/comparisons.md
+      - "Human-like config vs human models": results/human-like/compare/compare.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
