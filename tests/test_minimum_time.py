@@ -50,9 +50,13 @@ def test_bounds_from_physics(solved):
         th0 = np.array(arm_core.joint_angles(row[0], row[1], P))
         th1 = np.array(arm_core.joint_angles(row[2], row[3], P))
         assert rest.duration >= np.max(np.abs(th1 - th0)) / HP.velocity_limit
-        # Bang-bang-like: at least one torque is at its limit most of the time.
+        # Time-optimal control under torque and speed bounds is bang-bang or rides a state
+        # bound: at (nearly) every node a torque is at its limit or a joint at its speed limit.
+        # (A torque at a limit alone holds only where the speed limit never binds; which
+        # optimum ipopt reaches differs between CPUs: 47 % of the nodes on one, over 50 % on another.)
         at_limit = np.any(np.abs(rest.torques[:-1]) >= TAU_MAX * 0.99, axis=1)
-        assert np.mean(at_limit) > 0.5
+        at_speed_limit = np.any(np.abs(rest.states[:-1, 2:]) >= HP.velocity_limit * 0.98, axis=1)
+        assert np.mean(at_limit | at_speed_limit) > 0.9
 
 
 def test_minimum_time_is_no_longer_than_the_learned_reach(trained_run):
