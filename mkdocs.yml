@@ -27,6 +27,8 @@ nav:
       - "E2 sensor: comparisons": results/e2/comparisons.md
       - "E3 hidden neurons: summary": results/e3/summary.md
       - "E3 hidden neurons: comparisons": results/e3/comparisons.md
+      - "E4 learning choices: summary": results/e4/summary.md
+      - "E4 learning choices: comparisons": results/e4/comparisons.md
       - "E5 levers: summary": results/e5/summary.md
       - "E5 levers: comparisons": results/e5/comparisons.md
       - "E6 stopping screen (partial): summary": results/e6/summary.md
