@@ -337,6 +337,57 @@ def test_learning_and_reaching_run_with_another_sensor(changes, n_in):
     assert 1 <= n <= 400
 
 
+SEEN = Config().replace("actuator", time_constant=0.04, seen=True)
+
+
+def test_the_actuators_torque_as_input():
+    """actuator.seen: 20 more inputs after the joint speeds. Torques (8, -2) N m with tau_max (8, 4):
+    joint 1 at +1 of [-1, 1] lights its last field; joint 2 at -0.5 sits 2.25 spacings (2/9) from
+    -1, so fields 2 and 3 carry 0.75 and 0.25 (triangles)."""
+    from handreach.core import sensor as core
+    sp = SEEN.sensor_params()
+    assert SEEN.n_inputs == 85
+    state = np.array([1.0, 1.0, 0.0, 0.0])
+    x = np.empty(85)
+    core.encode_inputs(state, 0.1, 0.1, 0.2, 0.2, sp, x, np.array([8.0, -2.0]))
+    want1, want2 = np.zeros(10), np.zeros(10)
+    want1[9] = 1.0
+    want2[2], want2[3] = 0.75, 0.25
+    np.testing.assert_allclose(x[65:75], want1, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x[75:85], want2, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(x[25:65], sensor.network_inputs(state, (0.2, 0.2))[25:])   # joints as before
+    at_rest = np.empty(85)
+    core.encode_inputs(state, 0.1, 0.1, 0.2, 0.2, sp, at_rest)        # no torques given: the actuator at rest
+    np.testing.assert_allclose(at_rest[65:70], [0, 0, 0, 0, 0.5], atol=1e-12)
+
+
+def test_the_torque_is_seen_only_with_an_actuator():
+    from handreach.errors import HandreachError
+    with pytest.raises(HandreachError, match="actuator.seen = true needs actuator.time_constant > 0"):
+        Config.from_dict({"actuator": {"seen": True}}, "test")
+
+
+def test_learning_and_reaching_run_with_the_torque_seen():
+    """The learner and the rollout feed the actuator's state to the network: a first step moves it."""
+    from handreach.core import network
+    rng = rng_core.seed_state(0)
+    w_in, w_out = network.init_weights(SEEN.n_inputs, 20, 1.0, rng)
+    ls = learner.initial_learner_state(100.0, 0.1)
+    stats = np.zeros(learner.N_STATS)
+    assert learner.run_trials(50, w_in, w_out, ls, rng, SEEN.params(), P, stats) == learner.RUN_OK
+    states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
+    outcome, n = rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, w_in, w_out, SEEN.rollout_params(0.01), P,
+                                 states, torques, values)
+    assert 1 <= n <= 400
+    # The same weights without the torque fields' effect (their weights zero) reach differently.
+    blind = w_in.copy()
+    blind[65:85] = 0.0
+    states2 = np.zeros((401, 4))
+    rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, blind, w_out, SEEN.rollout_params(0.01), P,
+                    states2, np.zeros((400, 2)), np.zeros(400))
+    assert not np.array_equal(states[:3], states2[:3])
+
+
 # ---- 6. joint-speed limit ------------------------------------------------------
 
 def test_velocity_coding_follows_the_limit():

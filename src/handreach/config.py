@@ -125,7 +125,10 @@ class EffortConfig:
 class ActuatorConfig:
     """Issue 10 variant: first-order actuator dynamics (0: the torque is the command, the paper)."""
     time_constant: float = setting(0.0, "s", 0.0, 1.0, "low-pass from command to joint torque, exact per step; "
-                                   "reset to 0 at each trial start; not seen by the network")
+                                   "reset to 0 at each trial start")
+    seen: bool = setting(False, "-", doc="the network also sees the torque the actuator applies: each joint's "
+                         "localised over +-its tau_max after the joint speeds (20 more inputs); needs "
+                         "actuator.time_constant > 0; false: not seen (the state is then partly hidden)")
 
 
 @dataclass(frozen=True)
@@ -296,7 +299,8 @@ class Config:
             object_size=sensor_core.OBJECT_SIZE,
             input_mode=sensor_core.VISUAL if s.input == "visual" else sensor_core.ORACLE,
             localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
-            velocity_range=t.velocity_limit)
+            velocity_range=t.velocity_limit, torque_input=self.actuator.seen,
+            torque_range1=self.arm.tau_max1, torque_range2=self.arm.tau_max2)
 
     @property
     def reward_speed_limit(self) -> float:
@@ -340,6 +344,9 @@ class Config:
 
     def _check_relations(self, source):
         t, c = self.task, self.curriculum
+        if self.actuator.seen and self.actuator.time_constant <= 0.0:
+            raise HandreachError(f"{source}: actuator.seen = true needs actuator.time_constant > 0 "
+                                 "(without the filter the torque is the network's own command)")
         if not t.target_low < t.target_high:
             raise HandreachError(f"{source}: task.target_low must be below task.target_high")
         if not t.start_low < t.start_high:

@@ -199,7 +199,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
         hx, hy = hand[2], hand[3]
     else:
         hx, hy = arm_core.hand_position(state[0], state[1], p)
-    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active)
+    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active, buf.applied)
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
     with_cost = ef.weight > 0.0

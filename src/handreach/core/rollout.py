@@ -11,10 +11,11 @@ from .task import CONTINUE, TIMEOUT, motion_to_torque, outcome_with_stopping
 
 
 @compiled
-def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hidden, out):
-    """Evaluate the network at a state: fills ``out`` with (V, m1, m2); ``sp`` the ``sensor.SensorParams``."""
+def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hidden, out, applied=None):
+    """Evaluate the network at a state: fills ``out`` with (V, m1, m2); ``sp`` the ``sensor.SensorParams``;
+    ``applied`` the actuator's torques [N m] (default: at rest)."""
     hx, hy = arm_core.hand_position(state[0], state[1], p)
-    sensor.encode_inputs(state, hx, hy, target_x, target_y, sp, x)
+    sensor.encode_inputs(state, hx, hy, target_x, target_y, sp, x, applied)
     network.forward(x, w_in, w_out, active, hidden, out)
 
 
@@ -47,7 +48,7 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     states[0, :] = state
     for n in range(max_steps):
         network_outputs(state, target_x, target_y, w_in, w_out, tp.sensor, p,
-                        buf.x, buf.active, buf.hidden, buf.out)
+                        buf.x, buf.active, buf.hidden, buf.out, buf.applied)
         tau1 = motion_to_torque(buf.out[1], 0.0, p.tau_max1)
         tau2 = motion_to_torque(buf.out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2

@@ -16,6 +16,8 @@ Network input vector (``n_inputs(sensor)``; 65 by default, ``N_INPUTS``):
   then      theta2 localised over [0, pi]
   then      dtheta1 localised over [-v, v], v = the joint-speed limit (pi rad/s by default)
   then      dtheta2 localised over [-v, v]
+  then      (only with ``torque_input``, [actuator] seen) the actuator's torque on
+            joint 1 localised over [-tau_max1, tau_max1], then joint 2's (20 more)
 """
 import math
 from typing import NamedTuple
@@ -53,16 +55,21 @@ class SensorParams(NamedTuple):
     input_mode: int              # VISUAL or ORACLE
     localization: int            # TRIANGLE or GAUSSIAN
     velocity_range: float        # rad/s, joint velocities are coded over [-this, this]
+    torque_input: bool           # the actuator's torques are inputs too ([actuator] seen)
+    torque_range1: float         # N m, joint 1's torque is coded over [-this, this] (tau_max1)
+    torque_range2: float         # N m, joint 2's
 
 
-SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL, TRIANGLE, VELOCITY_HIGH)
+# The paper's sensor; its torque ranges are unused while torque_input is off.
+SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL, TRIANGLE, VELOCITY_HIGH,
+                             False, 8.0, 4.0)
 
 
 @compiled
 def n_inputs(sp):
     """The number of network inputs for ``SensorParams`` ``sp`` (65 for the paper's sensor)."""
     first = sp.n_cells * sp.n_cells if sp.input_mode == VISUAL else 4 * N_LOCAL
-    return first + 4 * N_LOCAL
+    return first + (6 if sp.torque_input else 4) * N_LOCAL
 
 
 @compiled
@@ -156,11 +163,12 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
 
 
 @compiled_inline
-def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active):
+def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, applied):
     """The network inputs for a state, sparsely: writes the non-zero inputs into
     ``out`` (other entries are left as they were) and their indices, ascending,
     into ``active``. Returns their count. The learner's path: the network reads
-    only the listed inputs. ``sp``: ``SensorParams``."""
+    only the listed inputs. ``sp``: ``SensorParams``; ``applied``: the actuator's
+    two torques [N m], read only with ``sp.torque_input``."""
     shape = sp.localization
     if sp.input_mode == VISUAL:
         n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, True, sp)
@@ -176,12 +184,18 @@ def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active):
     n = _localize_active(state[1], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, first + N_LOCAL, active, n)
     n = _localize_active(state[2], -v, v, N_LOCAL, shape, out, first + 2 * N_LOCAL, active, n)
     n = _localize_active(state[3], -v, v, N_LOCAL, shape, out, first + 3 * N_LOCAL, active, n)
+    if sp.torque_input:
+        r1, r2 = sp.torque_range1, sp.torque_range2
+        n = _localize_active(applied[0], -r1, r1, N_LOCAL, shape, out, first + 4 * N_LOCAL, active, n)
+        n = _localize_active(applied[1], -r2, r2, N_LOCAL, shape, out, first + 5 * N_LOCAL, active, n)
     return n
 
 
 @compiled
-def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out):
-    """Fill the ``n_inputs(sp)`` network inputs for a state (layout in the module docstring)."""
+def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out, applied=None):
+    """Fill the ``n_inputs(sp)`` network inputs for a state (layout in the module docstring);
+    ``applied``: the actuator's torques [N m] (default: at rest, 0)."""
     for i in range(n_inputs(sp)):
         out[i] = 0.0
-    encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, np.empty(n_inputs(sp), np.int64))
+    torques = np.zeros(2) if applied is None else applied
+    encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, np.empty(n_inputs(sp), np.int64), torques)
