@@ -38,6 +38,8 @@ nav:
       - "E8 human-like config: summary": results/e8/summary.md
       - "E8 human-like config: comparisons": results/e8/comparisons.md
       - "Human-like config vs human models": results/human-like/compare/compare.md
+      - "E9 torque seen: summary": results/e9/summary.md
+      - "E9 torque seen: comparisons": results/e9/comparisons.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
