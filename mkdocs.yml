@@ -31,8 +31,8 @@ nav:
       - "E4 learning choices: comparisons": results/e4/comparisons.md
       - "E5 levers: summary": results/e5/summary.md
       - "E5 levers: comparisons": results/e5/comparisons.md
-      - "E6 stopping screen (partial): summary": results/e6/summary.md
-      - "E6 stopping screen (partial): comparisons": results/e6/comparisons.md
+      - "E6 dwell-stop screen: summary": results/e6/summary.md
+      - "E6 dwell-stop screen: comparisons": results/e6/comparisons.md
       - "E7 gentle stop screen: summary": results/e7/summary.md
       - "E7 gentle stop screen: comparisons": results/e7/comparisons.md
       - "E8 human-like config: summary": results/e8/summary.md
