@@ -339,3 +339,11 @@ def test_bad_reset_options_and_actions_raise():
     env.reset(seed=0)
     with pytest.raises(HandreachError):
         env.step(np.array([np.nan, 0.0]))
+
+
+@pytest.mark.parametrize("section, key, value", [("actuator", "time_constant", 0.04), ("noise", "constant", 0.1),
+                                                 ("noise", "signal_dependent", 0.2), ("stopping", "dwell", 0.1)])
+def test_settings_the_env_does_not_simulate_are_refused(section, key, value):
+    from handreach.envs import HandReachEnv
+    with pytest.raises(HandreachError, match=rf"{section}\.{key} = {value} is not simulated by the environment"):
+        HandReachEnv(config={section: {key: value}})

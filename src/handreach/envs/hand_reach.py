@@ -43,12 +43,28 @@ def check_render_mode(render_mode, allowed):
                              + "".join(f", {m!r}" for m in allowed))
 
 
+# Settings the environment does not simulate (it steps the paper's arm and reward rule):
+# refused rather than silently ignored. Sensor, joint-speed limit and arm settings it runs.
+UNSUPPORTED = (("actuator", "time_constant", 0.0), ("actuator", "seen", False),
+               ("noise", "signal_dependent", 0.0), ("noise", "constant", 0.0), ("stopping", "dwell", 0.0))
+
+
+def check_supported(config: Config) -> None:
+    """A HandreachError naming the first setting the environment would ignore."""
+    for section, key, off in UNSUPPORTED:
+        value = getattr(getattr(config, section), key)
+        if value != off:
+            raise HandreachError(f"config: {section}.{key} = {value!r} is not simulated by the environment; "
+                                 f"allowed: {off!r} (the learner and evaluation run it: handreach train/evaluate)")
+
+
 def resolve_settings(config, obs_mode, start_radius, dt):
     """Validated (config, obs mode code, start radius) shared by the single and the vector env.
 
     ``dt`` goes through the config so that its range check is the config's own.
     """
     config = as_config(config)
+    check_supported(config)
     if obs_mode not in OBS_MODES:
         raise HandreachError(f"obs_mode = {obs_mode!r} is not allowed; allowed: {', '.join(OBS_MODES)}")
     if dt is not None:
@@ -211,7 +227,10 @@ class HandReachEnv(gym.Env):
     ## Arguments
 
     - ``config``: a ``handreach.config.Config``, a dict {section: {key: value}}
-      or a TOML path (default: the paper's settings).
+      or a TOML path (default: the paper's settings). The environment steps the
+      paper's arm and reward rule: a config with an actuator lag, motor noise or a
+      stopping dwell is refused (``UNSUPPORTED``); sensor, joint-speed and arm
+      settings are simulated.
     - ``obs_mode``: "inputs" (the 65 network inputs) or "raw" (the 8 state values).
     - ``start_radius``: half-width of the start square around the target [m].
     - ``dt``: integration step [s] (overrides task.dt).
