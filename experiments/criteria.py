@@ -4,7 +4,7 @@ For each per-reach CSV (a run's ``evaluations/trials-T.csv``, or the CSV of
 ``handreach evaluate``): the share of its reached reaches that pass each
 criterion alone, all of them (the ``human_like`` flag), and all but one, so that
 the criterion standing most in the way is the one whose removal gains most.
-The thresholds are the package's own (``handreach.metrics.HUMAN_*``).
+The criteria are the package's own (``handreach.metrics.human_like_criteria``).
 
     python experiments/criteria.py STUDY/e8/runs/human_like/seed*/evaluations/trials-2000000.csv
 """
@@ -19,20 +19,15 @@ import numpy as np
 from handreach import metrics
 
 
+COLUMNS = ("n_peaks", "time_to_peak_ratio", "time_to_peak_accel_ratio", "peak_to_mean_speed_ratio",
+           "path_length_ratio")   # what metrics.human_like_criteria reads
+
+
 def criteria(rows: list[dict]) -> dict:
-    """{criterion: boolean array over the reached reaches}."""
-    def column(name):
-        return np.array([float(r[name]) if r[name] not in ("", "nan") else math.nan for r in rows])
-    low_t, high_t = metrics.HUMAN_PEAK_TIME_RANGE
-    low_r, high_r = metrics.HUMAN_PEAK_TO_MEAN_RANGE
-    t_peak, ratio = column("time_to_peak_ratio"), column("peak_to_mean_speed_ratio")
-    return {
-        "single peak": column("n_peaks") == 1,
-        f"peak speed at {low_t}-{high_t}": (low_t <= t_peak) & (t_peak <= high_t),
-        f"peak accel >= {metrics.HUMAN_MIN_ACCEL_TIME}": column("time_to_peak_accel_ratio") >= metrics.HUMAN_MIN_ACCEL_TIME,
-        f"peak/mean {low_r}-{high_r}": (low_r <= ratio) & (ratio <= high_r),
-        f"path <= {metrics.HUMAN_MAX_PATH_RATIO}": column("path_length_ratio") <= metrics.HUMAN_MAX_PATH_RATIO,
-    }
+    """{criterion: boolean array over the reached reaches} (``metrics.human_like_criteria``)."""
+    return metrics.human_like_criteria(
+        {name: np.array([float(r[name]) if r[name] not in ("", "nan") else math.nan for r in rows])
+         for name in COLUMNS})
 
 
 def main(argv=None) -> None:

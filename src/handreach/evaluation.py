@@ -28,7 +28,7 @@ from .core import task as task_core
 from .core.task import OUTCOME_NAMES
 from .errors import HandreachError
 from .files import atomic_write_text, write_error
-from .policy import noise_stream
+from .policy import noise_stream, noisy_evaluation
 
 PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
 
@@ -156,11 +156,12 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
     values = np.empty((len(pairs), len(metrics.METRIC_NAMES)))
     outcomes = np.empty(len(pairs), np.int64)
     settings = metrics.kernel_settings(dt)
+    noisy = noisy_evaluation(policy.config)
     with _Progress(len(pairs), progress) as bar:
         for lo in range(0, len(pairs), CHUNK):
             hi = min(lo + CHUNK, len(pairs))
-            streams = [noise_stream(policy.config, pair[:2], pair[2:]) for pair in pairs[lo:hi]]
-            noise_rngs = None if streams[0] is None else np.stack(streams)
+            noise_rngs = (np.stack([noise_stream(policy.config, pair[:2], pair[2:]) for pair in pairs[lo:hi]])
+                          if noisy else None)
             metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out,
                                         policy.config.rollout_params(float(dt)), policy.arm_params, *settings,
                                         values[lo:hi], outcomes[lo:hi], noise_rngs)

@@ -165,14 +165,23 @@ def classify(m: dict) -> dict:
                 & (np.asarray(m["deviation_ratio"]) <= STRAIGHT_MAX_DEVIATION))
     bell_shaped = ((np.asarray(m["n_peaks"]) == 1) & (np.asarray(m["bell_rmse"]) <= BELL_MAX_RMSE)
                    & (BELL_ONSET_RANGE[0] <= onset) & (onset <= BELL_ONSET_RANGE[1]))
+    human_like = np.logical_and.reduce(list(human_like_criteria(m).values()))
+    return dict(straight=straight, bell_shaped=bell_shaped, human_like=human_like)
+
+
+def human_like_criteria(m: dict) -> dict:
+    """Each criterion of the 'human_like' flag on its own: name -> whether the metrics
+    ``m`` (as for ``classify``) pass it; the flag is all of them."""
     peak_time = np.asarray(m["time_to_peak_ratio"])
     peak_to_mean = np.asarray(m["peak_to_mean_speed_ratio"])
-    human_like = ((np.asarray(m["n_peaks"]) == 1)
-                  & (HUMAN_PEAK_TIME_RANGE[0] <= peak_time) & (peak_time <= HUMAN_PEAK_TIME_RANGE[1])
-                  & (np.asarray(m["time_to_peak_accel_ratio"]) >= HUMAN_MIN_ACCEL_TIME)
-                  & (HUMAN_PEAK_TO_MEAN_RANGE[0] <= peak_to_mean) & (peak_to_mean <= HUMAN_PEAK_TO_MEAN_RANGE[1])
-                  & (np.asarray(m["path_length_ratio"]) <= HUMAN_MAX_PATH_RATIO))
-    return dict(straight=straight, bell_shaped=bell_shaped, human_like=human_like)
+    (t_low, t_high), (r_low, r_high) = HUMAN_PEAK_TIME_RANGE, HUMAN_PEAK_TO_MEAN_RANGE
+    return {
+        "single peak": np.asarray(m["n_peaks"]) == 1,
+        f"peak speed at {t_low}-{t_high}": (t_low <= peak_time) & (peak_time <= t_high),
+        f"peak accel >= {HUMAN_MIN_ACCEL_TIME}": np.asarray(m["time_to_peak_accel_ratio"]) >= HUMAN_MIN_ACCEL_TIME,
+        f"peak/mean {r_low}-{r_high}": (r_low <= peak_to_mean) & (peak_to_mean <= r_high),
+        f"path <= {HUMAN_MAX_PATH_RATIO}": np.asarray(m["path_length_ratio"]) <= HUMAN_MAX_PATH_RATIO,
+    }
 
 
 def metrics_dict(values) -> dict:

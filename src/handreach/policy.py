@@ -23,14 +23,19 @@ from .core.task import OUTCOME_NAMES
 from .runs import load_checkpoint, load_config
 
 
+def noisy_evaluation(config: Config) -> bool:
+    """Whether evaluation's reaches carry motor noise ([noise] in_evaluation, with noise on)."""
+    nz = config.noise
+    return nz.in_evaluation and (nz.signal_dependent > 0.0 or nz.constant > 0.0)
+
+
 def noise_stream(config: Config, start, target):
     """The random stream of a noisy evaluation reach ([noise] in_evaluation), or None.
 
     Seeded by evaluation.seed and the pair's four coordinates, so that a pair gets
     the same noisy reach wherever it is reached (evaluate, figures, compare) and
     in whatever order."""
-    nz = config.noise
-    if not nz.in_evaluation or (nz.signal_dependent == 0.0 and nz.constant == 0.0):
+    if not noisy_evaluation(config):
         return None
     key = struct.pack("<Q4d", config.evaluation.seed, float(start[0]), float(start[1]),
                       float(target[0]), float(target[1]))

@@ -56,6 +56,7 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
         act(state, tau1, tau2, dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, rng, noisy)
         states[n + 1, :] = state
         hx, hy = arm_core.hand_position(state[0], state[1], p)
+        # A greedy reach runs the stopping rule as at the end of its curriculum.
         outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell,
                                          params.stopping.from_trial + params.stopping.ramp_trials)
         if outcome != CONTINUE:

@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .arm import ARM_PARAMS
 from .compile import compiled, compiled_inline
 
 N_CELLS = 5
@@ -60,9 +61,9 @@ class SensorParams(NamedTuple):
     torque_range2: float         # N m, joint 2's
 
 
-# The paper's sensor; its torque ranges are unused while torque_input is off.
+# The paper's sensor (its torque ranges, the paper's tau_max, are unused while torque_input is off).
 SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL, TRIANGLE, VELOCITY_HIGH,
-                             False, 8.0, 4.0)
+                             False, ARM_PARAMS.tau_max1, ARM_PARAMS.tau_max2)
 
 
 @compiled

@@ -44,15 +44,16 @@ def check_render_mode(render_mode, allowed):
 
 
 # Settings the environment does not simulate (it steps the paper's arm and reward rule):
-# refused rather than silently ignored. Sensor, joint-speed limit and arm settings it runs.
-UNSUPPORTED = (("actuator", "time_constant", 0.0), ("actuator", "seen", False),
-               ("noise", "signal_dependent", 0.0), ("noise", "constant", 0.0), ("stopping", "dwell", 0.0))
+# only their defaults (off) are accepted, rather than other values silently ignored.
+# Sensor, joint-speed limit and arm settings it runs.
+UNSUPPORTED = (("actuator", "time_constant"), ("actuator", "seen"),
+               ("noise", "signal_dependent"), ("noise", "constant"), ("stopping", "dwell"))
 
 
 def check_supported(config: Config) -> None:
     """A HandreachError naming the first setting the environment would ignore."""
-    for section, key, off in UNSUPPORTED:
-        value = getattr(getattr(config, section), key)
+    for section, key in UNSUPPORTED:
+        value, off = getattr(getattr(config, section), key), getattr(getattr(Config(), section), key)
         if value != off:
             raise HandreachError(f"config: {section}.{key} = {value!r} is not simulated by the environment; "
                                  f"allowed: {off!r} (the learner and evaluation run it: handreach train/evaluate)")
