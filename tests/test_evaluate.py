@@ -120,6 +120,22 @@ def test_a_full_disk_during_the_summary_leaves_neither_file(run, tmp_path, capsy
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]   # no CSV, no .tmp
 
 
+def _compiled_equals_python(policy, pairs, dt):
+    """evaluate_learned's rows and summary equal evaluate_policy(policy.reach)'s; returns the rows."""
+    fast_summary, fast = evaluation.evaluate_learned(policy, pairs, dt)
+    slow_summary, slow = evaluation.evaluate_policy(policy.reach, pairs, dt)
+    assert [r["outcome"] for r in fast] == [r["outcome"] for r in slow]
+    for a, b in zip(fast, slow):
+        assert list(a) == list(b) == list(evaluation.ROW_KEYS)
+        for key in a:
+            if isinstance(b[key], float):
+                assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12, nan_ok=True), key
+            else:
+                assert a[key] == b[key], key
+    assert json.dumps(fast_summary) == json.dumps(slow_summary)
+    return fast
+
+
 def test_the_compiled_evaluation_equals_the_python_one(tiny_run):
     # evaluate_learned (rollout, kinematics and metrics in one compiled loop) against Policy.reach
     # and metrics.movement_metrics one reach at a time, for reached, penalised and timed-out reaches.
@@ -128,17 +144,7 @@ def test_the_compiled_evaluation_equals_the_python_one(tiny_run):
     policy = Policy.load(tiny_run)
     pairs = np.vstack([fig3_pairs(), evaluation.random_pairs(policy.config, 8, 3)])
     for dt in (0.01, 0.02):
-        fast_summary, fast = evaluation.evaluate_learned(policy, pairs, dt)
-        slow_summary, slow = evaluation.evaluate_policy(policy.reach, pairs, dt)
-        assert [r["outcome"] for r in fast] == [r["outcome"] for r in slow]
-        for a, b in zip(fast, slow):
-            assert list(a) == list(b) == list(evaluation.ROW_KEYS)
-            for key in a:
-                if isinstance(b[key], float):
-                    assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12, nan_ok=True), key
-                else:
-                    assert a[key] == b[key], key
-        assert json.dumps(fast_summary) == json.dumps(slow_summary)
+        _compiled_equals_python(policy, pairs, dt)
 
 
 def test_progress_lines_off_a_terminal_and_none_when_quiet(run, capsys):
@@ -160,19 +166,6 @@ def test_summary_has_mean_median_p90_of_every_metric(run):
         assert set(summary[name]) == {"mean", "median", "p90"}, name
     header = (run / "evaluation.csv").read_text().splitlines()[0].split(",")
     assert header == list(evaluation.ROW_KEYS)
-
-
-def _compiled_equals_python(policy, pairs, dt):
-    fast_summary, fast = evaluation.evaluate_learned(policy, pairs, dt)
-    slow_summary, slow = evaluation.evaluate_policy(policy.reach, pairs, dt)
-    assert [r["outcome"] for r in fast] == [r["outcome"] for r in slow]
-    for a, b in zip(fast, slow):
-        for key in a:
-            if isinstance(b[key], float):
-                assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12, nan_ok=True), key
-            else:
-                assert a[key] == b[key], key
-    return fast
 
 
 def test_noisy_evaluation_is_seeded_by_the_pair(tiny_run):

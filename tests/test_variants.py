@@ -321,20 +321,27 @@ def test_oracle_codes_the_coordinates_like_the_joint_angles():
     np.testing.assert_array_equal(x[40:], sensor.network_inputs(state, (0.2, 0.2))[25:])   # joints as before
 
 
-@pytest.mark.parametrize("changes, n_in", [(dict(cells=10), 140), (dict(input="oracle"), 80)])
-def test_learning_and_reaching_run_with_another_sensor(changes, n_in):
+def learn_and_reach(cfg):
+    """50 trials of learning from fresh weights, then a greedy reach from (0.05, 0.05) to (0.2, 0.2)
+    at dt 0.01: (w_in, w_out, states of the reach)."""
     from handreach.core import network
-    cfg = Config().replace("sensor", **changes)
     rng = rng_core.seed_state(0)
     w_in, w_out = network.init_weights(cfg.n_inputs, 20, 1.0, rng)
     ls = learner.initial_learner_state(100.0, 0.1)
     stats = np.zeros(learner.N_STATS)
     assert learner.run_trials(50, w_in, w_out, ls, rng, cfg.params(), P, stats) == learner.RUN_OK
-    assert w_in.shape[0] == n_in + 1 and stats[learner.S_TRIALS] == 50
+    assert stats[learner.S_TRIALS] == 50
     states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
     outcome, n = rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, w_in, w_out, cfg.rollout_params(0.01), P,
                                  states, torques, values)
     assert 1 <= n <= 400
+    return w_in, w_out, states
+
+
+@pytest.mark.parametrize("changes, n_in", [(dict(cells=10), 140), (dict(input="oracle"), 80)])
+def test_learning_and_reaching_run_with_another_sensor(changes, n_in):
+    w_in, _, _ = learn_and_reach(Config().replace("sensor", **changes))
+    assert w_in.shape[0] == n_in + 1
 
 
 SEEN = Config().replace("actuator", time_constant=0.04, seen=True)
@@ -369,16 +376,8 @@ def test_the_torque_is_seen_only_with_an_actuator():
 
 def test_learning_and_reaching_run_with_the_torque_seen():
     """The learner and the rollout feed the actuator's state to the network: a first step moves it."""
-    from handreach.core import network
-    rng = rng_core.seed_state(0)
-    w_in, w_out = network.init_weights(SEEN.n_inputs, 20, 1.0, rng)
-    ls = learner.initial_learner_state(100.0, 0.1)
-    stats = np.zeros(learner.N_STATS)
-    assert learner.run_trials(50, w_in, w_out, ls, rng, SEEN.params(), P, stats) == learner.RUN_OK
-    states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
-    outcome, n = rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, w_in, w_out, SEEN.rollout_params(0.01), P,
-                                 states, torques, values)
-    assert 1 <= n <= 400
+    w_in, w_out, states = learn_and_reach(SEEN)
+    assert w_in.shape[0] == 85 + 1
     # The same weights without the torque fields' effect (their weights zero) reach differently.
     blind = w_in.copy()
     blind[65:85] = 0.0
