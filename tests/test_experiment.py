@@ -290,3 +290,17 @@ def test_partial_without_a_finished_control_is_refused(tmp_path, undisturbed, ca
         path.unlink()
     fails(capsys, ["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(out), "--partial"],
           "no run of the control")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the death signal is Linux's prctl")
+def test_a_worker_whose_driver_died_before_it_started_ends_itself():
+    """worker_init with a driver pid that is not its parent (the driver died during the worker's
+    start-up, so the death signal came too late): the worker ends itself with SIGTERM; with its
+    real parent as the driver it carries on."""
+    code = ("import os, sys; from handreach.experiment.engine import worker_init; "
+            "worker_init(int(sys.argv[1])); print('alive')")
+    orphan = subprocess.run([sys.executable, "-c", code, "1"], capture_output=True, text=True, timeout=60)
+    assert orphan.returncode == -signal.SIGTERM and orphan.stdout == ""
+    child = subprocess.run([sys.executable, "-c", code, str(os.getpid())], capture_output=True, text=True,
+                           timeout=60)
+    assert child.returncode == 0 and child.stdout == "alive\n"

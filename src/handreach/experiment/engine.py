@@ -106,11 +106,14 @@ def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
             time.sleep(0.2)
 
 
-def worker_init():
+def worker_init(driver_pid=None):
     """Pool-worker initializer. An idle worker ignores Ctrl-C (the terminal sends it to
     the whole group; the driver decides), while ``train`` answers it with a checkpoint.
     On Linux the worker gets SIGTERM when the driver dies, however it dies, so that
-    no orphan keeps training; its run checkpoints and a rerun resumes it."""
+    no orphan keeps training; its run checkpoints and a rerun resumes it. A driver
+    (``driver_pid``) that died while the worker was still starting, before the death
+    signal was armed, is caught by looking at the parent once armed: the worker then
+    ends itself the same way instead of waiting forever on the dead driver's queue."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
@@ -119,6 +122,8 @@ def worker_init():
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
         except OSError:
             pass
+        if driver_pid is not None and os.getppid() != driver_pid:
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _job_done(spec: dict) -> bool:
@@ -234,7 +239,7 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
     with _Stop() as stop:
         while pending:
             pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=context,
-                                       initializer=worker_init)
+                                       initializer=worker_init, initargs=(os.getpid(),))
             futures = {}
             try:
                 queue = list(pending)
