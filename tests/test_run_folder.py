@@ -89,6 +89,33 @@ def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp
     assert_same_run(tmp_path / "whole", out)
 
 
+def test_a_signal_swallowed_inside_the_compiler_still_interrupts_cleanly(tmp_path, monkeypatch):
+    """SIGINT's Stop raised inside a C callback of numba's compiler is swallowed there, and the
+    compile then fails with another error (seen: RuntimeError 'no compiled object yet'). The run
+    still ends as interrupted at trial 0, with its trial-0 checkpoint, and resumes to a whole run."""
+    from handreach import training
+    real = training.learner_core.run_trials
+
+    def compile_hit_by_a_signal(n_trials, *args):
+        if n_trials == 0:                          # the warm-up
+            try:
+                signal.raise_signal(signal.SIGINT)
+            except training._Signals.Stop:
+                pass                               # what the C callback does with it
+            raise RuntimeError("no compiled object yet for <Library 'sample_target'>")
+        return real(n_trials, *args)
+
+    monkeypatch.setattr(training.learner_core, "run_trials", compile_hit_by_a_signal)
+    with pytest.raises(TrainingInterrupted) as stopped:
+        train(tmp_path / "cut", _config(600), progress=False)
+    assert stopped.value.signum == signal.SIGINT
+    monkeypatch.setattr(training.learner_core, "run_trials", real)
+    assert int(_arrays(tmp_path / "cut")["learner_state"][10]) == 0
+    train(tmp_path / "cut", resume=True, progress=False)
+    train(tmp_path / "whole", _config(600), progress=False)
+    assert_same_run(tmp_path / "whole", tmp_path / "cut")
+
+
 def test_sigterm_saves_a_checkpoint_and_exits_143(tmp_path):
     out = tmp_path / "cut"
     proc = subprocess.Popen(CMD + ["--out", str(out), "--trials", "60000", "--seed", "3"], env=ENV,

@@ -382,7 +382,12 @@ def _train_locked(out: Path, config, resume, trials, progress) -> dict:
     with _Signals() as signals:
         try:
             compile_seconds = _warm_up(ckpt, hp, p, progress)
-        except _Signals.Stop:
+        except Exception:
+            # A signal stops the warm-up by raising Stop from its handler. When it lands in a
+            # C callback of numba's compiler, the callback swallows Stop and the compile fails
+            # later with another error: after a signal, the signal is the cause either way.
+            if signals.signum is None:
+                raise
             raise TrainingInterrupted(signals.signum, done, out) from None
         signals.immediate = False
         bar.start(done)
