@@ -89,26 +89,27 @@ def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp
     assert_same_run(tmp_path / "whole", out)
 
 
-def test_a_signal_swallowed_inside_the_compiler_still_interrupts_cleanly(tmp_path, monkeypatch):
-    """SIGINT's Stop raised inside a C callback of numba's compiler is swallowed there, and the
-    compile then fails with another error (seen: RuntimeError 'no compiled object yet'). The run
-    still ends as interrupted at trial 0, with its trial-0 checkpoint, and resumes to a whole run."""
+def test_a_signal_during_the_compile_raises_nothing_inside_it_and_stops_after_it(tmp_path, monkeypatch):
+    """From the API, SIGINT during the warm-up raises nothing where it lands (inside numba's
+    compiler an exception is unsafe: swallowed by a C callback, or a crash on the way out);
+    the compile runs to its end, then the run stops at trial 0 with its checkpoint, and
+    resumes to the whole run."""
     from handreach import training
     real = training.learner_core.run_trials
+    compiled_to_the_end = []
 
     def compile_hit_by_a_signal(n_trials, *args):
         if n_trials == 0:                          # the warm-up
-            try:
-                signal.raise_signal(signal.SIGINT)
-            except training._Signals.Stop:
-                pass                               # what the C callback does with it
-            raise RuntimeError("no compiled object yet for <Library 'sample_target'>")
+            signal.raise_signal(signal.SIGINT)     # the old handler raised here
+            compiled_to_the_end.append(True)
         return real(n_trials, *args)
 
     monkeypatch.setattr(training.learner_core, "run_trials", compile_hit_by_a_signal)
     with pytest.raises(TrainingInterrupted) as stopped:
         train(tmp_path / "cut", _config(600), progress=False)
-    assert stopped.value.signum == signal.SIGINT
+    assert compiled_to_the_end == [True]
+    assert stopped.value.signum == signal.SIGINT and stopped.value.trials == 0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # pytest's own, put back
     monkeypatch.setattr(training.learner_core, "run_trials", real)
     assert int(_arrays(tmp_path / "cut")["learner_state"][10]) == 0
     train(tmp_path / "cut", resume=True, progress=False)

@@ -5,7 +5,7 @@ import argparse
 import importlib
 import sys
 
-from . import __version__
+from . import __version__, interrupts
 from .errors import HandreachError
 
 COMMANDS = ["train", "evaluate", "reproduce", "experiment", "sweep", "baseline", "compare", "figures", "report"]
@@ -24,21 +24,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    from .training import TrainingInterrupted
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # From the first line on, Ctrl-C and SIGTERM never raise inside a compile (``interrupts``).
+    interrupts.install(next((a for a in argv if not a.startswith("-")), "").strip() or "")
     try:
-        return int(args.run(args) or 0)
-    except TrainingInterrupted as stop:
-        print(f"handreach {args.command}: {stop}; checkpoint saved in {stop.out}, run the same command "
-              f"again to continue", file=sys.stderr)
-        return stop.exit_code
-    except HandreachError as exc:
-        print(f"handreach {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"handreach {args.command}: interrupted", file=sys.stderr)
-        return 130
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        from .training import TrainingInterrupted
+        try:
+            return int(args.run(args) or 0)
+        except TrainingInterrupted as stop:
+            print(f"handreach {args.command}: {stop}; checkpoint saved in {stop.out}, run the same command "
+                  f"again to continue", file=sys.stderr)
+            return stop.exit_code
+        except HandreachError as exc:
+            print(f"handreach {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:   # the last net: the system's reason and the path, in one line
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"handreach {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+            return 2
+    finally:
+        interrupts.uninstall()
 
 
 if __name__ == "__main__":

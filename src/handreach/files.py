@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interrupts
 from .errors import HandreachError
 
 TMP_SUFFIX = ".tmp"
@@ -31,8 +32,41 @@ def write_error(path, exc: OSError, action: str = "write") -> HandreachError:
     return HandreachError(f"{path}: cannot {action} ({exc.strerror or exc})")
 
 
+def checked_path(path, what: str = "path") -> Path:
+    """``path`` as a Path, refused in one line when the system cannot name it: a part
+    longer than the file system allows (255 bytes on most) or a NUL byte."""
+    text = os.fspath(path)
+    if "\0" in text:
+        raise HandreachError(f"{what} {text!r}: contains a NUL byte")
+    path = Path(text)
+    limit = _name_max(path)
+    for part in path.parts:
+        if len(os.fsencode(part)) > limit:
+            raise HandreachError(f"{what} {_short(text)}: the part {_short(part)} is {len(os.fsencode(part))} bytes "
+                                 f"long; the file system allows at most {limit}")
+    return path
+
+
+def _name_max(path: Path) -> int:
+    for folder in [path, *path.parents]:
+        try:
+            return os.pathconf(folder, "PC_NAME_MAX")
+        except (OSError, ValueError):
+            continue
+    return 255
+
+
+def _short(text: str, keep: int = 40) -> str:
+    return repr(text) if len(text) <= keep else repr(text[:keep] + "...")
+
+
 def atomic_write_bytes(path, data: bytes):
     path = Path(path)
+    with interrupts.deferred():   # a Ctrl-C from the command line exits after the write, never inside it
+        _write_replacing(path, data)
+
+
+def _write_replacing(path: Path, data: bytes):
     tmp = None
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)

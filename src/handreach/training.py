@@ -21,6 +21,7 @@ What a run folder guarantees (``handreach.runs`` lists its files):
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import signal
@@ -32,19 +33,20 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, interrupts
 from .config import Config
 from .core import learner as learner_core
 from .core import network as network_core
 from .core import rng as rng_core
 from .errors import HandreachError
-from .files import FolderLock, atomic_write_text, remove_stale_temporaries, write_error
+from .files import FolderLock, atomic_write_text, checked_path, remove_stale_temporaries, write_error
 from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
                    load_checkpoint, load_config, save_checkpoint, save_config)
 
 CHUNK_TRIALS = 1000         # longest call into the core: Ctrl-C is answered within one chunk
 CHECKPOINT_SECONDS = 15.0   # also checkpoint this often, so a kill loses at most this much work
 COMPILE_NOTICE_AFTER_S = 1.0
+COMPILE_TICK_S = 15.0
 
 
 class TrainingInterrupted(Exception):
@@ -162,38 +164,6 @@ class LearningLog:
             pass
 
 
-class _Signals:
-    """SIGINT and SIGTERM. While ``immediate`` (the warm-up, when the checkpoint on
-    disk is the run's state) they stop at once; in the loop they set ``signum``,
-    which is checked between chunks so that a checkpoint is always whole."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    class Stop(Exception):
-        pass
-
-    def __init__(self):
-        self.signum = None
-        self.immediate = True
-        self._previous = {}
-
-    def _handle(self, signum, frame):
-        self.signum = signum
-        if self.immediate:
-            raise self.Stop()
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for s in self.SIGNALS:
-                self._previous[s] = signal.signal(s, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        for s, handler in self._previous.items():
-            signal.signal(s, handler)
-        return False
-
-
 class _Progress:
     """tqdm on a terminal (rate measured after the compile); off it, one line per
     tenth of the run, each tenth printed exactly once."""
@@ -218,17 +188,17 @@ class _Progress:
     def update(self, done: int, recent_success: float):
         if not self.enabled:
             return
+        success = "" if math.isnan(recent_success) else f"recent success {100 * recent_success:5.1f}%"
         if self.bar is not None:
             self.bar.update(done - self.bar.n)
-            if recent_success == recent_success:
-                self.bar.set_postfix_str(f"recent success {100 * recent_success:.1f}%", refresh=False)
+            self.bar.set_postfix_str(success, refresh=False)
             return
         tenth = (10 * done) // self.total
         if tenth > self.printed_tenth:
             self.printed_tenth = tenth
             rate = (done - self.start_done) / max(1e-9, time.perf_counter() - self.t0)
-            print(f"{done:>11,}/{self.total:,} trials  {rate:,.0f} trials/s  "
-                  f"recent success {100 * recent_success:5.1f}%", file=sys.stderr, flush=True)
+            print(f"{done:>11,}/{self.total:,} trials  {rate:,.0f} trials/s  {success}".rstrip(),
+                  file=sys.stderr, flush=True)
 
     def close(self):
         if self.bar is not None:
@@ -334,65 +304,85 @@ def train(out, config: Config | None = None, resume: bool = False, trials: int |
     SIGTERM arrives, and ``HandreachError`` for anything wrong with the folder,
     the config or the disk, leaving the folder resumable.
     """
-    out = Path(out)
+    out = checked_path(out, "run folder")
     if trials is not None and trials < 1:
         raise HandreachError(f"trials {trials}: must be at least 1")
     if resume and not out.is_dir():
         raise HandreachError(f"{out} does not exist; there is no run to resume")
     created = not out.exists()
-    _make_folder(out)
-    lock = FolderLock(out, "handreach train").acquire()
-    try:
-        remove_stale_temporaries(out)
-        return _train_locked(out, config, resume, trials, progress)
-    finally:
+    lock = None
+
+    def release():   # also what an exit at once does first (the CLI, before anything is saved)
+        nonlocal lock
+        if lock is None:
+            return
         holds_run = (out / CONFIG_FILE).exists()
         lock.release()
+        lock = None
         if created and not holds_run:
             try:
                 out.rmdir()   # refused before writing anything: leave no folder behind
             except OSError:
                 pass
 
+    with interrupts.watching(), interrupts.exit_at_once(not_started_line, cleanup=release):
+        try:
+            with interrupts.deferred():
+                _make_folder(out)
+                lock = FolderLock(out, "handreach train").acquire()
+            remove_stale_temporaries(out)
+            return _train_locked(out, config, resume, trials, progress, release)
+        finally:
+            release()
 
-def _train_locked(out: Path, config, resume, trials, progress) -> dict:
+
+def not_started_line(signal_name: str) -> str:
+    """What the command line says when a signal comes before a run has anything on disk."""
+    return f"handreach train: interrupted by {signal_name} before the run started; nothing was saved"
+
+
+def interrupted_line(signal_name: str, trials: int, out) -> str:
+    """What the command line says when a signal stops a run whose checkpoint is saved."""
+    return (f"handreach train: interrupted by {signal_name} at trial {trials:,}; checkpoint saved, "
+            f"continue with 'handreach train --out {out} --resume'")
+
+
+def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
     t_start = time.perf_counter()
     config, ckpt, new = prepare_run(out, config, resume, trials)
     previous = _read_train_json(out) if resume else {}
-    save_config(out, config)
-    if new:
-        save_checkpoint(out, ckpt)
-    block = config.training.log_block
-    log = LearningLog(out / LEARNING_FILE, ckpt.trials, block)
+    done = ckpt.trials
+    # Signals from here to the loop: during the writes they wait for the writes' end;
+    # then, from the command line, the process exits at once with the checkpoint on disk
+    # (the compile is never unwound by an exception); from the API, the run stops after it.
+    with interrupts.exit_at_once(lambda name: interrupted_line(name, done, out), cleanup=release):
+        with interrupts.deferred():
+            save_config(out, config)
+            if new:
+                save_checkpoint(out, ckpt)
+            block = config.training.log_block
+            log = LearningLog(out / LEARNING_FILE, ckpt.trials, block)
+        _stop_if_signalled(done, out)
+        hp = config.params()
+        p = config.arm_params()
+        compile_seconds = _warm_up(ckpt, hp, p, progress)
+    _stop_if_signalled(done, out)
 
-    hp = config.params()
-    p = config.arm_params()
     target = config.training.trials
     every = config.training.checkpoint_every
-    done = ckpt.trials
     steps_before = ckpt.steps
     core_seconds = 0.0
     bar = _Progress(target, done, progress)
-    recent = float("nan")
+    recent = float("nan")   # success over the last whole block of trials
     last_checkpoint = time.perf_counter()
 
     def checkpoint():
         log.commit_with(lambda: save_checkpoint(out, ckpt))
 
-    with _Signals() as signals:
-        try:
-            compile_seconds = _warm_up(ckpt, hp, p, progress)
-        except Exception:
-            # A signal stops the warm-up by raising Stop from its handler. When it lands in a
-            # C callback of numba's compiler, the callback swallows Stop and the compile fails
-            # later with another error: after a signal, the signal is the cause either way.
-            if signals.signum is None:
-                raise
-            raise TrainingInterrupted(signals.signum, done, out) from None
-        signals.immediate = False
+    with interrupts.deferred():   # a signal only sets the flag: each checkpoint and train.json is written whole
         bar.start(done)
         try:
-            while done < target and signals.signum is None:
+            while done < target and interrupts.pending() is None:
                 next_stop = min(target, (done // block + 1) * block, (done // every + 1) * every,
                                 tenth_boundary(done, target), done + CHUNK_TRIALS)
                 t0 = time.perf_counter()
@@ -414,13 +404,12 @@ def _train_locked(out: Path, config, resume, trials, progress) -> dict:
                     recent = row["success"]
                     ckpt.block_stats[:] = 0.0
                 if (done % every == 0 or time.perf_counter() - last_checkpoint >= CHECKPOINT_SECONDS
-                        or signals.signum is not None):
+                        or interrupts.pending() is not None):
                     checkpoint()
                     last_checkpoint = time.perf_counter()
-                bar.update(done, recent)
+                bar.update(done, recent if recent == recent else _success_so_far(ckpt.block_stats))
         finally:
             bar.close()
-        # A signal from here on only sets the flag: the last checkpoint and train.json are written whole.
         if done >= target and ckpt.block_stats[learner_core.S_TRIALS] > 0:
             # The last, partial block: reported now, dropped and recomputed if the run is resumed.
             log.add(learning_row(done, ckpt.block_stats, ckpt.learner_state))
@@ -428,25 +417,63 @@ def _train_locked(out: Path, config, resume, trials, progress) -> dict:
         summary = _summary(config, ckpt, done, target, previous, t_start, core_seconds,
                            compile_seconds, ckpt.steps - steps_before)
         atomic_write_text(out / TRAIN_FILE, json.dumps(summary, indent=2) + "\n")
-    if signals.signum is not None and not summary["finished"]:
-        raise TrainingInterrupted(signals.signum, done, out)
+        signum = interrupts.take()   # acted on here: a finished run ends as finished
+    if signum is not None and not summary["finished"]:
+        raise TrainingInterrupted(signum, done, out)
     return summary
+
+
+def _success_so_far(block_stats) -> float:
+    """Success over the block in progress (NaN before its first trial)."""
+    n = block_stats[learner_core.S_TRIALS]
+    return block_stats[learner_core.S_REACHED] / n if n else float("nan")
+
+
+def _stop_if_signalled(done: int, out: Path):
+    """From the API (where nothing exits at once): a signal received so far stops the run
+    here, with its checkpoint on disk."""
+    if interrupts.pending() is not None:
+        raise TrainingInterrupted(interrupts.take(), done, out)
 
 
 def _warm_up(ckpt: Checkpoint, hp, p, progress: bool) -> float:
     """Compile the trial loop (or load numba's cache) without changing anything;
     say so when it takes a while, as it does once per machine."""
-    notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
-        "compiling the learning loop (about 30 s, once; numba caches it)", file=sys.stderr, flush=True))
-    if progress:
-        notice.start()
     t0 = time.perf_counter()
-    try:
+    with _CompileNotice("the learning loop", enabled=progress):
         learner_core.run_trials(0, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state, hp, p,
                                 ckpt.block_stats)
-    finally:
-        notice.cancel()
     return time.perf_counter() - t0
+
+
+class _CompileNotice:
+    """After ``COMPILE_NOTICE_AFTER_S`` of waiting, say what is being compiled, then
+    how long it has taken, every ``COMPILE_TICK_S`` (how long a compile takes depends
+    on the machine and its load: 20 s to over a minute on the 2-core dev machine)."""
+
+    def __init__(self, what: str, enabled: bool = True):
+        self.what, self.enabled = what, enabled
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        t0 = time.perf_counter()
+        if self._done.wait(COMPILE_NOTICE_AFTER_S):
+            return
+        print(f"compiling {self.what} (once per machine and version; numba caches it)", file=sys.stderr, flush=True)
+        while not self._done.wait(COMPILE_TICK_S):
+            print(f"  still compiling {self.what}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+
+    def __enter__(self):
+        if self.enabled:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._done.set()
+        if self.enabled:
+            self._thread.join()
+        return False
 
 
 def _summary(config, ckpt, done, target, previous, t_start, core_seconds, compile_seconds, steps) -> dict:

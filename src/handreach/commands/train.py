@@ -1,6 +1,7 @@
 """handreach train --out RUN [--config FILE] [--set KEY=VALUE] [--trials N] [--seed S] [--resume]"""
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
@@ -48,17 +49,19 @@ def config_from_args(args) -> Config | None:
 
 def run(args) -> int:
     from .. import api
-    from ..training import TrainingInterrupted
+    from .. import interrupts
+    from ..training import TrainingInterrupted, interrupted_line, not_started_line
     if args.trials is not None and args.trials < 1:
         raise HandreachError(f"--trials {args.trials}: must be at least 1")
     if args.resume and not Path(args.out).is_dir():
         raise HandreachError(f"--resume: {args.out} does not exist; start a new run without --resume")
+    with interrupts.exit_at_once(not_started_line):
+        config = config_from_args(args)   # its checks compile: Ctrl-C exits at once, one line
     try:
-        summary = api.train(args.out, config_from_args(args), resume=args.resume, trials=args.trials,
+        summary = api.train(args.out, config, resume=args.resume, trials=args.trials,
                             progress=not args.quiet).summary
     except TrainingInterrupted as stop:
-        print(f"handreach train: {stop}; checkpoint saved, continue with "
-              f"'handreach train --out {args.out} --resume'", file=sys.stderr)
+        print(interrupted_line(signal.Signals(stop.signum).name, stop.trials, args.out), file=sys.stderr)
         return stop.exit_code
     print(f"trained {summary['trials']:,} trials, {summary['steps']:,} steps in {summary['wall_seconds']:.1f} s "
           f"({summary['us_per_step']:.2f} us per learning step) -> {args.out}" if summary["us_per_step"]
