@@ -239,7 +239,7 @@ def test_load_any_gives_the_paper_policy_for_a_training_run(tmp_path):
     from handreach.training import fresh_checkpoint
     config = Config()
     save_config(tmp_path, config)
-    save_checkpoint(tmp_path, fresh_checkpoint(config))
+    save_checkpoint(tmp_path, fresh_checkpoint(config), config)
     reacher = load_any(tmp_path)
     assert isinstance(reacher, Policy) and has_value(reacher)
 

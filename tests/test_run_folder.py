@@ -277,3 +277,58 @@ def test_reproduce_into_another_seeds_folder_names_no_missing_flag(tmp_path, cap
     err = fails(capsys, ["reproduce", "--out", out, "--seed", "1", "--trials", "300", "--quiet"],
                  "training.seed", "another folder")
     assert "--resume" not in err
+
+
+# ---- a run folder's files edited or damaged by hand ------------------------------------------
+
+def _small_run(tmp_path):
+    out = tmp_path / "z"
+    train(out, _config(1000).replace("learner", zeta=2.0).replace("training", seed=9), progress=False)
+    return out
+
+
+@pytest.mark.parametrize("command", [["train", "--out", "{run}", "--resume"], ["evaluate", "{run}", "--n", "3"]])
+def test_an_empty_config_is_refused_and_left_as_it_is(tmp_path, capsys, command):
+    """Never 'all defaults': the run's real settings would be silently replaced."""
+    out = _small_run(tmp_path)
+    (out / "config.toml").write_text("")
+    fails(capsys, [a.format(run=out) for a in command], "config.toml", "empty", "restore")
+    assert (out / "config.toml").read_text() == ""
+
+
+def test_a_config_missing_a_key_is_refused_naming_it(tmp_path, capsys):
+    out = _small_run(tmp_path)
+    text = (out / "config.toml").read_text()
+    (out / "config.toml").write_text("".join(line + "\n" for line in text.splitlines()
+                                             if not line.startswith("zeta ")))
+    fails(capsys, ["train", "--out", str(out), "--resume"], "config.toml", "learner.zeta")
+
+
+def test_a_config_replaced_by_another_whole_one_is_refused_by_the_checkpoint(tmp_path, capsys):
+    out = _small_run(tmp_path)
+    (out / "config.toml").write_text(Config().replace("training", seed=9).to_toml())   # zeta back to 1.0
+    fails(capsys, ["train", "--out", str(out), "--resume"], "checkpoint.npz", "config.toml", "other settings")
+
+
+@pytest.mark.parametrize("index, value", [(10, -100.0), (10, 2500.5), (11, 3.5)])
+def test_a_checkpoint_with_an_impossible_counter_is_refused(tmp_path, capsys, index, value):
+    from handreach.core import learner as learner_core
+    assert (learner_core.TRIALS, learner_core.STEPS) == (10, 11)
+    out = _small_run(tmp_path)
+    arrays = _arrays(out)
+    arrays["learner_state"][index] = value
+    np.savez(out / "checkpoint.npz", **arrays)
+    learning = (out / "learning.csv").read_text()
+    fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "checkpoint.npz", repr(value),
+          "whole number")
+    assert (out / "learning.csv").read_text() == learning
+
+
+@pytest.mark.parametrize("command", [["train", "--out", "{long}"], ["evaluate", "{long}"],
+                                     ["experiment", "{plan}", "--out", "{long}"]])
+def test_a_path_part_longer_than_the_file_system_allows_is_one_line(tmp_path, capsys, command):
+    plan = tmp_path / "plan.toml"
+    plan.write_text('[plan]\nname = "p"\ntrials = 100\nseeds = [0]\n[factors]\n"learner.zeta" = [1.0]\n')
+    long = str(tmp_path / ("x" * 300) / "run")
+    err = fails(capsys, [a.format(long=long, plan=plan) for a in command], "x" * 30)
+    assert "Traceback" not in err

@@ -14,6 +14,9 @@ run at trial 0: its checkpoint is drawn again from the config's seed.
 """
 from __future__ import annotations
 
+import hashlib
+import json
+import tomllib
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,8 +57,17 @@ class Checkpoint:
         return int(self.learner_state[learner_core.STEPS])
 
 
-def save_checkpoint(run_dir, ckpt: Checkpoint):
+def config_fingerprint(config: Config) -> str:
+    """A digest of every setting but the trial budget (which a resumed run may raise):
+    the checkpoint carries it, so that a config.toml edited or replaced under it is noticed."""
+    settings = config.to_dict()
+    settings["training"] = {k: v for k, v in settings["training"].items() if k != "trials"}
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def save_checkpoint(run_dir, ckpt: Checkpoint, config: Config):
     atomic_savez(Path(run_dir) / CHECKPOINT_FILE, format=np.array(CHECKPOINT_FORMAT),
+                 config=np.array(config_fingerprint(config)),
                  w_in=ckpt.w_in, w_out=ckpt.w_out, learner_state=ckpt.learner_state,
                  rng_state=ckpt.rng_state, block_stats=ckpt.block_stats)
 
@@ -85,6 +97,7 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
                     raise HandreachError(f"{path}: corrupt checkpoint ('{key}' is {value.dtype}{list(value.shape)}, "
                                          f"expected shape {list(shape)} for hidden = {hidden})")
                 arrays[key] = value.copy()
+            fingerprint = str(data["config"]) if "config" in data.files else None   # older checkpoints have none
     except HandreachError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
@@ -94,7 +107,16 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
     for key in ("w_in", "w_out", "learner_state", "block_stats"):
         if not np.all(np.isfinite(arrays[key])):
             raise HandreachError(f"{path}: corrupt checkpoint ('{key}' holds NaN or infinity)")
+    if fingerprint is not None and fingerprint != config_fingerprint(config):
+        raise HandreachError(f"{path}: written for other settings than {Path(run_dir) / CONFIG_FILE} holds "
+                             f"(was config.toml edited or replaced?); restore the run's config.toml")
     ls = arrays["learner_state"]
+    for name, value, low in (("trial counter", ls[learner_core.TRIALS], 0.0),
+                             ("step counter", ls[learner_core.STEPS], ls[learner_core.TRIALS]),
+                             ("trials of the block in progress", arrays["block_stats"][learner_core.S_TRIALS], 0.0)):
+        if not (value >= low and value == np.floor(value)):
+            raise HandreachError(f"{path}: corrupt checkpoint ({name} = {value!r}; allowed: a whole number "
+                                 f">= {low:g})")
     if not ls[learner_core.N_MAX] >= 1.0:
         raise HandreachError(f"{path}: corrupt checkpoint (N_max = {ls[learner_core.N_MAX]!r} steps; allowed: >= 1)")
     if not ls[learner_core.RADIUS] > config.task.touch_size:
@@ -113,7 +135,19 @@ def load_config(run_dir) -> Config:
         raise HandreachError(f"{run_dir}: no such run folder")
     if not path.is_file():
         raise HandreachError(f"{path}: missing (is {run_dir} a folder written by 'handreach train'?)")
-    return Config.load(path)
+    config = Config.load(path)
+    missing = _missing_settings(tomllib.loads(path.read_bytes().decode("utf-8-sig")))
+    if missing:
+        what = "empty" if len(missing) == len(_missing_settings({})) else f"has no {missing[0]}"
+        raise HandreachError(f"{path}: {what} ({len(missing)} settings missing); a run's config is written whole "
+                             f"by 'handreach train' and is never filled with defaults: restore the file")
+    return config
+
+
+def _missing_settings(data: dict) -> list[str]:
+    """The section.key names of the full config that ``data`` (a parsed TOML) lacks."""
+    return [f"{section}.{key}" for section, keys in Config().to_dict().items() for key in keys
+            if not isinstance(data.get(section), dict) or key not in data[section]]
 
 
 def save_config(run_dir, config: Config):

@@ -359,7 +359,7 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
         with interrupts.deferred():
             save_config(out, config)
             if new:
-                save_checkpoint(out, ckpt)
+                save_checkpoint(out, ckpt, config)
             block = config.training.log_block
             log = LearningLog(out / LEARNING_FILE, ckpt.trials, block)
         _stop_if_signalled(done, out)
@@ -377,7 +377,7 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
     last_checkpoint = time.perf_counter()
 
     def checkpoint():
-        log.commit_with(lambda: save_checkpoint(out, ckpt))
+        log.commit_with(lambda: save_checkpoint(out, ckpt, config))
 
     with interrupts.deferred():   # a signal only sets the flag: each checkpoint and train.json is written whole
         bar.start(done)
