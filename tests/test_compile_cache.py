@@ -3,6 +3,8 @@ cache lives in a folder named after a digest of every compiled module: an edit
 of a callee in another module must start a fresh cache, not load stale code."""
 import os
 import subprocess
+
+import pytest
 import sys
 
 from handreach.core import compile as compile_core
@@ -35,10 +37,29 @@ def test_numba_uses_the_digest_folder_under_numba_cache_dir(tmp_path):
             "s = r.seed_state(3); r.uniform(s)")
     out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
                          capture_output=True, text=True, check=True).stdout.strip()
-    assert out == str(tmp_path / f"numba-{compile_core.numba.__version__}-{compile_core.source_digest()}")
-    assert any(p.suffix == ".nbi" for p in (tmp_path).rglob("*")), "the compiled function was cached there"
+    assert out == str(tmp_path), "numba's own setting is left as the user gave it"
+    ours = tmp_path / f"numba-{compile_core.numba.__version__}-{compile_core.source_digest()}"
+    assert any(p.suffix == ".nbi" for p in ours.rglob("*")), "the compiled function was cached there"
 
 
+def test_another_librarys_cached_functions_stay_out_of_handreachs_folder(tmp_path):
+    """handreach redirects only its own functions' cache: one of another module compiled
+    after ``import handreach`` caches where numba would put it without handreach."""
+    other = tmp_path / "otherlib"
+    other.mkdir()
+    (other / "mod.py").write_text("from numba import njit\n\n@njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    code = "import sys; sys.path.insert(0, sys.argv[1]); import handreach.core.rng, mod; print(mod.twice(2))"
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+    out = subprocess.run([sys.executable, "-c", code, str(other)], env=env, capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "4"
+    assert any(p.suffix == ".nbi" for p in (other / "__pycache__").glob("*")), "cached beside its own source"
+    assert not any("mod.twice" in p.name or p.name.startswith("mod.") for p in (tmp_path / "xdg").rglob("*"))
+
+
+@pytest.mark.skipif(not hasattr(compile_core.numba.core.cpu.CPUTargetOptions, "_nrt"),
+                    reason="this numba has no _nrt option: kernels compile with reference counting (slower, same bits)")
 def test_the_learning_step_is_compiled_without_reference_counting():
     """compile.kernel: the learner's hot loop and each function it calls with an
     array argument without inlining it skip numba's reference counting (an atomic

@@ -43,16 +43,33 @@ def cache_dir() -> Path:
     return Path(base) / f"numba-{numba.__version__}-{source_digest()}"
 
 
-# Read by numba when each compiled function is decorated, which is after this line.
-numba.config.CACHE_DIR = str(cache_dir())
+def _cached(**options):
+    """``njit(cache=True, error_model="numpy", **options)`` whose disk cache is
+    ``cache_dir()``. numba fixes a function's cache folder when it is decorated, from
+    ``numba.config.CACHE_DIR``; that setting is changed only for the decoration, so
+    that other libraries' cached functions stay where their users expect them."""
+    jit = njit(cache=True, error_model="numpy", **options)
 
-compiled = njit(cache=True, error_model="numpy")
+    def decorate(func):
+        saved = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = str(CACHE_DIR)
+        try:
+            return jit(func)
+        finally:
+            numba.config.CACHE_DIR = saved
+
+    return decorate
+
+
+CACHE_DIR = cache_dir()
+
+compiled = _cached()
 
 # For the learner's step and its blocks (the sensor, the network's forward and
 # backward passes, the actuator and motor noise, the reward rule): inlined into
 # their caller at numba's level, so that a variant switched off costs a branch
 # and not a call that hands over every setting and array (7 words an array).
-compiled_inline = njit(cache=True, error_model="numpy", inline="always")
+compiled_inline = _cached(inline="always")
 
 # For the learner's hot loop (``learner.trial_steps``) and every function it calls
 # with an array argument that is not inlined into it (the RK4 step, the outcome,
@@ -73,6 +90,6 @@ compiled_inline = njit(cache=True, error_model="numpy", inline="always")
 # where a numba no longer knows it, kernels compile as ``compiled`` (same results,
 # slower), rather than failing at import.
 if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt"):
-    kernel = njit(cache=True, error_model="numpy", _nrt=False)
+    kernel = _cached(_nrt=False)
 else:  # pragma: no cover - a numba without the option
     kernel = compiled

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 import time
 
 import numpy as np
-from numba import njit
 
 from ..arm import hand_kinematics
 from ..core import arm as arm_core
+from ..core.compile import compiled
 
 OK = "ok"
 
@@ -92,7 +92,7 @@ def from_states(model, t, states, torques, p, info=None) -> Trajectory:
                       hand=hand, hand_velocity=vel, torques=np.asarray(torques, float), info=dict(info or {}))
 
 
-@njit(cache=True)
+@compiled
 def simulate_torques(state0, torques, dt, p):
     """States (n+1, 4) of the bare arm (core RK4, no clipping) under torques (n, 2),
     each held for one step ``dt`` [s]."""
