@@ -49,6 +49,12 @@ def test_public_names_import_from_the_package():
         handreach.nothing  # noqa: B018
 
 
+def test_dir_of_the_package_shows_its_names_and_no_helpers():
+    code = "import handreach; print(dir(handreach))"
+    names = eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+    assert names == ["Config", "Evaluation", "Policy", "Run", "Table", "__version__", "envs", "evaluate", "train"]
+
+
 def test_import_handreach_loads_neither_numba_nor_the_core():
     code = ("import sys, handreach; "
             "print(sorted(m for m in ('numba', 'handreach.core', 'handreach.config', 'matplotlib', 'pandas') "
@@ -157,6 +163,18 @@ def test_run_load_damaged_run(small_run, tmp_path, damage, match):
     assert "\n" not in str(info.value)
 
 
+def test_run_repr_is_one_short_line_of_what_differs_from_the_defaults(small_run):
+    assert repr(small_run) == (f"Run({str(small_run.path)!r}, trials=1200, settings: training.trials=1200, "
+                               f"training.seed=5, training.log_block=500, training.checkpoint_every=1000)")
+    wide = api.Run(small_run.path, Config().replace(learner={"hidden": 40, "zeta": 2.0, "eta": 0.5, "beta": 0.9},
+                                                     training={"seed": 3, "trials": 10, "log_block": 5}),
+                   {"trials": 10}, small_run.learning)
+    assert repr(wide).endswith("settings: learner.hidden=40, learner.eta=0.5, learner.zeta=2.0, "
+                               "learner.beta=0.9, training.trials=10, training.seed=3, ... (7 in all))")
+    bare = api.Run(small_run.path, Config(), {}, small_run.learning)
+    assert repr(bare) == f"Run({str(small_run.path)!r}, trials=None, settings: the defaults)"
+
+
 def test_run_load_missing_folder(tmp_path):
     with pytest.raises(HandreachError, match="no such run folder"):
         api.Run.load(tmp_path / "absent")
@@ -167,7 +185,7 @@ def test_run_load_missing_folder(tmp_path):
 def test_evaluate_returns_summary_and_rows(tiny_run, tmp_path):
     evaluation = handreach.evaluate(tiny_run, n=6, json_out=tmp_path / "e.json")
     assert isinstance(evaluation, api.Evaluation)
-    assert evaluation.json_path == tmp_path / "e.json" and evaluation.csv_path == tmp_path / "e.csv"
+    assert evaluation.json_path == tmp_path / "e.json" and evaluation.csv_path == tmp_path / "e.reaches.csv"
     assert evaluation.summary == json.loads(evaluation.json_path.read_text())
     assert evaluation.summary["n"] == 6 == evaluation.rows.n_rows
     with open(evaluation.csv_path, newline="") as f:
@@ -217,12 +235,42 @@ def test_bad_pairs_array(tiny_run, tmp_path, pairs, match):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(n=0), "n = 0 is out of range; allowed: 1..1000000 [pairs]"),
+    (dict(n=2.5), "n = 2.5 must be a whole number in 1..1000000"),
+    (dict(n="3"), "n = '3' is not a number"),
+    (dict(n=10**9), "n = 1000000000 is out of range; allowed: 1..1000000 [pairs]; 1,000,000,000 pairs would need"),
+    (dict(dt=5), "dt = 5: allowed 0.0001..0.1 s"),
+    (dict(dt="x"), "dt = 'x': allowed 0.0001..0.1 s"),
+    (dict(json_out="e.txt"), "json_out = 'e.txt': must end in .json"),
+])
+def test_evaluate_errors_name_the_arguments_as_python_spells_them(tiny_run, tmp_path, monkeypatch, kwargs, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(HandreachError) as info:
+        handreach.evaluate(tiny_run, **kwargs)
+    assert str(info.value).startswith(message) and "--" not in str(info.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_evaluate_takes_a_numpy_integer_n(tiny_run, tmp_path):
+    assert handreach.evaluate(tiny_run, n=np.int64(2), json_out=tmp_path / "e.json").summary["n"] == 2
+
+
 # ---- Table ---------------------------------------------------------------------
+
+def test_len_of_a_table_counts_its_rows_as_for_a_data_frame(small_run):
+    table = api.Table({"a": [1, 2], "b": [0.5, 1.5], "c": ["x", "y"]})
+    assert len(table) == 2 == len(table.to_pandas()) and len(table.columns) == 3
+    assert list(table) == ["a", "b", "c"] and dict(table).keys() == {"a", "b", "c"}
+    assert len(small_run.learning) == 3 == small_run.learning.n_rows   # blocks ending at 500, 1000, 1200
+    empty = api.Table({"a": [], "b": []})
+    assert len(empty) == 0 and not empty and list(pd.DataFrame(empty).columns) == ["a", "b"]
+    assert table and len(api.Table()) == 0
 
 def test_table_from_rows_and_back():
     rows = [dict(a=1, b=0.5, c="x"), dict(a=2, b=float("nan"), c="yy")]
     table = api.Table.from_rows(rows)
-    assert table.columns == ("a", "b", "c") and table.n_rows == 2 and len(table) == 3
+    assert table.columns == ("a", "b", "c") and table.n_rows == 2
     assert table["a"].dtype.kind == "i" and table["b"].dtype.kind == "f" and table["c"].dtype.kind == "U"
     assert table.row(0) == rows[0]
     assert repr(table) == "Table(2 rows; columns: a, b, c)"
@@ -262,6 +310,14 @@ def test_to_pandas_without_pandas_is_one_line(monkeypatch):
 
 
 # ---- docstrings are the reference (numpy style) ---------------------------------------
+
+def test_config_and_its_building_methods_have_numpy_docstrings():
+    assert "Parameters\n----------" in inspect.getdoc(Config) and "Examples\n--------" in inspect.getdoc(Config)
+    for method in (Config.load, Config.from_dict, Config.replace):
+        doc = inspect.getdoc(method)
+        for section in ("Parameters\n----------", "Returns\n-------\nConfig", "Raises\n------\nHandreachError"):
+            assert section in doc, (method.__name__, section)
+    assert "\npath : str or os.PathLike" in inspect.getdoc(Config.load)
 
 def _public_callables():
     for name in api.__all__:

@@ -106,7 +106,7 @@ def test_malformed_pairs_file(tiny_run, tmp_path, capsys, text, words):
     pairs.write_text(text)
     out = tmp_path / "e.json"
     fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(pairs), "--json", str(out)], str(pairs), *words)
-    assert not out.exists() and not (tmp_path / "e.csv").exists()
+    assert not out.exists() and not (tmp_path / "e.reaches.csv").exists()
 
 
 def test_missing_pairs_file(tiny_run, tmp_path, capsys):
@@ -123,3 +123,54 @@ def test_a_hand_edited_checkpoint_that_would_hang_is_refused(tiny_run, tmp_path,
     arrays["learner_state"][index] = value
     np.savez(path, **arrays)
     fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "corrupt checkpoint", *words)
+
+
+def test_an_evaluation_too_large_for_memory_says_what_it_would_need(tiny_run, tmp_path, capsys):
+    out = tmp_path / "e.json"
+    err = fails(capsys, ["evaluate", str(tiny_run), "--n", "1000000000", "--json", str(out)],
+                "--n", "1..1000000", "1,000,000,000 pairs would need about 2,861 GiB", "limit is 1,000,000 pairs")
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == []
+    # Within what the old range allowed (10**7) and still far above what fits.
+    fails(capsys, ["evaluate", str(tiny_run), "--n", "5000000", "--json", str(out)], "--n", "14 GiB")
+
+
+@pytest.mark.parametrize("value", ["1e12", "5000000"])
+def test_evaluation_n_of_a_config_file_is_refused_above_its_limit(tmp_path, capsys, value):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"[evaluation]\nn = {value}\n")
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(cfg)],
+          str(cfg), "evaluation.n", "allowed: 1..1000000", "GiB of memory")
+    assert not (tmp_path / "r").exists()
+
+
+def test_random_pairs_beyond_the_limit_are_refused_before_any_memory_is_taken():
+    # The experiment plan draws its random pairs here, with its own [evaluation] n.
+    from handreach.config import Config
+    from handreach.errors import HandreachError
+    from handreach.evaluation import random_pairs
+    with pytest.raises(HandreachError, match=r"^evaluation pairs: 1,000,000,000,000 pairs would need about"):
+        random_pairs(Config(), 10**12, 0)
+
+
+def test_an_endless_pairs_file_is_read_only_up_to_its_limit(tiny_run, tmp_path, capsys, monkeypatch):
+    from handreach import evaluation
+    monkeypatch.setattr(evaluation, "MAX_PAIRS_FILE_BYTES", 4096)
+    out = tmp_path / "e.json"
+    fails(capsys, ["evaluate", str(tiny_run), "--pairs", "/dev/zero", "--json", str(out)],
+          "/dev/zero", "larger than 0.00390625 MiB", "the most a pairs file may hold")
+    big = tmp_path / "big.csv"
+    big.write_text("hand_x,hand_y,target_x,target_y\n" + "0.06,0.06,0.24,0.24\n" * 300)   # 6 kB
+    fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(big), "--json", str(out)], "big.csv", "larger than")
+    assert not out.exists()
+
+
+def test_a_pairs_file_with_more_rows_than_one_evaluation_takes(tiny_run, tmp_path, capsys, monkeypatch):
+    from handreach import config, evaluation
+    monkeypatch.setattr(config, "MAX_PAIRS", 2)
+    monkeypatch.setattr(evaluation, "MAX_PAIRS", 2)
+    pairs = tmp_path / "p.csv"
+    pairs.write_text("hand_x,hand_y,target_x,target_y\n" + "0.06,0.06,0.24,0.24\n\n" * 3)
+    fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(pairs), "--json", str(tmp_path / "e.json")],
+          "p.csv: line 6: more than 2 pairs", "the limit is 2 pairs")
+    pairs.write_text("hand_x,hand_y,target_x,target_y\n" + "0.06,0.06,0.24,0.24\n" * 2)
+    assert evaluation.read_pairs(pairs, config.Config()).shape == (2, 4)

@@ -31,7 +31,7 @@ def test_evaluate_writes_summary_and_rows(tiny_run, tmp_path, capsys):
         assert key in summary
     assert summary["n"] == 20 and summary["dt"] == 0.01
     assert summary["success_rate"] + summary["penalty_rate"] + summary["timeout_rate"] == pytest.approx(1.0)
-    rows = (tmp_path / "eval.csv").read_text().splitlines()
+    rows = (tmp_path / "eval.reaches.csv").read_text().splitlines()
     assert len(rows) == 21 and rows[0].startswith("index,hand_x,hand_y,target_x,target_y,outcome")
 
 
@@ -42,14 +42,14 @@ def test_evaluate_with_pairs_file(tiny_run, tmp_path):
     assert main(["evaluate", str(tiny_run), "--pairs", str(pairs), "--json", str(out), "--dt", "0.02"]) == 0
     summary = json.loads(out.read_text())
     assert summary["n"] == 2 and summary["dt"] == 0.02
-    rows = (tmp_path / "e.csv").read_text().splitlines()[1:]
+    rows = (tmp_path / "e.reaches.csv").read_text().splitlines()[1:]
     assert [r.split(",")[1:5] for r in rows] == [["0.06", "0.06", "0.24", "0.24"], ["0.24", "0.06", "0.06", "0.24"]]
 
 
 def test_same_pairs_every_time(tiny_run, tmp_path):
     main(["evaluate", str(tiny_run), "--n", "5", "--json", str(tmp_path / "a.json")])
     main(["evaluate", str(tiny_run), "--n", "5", "--json", str(tmp_path / "b.json")])
-    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+    assert (tmp_path / "a.reaches.csv").read_text() == (tmp_path / "b.reaches.csv").read_text()
 
 
 def test_reproduce_on_a_tiny_budget(tmp_path, capsys):

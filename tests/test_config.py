@@ -33,6 +33,31 @@ def test_toml_round_trip_is_exact(tmp_path):
     assert Config.load(path) == c
 
 
+def test_replace_takes_whole_sections_as_keywords_and_keeps_its_other_forms():
+    by_sections = Config().replace(learner={"hidden": 40, "zeta": 2}, training={"seed": 3})
+    by_section = Config().replace("learner", hidden=40, zeta=2).replace("training", seed=3)
+    by_key = Config().replace("learner", "hidden", value=40).replace("learner", "zeta", value=2) \
+        .replace("training", "seed", value=3)
+    as_dict = Config().replace({"learner": {"hidden": 40, "zeta": 2}, "training": {"seed": 3}})
+    assert by_sections == by_section == by_key == as_dict
+    assert by_sections.learner.hidden == 40 and by_sections.learner.zeta == 2.0 and by_sections.training.seed == 3
+    assert by_sections.replace() == by_sections
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda c: c.replace(learner={"speed": 1}), ["unknown key learner.speed"]),
+    (lambda c: c.replace(learner={"hidden": 0}), ["learner.hidden = 0 is out of range", "1..1000"]),
+    (lambda c: c.replace(learner=40), ["learner=40 must be a dict of [learner] keys"]),
+    (lambda c: c.replace(hidden=40), ["unknown section 'hidden'", "replace('learner', hidden=...)"]),
+    (lambda c: c.replace({"learner": {}}, learner={}), ["learner given twice"]),
+    (lambda c: c.replace("nope", x=1), ["unknown section 'nope'"]),
+])
+def test_replace_refuses_in_one_line(call, words):
+    with pytest.raises(HandreachError) as info:
+        call(Config())
+    assert "\n" not in str(info.value) and all(w in str(info.value) for w in words), str(info.value)
+
+
 def test_partial_file_keeps_defaults(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text("[learner]\nzeta = 2\n")

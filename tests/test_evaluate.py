@@ -1,6 +1,7 @@
 """handreach evaluate's outputs: never a run's own file, one-line errors, nothing half-written."""
 import errno
 import json
+import re
 import shutil
 
 import numpy as np
@@ -28,7 +29,7 @@ def _snapshot(folder):
 
 
 @pytest.mark.parametrize("name, words", [
-    ("learning.json", ["learning.csv"]),          # its CSV would be the run's learning.csv
+    ("learning.json", []),                      # fine: its rows go to learning.reaches.csv, not learning.csv
     ("config.toml", [".json"]),
     ("checkpoint.json", []),                    # fine: nothing there has that name
     ("train.json", ["train.json", "run's own file"]),
@@ -36,10 +37,11 @@ def _snapshot(folder):
 def test_outputs_never_replace_a_run_file(run, capsys, name, words):
     before = _snapshot(run)
     argv = ["evaluate", str(run), "--n", "3", "--json", str(run / name)]
-    if name == "checkpoint.json":
+    if not words:
         assert main(argv) == 0
         after = _snapshot(run)
-        assert set(after) == set(before) | {"checkpoint.json", "checkpoint.csv"}
+        stem = name.removesuffix(".json")
+        assert set(after) == set(before) | {f"{stem}.json", f"{stem}.reaches.csv"}
         assert all(after[k] == v for k, v in before.items())
         return
     fails(capsys, argv, *words)
@@ -47,10 +49,10 @@ def test_outputs_never_replace_a_run_file(run, capsys, name, words):
 
 
 def test_a_file_evaluate_did_not_write_is_not_replaced(run, tmp_path, capsys):
-    notes = tmp_path / "notes.csv"
+    notes = tmp_path / "notes.reaches.csv"
     notes.write_text("my,own\n1,2\n")
     mine = tmp_path / "notes.json"
-    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.csv", "did not write")
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(mine)], "notes.reaches.csv", "did not write")
     assert notes.read_text() == "my,own\n1,2\n" and not mine.exists()
     mine.write_text('{"mine": 1}')
     notes.unlink()
@@ -62,16 +64,17 @@ def test_evaluate_replaces_its_own_outputs(run):
     assert main(["evaluate", str(run), "--n", "3"]) == 0
     assert main(["evaluate", str(run), "--n", "4"]) == 0
     assert json.loads((run / "evaluation.json").read_text())["n"] == 4
-    assert len((run / "evaluation.csv").read_text().splitlines()) == 5
+    assert len((run / "evaluation.reaches.csv").read_text().splitlines()) == 5
 
 
 def test_a_folder_is_refused(run, tmp_path, capsys):
     folder = tmp_path / "out"
     folder.mkdir()
     fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(folder)], str(folder), "folder")
-    assert list(folder.iterdir()) == [] and not (tmp_path / "out.csv").exists()
-    (tmp_path / "x.csv").mkdir()   # the CSV path is a folder
-    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / "x.json")], "x.csv", "folder")
+    assert list(folder.iterdir()) == [] and not (tmp_path / "out.reaches.csv").exists()
+    (tmp_path / "x.reaches.csv").mkdir()   # the CSV path is a folder
+    fails(capsys, ["evaluate", str(run), "--n", "3", "--json", str(tmp_path / "x.json")], "x.reaches.csv",
+          "folder")
     assert not (tmp_path / "x.json").exists()
 
 
@@ -98,7 +101,7 @@ def test_a_failed_write_is_one_line_and_leaves_nothing(run, tmp_path, capsys, mo
 
     monkeypatch.setattr(evaluation, "atomic_write_text", write)
     out = tmp_path / "e.json"
-    failed = ("e.csv", "e.json")[failing_call]
+    failed = ("e.reaches.csv", "e.json")[failing_call]
     fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(out)], failed, __import__("os").strerror(code))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
@@ -150,7 +153,7 @@ def test_the_compiled_evaluation_equals_the_python_one(tiny_run):
 def test_progress_lines_off_a_terminal_and_none_when_quiet(run, capsys):
     assert main(["evaluate", str(run), "--n", "3"]) == 0
     lines = capsys.readouterr().err.splitlines()
-    assert lines == ["evaluate: 3/3 reaches"]
+    assert len(lines) == 1 and re.fullmatch(r"evaluate: 3/3 reaches \(100%\), \d+\.\d s", lines[0]), lines
     assert main(["evaluate", str(run), "--n", "3", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
 
@@ -164,7 +167,7 @@ def test_summary_has_mean_median_p90_of_every_metric(run):
     from handreach.metrics import METRIC_NAMES
     for name in METRIC_NAMES:
         assert set(summary[name]) == {"mean", "median", "p90"}, name
-    header = (run / "evaluation.csv").read_text().splitlines()[0].split(",")
+    header = (run / "evaluation.reaches.csv").read_text().splitlines()[0].split(",")
     assert header == list(evaluation.ROW_KEYS)
 
 
@@ -195,3 +198,66 @@ def test_the_compiled_evaluation_trims_the_dwell_like_policy_reach(tiny_run):
     held = Policy(base.config.replace("stopping", dwell=0.05, speed=0.5), base.w_in, base.w_out)
     rows = _compiled_equals_python(held, fig3_pairs(), 0.01)
     assert any(r["outcome"] == "reached" for r in rows)
+
+
+def test_the_per_reach_file_never_takes_the_name_of_a_pairs_file_beside_the_summary(run, tmp_path, capsys):
+    # X.csv given as the pairs and X.json as the summary: the rows go to X.reaches.csv, the pairs stay.
+    pairs = tmp_path / "x.csv"
+    pairs.write_text("hand_x,hand_y,target_x,target_y\n0.06,0.06,0.24,0.24\n0.24,0.06,0.06,0.24\n")
+    before = pairs.read_text()
+    assert main(["evaluate", str(run), "--pairs", str(pairs), "--json", str(tmp_path / "x.json")]) == 0
+    out = capsys.readouterr().out
+    assert pairs.read_text() == before
+    assert len((tmp_path / "x.reaches.csv").read_text().splitlines()) == 3
+    assert f"-> {tmp_path / 'x.json'} (summary), {tmp_path / 'x.reaches.csv'} (one row per reach)" in out
+    # A per-reach file is a valid pairs file, but not one this evaluation writes over.
+    fails(capsys, ["evaluate", str(run), "--pairs", str(tmp_path / "x.reaches.csv"), "--json",
+                   str(tmp_path / "x.json")], "--pairs", "x.reaches.csv", "would replace")
+    assert len((tmp_path / "x.reaches.csv").read_text().splitlines()) == 3
+
+
+def test_the_help_names_the_per_reach_file(capsys):
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    assert "OUT.reaches.csv" in " ".join(capsys.readouterr().out.split())
+
+
+def test_a_first_evaluate_says_it_compiles_and_then_how_far(run, capsys, monkeypatch):
+    # A cold compile (and a long draw) stand in as waits that outlast the notice's delay (0 here):
+    # each waits until its notice is out.
+    import time
+
+    import handreach.progress
+    real_init = handreach.progress.Waiting.__init__
+    notices = []
+
+    def no_delay(self, label, hint="", **kw):
+        real_init(self, label, hint, **{**kw, "after_s": 0.0})
+        notices.append(self)
+
+    def until_shown():
+        deadline = time.monotonic() + 60
+        while not notices[-1].shown:
+            assert time.monotonic() < deadline, "the notice never came"
+            time.sleep(0.01)
+
+    def slow(real, first_only):
+        def call(*args):
+            if not first_only or args[0].shape[0] == 0:   # the kernel's warm-up reaches no pair
+                until_shown()
+            return real(*args)
+        return call
+
+    monkeypatch.setattr(handreach.progress.Waiting, "__init__", no_delay)
+    monkeypatch.setattr(evaluation, "random_pairs", slow(evaluation.random_pairs, False))
+    monkeypatch.setattr(evaluation.metrics_kernels, "reach_pairs",
+                        slow(evaluation.metrics_kernels.reach_pairs, True))
+    assert main(["evaluate", str(run), "--n", "1200"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "evaluate: drawing 1,200 random pairs ..."
+    assert re.fullmatch(r"evaluate: drawing 1,200 random pairs: done in [\d.]+ s", lines[1])
+    assert lines[2] == "evaluate: compiling the reach and its metrics (once; numba caches it) ..."
+    assert re.fullmatch(r"evaluate: compiling the reach and its metrics: done in [\d.]+ s", lines[3])
+    # then one line per tenth reached: the chunks of 500 end at 500, 1000 and 1200 pairs
+    counts = [re.match(r"evaluate: ([\d,]+)/1,200 reaches \((\d+)%\)", line).groups() for line in lines[4:]]
+    assert counts == [("500", "41"), ("1,000", "83"), ("1,200", "100")]

@@ -11,8 +11,6 @@ The Python API (``handreach.api``)::
 ``Table`` are imported on first use, so ``import handreach`` stays fast (it
 loads neither numba nor the core; it registers ``HandReach-v0`` with Gymnasium).
 """
-from __future__ import annotations
-
 from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
@@ -31,6 +29,7 @@ if TYPE_CHECKING:  # what type checkers and IDEs see; at run time __getattr__ lo
     from .api import Evaluation, Run, Table, evaluate, train
     from .config import Config
     from .policy import Policy
+del TYPE_CHECKING   # a helper of this file, not a name of the package
 
 
 def __getattr__(name):
@@ -43,4 +42,5 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_API))
+    # the public names and the submodules imported so far; no helpers, no dunders but __version__
+    return sorted({name for name in globals() if not name.startswith("_")} | set(__all__))

@@ -35,10 +35,11 @@ __all__ = ["Config", "Evaluation", "Policy", "Run", "Table", "evaluate", "train"
 class Table(dict):
     """A columnar table: column name -> 1-D numpy array, all of one length.
 
-    A plain ``dict`` underneath, so ``pandas.DataFrame(table)`` works as it does
-    for any dict of columns, and so do ``table["success"]`` and ``list(table)``
-    (the column names, in file order). ``len(table)`` is the number of columns,
-    as for a dict; the number of rows is ``table.n_rows``.
+    A ``dict`` of columns underneath, so ``pandas.DataFrame(table)`` works as it
+    does for any dict of columns, and so do ``table["success"]`` and ``list(table)``
+    (the column names, in file order). As for a data frame, ``len(table)`` is the
+    number of rows (also ``table.n_rows``), and a table is true when it has rows;
+    the columns are ``table.columns``.
 
     Parameters
     ----------
@@ -126,7 +127,13 @@ class Table(dict):
     @property
     def n_rows(self) -> int:
         """The number of rows."""
-        return next(iter(self.values())).shape[0] if self else 0
+        return next(iter(self.values())).shape[0] if dict.__len__(self) else 0
+
+    def __len__(self) -> int:
+        return self.n_rows
+
+    def __bool__(self) -> bool:
+        return self.n_rows > 0
 
     def row(self, index: int) -> dict:
         """One row as a dict of Python scalars.
@@ -200,6 +207,16 @@ class Run:
     summary: dict
     learning: Table
 
+    def __repr__(self):
+        # Short: the folder, how far it trained and the settings that are not the paper's
+        # defaults (the whole config is ``run.config``, or ``config.toml`` in the folder).
+        changed = _changed_settings(self.config)
+        trials = self.summary.get("trials")
+        shown = ", ".join(changed[:REPR_SETTINGS]) + (f", ... ({len(changed)} in all)"
+                                                      if len(changed) > REPR_SETTINGS else "")
+        return (f"Run({str(self.path)!r}, trials={trials!r}, "
+                f"settings: {shown or 'the defaults'})")
+
     @classmethod
     def load(cls, path) -> "Run":
         """Load the run in folder ``path``.
@@ -241,6 +258,17 @@ class Run:
         return evaluate(self, pairs, n=n, dt=dt, json_out=json_out, progress=progress)
 
 
+# Settings a Run's repr lists, at most; the rest are counted.
+REPR_SETTINGS = 6
+
+
+def _changed_settings(config: Config) -> list:
+    """'section.key=value' for each setting of ``config`` that differs from the defaults."""
+    ours, defaults = config.to_dict(), Config().to_dict()
+    return [f"{section}.{key}={value!r}" for section, keys in ours.items()
+            for key, value in keys.items() if value != defaults[section][key]]
+
+
 @dataclass
 class Evaluation:
     """The result of [`evaluate`][handreach.api.evaluate].
@@ -261,6 +289,11 @@ class Evaluation:
     rows: Table
     json_path: Path
     csv_path: Path
+
+    def __repr__(self):
+        s = self.summary
+        return (f"Evaluation({s.get('n')} reaches at dt {s.get('dt')} s, success "
+                f"{100 * s.get('success_rate', float('nan')):.1f}%; {str(self.json_path)!r})")
 
 
 def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
@@ -308,7 +341,7 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
     """Reach without exploration with a run's policy and measure the movements.
 
     Writes the summary JSON (default ``RUN/evaluation.json``) and the per-reach
-    CSV beside it, as ``handreach evaluate`` does.
+    CSV beside it (``RUN/evaluation.reaches.csv``), as ``handreach evaluate`` does.
 
     Parameters
     ----------
@@ -323,9 +356,9 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
     dt : float, optional
         Integration step [s] (default ``task.eval_dt``, 0.01 s).
     json_out : str or os.PathLike, optional
-        Summary JSON path; the CSV goes beside it with the suffix ``.csv``.
+        Summary JSON path ``X.json``; the per-reach CSV goes beside it as ``X.reaches.csv``.
     progress : bool
-        Show a progress bar on stderr.
+        Show on stderr what it is doing and how far (the compile notice, the count of reaches).
 
     Returns
     -------
@@ -337,10 +370,11 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
         On a missing or corrupt run, bad pairs (shape, non-finite, out of reach,
         target outside the visual field), or ``n``/``dt`` out of range.
     """
-    from .evaluation import PAIR_COLUMNS, evaluate_run
+    from .evaluation import API_NAMES, PAIR_COLUMNS, evaluate_run
     run_dir = run.path if isinstance(run, Run) else run
     if pairs is None or isinstance(pairs, (str, os.PathLike)):
-        summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs, n, dt, json_out, progress=progress)
+        summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs, n, dt, json_out, progress=progress,
+                                                          names=API_NAMES)
     else:
         array = np.asarray(pairs, dtype=float) if _is_numeric(pairs) else None
         if array is None or array.ndim != 2 or array.shape[1] != 4 or array.shape[0] < 1:
@@ -356,7 +390,7 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
                                   encoding="utf-8")
             try:
                 summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs_file, n, dt, json_out,
-                                                                  progress=progress)
+                                                                  progress=progress, names=API_NAMES)
             except HandreachError as exc:
                 # the file's line 2 is the array's row 0
                 message = re.sub(r"line (\d+)", lambda m: f"row {int(m.group(1)) - 2}", str(exc))

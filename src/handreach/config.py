@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,9 +24,33 @@ from .core import task as task_core
 from .errors import HandreachError
 
 
-def setting(default, unit, low=None, high=None, doc="", choices=None):
-    """A config field with its unit, inclusive bounds (or choices) and doc."""
-    return field(default=default, metadata=dict(unit=unit, low=low, high=high, doc=doc, choices=choices))
+def setting(default, unit, low=None, high=None, doc="", choices=None, over=None):
+    """A config field with its unit, inclusive bounds (or choices) and doc; ``over(value)``:
+    why a value above ``high`` is refused, said in the error (e.g. the memory it would take)."""
+    return field(default=default, metadata=dict(unit=unit, low=low, high=high, doc=doc, choices=choices, over=over))
+
+
+# Memory one evaluated pair takes until evaluate returns (its row, the per-reach CSV's
+# text, the summary's columns): 2.7 KiB measured as the growth of evaluate_run's peak
+# RSS from 20,000 to 80,000 random pairs (CPython 3, 2-core box), rounded up.
+PAIR_BYTES = 3 * 1024
+MAX_PAIRS = 1_000_000   # pairs one evaluation takes: about 2.9 GiB at PAIR_BYTES
+
+
+def pairs_memory(n: int) -> str:
+    """What ``n`` pairs would take in memory, in words, against the limit (``MAX_PAIRS``)."""
+    return f"{n:,} pairs would need about {_gib(n * PAIR_BYTES)} of memory; {pairs_limit()}"
+
+
+def pairs_limit() -> str:
+    """The limit on pairs, in words, with the memory it stands for."""
+    return (f"the limit is {MAX_PAIRS:,} pairs, about {_gib(MAX_PAIRS * PAIR_BYTES)} "
+            f"at about {PAIR_BYTES // 1024} KiB a pair")
+
+
+def _gib(size: float) -> str:
+    gib = size / 2**30
+    return f"{gib:,.0f} GiB" if gib >= 10 else f"{gib:.1f} GiB"
 
 
 @dataclass(frozen=True)
@@ -165,7 +191,8 @@ class TrainingConfig:
 @dataclass(frozen=True)
 class EvaluationConfig:
     """Evaluation of the learned policy without exploration."""
-    n: int = setting(1000, "pairs", 1, 10**7, "random start/target pairs when no pairs file is given")
+    n: int = setting(1000, "pairs", 1, MAX_PAIRS, "random start/target pairs when no pairs file is given",
+                     over=pairs_memory)
     seed: int = setting(12345, "-", 0, 2**63 - 1, "seed of the random evaluation pairs")
 
 
@@ -183,6 +210,28 @@ SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
 
 @dataclass(frozen=True)
 class Config:
+    """Every setting of a run, typed and checked: one frozen section per TOML table.
+
+    The defaults are the paper's settings; ``handreach train`` saves the whole
+    resolved config as the run's ``config.toml`` (``to_toml``), with each
+    setting's unit and allowed values in a comment.
+
+    Parameters
+    ----------
+    arm, task, learner, curriculum, sensor, critic, effort, actuator, noise, stopping, training, evaluation : section
+        The sections (``ArmConfig``, ``TaskConfig``, ...); each defaults to its
+        own defaults. Build a config with ``load`` (a TOML file), ``from_dict``
+        or ``replace``, which check every value; the constructor does not.
+
+    Examples
+    --------
+    >>> from handreach import Config
+    >>> config = Config().replace(learner={"hidden": 40}, training={"trials": 50_000})
+    >>> config.learner.hidden, config.training.trials
+    (40, 50000)
+    >>> config.replace("learner", zeta=2).learner.zeta
+    2.0
+    """
     arm: ArmConfig = field(default_factory=ArmConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
@@ -199,7 +248,25 @@ class Config:
     # ---- building -------------------------------------------------------
     @classmethod
     def from_dict(cls, data: dict, source: str = "config") -> "Config":
-        """Validate a nested dict ({section: {key: value}}) over the defaults."""
+        """A config from a nested dict ({section: {key: value}}) over the defaults, every value checked.
+
+        Parameters
+        ----------
+        data : dict
+            Any subset of the sections and their keys.
+        source : str
+            What errors name as the origin (a file's path, ``"--set"``).
+
+        Returns
+        -------
+        Config
+
+        Raises
+        ------
+        HandreachError
+            On an unknown section or key, a value of the wrong type or out of its
+            range, or settings that contradict each other.
+        """
         if not isinstance(data, dict):
             raise HandreachError(f"{source}: expected a table of sections {sorted(SECTIONS)}")
         sections = {}
@@ -217,6 +284,31 @@ class Config:
 
     @classmethod
     def load(cls, path, source: str | None = None) -> "Config":
+        """Read a TOML config file (any subset of the sections; the rest keep their defaults).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file, UTF-8 (a leading byte-order mark is allowed): e.g. a run's
+            ``config.toml`` or one of ``configs/``.
+        source : str, optional
+            What errors name as the origin (default: the path).
+
+        Returns
+        -------
+        Config
+
+        Raises
+        ------
+        HandreachError
+            If the file cannot be read, is not UTF-8 or not TOML, or a value is
+            refused as by ``from_dict``.
+
+        Examples
+        --------
+        >>> from handreach import Config
+        >>> config = Config.load("runs/demo/config.toml")  # doctest: +SKIP
+        """
         path = Path(path)
         source = source or str(path)
         try:
@@ -235,15 +327,60 @@ class Config:
             raise HandreachError(f"{source}: not valid TOML ({exc})") from None
         return cls.from_dict(data, source)
 
-    def replace(self, section: str, name: str | None = None, value=None, **values) -> "Config":
-        """A copy with some keys of one section changed, validated like a file:
-        ``replace("learner", zeta=2)`` or ``replace("learner", "zeta", value=2)``."""
-        if section not in SECTIONS:
-            raise HandreachError(f"unknown section '{section}'; allowed: {', '.join(SECTIONS)}")
-        if name is not None:
-            values[name] = value
+    def replace(self, section=None, name: str | None = None, value=None, **values) -> "Config":
+        """A copy with some settings changed, checked like a file.
+
+        Three spellings of the same change::
+
+            config.replace(learner={"zeta": 2}, training={"seed": 3})   # sections, as in a TOML file
+            config.replace("learner", zeta=2)                           # one section's keys
+            config.replace("learner", "zeta", value=2)                  # one key
+
+        Parameters
+        ----------
+        section : str or dict, optional
+            The section whose keys ``values`` are; or a dict {section: {key: value}}.
+            Left out, each keyword is a section and its value a dict of its keys.
+        name : str, optional
+            One key of ``section``, set to ``value``.
+        value : object
+            The value of ``name``.
+        **values
+            Keys of ``section``, or (without ``section``) sections as dicts.
+
+        Returns
+        -------
+        Config
+
+        Raises
+        ------
+        HandreachError
+            On an unknown section or key, or a value ``from_dict`` refuses.
+        """
+        if section is None or isinstance(section, dict):
+            if name is not None:
+                raise HandreachError(f"Config.replace: a key ({name!r}) needs its section first: "
+                                     f"replace('learner', {name!r}, value=...)")
+            changes = dict(section or {})
+            overlap = sorted(set(changes) & set(values))
+            if overlap:
+                raise HandreachError(f"Config.replace: section(s) {', '.join(overlap)} given twice")
+            changes.update(values)
+        else:
+            if section not in SECTIONS:
+                raise HandreachError(f"unknown section '{section}'; allowed: {', '.join(SECTIONS)}")
+            if name is not None:
+                values[name] = value
+            changes = {section: values}
         data = self.to_dict()
-        data[section].update(values)
+        for key, keys in changes.items():
+            if key not in SECTIONS:
+                raise HandreachError(f"Config.replace: unknown section '{key}'; allowed: {', '.join(SECTIONS)} "
+                                     f"(or name the section first: replace('learner', {key}=...))")
+            if not isinstance(keys, dict):
+                raise HandreachError(f"Config.replace: {key}={keys!r} must be a dict of [{key}] keys, "
+                                     f"e.g. {key}={{...}}")
+            data[key].update(keys)
         return Config.from_dict(data, source="override")
 
     def with_overrides(self, assignments, source: str = "--set") -> "Config":
@@ -259,6 +396,7 @@ class Config:
 
     # ---- writing --------------------------------------------------------
     def to_dict(self) -> dict:
+        """Every setting as a nested dict {section: {key: value}} (``from_dict``'s input)."""
         return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
 
     def to_toml(self) -> str:
@@ -440,30 +578,70 @@ def _build_section(section_cls, name, values, source):
             raise HandreachError(f"{source}: unknown key {name}.{key}; allowed in [{name}]: {', '.join(fields)}")
     kwargs = {}
     for key, value in values.items():
-        kwargs[key] = _check_value(f"{name}.{key}", fields[key], value, source)
+        kwargs[key] = _check_value(f"{source}: {name}.{key}", fields[key], value)
     return section_cls(**kwargs)
 
 
-def _check_value(qualified, f, value, source):
+def check_setting(section: str, key: str, value, name: str):
+    """``value`` checked and converted as the config's ``section.key`` is, for an argument
+    that stands for that setting (``evaluate``'s ``n``, the CLI's ``--n``).
+
+    Parameters
+    ----------
+    section, key : str
+        The setting whose type and range apply (e.g. ``"evaluation"``, ``"n"``).
+    value : object
+        The argument's value.
+    name : str
+        The argument as the caller spelled it (``"n"`` from Python, ``"--n"`` from the CLI):
+        the error names it.
+
+    Returns
+    -------
+    int, float, str or bool
+        The value, converted as a config file's would be (``1e3`` -> 1000 for an integer).
+
+    Raises
+    ------
+    HandreachError
+        If the value has the wrong type or lies outside the setting's range.
+    """
+    fields = {f.name: f for f in dataclasses.fields(SECTIONS[section])}
+    return _check_value(name, fields[key], value)
+
+
+def said(name: str, value) -> str:
+    """A value as its caller wrote it: ``--n 0`` for a CLI flag, else ``n = 0`` (a Python
+    argument, or a config file's ``evaluation.n``)."""
+    if name.startswith("-"):
+        return f"{name} {value}"
+    return f"{name} = {str(value)!r}" if isinstance(value, os.PathLike) else f"{name} = {value!r}"
+
+
+def _check_value(culprit, f, value):
+    """``value`` for field ``f``, checked and converted; errors start with ``culprit``
+    ("source: section.key", or an argument's name)."""
     m = f.metadata
     kind = f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str, "bool": bool}[f.type]
     if kind is bool:
         if not isinstance(value, bool):
-            raise HandreachError(f"{source}: {qualified} = {value!r} is not allowed; allowed: true, false")
+            raise HandreachError(f"{said(culprit, value)} is not allowed; allowed: true, false")
         return value
     if kind is str:
         if not isinstance(value, str) or value not in m["choices"]:
-            raise HandreachError(f"{source}: {qualified} = {value!r} is not allowed; allowed: {', '.join(m['choices'])}")
+            raise HandreachError(f"{said(culprit, value)} is not allowed; allowed: {', '.join(m['choices'])}")
         return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise HandreachError(f"{source}: {qualified} = {value!r} is not a number; allowed: {m['low']}..{m['high']} [{m['unit']}]")
+    # numbers.Real, not (int, float): numpy's scalars too, as an argument from Python may be one
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise HandreachError(f"{said(culprit, value)} is not a number; allowed: {m['low']}..{m['high']} [{m['unit']}]")
     if kind is int:
-        if isinstance(value, float):
-            if not value.is_integer():
-                raise HandreachError(f"{source}: {qualified} = {value!r} must be a whole number in {m['low']}..{m['high']}")
-            value = int(value)
+        if not isinstance(value, numbers.Integral) and not float(value).is_integer():
+            raise HandreachError(f"{said(culprit, value)} must be a whole number in {m['low']}..{m['high']}")
+        value = int(value)
     else:
         value = float(value)
     if not math.isfinite(value) or not (m["low"] <= value <= m["high"]):
-        raise HandreachError(f"{source}: {qualified} = {value!r} is out of range; allowed: {m['low']}..{m['high']} [{m['unit']}]")
+        over = f"; {m['over'](value)}" if m["over"] and math.isfinite(value) and value > m["high"] else ""
+        raise HandreachError(f"{said(culprit, value)} is out of range; allowed: {m['low']}..{m['high']} "
+                             f"[{m['unit']}]{over}")
     return value

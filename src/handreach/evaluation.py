@@ -6,7 +6,8 @@ the same compiled sampler as training; ``read_pairs`` validates a pairs file;
 (the paper's network, or a Stable-Baselines3 policy through the environment),
 ``evaluate_learned`` does the same for the paper's network in compiled code,
 and ``summarize`` turns the per-reach rows into the summary JSON. ``output_paths``
-and ``write_outputs`` keep evaluate's files from replacing anything else.
+and ``write_outputs`` keep evaluate's files from replacing anything else: the summary
+``X.json`` and the per-reach rows ``X.reaches.csv`` beside it (``reaches_path``).
 """
 from __future__ import annotations
 
@@ -14,14 +15,14 @@ import csv
 import io
 import json
 import math
+import numbers
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from . import metrics, metrics_kernels
-from .config import Config
+from .config import MAX_PAIRS, Config, check_setting, pairs_limit, pairs_memory, said
 from .core import rng as rng_core
 from .core import sensor as sensor_core
 from .core import task as task_core
@@ -29,12 +30,26 @@ from .core.task import OUTCOME_NAMES
 from .errors import HandreachError
 from .files import atomic_write_text, write_error
 from .policy import noise_stream, noisy_evaluation
+from .progress import Progress, Waiting
 
 PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
 
+# How evaluate_run's errors name its arguments: as the CLI's flags, or as the Python API's
+# keywords (``handreach.evaluate``), so that an error names what its caller wrote.
+CLI_NAMES = dict(n="--n", dt="--dt", json="--json", pairs="--pairs")
+API_NAMES = dict(n="n", dt="dt", json="json_out", pairs="pairs")
+
+# The largest pairs file read: a file of MAX_PAIRS rows of a per-reach CSV (about 360
+# bytes a row; a plain four-column file is under 100) fits. The read stops here, so a
+# huge file or a device (/dev/zero) costs this much memory and no more.
+MAX_PAIRS_FILE_BYTES = 512 * 2**20
+
 
 def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
-    """(n, 4) pairs: target uniform in the target range, start anywhere in the full start range."""
+    """(n, 4) pairs: target uniform in the target range, start anywhere in the full start range.
+    More than ``config.MAX_PAIRS`` is refused, naming the memory it would take."""
+    if n > MAX_PAIRS:
+        raise HandreachError(f"evaluation pairs: {pairs_memory(n)}")
     hp = config.task_params()
     p = config.arm_params()
     rng = rng_core.seed_state(seed)
@@ -57,20 +72,27 @@ def _visual_field() -> tuple[float, float]:
 def read_pairs(path, config: Config) -> np.ndarray:
     """Read and check a pairs CSV (columns hand_x,hand_y,target_x,target_y, any order; other
     columns are ignored). A UTF-8 byte-order mark is allowed and blank lines are skipped;
-    every error names the file's physical line."""
+    every error names the file's physical line. At most ``MAX_PAIRS_FILE_BYTES`` are read
+    and at most ``config.MAX_PAIRS`` pairs taken; a larger file is refused, naming the limit."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")   # -sig: Excel's "CSV UTF-8" starts with a BOM
+        with open(path, "rb") as f:
+            data = f.read(MAX_PAIRS_FILE_BYTES + 1)
+        text = data.decode("utf-8-sig")   # -sig: Excel's "CSV UTF-8" starts with a BOM
     except (OSError, UnicodeDecodeError) as exc:
         raise HandreachError(f"{path}: cannot read pairs file ({exc})") from None
+    if len(data) > MAX_PAIRS_FILE_BYTES:
+        raise HandreachError(f"{path}: larger than {MAX_PAIRS_FILE_BYTES / 2**20:g} MiB, the most a pairs file "
+                             f"may hold (at most {MAX_PAIRS:,} pairs); split it")
+    del data
     reader = csv.reader(io.StringIO(text, newline=""))
+    records = ((reader.line_num, row) for row in reader if any(cell.strip() for cell in row))
     try:
-        records = [(reader.line_num, row) for row in reader if any(cell.strip() for cell in row)]
+        header_line, header = next(records, (None, None))
     except csv.Error as exc:
         raise HandreachError(f"{path}: line {reader.line_num}: not a CSV row ({exc})") from None
-    if not records:
+    if header is None:
         raise HandreachError(f"{path}: empty file; required columns: {','.join(PAIR_COLUMNS)}")
-    (header_line, header), records = records[0], records[1:]
     header = [h.strip() for h in header]
     duplicates = sorted({h for h in header if header.count(h) > 1})
     if duplicates:
@@ -82,7 +104,16 @@ def read_pairs(path, config: Config) -> np.ndarray:
     p = config.arm_params()
     field_low, field_high = _visual_field()
     rows = []
-    for line, record in records:
+    while True:
+        try:
+            line, record = next(records, (None, None))
+        except csv.Error as exc:
+            raise HandreachError(f"{path}: line {reader.line_num}: not a CSV row ({exc})") from None
+        if record is None:
+            break
+        if len(rows) == MAX_PAIRS:
+            raise HandreachError(f"{path}: line {line}: more than {MAX_PAIRS:,} pairs ({pairs_limit()}); "
+                                 f"split the file")
         if len(record) != len(header):
             raise HandreachError(f"{path}: line {line}: {len(record)} cells, the header has {len(header)}")
         values = []
@@ -132,7 +163,7 @@ def evaluate_policy(reach_fn, pairs: np.ndarray, dt: float, progress: bool = Fal
     """Reach every pair with any ``reach_fn(start, target, dt) -> Reach``; returns
     (summary dict, list of per-reach rows). ``evaluate_learned`` does the same for the
     paper's network in compiled code."""
-    with _Progress(len(pairs), progress) as bar:
+    with Progress("evaluate", len(pairs), "reach", enabled=progress) as bar:
         rows = []
         for i, (hx, hy, tx, ty) in enumerate(pairs):
             rows.append(reach_row(i, reach_fn((hx, hy), (tx, ty), dt)))
@@ -157,14 +188,25 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
     outcomes = np.empty(len(pairs), np.int64)
     settings = metrics.kernel_settings(dt)
     noisy = noisy_evaluation(policy.config)
-    with _Progress(len(pairs), progress) as bar:
+    params = policy.config.rollout_params(float(dt))
+
+    def reach(lo, hi):
+        noise_rngs = None
+        if noisy:
+            noise_rngs = np.empty((hi - lo, 4), np.uint64)
+            for k, pair in enumerate(pairs[lo:hi]):
+                noise_rngs[k] = noise_stream(policy.config, pair[:2], pair[2:])
+        metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out, params,
+                                    policy.arm_params, *settings, values[lo:hi], outcomes[lo:hi], noise_rngs)
+
+    # No pair yet: compiles the kernel on a fresh machine (tens of seconds; then numba's cache
+    # loads it), said as such, and the bar's rate and time left count only the reaches.
+    with Waiting("evaluate: compiling the reach and its metrics", "once; numba caches it", enabled=progress):
+        reach(0, 0)
+    with Progress("evaluate", len(pairs), "reach", enabled=progress) as bar:
         for lo in range(0, len(pairs), CHUNK):
             hi = min(lo + CHUNK, len(pairs))
-            noise_rngs = (np.stack([noise_stream(policy.config, pair[:2], pair[2:]) for pair in pairs[lo:hi]])
-                          if noisy else None)
-            metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out,
-                                        policy.config.rollout_params(float(dt)), policy.arm_params, *settings,
-                                        values[lo:hi], outcomes[lo:hi], noise_rngs)
+            reach(lo, hi)
             bar.update(hi)
     rows = _rows_from_arrays(pairs, outcomes, values)
     return summarize(rows, dt), rows
@@ -182,36 +224,6 @@ def _rows_from_arrays(pairs, outcomes, values) -> list:
         cells[n_peaks] = int(cells[n_peaks])
         rows.append(dict(zip(ROW_KEYS, cells)))
     return rows
-
-
-class _Progress:
-    """tqdm on stderr when it is a terminal; otherwise one line per tenth; nothing when off."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled = total, enabled and total > 0
-        self.bar = None
-        self.printed_tenth = 0
-
-    def __enter__(self):
-        if self.enabled and sys.stderr.isatty():
-            from tqdm import tqdm
-            self.bar = tqdm(total=self.total, unit="reach", unit_scale=True, file=sys.stderr,
-                            dynamic_ncols=True, desc="evaluate")
-        return self
-
-    def update(self, done: int):
-        if self.bar is not None:
-            self.bar.update(done - self.bar.n)
-        elif self.enabled:
-            tenth = (10 * done) // self.total
-            if tenth > self.printed_tenth:
-                self.printed_tenth = tenth
-                print(f"evaluate: {done:,}/{self.total:,} reaches", file=sys.stderr, flush=True)
-
-    def __exit__(self, *exc):
-        if self.bar is not None:
-            self.bar.close()
-        return False
 
 
 def _stats(values):
@@ -289,35 +301,45 @@ def _is_evaluation_output(path: Path) -> bool:
     return isinstance(data, dict) and all(k in data for k in _SUMMARY_KEYS)
 
 
-def output_paths(run_dir, json_out=None) -> tuple[Path, Path]:
-    """The summary JSON (default RUN/evaluation.json) and the per-reach CSV beside it
-    (same name, .csv), checked before any reach is made.
+def reaches_path(json_path) -> Path:
+    """The per-reach CSV written beside the summary ``X.json``: ``X.reaches.csv``. A name of
+    its own, so that it is never a pairs file ``X.csv`` given to the same evaluation."""
+    json_path = Path(json_path)
+    return json_path.with_name(json_path.stem + ".reaches.csv")
 
-    Refused, in one line: a JSON path that does not end in .json, a folder, a missing or
+
+def output_paths(run_dir, json_out=None, name: str = "--json") -> tuple[Path, Path]:
+    """The summary JSON (default RUN/evaluation.json) and the per-reach CSV beside it
+    (``reaches_path``: X.json -> X.reaches.csv), checked before any reach is made.
+
+    Refused, in one line that starts with the argument ``name`` (``--json``, or the API's
+    ``json_out``): a JSON path that does not end in .json, a folder, a missing or
     read-only folder, a run's own file names (``runs.RUN_FILES``), and any existing file
     that evaluate did not write (so a run's config, checkpoint, learning curve or a user's
     file is never replaced).
     """
     from .runs import RUN_FILES
     json_path = Path(json_out) if json_out else Path(run_dir) / "evaluation.json"
+    culprit = said(name, json_path)
     if json_path.is_dir():
-        raise HandreachError(f"--json {json_path}: is a folder; give a file path ending in .json")
+        raise HandreachError(f"{culprit}: is a folder; give a file path ending in .json")
     if json_path.suffix != ".json":
-        raise HandreachError(f"--json {json_path}: must end in .json (the per-reach CSV goes beside it)")
-    csv_path = json_path.with_suffix(".csv")
+        raise HandreachError(f"{culprit}: must end in .json (the per-reach CSV goes beside it, "
+                             f"as {reaches_path(json_path.with_suffix('.json')).name})")
+    csv_path = reaches_path(json_path)
     folder = json_path.parent
     if not folder.is_dir():
-        raise HandreachError(f"--json {json_path}: folder {folder} does not exist")
+        raise HandreachError(f"{culprit}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise HandreachError(f"--json {json_path}: folder {folder} is not writable")
+        raise HandreachError(f"{culprit}: folder {folder} is not writable")
     for path in (json_path, csv_path):
         if path.name in RUN_FILES:
-            raise HandreachError(f"--json {json_path}: would write {path}, a run's own file name "
+            raise HandreachError(f"{culprit}: would write {path}, a run's own file name "
                                  f"({', '.join(RUN_FILES)})")
         if path.is_dir():
-            raise HandreachError(f"--json {json_path}: would write {path}, which is a folder")
+            raise HandreachError(f"{culprit}: would write {path}, which is a folder")
         if (path.exists() or path.is_symlink()) and not _is_evaluation_output(path):
-            raise HandreachError(f"--json {json_path}: would replace {path}, which evaluate did not write; "
+            raise HandreachError(f"{culprit}: would replace {path}, which evaluate did not write; "
                                  f"choose another name")
     return json_path, csv_path
 
@@ -342,10 +364,11 @@ def write_outputs(json_path: Path, csv_path: Path, summary: dict, rows: list):
         raise
 
 
-def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False):
+def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False, names=CLI_NAMES):
     """``handreach evaluate``: reach the pairs with the run's policy and write the summary
-    JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``);
-    ``progress``: a progress bar (or lines) on stderr.
+    JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``:
+    RUN/evaluation.reaches.csv); ``progress``: what it is doing and how far, on stderr.
+    ``names``: how errors name the arguments (``CLI_NAMES``, or ``API_NAMES`` from Python).
 
     Returns (summary, rows, json path, csv path).
     """
@@ -353,16 +376,23 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
     from .reachers import load_any
     policy = load_any(run_dir)   # the paper's network, or a baseline's policy
     config = policy.config
-    if n is not None and n < 1:
-        raise HandreachError(f"--n {n}: must be at least 1")
-    if dt is not None and not (0.0001 <= dt <= 0.1):
-        raise HandreachError(f"--dt {dt}: allowed 0.0001..0.1 s")
-    dt = config.task.eval_dt if dt is None else dt
-    json_path, csv_path = output_paths(run_dir, json_out)
+    if n is not None:
+        n = check_setting("evaluation", "n", n, names["n"])   # the range of [evaluation] n, and its memory
+    if dt is not None and (isinstance(dt, bool) or not isinstance(dt, numbers.Real)
+                           or not (0.0001 <= dt <= 0.1)):
+        raise HandreachError(f"{said(names['dt'], dt)}: allowed 0.0001..0.1 s")
+    dt = config.task.eval_dt if dt is None else float(dt)
+    json_path, csv_path = output_paths(run_dir, json_out, names["json"])
     if pairs_path:
+        for path in (json_path, csv_path):
+            if path.exists() and Path(pairs_path).exists() and os.path.samefile(path, pairs_path):
+                raise HandreachError(f"{said(names['pairs'], pairs_path)}: is {path}, which this evaluation "
+                                     f"would replace with its output; copy it or choose another {names['json']}")
         pairs = read_pairs(pairs_path, config)
     else:
-        pairs = random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
+        n = n or config.evaluation.n
+        with Waiting(f"evaluate: drawing {n:,} random pairs", enabled=progress):
+            pairs = random_pairs(config, n, config.evaluation.seed)
     if isinstance(policy, Policy):
         summary, rows = evaluate_learned(policy, pairs, dt, progress)
     else:

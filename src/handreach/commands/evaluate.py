@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 
-
-
 def add_parser(sub):
     p = sub.add_parser("evaluate", help="reach without exploration and measure the movements",
                        description="Evaluate the learned policy of RUN without exploration. Without --pairs, "
@@ -13,9 +11,11 @@ def add_parser(sub):
     p.add_argument("--n", type=int, metavar="N", help="random pairs (default: evaluation.n of the config)")
     p.add_argument("--dt", type=float, metavar="DT", help="integration step in s (default: task.eval_dt, 0.01)")
     p.add_argument("--json", metavar="OUT.json", help="summary JSON path (default: RUN/evaluation.json); "
-                                                      "the per-reach CSV goes beside it (OUT.csv). Neither may "
+                                                      "the per-reach CSV goes beside it as OUT.reaches.csv "
+                                                      "(default: RUN/evaluation.reaches.csv). Neither may "
                                                       "replace a file that evaluate did not write")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr (the compile notice and the "
+                                                        "count of reaches)")
     p.set_defaults(run=run)
 
 
@@ -24,7 +24,7 @@ def run(args) -> int:
     summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json,
                                                     progress=not args.quiet)
     print(format_summary(summary))
-    print(f"-> {json_path}, {csv_path}")
+    print(f"-> {json_path} (summary), {csv_path} (one row per reach)")
     return 0
 
 
