@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
+from .config import MAX_PAIRS, Config, pairs_memory
 from .errors import HandreachError
 from .files import atomic_write_text
 from .policy import Policy
@@ -381,6 +381,8 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
             shape = "not numbers" if array is None else f"shape {array.shape}"
             raise HandreachError(f"pairs: expected a CSV path or an (n, 4) array of "
                                  f"{', '.join(PAIR_COLUMNS)} with n >= 1, got {shape}")
+        if array.shape[0] > MAX_PAIRS:   # before the array is written out as a file
+            raise HandreachError(f"pairs: {pairs_memory(array.shape[0])}")
         # evaluate_run reads pairs from a file, where every check lives: hand it the
         # array as one (repr keeps each float exactly), then name the source honestly.
         with tempfile.TemporaryDirectory(prefix="handreach-pairs-") as tmp:

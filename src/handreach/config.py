@@ -50,6 +50,8 @@ def pairs_limit() -> str:
 
 def _gib(size: float) -> str:
     gib = size / 2**30
+    if gib < 1:
+        return f"{size / 2**20:.1f} MiB"
     return f"{gib:,.0f} GiB" if gib >= 10 else f"{gib:.1f} GiB"
 
 
