@@ -249,15 +249,19 @@ def test_a_first_evaluate_says_it_compiles_and_then_how_far(run, capsys, monkeyp
         return call
 
     monkeypatch.setattr(handreach.progress.Waiting, "__init__", no_delay)
+    import handreach.reachers
+    monkeypatch.setattr(handreach.reachers, "load_any", slow(handreach.reachers.load_any, False))
     monkeypatch.setattr(evaluation, "random_pairs", slow(evaluation.random_pairs, False))
     monkeypatch.setattr(evaluation.metrics_kernels, "reach_pairs",
                         slow(evaluation.metrics_kernels.reach_pairs, True))
     assert main(["evaluate", str(run), "--n", "1200"]) == 0
     lines = capsys.readouterr().err.splitlines()
-    assert lines[0] == "evaluate: drawing 1,200 random pairs ..."
-    assert re.fullmatch(r"evaluate: drawing 1,200 random pairs: done in [\d.]+ s", lines[1])
-    assert lines[2] == "evaluate: compiling the reach and its metrics (once; numba caches it) ..."
-    assert re.fullmatch(r"evaluate: compiling the reach and its metrics: done in [\d.]+ s", lines[3])
+    assert lines[0] == "evaluate: loading the run and checking its config (compiled once; numba caches it) ..."
+    assert re.fullmatch(r"evaluate: loading the run and checking its config: done in [\d.]+ s", lines[1])
+    assert lines[2] == "evaluate: drawing 1,200 random pairs ..."
+    assert re.fullmatch(r"evaluate: drawing 1,200 random pairs: done in [\d.]+ s", lines[3])
+    assert lines[4] == "evaluate: compiling the reach and its metrics (once; numba caches it) ..."
+    assert re.fullmatch(r"evaluate: compiling the reach and its metrics: done in [\d.]+ s", lines[5])
     # then one line per tenth reached: the chunks of 500 end at 500, 1000 and 1200 pairs
-    counts = [re.match(r"evaluate: ([\d,]+)/1,200 reaches \((\d+)%\)", line).groups() for line in lines[4:]]
+    counts = [re.match(r"evaluate: ([\d,]+)/1,200 reaches \((\d+)%\)", line).groups() for line in lines[6:]]
     assert counts == [("500", "41"), ("1,000", "83"), ("1,200", "100")]

@@ -78,12 +78,12 @@ def read_pairs(path, config: Config) -> np.ndarray:
     try:
         with open(path, "rb") as f:
             data = f.read(MAX_PAIRS_FILE_BYTES + 1)
+        if len(data) > MAX_PAIRS_FILE_BYTES:
+            raise HandreachError(f"{path}: larger than {MAX_PAIRS_FILE_BYTES / 2**20:g} MiB, the most a pairs "
+                                 f"file may hold (at most {MAX_PAIRS:,} pairs); split it")
         text = data.decode("utf-8-sig")   # -sig: Excel's "CSV UTF-8" starts with a BOM
     except (OSError, UnicodeDecodeError) as exc:
         raise HandreachError(f"{path}: cannot read pairs file ({exc})") from None
-    if len(data) > MAX_PAIRS_FILE_BYTES:
-        raise HandreachError(f"{path}: larger than {MAX_PAIRS_FILE_BYTES / 2**20:g} MiB, the most a pairs file "
-                             f"may hold (at most {MAX_PAIRS:,} pairs); split it")
     del data
     reader = csv.reader(io.StringIO(text, newline=""))
     records = ((reader.line_num, row) for row in reader if any(cell.strip() for cell in row))
@@ -374,7 +374,10 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
     """
     from .policy import Policy
     from .reachers import load_any
-    policy = load_any(run_dir)   # the paper's network, or a baseline's policy
+    # the paper's network, or a baseline's policy; its config check compiles on a fresh machine
+    with Waiting("evaluate: loading the run and checking its config", "compiled once; numba caches it",
+                 enabled=progress):
+        policy = load_any(run_dir)
     config = policy.config
     if n is not None:
         n = check_setting("evaluation", "n", n, names["n"])   # the range of [evaluation] n, and its memory
