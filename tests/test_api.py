@@ -355,3 +355,12 @@ def test_every_public_name_has_a_docstring_with_its_parameters():
                     f"{name}: parameter {p} undocumented"
         checked += 1
     assert checked >= 8
+
+
+def test_evaluate_shows_how_far_it_is_by_default_as_train_does(tiny_run, tmp_path, capsys):
+    handreach.evaluate(tiny_run, n=3, json_out=tmp_path / "e.json")
+    # (a load or a draw that outlasts the notice's delay on a busy machine adds its own lines)
+    counts = [line for line in capsys.readouterr().err.splitlines() if "reaches" in line]
+    assert len(counts) == 1 and re.fullmatch(r"evaluate: 3/3 reaches \(100%\), [\d.]+ s", counts[0])
+    handreach.evaluate(tiny_run, n=3, json_out=tmp_path / "e.json", progress=False)
+    assert capsys.readouterr().err == ""

@@ -152,8 +152,9 @@ def test_the_compiled_evaluation_equals_the_python_one(tiny_run):
 
 def test_progress_lines_off_a_terminal_and_none_when_quiet(run, capsys):
     assert main(["evaluate", str(run), "--n", "3"]) == 0
-    lines = capsys.readouterr().err.splitlines()
-    assert len(lines) == 1 and re.fullmatch(r"evaluate: 3/3 reaches \(100%\), \d+\.\d s", lines[0]), lines
+    # (a load or a draw that outlasts the notice's delay on a busy machine adds its own lines)
+    lines = [line for line in capsys.readouterr().err.splitlines() if "reaches" in line]
+    assert len(lines) == 1 and re.fullmatch(r"evaluate: 3/3 reaches \(100%\), [\d.]+ s", lines[0]), lines
     assert main(["evaluate", str(run), "--n", "3", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
 

@@ -253,7 +253,7 @@ class Run:
         """The learned network, ready to reach ([`Policy`][handreach.policy.Policy])."""
         return Policy.load(self.path)
 
-    def evaluate(self, pairs=None, *, n=None, dt=None, json_out=None, progress=False) -> "Evaluation":
+    def evaluate(self, pairs=None, *, n=None, dt=None, json_out=None, progress=True) -> "Evaluation":
         """Evaluate this run without exploration; see [`evaluate`][handreach.api.evaluate]."""
         return evaluate(self, pairs, n=n, dt=dt, json_out=json_out, progress=progress)
 
@@ -337,7 +337,7 @@ def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
     return Run.load(out)
 
 
-def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False) -> Evaluation:
+def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=True) -> Evaluation:
     """Reach without exploration with a run's policy and measure the movements.
 
     Writes the summary JSON (default ``RUN/evaluation.json``) and the per-reach
@@ -358,7 +358,9 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
     json_out : str or os.PathLike, optional
         Summary JSON path ``X.json``; the per-reach CSV goes beside it as ``X.reaches.csv``.
     progress : bool
-        Show on stderr what it is doing and how far (the compile notice, the count of reaches).
+        Show on stderr what it is doing and how far, as ``train`` does: a compile
+        notice when the first evaluation on a machine compiles (a minute or more),
+        then the count of reaches (a bar on a terminal, a line per tenth elsewhere).
 
     Returns
     -------

@@ -44,6 +44,11 @@ API_NAMES = dict(n="n", dt="dt", json="json_out", pairs="pairs")
 # huge file or a device (/dev/zero) costs this much memory and no more.
 MAX_PAIRS_FILE_BYTES = 512 * 2**20
 
+# A wait says what it does once it has lasted this long [s]: a warm start (numba's cache)
+# stays under it on a busy 2-core machine (1.7 s measured for the load), a compile does not
+# (tens of seconds to minutes).
+NOTICE_AFTER_S = 5.0
+
 
 def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
     """(n, 4) pairs: target uniform in the target range, start anywhere in the full start range.
@@ -201,7 +206,8 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
 
     # No pair yet: compiles the kernel on a fresh machine (tens of seconds; then numba's cache
     # loads it), said as such, and the bar's rate and time left count only the reaches.
-    with Waiting("evaluate: compiling the reach and its metrics", "once; numba caches it", enabled=progress):
+    with Waiting("evaluate: compiling the reach and its metrics", "once; numba caches it", enabled=progress,
+                 after_s=NOTICE_AFTER_S):
         reach(0, 0)
     with Progress("evaluate", len(pairs), "reach", enabled=progress) as bar:
         for lo in range(0, len(pairs), CHUNK):
@@ -374,16 +380,16 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
     """
     from .policy import Policy
     from .reachers import load_any
-    # the paper's network, or a baseline's policy; its config check compiles on a fresh machine
-    with Waiting("evaluate: loading the run and checking its config", "compiled once; numba caches it",
-                 enabled=progress):
-        policy = load_any(run_dir)
-    config = policy.config
     if n is not None:
         n = check_setting("evaluation", "n", n, names["n"])   # the range of [evaluation] n, and its memory
     if dt is not None and (isinstance(dt, bool) or not isinstance(dt, numbers.Real)
                            or not (0.0001 <= dt <= 0.1)):
         raise HandreachError(f"{said(names['dt'], dt)}: allowed 0.0001..0.1 s")
+    # the paper's network, or a baseline's policy; its config check compiles on a fresh machine
+    with Waiting("evaluate: loading the run and checking its config", "compiled once; numba caches it",
+                 enabled=progress, after_s=NOTICE_AFTER_S):
+        policy = load_any(run_dir)
+    config = policy.config
     dt = config.task.eval_dt if dt is None else float(dt)
     json_path, csv_path = output_paths(run_dir, json_out, names["json"])
     if pairs_path:
@@ -394,7 +400,7 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
         pairs = read_pairs(pairs_path, config)
     else:
         n = n or config.evaluation.n
-        with Waiting(f"evaluate: drawing {n:,} random pairs", enabled=progress):
+        with Waiting(f"evaluate: drawing {n:,} random pairs", enabled=progress, after_s=NOTICE_AFTER_S):
             pairs = random_pairs(config, n, config.evaluation.seed)
     if isinstance(policy, Policy):
         summary, rows = evaluate_learned(policy, pairs, dt, progress)
