@@ -54,7 +54,7 @@ def test_ctrl_c_saves_a_whole_checkpoint_and_resume_equals_uninterrupted(tmp_pat
     proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "cut")], stderr=subprocess.PIPE, text=True, env=env)
     # The progress line at the first tenth proves training is under way; cut it there.
     for line in proc.stderr:
-        if "trials/s" in line:
+        if line.startswith("train: ") and " trials (" in line:
             break
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)

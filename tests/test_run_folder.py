@@ -122,7 +122,7 @@ def test_sigterm_saves_a_checkpoint_and_exits_143(tmp_path):
     proc = subprocess.Popen(CMD + ["--out", str(out), "--trials", "60000", "--seed", "3"], env=ENV,
                             stderr=subprocess.PIPE, text=True)
     for line in proc.stderr:
-        if "trials/s" in line:
+        if line.startswith("train: ") and " trials (" in line:
             break
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)

@@ -1,6 +1,7 @@
 """What training tells while it runs, and what it records: a line per tenth off a
 terminal, learning.csv appended (not rewritten) per block, versions in train.json."""
 import json
+import re
 import subprocess
 import sys
 
@@ -20,8 +21,11 @@ def test_off_a_terminal_one_line_per_tenth_none_skipped(tmp_path):
                              "--trials", "20000", "--set", "training.log_block=3000"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    counts = [int(line.split("/")[0].replace(",", "")) for line in result.stderr.splitlines() if "trials/s" in line]
+    counts = [int(m.group(1).replace(",", "")) for m in map(re.compile(r"^train: ([\d,]+)/20,000 trials").match,
+                                                          result.stderr.splitlines()) if m]
     assert counts == list(range(2000, 20001, 2000))
+    assert "nan" not in result.stderr
+    assert "recent success" in result.stderr.splitlines()[-1]
 
 
 def test_learning_csv_is_appended_per_block_not_rewritten(tmp_path, monkeypatch):

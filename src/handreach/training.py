@@ -27,7 +27,6 @@ import platform
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -39,6 +38,7 @@ from .core import learner as learner_core
 from .core import network as network_core
 from .core import rng as rng_core
 from .errors import HandreachError
+from .progress import Progress, Waiting
 from .files import FolderLock, atomic_write_text, checked_path, remove_stale_temporaries, write_error
 from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
                    load_checkpoint, load_config, save_checkpoint, save_config)
@@ -46,7 +46,6 @@ from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE
 CHUNK_TRIALS = 1000         # longest call into the core: Ctrl-C is answered within one chunk
 CHECKPOINT_SECONDS = 15.0   # also checkpoint this often, so a kill loses at most this much work
 COMPILE_NOTICE_AFTER_S = 1.0
-COMPILE_TICK_S = 15.0
 
 
 class TrainingInterrupted(Exception):
@@ -162,47 +161,6 @@ class LearningLog:
             os.truncate(self.path, size)   # needs no free space
         except OSError:
             pass
-
-
-class _Progress:
-    """tqdm on a terminal (rate measured after the compile); off it, one line per
-    tenth of the run, each tenth printed exactly once."""
-
-    def __init__(self, total: int, done: int, enabled: bool):
-        self.total, self.enabled = total, enabled
-        self.tty = enabled and sys.stderr.isatty()
-        self.bar = None
-        self.t0 = time.perf_counter()
-        self.start_done = done
-        self.printed_tenth = (10 * done) // total
-
-    def start(self, done: int):
-        """Called once the loop is compiled: rates count from here."""
-        self.t0 = time.perf_counter()
-        self.start_done = done
-        if self.tty:
-            from tqdm import tqdm
-            self.bar = tqdm(total=self.total, initial=done, unit="trial", unit_scale=True,
-                            file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
-
-    def update(self, done: int, recent_success: float):
-        if not self.enabled:
-            return
-        success = "" if math.isnan(recent_success) else f"recent success {100 * recent_success:5.1f}%"
-        if self.bar is not None:
-            self.bar.update(done - self.bar.n)
-            self.bar.set_postfix_str(success, refresh=False)
-            return
-        tenth = (10 * done) // self.total
-        if tenth > self.printed_tenth:
-            self.printed_tenth = tenth
-            rate = (done - self.start_done) / max(1e-9, time.perf_counter() - self.t0)
-            print(f"{done:>11,}/{self.total:,} trials  {rate:,.0f} trials/s  {success}".rstrip(),
-                  file=sys.stderr, flush=True)
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
 
 
 def tenth_boundary(done: int, total: int) -> int:
@@ -372,7 +330,7 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
     every = config.training.checkpoint_every
     steps_before = ckpt.steps
     core_seconds = 0.0
-    bar = _Progress(target, done, progress)
+    bar = Progress("train", target, "trial", enabled=progress, done=done, unit_scale=True)
     recent = float("nan")   # success over the last whole block of trials
     last_checkpoint = time.perf_counter()
 
@@ -407,7 +365,8 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
                         or interrupts.pending() is not None):
                     checkpoint()
                     last_checkpoint = time.perf_counter()
-                bar.update(done, recent if recent == recent else _success_so_far(ckpt.block_stats))
+                success = recent if not math.isnan(recent) else _success_so_far(ckpt.block_stats)
+                bar.update(done, "" if math.isnan(success) else f"recent success {100 * success:.1f}%")
         finally:
             bar.close()
         if done >= target and ckpt.block_stats[learner_core.S_TRIALS] > 0:
@@ -440,40 +399,12 @@ def _warm_up(ckpt: Checkpoint, hp, p, progress: bool) -> float:
     """Compile the trial loop (or load numba's cache) without changing anything;
     say so when it takes a while, as it does once per machine."""
     t0 = time.perf_counter()
-    with _CompileNotice("the learning loop", enabled=progress):
+    # what it does and for how long, not a guess of its length: 20 s idle, minutes under load
+    with Waiting("compiling the learning loop", "once per machine; numba caches it", enabled=progress,
+                 after_s=COMPILE_NOTICE_AFTER_S):
         learner_core.run_trials(0, ckpt.w_in, ckpt.w_out, ckpt.learner_state, ckpt.rng_state, hp, p,
                                 ckpt.block_stats)
     return time.perf_counter() - t0
-
-
-class _CompileNotice:
-    """After ``COMPILE_NOTICE_AFTER_S`` of waiting, say what is being compiled, then
-    how long it has taken, every ``COMPILE_TICK_S`` (how long a compile takes depends
-    on the machine and its load: 20 s to over a minute on the 2-core dev machine)."""
-
-    def __init__(self, what: str, enabled: bool = True):
-        self.what, self.enabled = what, enabled
-        self._done = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self):
-        t0 = time.perf_counter()
-        if self._done.wait(COMPILE_NOTICE_AFTER_S):
-            return
-        print(f"compiling {self.what} (once per machine and version; numba caches it)", file=sys.stderr, flush=True)
-        while not self._done.wait(COMPILE_TICK_S):
-            print(f"  still compiling {self.what}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-
-    def __enter__(self):
-        if self.enabled:
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self._done.set()
-        if self.enabled:
-            self._thread.join()
-        return False
 
 
 def _summary(config, ckpt, done, target, previous, t_start, core_seconds, compile_seconds, steps) -> dict:
