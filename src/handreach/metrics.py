@@ -8,9 +8,12 @@ parameters live here. Definitions, formulas, sources and thresholds: docs/metric
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import metrics_kernels as kernels
+from .errors import HandreachError
 
 SMOOTHING_WINDOW_S = 0.05    # moving-average window applied to the speed before counting peaks
 PEAK_PROMINENCE = 0.10       # a peak must stand this fraction of the curve's maximum above its surroundings
@@ -37,16 +40,42 @@ STRAIGHT_MAX_DEVIATION = 0.10   # max perpendicular deviation / chord
 BELL_MAX_RMSE = 0.15            # residual of the fitted bell over the peak speed
 BELL_ONSET_RANGE = (0.25, 0.75)  # time to peak acceleration / time to peak speed (bell 0.423, bang-bang 0)
 
-# "Human-like" (the goal of docs/findings.md): straight, single-peaked, and the speed curve's
-# timing and shape within bands around the minimum-jerk bell's values (time to peak speed
-# 0.5, time to peak acceleration 0.211, peak/mean 1.875), measured on the same movement.
-HUMAN_PEAK_TIME_RANGE = (0.4, 0.6)    # time to peak speed / movement time
-HUMAN_MIN_ACCEL_TIME = 0.1            # time to peak acceleration / movement time, at least
-HUMAN_PEAK_TO_MEAN_RANGE = (1.7, 2.1)  # peak speed / mean speed
-HUMAN_MAX_PATH_RATIO = 1.05           # path length / chord, at most
+# The movement of a reach, on which the human-like rule measures it: from its onset to its
+# offset, where the speed first rises to and last falls below this fraction of its peak (or to
+# its last sample where the trial ends faster than that), docs/metrics.md.
+MOVEMENT_ONSET_FRACTION = 0.05
+# Where the minimum-jerk bell 16 s^2 (1 - s)^2 crosses MOVEMENT_ONSET_FRACTION: its window is
+# [BELL_WINDOW_START, 1 - BELL_WINDOW_START] of its duration (0.0594 for 5 %).
+BELL_WINDOW_START = (1.0 - math.sqrt(1.0 - math.sqrt(MOVEMENT_ONSET_FRACTION))) / 2.0
+
+# "Human-like" (the goal of docs/findings.md): straight, single-peaked, and its movement's timing
+# and shape within bands around the minimum-jerk bell's values measured the same way, from a 5 %
+# onset to a 5 % offset: time to peak speed 0.5, time to peak acceleration 0.172, peak/mean
+# 1.658, bell rmse 0 (docs/metrics.md derives them and the margins of the bands).
+HUMAN_PEAK_TIME_RANGE = (0.4, 0.6)       # movement time to peak speed / movement time
+HUMAN_ACCEL_TIME_RANGE = (0.08, 0.30)    # movement time to peak acceleration / movement time
+HUMAN_PEAK_TO_MEAN_RANGE = (1.50, 1.86)  # peak speed / mean speed over the movement
+HUMAN_MAX_BELL_RMSE = 0.05               # movement_bell_rmse, at most
+HUMAN_MAX_PATH_RATIO = 1.05              # path length / chord, at most
+
+# The earlier rule, "t0": the same ideas measured from t = 0 to the end of the trial, around the
+# uncut bell's values in that convention (0.5, 0.211, 1.875). A bang-bang command through a
+# 20-40 ms actuator lag passes it; kept so that earlier tables can be read beside the new rule.
+HUMAN_T0_PEAK_TIME_RANGE = (0.4, 0.6)     # time to peak speed / movement time
+HUMAN_T0_MIN_ACCEL_TIME = 0.1             # time to peak acceleration / movement time, at least
+HUMAN_T0_PEAK_TO_MEAN_RANGE = (1.7, 2.1)  # peak speed / mean speed
+
+HUMAN_RULES = ("movement", "t0")   # the rules of ``human_like_criteria``; flags human_like, human_like_t0
+# The metrics each rule reads (a per-reach CSV needs these columns).
+HUMAN_RULE_COLUMNS = {
+    "movement": ("n_peaks", "movement_time_to_peak_ratio", "movement_time_to_peak_accel_ratio",
+                 "movement_peak_to_mean_speed_ratio", "movement_bell_rmse", "path_length_ratio"),
+    "t0": ("n_peaks", "time_to_peak_ratio", "time_to_peak_accel_ratio", "peak_to_mean_speed_ratio",
+           "path_length_ratio"),
+}
 
 METRIC_NAMES = kernels.MovementMetrics._fields   # every continuous metric, the per-reach CSV's order
-FLAG_NAMES = ("straight", "bell_shaped", "human_like")   # the classes of ``classify``
+FLAG_NAMES = ("straight", "bell_shaped", "human_like", "human_like_t0")   # the classes of ``classify``
 
 
 def _floats(x) -> np.ndarray:
@@ -151,42 +180,69 @@ def bell_rmse(t: np.ndarray, speed: np.ndarray) -> float:
     return bell_fit(t, speed)["rmse"]
 
 
+def movement_window(t: np.ndarray, speed: np.ndarray) -> dict:
+    """The movement of a speed curve: first and last (sample indices at or above
+    MOVEMENT_ONSET_FRACTION of the peak speed), onset and offset (times [s] of the crossings,
+    interpolated between samples; t[0] / t[-1] where the curve starts / ends above the level).
+    first = last = -1 and NaN times for a curve without speed."""
+    first, last, onset, offset = kernels.movement_window(_floats(t), _floats(speed), MOVEMENT_ONSET_FRACTION)
+    return dict(first=int(first), last=int(last), onset=float(onset), offset=float(offset))
+
+
 def kernel_settings(dt: float) -> tuple:
     """The parameters ``metrics_kernels.movement_kernel`` takes after the target, for step ``dt``."""
     width = smoothing_width(dt) if dt > 0 else 1
-    return (width, PEAK_PROMINENCE, BELL_GRID, BELL_FIT_XATOL, SPARC_PADLEVEL, SPARC_FC, SPARC_AMPLITUDE_THRESHOLD)
+    return (width, PEAK_PROMINENCE, BELL_GRID, BELL_FIT_XATOL, SPARC_PADLEVEL, SPARC_FC, SPARC_AMPLITUDE_THRESHOLD,
+            MOVEMENT_ONSET_FRACTION, BELL_WINDOW_START)
 
 
 def classify(m: dict) -> dict:
-    """The FLAG_NAMES flags ('straight', 'bell_shaped', 'human_like') of METRIC_NAMES -> value
-    (floats or arrays of them, elementwise); NaN is none of them."""
+    """The FLAG_NAMES flags ('straight', 'bell_shaped', 'human_like', 'human_like_t0') of
+    METRIC_NAMES -> value (floats or arrays of them, elementwise); NaN is none of them."""
     onset = np.asarray(m["accel_to_speed_peak_time_ratio"])
     straight = ((np.asarray(m["path_length_ratio"]) <= STRAIGHT_MAX_RATIO)
                 & (np.asarray(m["deviation_ratio"]) <= STRAIGHT_MAX_DEVIATION))
     bell_shaped = ((np.asarray(m["n_peaks"]) == 1) & (np.asarray(m["bell_rmse"]) <= BELL_MAX_RMSE)
                    & (BELL_ONSET_RANGE[0] <= onset) & (onset <= BELL_ONSET_RANGE[1]))
-    human_like = np.logical_and.reduce(list(human_like_criteria(m).values()))
-    return dict(straight=straight, bell_shaped=bell_shaped, human_like=human_like)
+    human = {rule: np.logical_and.reduce(list(human_like_criteria(m, rule).values())) for rule in HUMAN_RULES}
+    return dict(straight=straight, bell_shaped=bell_shaped, human_like=human["movement"], human_like_t0=human["t0"])
 
 
-def human_like_criteria(m: dict) -> dict:
-    """Each criterion of the 'human_like' flag on its own: name -> whether the metrics
-    ``m`` (as for ``classify``) pass it; the flag is all of them."""
-    peak_time = np.asarray(m["time_to_peak_ratio"])
-    peak_to_mean = np.asarray(m["peak_to_mean_speed_ratio"])
-    (t_low, t_high), (r_low, r_high) = HUMAN_PEAK_TIME_RANGE, HUMAN_PEAK_TO_MEAN_RANGE
-    return {
-        "single peak": np.asarray(m["n_peaks"]) == 1,
-        f"peak speed at {t_low}-{t_high}": (t_low <= peak_time) & (peak_time <= t_high),
-        f"peak accel >= {HUMAN_MIN_ACCEL_TIME}": np.asarray(m["time_to_peak_accel_ratio"]) >= HUMAN_MIN_ACCEL_TIME,
-        f"peak/mean {r_low}-{r_high}": (r_low <= peak_to_mean) & (peak_to_mean <= r_high),
-        f"path <= {HUMAN_MAX_PATH_RATIO}": np.asarray(m["path_length_ratio"]) <= HUMAN_MAX_PATH_RATIO,
-    }
+def _within(x, band) -> np.ndarray:
+    return (band[0] <= x) & (x <= band[1])
+
+
+def human_like_criteria(m: dict, rule: str = "movement") -> dict:
+    """Each criterion of a human-like rule on its own: name -> whether the metrics ``m`` (as
+    for ``classify``; the rule reads HUMAN_RULE_COLUMNS[rule]) pass it; the flag is all of them.
+    ``rule``: "movement" (the 'human_like' flag: measured from the movement's onset to its
+    offset, with a shape criterion) or "t0" (the earlier 'human_like_t0': from t = 0 to the end
+    of the trial)."""
+    if rule not in HUMAN_RULES:
+        raise HandreachError(f"human-like rule {rule!r}: allowed {', '.join(HUMAN_RULES)}")
+    v = {name: np.asarray(m[name], dtype=float) for name in HUMAN_RULE_COLUMNS[rule]}
+    single = {"single peak": v["n_peaks"] == 1}
+    path = {f"path <= {HUMAN_MAX_PATH_RATIO}": v["path_length_ratio"] <= HUMAN_MAX_PATH_RATIO}
+    if rule == "t0":
+        (t_low, t_high), (r_low, r_high) = HUMAN_T0_PEAK_TIME_RANGE, HUMAN_T0_PEAK_TO_MEAN_RANGE
+        return {**single,
+                f"peak speed at {t_low}-{t_high}": _within(v["time_to_peak_ratio"], HUMAN_T0_PEAK_TIME_RANGE),
+                f"peak accel >= {HUMAN_T0_MIN_ACCEL_TIME}": v["time_to_peak_accel_ratio"] >= HUMAN_T0_MIN_ACCEL_TIME,
+                f"peak/mean {r_low}-{r_high}": _within(v["peak_to_mean_speed_ratio"], HUMAN_T0_PEAK_TO_MEAN_RANGE),
+                **path}
+    (t_low, t_high), (a_low, a_high), (r_low, r_high) = (HUMAN_PEAK_TIME_RANGE, HUMAN_ACCEL_TIME_RANGE,
+                                                         HUMAN_PEAK_TO_MEAN_RANGE)
+    return {**single,
+            f"peak speed at {t_low}-{t_high}": _within(v["movement_time_to_peak_ratio"], HUMAN_PEAK_TIME_RANGE),
+            f"peak accel at {a_low}-{a_high}": _within(v["movement_time_to_peak_accel_ratio"], HUMAN_ACCEL_TIME_RANGE),
+            f"peak/mean {r_low}-{r_high}": _within(v["movement_peak_to_mean_speed_ratio"], HUMAN_PEAK_TO_MEAN_RANGE),
+            f"bell rmse <= {HUMAN_MAX_BELL_RMSE}": v["movement_bell_rmse"] <= HUMAN_MAX_BELL_RMSE,
+            **path}
 
 
 def metrics_dict(values) -> dict:
     """METRIC_NAMES -> value for one row of ``movement_kernel``'s numbers (n_peaks an int),
-    with the two flags."""
+    with the FLAG_NAMES flags."""
     out = {name: float(v) for name, v in zip(METRIC_NAMES, values)}
     out["n_peaks"] = int(out["n_peaks"])
     out.update((key, bool(flag)) for key, flag in classify(out).items())

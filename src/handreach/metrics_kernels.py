@@ -26,7 +26,10 @@ MovementMetrics = namedtuple("MovementMetrics", (
     "time_s", "path_length_ratio", "deviation_ratio", "n_peaks", "peak_speed", "time_to_peak_ratio",
     "bell_rmse", "time_to_peak_accel_ratio", "peak_to_mean_speed_ratio", "accel_decel_time_ratio",
     "accel_to_speed_peak_time_ratio", "speed_skewness", "speed_kurtosis", "ldlj", "sparc",
-    "initial_direction_error_deg", "endpoint_error_m"))
+    "initial_direction_error_deg", "endpoint_error_m",
+    # The same movement from its onset to its offset (``movement_window``), for the human-like rule:
+    "movement_onset_s", "movement_time_s", "movement_end_speed_ratio", "movement_time_to_peak_ratio",
+    "movement_time_to_peak_accel_ratio", "movement_peak_to_mean_speed_ratio", "movement_bell_rmse"))
 N_METRICS = len(MovementMetrics._fields)
 
 # A plateau of constant acceleration (bang-bang) peaks where it starts: values within this
@@ -324,23 +327,148 @@ def max_deviation(hand):
 
 
 @compiled
-def time_to_peak_accel(t, speed):
-    """Time [s] from t[0] of the largest tangential acceleration d speed / dt (numpy.gradient:
-    central differences inside, one-sided at the ends); a plateau counts from its start."""
+def acceleration(t, speed):
+    """d speed / dt at every sample (numpy.gradient: central differences inside, one-sided at the
+    ends); the caller has checked that there are two samples and a positive step."""
     n = t.size
-    if n < 2 or not t[1] - t[0] > 0.0:
-        return NAN
     dt = t[1] - t[0]
     accel = np.empty(n)
     accel[0] = (speed[1] - speed[0]) / dt
     accel[n - 1] = (speed[n - 1] - speed[n - 2]) / dt
     for k in range(1, n - 1):
         accel[k] = (speed[k + 1] - speed[k - 1]) / (2.0 * dt)
-    top = np.max(accel)
-    k = 0
-    while accel[k] < top - PLATEAU_TOLERANCE * abs(top):
+    return accel
+
+
+@compiled
+def first_maximum(x, lo, hi):
+    """Index of the first sample of x[lo:hi + 1] within PLATEAU_TOLERANCE of its maximum (a
+    plateau counts from its start)."""
+    top = x[lo]
+    for k in range(lo, hi + 1):
+        top = max(top, x[k])
+    k = lo
+    while x[k] < top - PLATEAU_TOLERANCE * abs(top):
         k += 1
-    return t[k] - t[0]
+    return k
+
+
+@compiled
+def time_to_peak_accel(t, speed):
+    """Time [s] from t[0] of the largest tangential acceleration d speed / dt (``acceleration``);
+    a plateau counts from its start."""
+    n = t.size
+    if n < 2 or not t[1] - t[0] > 0.0:
+        return NAN
+    return t[first_maximum(acceleration(t, speed), 0, n - 1)] - t[0]
+
+
+@compiled
+def movement_window(t, speed, fraction):
+    """(first, last, onset, offset) of the movement: the first and the last sample at or above
+    ``fraction`` of the largest speed, and the times [s] at which the speed crosses that level,
+    linearly interpolated between the first sample and the one before it, and between the last
+    and the one after it (so that the normalised times do not jump by a whole sample with the
+    sampling phase); t[0] or t[-1] where the curve starts or ends at or above the level.
+    (-1, -1, NaN, NaN) for a curve without speed."""
+    n = t.size
+    if n == 0:
+        return -1, -1, NAN, NAN
+    level = fraction * np.max(speed)
+    if not level > 0.0:
+        return -1, -1, NAN, NAN
+    first = 0
+    while speed[first] < level:
+        first += 1
+    last = n - 1
+    while speed[last] < level:
+        last -= 1
+    onset = t[first]
+    if first > 0:   # speed[first - 1] < level <= speed[first]
+        onset = t[first - 1] + (level - speed[first - 1]) / (speed[first] - speed[first - 1]) * (t[first] - t[first - 1])
+    offset = t[last]
+    if last < n - 1:   # speed[last] >= level > speed[last + 1]
+        offset = t[last] + (speed[last] - level) / (speed[last] - speed[last + 1]) * (t[last + 1] - t[last])
+    return first, last, onset, offset
+
+
+@compiled
+def refined_peak(t, speed, k):
+    """(time [s], speed) of the vertex of the parabola through samples k - 1, k, k + 1, with k the
+    speed's maximum: the peak between the samples, so that a bell sampled off its centre is not
+    read as skewed or lower. The sample itself at an end of the curve or where the three are not
+    strictly concave."""
+    if k == 0 or k == t.size - 1:
+        return t[k], speed[k]
+    curvature = speed[k - 1] - 2.0 * speed[k] + speed[k + 1]
+    if not curvature < 0.0:
+        return t[k], speed[k]
+    shift = 0.5 * (speed[k - 1] - speed[k + 1]) / curvature   # in samples, within [-1/2, 1/2]
+    return t[k] + shift * (t[k + 1] - t[k]), speed[k] - 0.25 * (speed[k - 1] - speed[k + 1]) * shift
+
+
+@compiled
+def windowed_bell(u, bell_start):
+    """The minimum-jerk bell over its peak, 16 s^2 (1 - s)^2, on its own movement window:
+    u in [0, 1] is the normalised time from its onset (s = bell_start) to its offset
+    (s = 1 - bell_start)."""
+    s = bell_start + min(max(u, 0.0), 1.0) * (1.0 - 2.0 * bell_start)
+    return 16.0 * (s * (1.0 - s)) ** 2
+
+
+@compiled
+def movement_bell_rmse(t, speed, first, last, onset, offset, peak_time, peak_speed, bell_start):
+    """Root-mean-square distance of the speed over its peak, v_k / peak_speed, from the bell
+    measured the same way (``windowed_bell``), over the samples first..last, on a time normalised
+    piecewise: onset -> 0, peak_time -> 1/2, offset -> 1. Aligning the peaks leaves the skew to the
+    time-to-peak criterion and measures the shape of the rise and of the fall alone. NaN where
+    the rise or the fall has no duration."""
+    if not (peak_time > onset and offset > peak_time and peak_speed > 0.0):
+        return NAN
+    squares = 0.0
+    for k in range(first, last + 1):
+        if t[k] <= peak_time:
+            u = 0.5 * (t[k] - onset) / (peak_time - onset)
+        else:
+            u = 0.5 + 0.5 * (t[k] - peak_time) / (offset - peak_time)
+        r = speed[k] / peak_speed - windowed_bell(u, bell_start)
+        squares += r * r
+    return math.sqrt(squares / (last - first + 1))
+
+
+@compiled
+def movement_measures(t, speed, fraction, bell_start):
+    """(onset [s from t[0]], movement time [s], end speed / peak speed, time to peak speed,
+    time to peak acceleration, peak / mean speed, bell rmse) of the movement from its onset to its
+    offset (``movement_window``): the times over the movement time offset - onset, the peak's time
+    and speed refined (``refined_peak``), the acceleration the curve's (``acceleration``) at the
+    window's samples, the mean speed the integral from onset to offset (trapezoids; the speed is
+    ``fraction`` of the peak at a crossing) over the movement time. NaNs for no movement."""
+    n = t.size
+    if n < 2 or not t[1] - t[0] > 0.0:
+        return NAN, NAN, NAN, NAN, NAN, NAN, NAN
+    first, last, onset, offset = movement_window(t, speed, fraction)
+    if first < 0:
+        return NAN, NAN, NAN, NAN, NAN, NAN, NAN
+    duration = offset - onset
+    k_peak = int(np.argmax(speed))
+    top = speed[k_peak]
+    end_ratio = speed[n - 1] / top
+    if not duration > 0.0:
+        return onset - t[0], duration, end_ratio, NAN, NAN, NAN, NAN
+    peak_time, peak_speed = refined_peak(t, speed, k_peak)
+    level = fraction * top
+    area = 0.0
+    for k in range(first, last):
+        area += 0.5 * (speed[k] + speed[k + 1]) * (t[k + 1] - t[k])
+    if first > 0:
+        area += 0.5 * (level + speed[first]) * (t[first] - onset)
+    if last < n - 1:
+        area += 0.5 * (speed[last] + level) * (offset - t[last])
+    k_accel = first_maximum(acceleration(t, speed), first, last)
+    return (onset - t[0], duration, end_ratio, (peak_time - onset) / duration, (t[k_accel] - onset) / duration,
+            peak_speed / (area / duration),
+            movement_bell_rmse(t, speed, first, last, onset, offset, peak_time, peak_speed, bell_start))
 
 
 @compiled
@@ -414,7 +542,7 @@ def direction_error_deg(hand, k, target_x, target_y):
 
 @compiled
 def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fraction, grid, xatol,
-                    padlevel, fc, amplitude_threshold):
+                    padlevel, fc, amplitude_threshold, onset_fraction, bell_start):
     """Every metric of one movement sampled at uniform times ``t`` [s] (docs/metrics.md):
     hand (n, 2) [m], speed (n,) [m/s], target [m] (NaN: no target, its two metrics NaN)."""
     n = t.size
@@ -444,15 +572,17 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
     if target_x == target_x and target_y == target_y:
         endpoint_error = math.hypot(hand[n - 1, 0] - target_x, hand[n - 1, 1] - target_y)
         direction_error = direction_error_deg(hand, k_peak, target_x, target_y)
+    m = movement_measures(t, speed, onset_fraction, bell_start)
     return MovementMetrics(duration, path_ratio, deviation, n_peaks, speed[k_peak], time_to_peak,
                            bell_fit(t, speed, grid, xatol)[0], time_to_accel, peak_to_mean, accel_decel, onset,
                            skewness, kurtosis, log_dimensionless_jerk(t, speed), smoothness, direction_error,
-                           endpoint_error)
+                           endpoint_error, m[0], m[1], m[2], m[3], m[4], m[5], m[6])
 
 
 @compiled
 def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_fraction, grid, xatol,
-                padlevel, fc, amplitude_threshold, metrics_out, outcomes_out, noise_rngs=None):
+                padlevel, fc, amplitude_threshold, onset_fraction, bell_start, metrics_out, outcomes_out,
+                noise_rngs=None):
     """Reach every (hand_x, hand_y, target_x, target_y) row of ``pairs`` greedily
     (``core.rollout.rollout``, as ``Policy.reach``) and measure it: fills
     ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes.
@@ -478,7 +608,8 @@ def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_
             t[k] = k * dt
         k = task_core.movement_samples(outcome, n, params.stopping.dwell_steps)
         m = movement_kernel(t[:k], hand[:k], speed[:k], pairs[i, 2], pairs[i, 3], width,
-                            prominence_fraction, grid, xatol, padlevel, fc, amplitude_threshold)
+                            prominence_fraction, grid, xatol, padlevel, fc, amplitude_threshold, onset_fraction,
+                            bell_start)
         for j in range(N_METRICS):
             metrics_out[i, j] = m[j]
         outcomes_out[i] = outcome
