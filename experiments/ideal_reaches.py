@@ -9,8 +9,10 @@ the evaluation step (0.01 s), are cut where a trial would end:
 - "at rest": the first touching sample below stopping.speed (0.05 m/s);
 - "whole": not cut (the bell to its end).
 
-and the fraction that passes the human-like rule (``metrics.classify``, docs/metrics.md)
-is printed per duration and cut, with the medians of the measures the rule reads.
+and the fraction that passes the human-like rule (``metrics.classify``, docs/metrics.md:
+``human_like``, measured on the movement from its 5 % onset to its 5 % offset, and the
+earlier ``human_like_t0``, from t = 0 to the end) is printed per duration and cut, with the
+medians of the measures each rule reads.
 
     python experiments/ideal_reaches.py [--durations 0.3,0.5,0.8]
 """
@@ -61,18 +63,26 @@ def main():
     config = Config()
     pairs = random_pairs(config, args.n, config.evaluation.seed)
     dt = config.task.eval_dt
-    print(f"| duration | cut | human-like | time to peak speed | time to peak accel | peak/mean |")
-    print("|---|---|---|---|---|---|")
+    print("| duration | cut | human-like | human-like (t0 rule) | time to peak speed | time to peak accel | peak/mean "
+          "| bell rmse | t0: time to peak speed | t0: time to peak accel | t0: peak/mean |")
+    print("|---" * 11 + "|")
     for duration in (float(d) for d in args.durations.split(",")):
         counts = measure(config, pairs, duration, dt)
         for cut in CUTS:
             ms = [m for m in counts[cut] if m is not None]
-            human = sum(m["human_like"] for m in ms) / len(pairs)
 
-            def median(key):
-                return float(np.median([m[key] for m in ms])) if ms else float("nan")
-            print(f"| {duration:.1f} s | {cut} | {100 * human:.1f} % | {median('time_to_peak_ratio'):.3f} | "
-                  f"{median('time_to_peak_accel_ratio'):.3f} | {median('peak_to_mean_speed_ratio'):.3f} |")
+            def share(flag):
+                return f"{100 * sum(m[flag] for m in ms) / len(pairs):.1f} %"
+
+            def median(key):   # of the finite values, as the summaries (a reach cut before its peak has no bell rmse)
+                values = np.array([m[key] for m in ms], dtype=float)
+                values = values[np.isfinite(values)]
+                return f"{float(np.median(values)) if values.size else float('nan'):.3f}"
+            print(f"| {duration:.1f} s | {cut} | {share('human_like')} | {share('human_like_t0')} | "
+                  + " | ".join(median(f"movement_{key}") for key in ("time_to_peak_ratio", "time_to_peak_accel_ratio",
+                                                                      "peak_to_mean_speed_ratio", "bell_rmse"))
+                  + " | " + " | ".join(median(key) for key in ("time_to_peak_ratio", "time_to_peak_accel_ratio",
+                                                               "peak_to_mean_speed_ratio")) + " |")
 
 
 if __name__ == "__main__":

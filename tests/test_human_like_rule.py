@@ -141,6 +141,17 @@ def test_the_minimum_jerk_bell_passes_both_rules(duration, dt, phase):
     assert m["movement_bell_rmse"] < metrics.HUMAN_MAX_BELL_RMSE / 4
 
 
+@pytest.mark.parametrize("a", (2.6, 2.8, 3.2, 3.4))
+def test_a_skewed_bell_within_the_time_band_passes(a):
+    # Human reaches peak a little early or late: the Beta(a, 6 - a) density, peaking at
+    # (a - 1) / 4 (0.40 to 0.60 of its duration; 0.43 to 0.57 of its movement), passes, because the
+    # shape criterion aligns the peaks and leaves the skew to the time-to-peak band.
+    t = np.linspace(0.0, 1.0, 101)
+    m = _measure(t, t ** (a - 1) * (1 - t) ** (5 - a))
+    assert m["human_like"], _failed(m)
+    assert 0.4 < m["movement_time_to_peak_ratio"] < 0.6
+
+
 def _lagged_bang_bang(duration, tau, dt, rest_after=8.0):
     """Speed of a point mass under +1 for duration / 2, then -1 until ``duration``, then 0,
     through a first-order lag tau f' = u - f, in closed form, until rest_after * tau after the
@@ -256,3 +267,25 @@ def test_the_rules_on_whole_columns_equal_the_rules_on_each_reach():
     for flag in ("human_like", "human_like_t0"):
         assert flags[flag].tolist() == [m[flag] for m in each]
     assert flags["human_like"].tolist() == [True] + [False] * (len(curves) - 1)
+
+
+def test_summaries_of_every_version_get_both_fractions():
+    # Written before the movement rule: 'human_like_fraction' was the t0 rule; the movement
+    # rule cannot be had from rows without its columns.
+    old = dict(n=4, success_rate=1.0, straight_fraction=1.0, bell_shaped_fraction=0.0, human_like_fraction=0.25)
+    t0_rows = [dict(n_peaks="1", time_to_peak_ratio="0.5", time_to_peak_accel_ratio="0.2",
+                    peak_to_mean_speed_ratio="1.8", path_length_ratio="1.0")] * 2
+    upgraded = metrics.with_flag_fractions(old, t0_rows)
+    assert upgraded["human_like_t0_fraction"] == 0.25 and upgraded["human_like_fraction"] is None
+    assert old["human_like_fraction"] == 0.25   # the caller's dict is left alone
+    # Written before either rule: the t0 rule from the rows (one of two passes), no movement rule.
+    older = dict(n=4, success_rate=1.0, straight_fraction=1.0, bell_shaped_fraction=0.0)
+    rows = [t0_rows[0], dict(t0_rows[0], time_to_peak_accel_ratio="0.0")]
+    upgraded = metrics.with_flag_fractions(older, rows)
+    assert upgraded["human_like_t0_fraction"] == 0.5 and upgraded["human_like_fraction"] is None
+    assert metrics.with_flag_fractions(older)["human_like_t0_fraction"] is None   # no rows at hand
+    # Written now: unchanged.
+    new = dict(old, human_like_fraction=0.1, human_like_t0_fraction=0.3)
+    assert metrics.with_flag_fractions(new, rows) == new
+    with pytest.raises(HandreachError, match="'curved'.*allowed straight, bell_shaped, human_like, human_like_t0"):
+        metrics.flag({}, "curved")

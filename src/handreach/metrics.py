@@ -196,16 +196,62 @@ def kernel_settings(dt: float) -> tuple:
             MOVEMENT_ONSET_FRACTION, BELL_WINDOW_START)
 
 
+# The metrics each flag of ``classify`` reads.
+FLAG_COLUMNS = {
+    "straight": ("path_length_ratio", "deviation_ratio"),
+    "bell_shaped": ("n_peaks", "bell_rmse", "accel_to_speed_peak_time_ratio"),
+    "human_like": HUMAN_RULE_COLUMNS["movement"],
+    "human_like_t0": HUMAN_RULE_COLUMNS["t0"],
+}
+
+
+def flag(m: dict, name: str):
+    """One of the FLAG_NAMES flags of the metrics ``m`` (it reads FLAG_COLUMNS[name] only)."""
+    if name == "straight":
+        return ((np.asarray(m["path_length_ratio"]) <= STRAIGHT_MAX_RATIO)
+                & (np.asarray(m["deviation_ratio"]) <= STRAIGHT_MAX_DEVIATION))
+    if name == "bell_shaped":
+        onset = np.asarray(m["accel_to_speed_peak_time_ratio"])
+        return ((np.asarray(m["n_peaks"]) == 1) & (np.asarray(m["bell_rmse"]) <= BELL_MAX_RMSE)
+                & (BELL_ONSET_RANGE[0] <= onset) & (onset <= BELL_ONSET_RANGE[1]))
+    if name in ("human_like", "human_like_t0"):
+        rule = "movement" if name == "human_like" else "t0"
+        return np.logical_and.reduce(list(human_like_criteria(m, rule).values()))
+    raise HandreachError(f"flag {name!r}: allowed {', '.join(FLAG_NAMES)}")
+
+
 def classify(m: dict) -> dict:
     """The FLAG_NAMES flags ('straight', 'bell_shaped', 'human_like', 'human_like_t0') of
     METRIC_NAMES -> value (floats or arrays of them, elementwise); NaN is none of them."""
-    onset = np.asarray(m["accel_to_speed_peak_time_ratio"])
-    straight = ((np.asarray(m["path_length_ratio"]) <= STRAIGHT_MAX_RATIO)
-                & (np.asarray(m["deviation_ratio"]) <= STRAIGHT_MAX_DEVIATION))
-    bell_shaped = ((np.asarray(m["n_peaks"]) == 1) & (np.asarray(m["bell_rmse"]) <= BELL_MAX_RMSE)
-                   & (BELL_ONSET_RANGE[0] <= onset) & (onset <= BELL_ONSET_RANGE[1]))
-    human = {rule: np.logical_and.reduce(list(human_like_criteria(m, rule).values())) for rule in HUMAN_RULES}
-    return dict(straight=straight, bell_shaped=bell_shaped, human_like=human["movement"], human_like_t0=human["t0"])
+    return {name: flag(m, name) for name in FLAG_NAMES}
+
+
+def with_flag_fractions(summary: dict, reached_rows=None) -> dict:
+    """An evaluation summary with the fraction of every FLAG_NAMES flag, for summaries written
+    by any version. One written before the movement rule (a 'human_like_fraction' but no
+    'human_like_t0_fraction') measured 'human_like' by the t0 rule: that number becomes its
+    'human_like_t0_fraction'. A fraction still missing is computed from ``reached_rows`` (the
+    per-reach CSV's rows of the reached reaches, as csv.DictReader gives them) where they carry
+    the flag's FLAG_COLUMNS, and is None otherwise (re-evaluate the run to get it)."""
+    summary = dict(summary)
+    if "human_like_fraction" in summary and "human_like_t0_fraction" not in summary:
+        summary["human_like_t0_fraction"] = summary.pop("human_like_fraction")
+    for name in FLAG_NAMES:
+        key = f"{name}_fraction"
+        if key in summary:
+            continue
+        columns = FLAG_COLUMNS[name]
+        if not reached_rows or not all(c in reached_rows[0] for c in columns):
+            summary[key] = None
+        else:
+            values = {c: np.array([_number(r[c]) for r in reached_rows]) for c in columns}
+            summary[key] = float(np.mean(flag(values, name)))
+    return summary
+
+
+def _number(cell) -> float:
+    """A per-reach CSV cell as a float ('' and 'nan' are NaN)."""
+    return float(cell) if cell not in ("", None) else math.nan
 
 
 def _within(x, band) -> np.ndarray:

@@ -374,19 +374,13 @@ def summary_metrics(summary: dict, rates=RATE_METRICS, medians=MEDIAN_METRICS, p
 
 
 def _with_late_flags(summary: dict, rows_csv: Path) -> dict:
-    """The summary with the fraction of every ``metrics.FLAG_NAMES`` class it lacks (a class
-    defined after the run was evaluated), computed from its per-reach rows."""
-    missing = [flag for flag in metrics.FLAG_NAMES if f"{flag}_fraction" not in summary]
-    if not missing or not rows_csv.is_file():
-        return summary
-    import numpy as np
-    with open(rows_csv, encoding="utf-8") as f:
-        reached = [r for r in csv.DictReader(f) if r["outcome"] == "reached"]
-    if not reached:
-        return dict(summary, **{f"{flag}_fraction": None for flag in missing})
-    columns = {name: np.array([float(r[name]) for r in reached]) for name in metrics.METRIC_NAMES}
-    flags = metrics.classify(columns)
-    return dict(summary, **{f"{flag}_fraction": float(np.mean(flags[flag])) for flag in missing})
+    """The summary with the fraction of every ``metrics.FLAG_NAMES`` class (``metrics.with_flag_fractions``:
+    a class defined after the run was evaluated is computed from its per-reach rows)."""
+    reached = None
+    if any(f"{flag}_fraction" not in summary for flag in metrics.FLAG_NAMES) and rows_csv.is_file():
+        with open(rows_csv, encoding="utf-8") as f:
+            reached = [r for r in csv.DictReader(f) if r["outcome"] == "reached"]
+    return metrics.with_flag_fractions(summary, reached)
 
 
 def _number(value) -> float:
