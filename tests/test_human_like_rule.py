@@ -289,3 +289,16 @@ def test_summaries_of_every_version_get_both_fractions():
     assert metrics.with_flag_fractions(new, rows) == new
     with pytest.raises(HandreachError, match="'curved'.*allowed straight, bell_shaped, human_like, human_like_t0"):
         metrics.flag({}, "curved")
+
+
+def test_the_experiment_engine_reads_an_evaluation_point_from_before_both_rules(tmp_path):
+    # An evaluation point of an early run: no human-like fraction in its summary, and a per-reach
+    # CSV without the movement columns. The t0 rule comes from the rows; the movement rule is empty.
+    from handreach.experiment.engine import _with_late_flags
+    rows_csv = tmp_path / "trials-100000.csv"
+    rows_csv.write_text("index,outcome,n_peaks,time_to_peak_ratio,time_to_peak_accel_ratio,"
+                        "peak_to_mean_speed_ratio,path_length_ratio\n"
+                        "0,reached,1,0.5,0.2,1.8,1.0\n1,reached,1,0.5,0.0,1.8,1.0\n2,timeout,1,0.5,0.2,1.8,1.0\n")
+    summary = dict(n=3, success_rate=2 / 3, straight_fraction=1.0, bell_shaped_fraction=0.0)
+    out = _with_late_flags(summary, rows_csv)
+    assert out["human_like_t0_fraction"] == 0.5 and out["human_like_fraction"] is None
