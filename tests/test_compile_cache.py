@@ -50,6 +50,7 @@ def test_the_learning_step_is_compiled_without_reference_counting():
     for f in (learner.trial_steps, task.advance, task.clip_velocities, task.outcome_at, task.noisy_torque,
               task.standard_normal, arm.rk4_step, arm.rk4_step_varying, rng.uniform, rng.next_uint64):
         assert f.targetoptions.get("_nrt") is False, f.py_func.__name__
-    for f in (learner.learning_step, learner.act, task.actuate, task.outcome_with_stopping, sensor.encode_active,
-              sensor._visual_active, sensor._localize_active, network.forward_active, network.backprop):
+    for f in (learner.learning_step, task.plant_step, task.act, task.actuate, task.outcome_with_stopping,
+              sensor.encode_active, sensor._visual_active, sensor._localize_active, network.forward_active,
+              network.backprop):
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__

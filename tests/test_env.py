@@ -1,6 +1,6 @@
 """HandReach-v0: Gymnasium's checker, registration, the paper's reward and ends,
-the step limit through TimeLimit, the observation, the config forms, seeding,
-pickling, and agreement with the training core."""
+the step limit, the observation, the config forms, seeding, pickling, reset
+options, the variants of the task, and agreement with the training core."""
 import copy
 import math
 import pickle
@@ -19,11 +19,13 @@ from handreach.config import Config
 from handreach.core import arm as arm_core
 from handreach.core import learner as learner_core
 from handreach.errors import HandreachError
-from handreach.evaluation import random_pairs
-from handreach.envs import MAX_EPISODE_STEPS, HandReachEnv
+from handreach.evaluation import random_pairs, read_pairs
+from handreach.envs import HandReachEnv, HandReachVectorEnv
+from handreach.envs.hand_reach import ResetNeeded
 from handreach.policy import Policy
 from handreach.training import fresh_checkpoint
 
+HUMAN_LIKE = Config.load("configs/human-like.toml")
 L1 = L2 = 0.3
 BASE = (-0.12, 0.0)
 TAU_MAX = (8.0, 4.0)
@@ -47,27 +49,21 @@ def policy():
     return Policy(config, ckpt.w_in, ckpt.w_out)
 
 
-class FakeWindow:
-    """Stands in for the matplotlib window of render_mode='human' (the test machine has no display)."""
-    frames = []
-
-    def __init__(self, fps):
-        self.fps = fps
-
-    def show(self, frame):
-        FakeWindow.frames.append(frame)
-
-    def close(self):
-        pass
-
-
 @pytest.mark.parametrize("obs_mode, render_mode", [("inputs", None), ("raw", None), ("inputs", "rgb_array")])
-def test_passes_gymnasium_check_env_without_warnings(obs_mode, render_mode, monkeypatch):
-    # check_env also makes the env in every declared render mode, "human" included.
-    monkeypatch.setattr("handreach.envs.rendering.HumanWindow", FakeWindow)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
+def test_passes_gymnasium_check_env_with_its_render_check(obs_mode, render_mode):
+    """check_env also makes the env in every declared render mode, "human" included, and
+    renders it: made without a display, the human mode says so in one warning, and
+    that is the only warning."""
+    import matplotlib
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         check_env(gymnasium.make("HandReach-v0", obs_mode=obs_mode, render_mode=render_mode).unwrapped)
+    messages = [str(w.message) for w in caught]
+    if matplotlib.get_backend().lower() == "agg":        # no display here
+        assert len(messages) == 1 and "render_mode = 'human' needs a display" in messages[0], messages
+        assert "\n" not in messages[0]
+    else:
+        assert messages == []
 
 
 def outcome_of(reward, terminated, truncated, info):
@@ -155,7 +151,7 @@ def test_joint_limit_is_penalised_and_terminates():
 
 
 def steps_to_truncation(env, limit=2000):
-    """Zero torque from rest at a pair far apart: the arm stays put until TimeLimit truncates."""
+    """Zero torque from rest at a pair far apart: the arm stays put until the episode is truncated."""
     env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
     start = env.unwrapped.state
     for n in range(1, limit + 1):
@@ -167,17 +163,22 @@ def steps_to_truncation(env, limit=2000):
     return n if truncated else None
 
 
-def test_step_limit_is_gymnasiums_time_limit():
-    assert MAX_EPISODE_STEPS == Config().max_steps == 200          # 4 s / 0.02 s
+def test_episode_limit_follows_the_config():
+    """task.max_time / dt of the env's own config, in gymnasium.make too; max_episode_steps
+    to the class sets it; gymnasium.make's max_episode_steps (TimeLimit) ends episodes earlier."""
+    assert Config().max_steps == 200                                 # 4 s / 0.02 s
     env = gymnasium.make("HandReach-v0")
-    assert env.spec.max_episode_steps == 200 and isinstance(env, TimeLimit)
-    assert steps_to_truncation(env) == 200
-    assert steps_to_truncation(gymnasium.make("HandReach-v0", max_episode_steps=500)) == 500
-    assert steps_to_truncation(HandReachEnv()) is None             # the class itself never stops
-    # At dt 0.01 s, task.max_time is 400 steps: the env says so, for max_episode_steps.
-    env = gymnasium.make("HandReach-v0", dt=0.01)
-    assert env.unwrapped.max_time_steps == 400
-    assert steps_to_truncation(gymnasium.make("HandReach-v0", dt=0.01, max_episode_steps=400)) == 400
+    assert env.spec.max_episode_steps is None and not isinstance(env, TimeLimit)
+    assert env.unwrapped.max_episode_steps == 200 and steps_to_truncation(env) == 200
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}})) == 100
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", dt=0.01)) == 400
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", config=HUMAN_LIKE)) == 200
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", max_episode_steps=50)) == 50
+    assert steps_to_truncation(HandReachEnv(max_episode_steps=500)) == 500
+    assert steps_to_truncation(HandReachEnv(config={"task": {"max_time": 10.0}})) == 500
+    for bad in (0, 2.5, True):
+        with pytest.raises(HandreachError, match="max_episode_steps"):
+            HandReachEnv(max_episode_steps=bad)
 
 
 def test_actions_clip_and_scale_to_tau_max_like_the_core_step():
@@ -205,7 +206,6 @@ def test_actions_clip_and_scale_to_tau_max_like_the_core_step():
 def test_network_driven_env_matches_policy_reach(policy, dt):
     """Actions a = 2 clip(m, -0.5, 0.5) from the network reproduce core.rollout exactly."""
     env = HandReachEnv(policy.config, dt=dt)
-    env = TimeLimit(env, env.max_time_steps)
     outcomes = set()
     for hx, hy, tx, ty in random_pairs(policy.config, 12, seed=3):
         reach = policy.reach((hx, hy), (tx, ty), dt=dt)
@@ -300,10 +300,10 @@ def test_start_range_setting():
 
 
 def test_config_is_a_config_a_dict_or_a_toml_path(tmp_path):
-    assert HandReachEnv(config=Config().replace("task", max_time=2.0)).max_time_steps == 100
+    assert HandReachEnv(config=Config().replace("task", max_time=2.0)).max_episode_steps == 100
     env = gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}, "arm": {"tau_max1": 6.0}})
     assert env.unwrapped.config.task.max_time == 2.0 and env.unwrapped.config.arm.tau_max1 == 6.0
-    assert env.unwrapped.max_time_steps == 100
+    assert env.unwrapped.max_episode_steps == 100
     path = tmp_path / "short.toml"
     path.write_text("[task]\nmax_time = 1.0\n")
     assert HandReachEnv(config=path).config.task.max_time == 1.0
@@ -334,16 +334,108 @@ def test_bad_reset_options_and_actions_raise():
     env = HandReachEnv()
     with pytest.raises(HandreachError, match="both"):
         env.reset(options={"start": (0.1, 0.1)})
-    with pytest.raises(HandreachError, match="out of reach"):
-        env.reset(options={"start": (0.9, 0.9), "target": (0.1, 0.1)})
+    with pytest.raises(HandreachError, match="expected \\(x, y\\)"):
+        env.reset(options={"start": 0.1, "target": (0.1, 0.1)})
     env.reset(seed=0)
     with pytest.raises(HandreachError):
         env.step(np.array([np.nan, 0.0]))
 
 
-@pytest.mark.parametrize("section, key, value", [("actuator", "time_constant", 0.04), ("noise", "constant", 0.1),
-                                                 ("noise", "signal_dependent", 0.2), ("stopping", "dwell", 0.1)])
-def test_settings_the_env_does_not_simulate_are_refused(section, key, value):
-    from handreach.envs import HandReachEnv
-    with pytest.raises(HandreachError, match=rf"{section}\.{key} = {value} is not simulated by the environment"):
-        HandReachEnv(config={section: {key: value}})
+@pytest.mark.parametrize("start, target", [((0.9, 0.9), (0.1, 0.1)), ((5, 5), (0.1, 0.1)),
+                                           ((0.1, 0.1), (5, 5)), ((0.1, 0.1), (1e300, 0.1)),
+                                           ((0.1, 0.1), (0.1, -0.01))])
+def test_reset_options_follow_the_rule_of_a_pairs_file(start, target, tmp_path):
+    """A start out of reach, a target outside the visual field: refused with the pairs
+    file's own words (evaluation.pair_problem), one line."""
+    path = tmp_path / "pairs.csv"
+    path.write_text(f"hand_x,hand_y,target_x,target_y\n{start[0]},{start[1]},{target[0]},{target[1]}\n")
+    with pytest.raises(HandreachError) as from_file:
+        read_pairs(path, Config())
+    reason = str(from_file.value).split(": line 2: ")[1]
+    with pytest.raises(HandreachError) as from_env:
+        HandReachEnv().reset(options={"start": start, "target": target})
+    assert str(from_env.value) == f"reset options: {reason}" and "\n" not in reason
+    vec = HandReachVectorEnv(2)
+    with pytest.raises(HandreachError) as from_vec:
+        vec.reset(options={"start": np.array([(0.1, 0.2), start]), "target": np.array([(0.2, 0.1), target])})
+    assert str(from_vec.value) == f"reset options, arm 1: {reason}"
+
+
+@pytest.mark.parametrize("start, target", [((0.1, 0.1), (float("nan"), 0.1)), ((float("inf"), 0.1), (0.1, 0.1))])
+def test_reset_options_must_be_finite(start, target):
+    with pytest.raises(HandreachError, match="must be finite"):
+        HandReachEnv().reset(options={"start": start, "target": target})
+
+
+def test_step_outside_an_episode_is_a_reset_needed_error():
+    """Before the first reset and after an end (reached, penalty, truncation) step() raises, in
+    one line, Gymnasium's ResetNeeded (also a HandreachError) instead of moving the arm on."""
+    env = HandReachEnv(max_episode_steps=3)
+    with pytest.raises(ResetNeeded, match=r"before reset\(\)"):
+        env.step(np.zeros(2))
+    env.reset(options={"start": (0.15, 0.15), "target": (0.17, 0.14)})
+    assert env.step(np.zeros(2))[2]                                  # reached at once
+    state = env.state
+    with pytest.raises(gymnasium.error.ResetNeeded, match=r"ended \(reached at step 1\): call reset\(\) first"):
+        env.step(np.zeros(2))
+    np.testing.assert_array_equal(env.state, state)
+    env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
+    for _ in range(3):
+        truncated = env.step(np.zeros(2))[3]
+    assert truncated
+    with pytest.raises(HandreachError, match="truncated after max_episode_steps = 3 steps"):
+        env.step(np.zeros(2))
+    env.reset(seed=1)
+    env.step(np.zeros(2))                                            # a reset starts a new episode
+
+
+def test_effort_is_paid_in_the_reward():
+    """[effort] weight 2: each step's reward is -2 ((a1)^2 + (a2)^2) dt, the learner's cost of the command
+    (tau / tau_max = a); at the reach the reward is 0.4 minus that step's cost."""
+    env = HandReachEnv(config={"effort": {"weight": 2.0}})
+    env.reset(options={"start": (0.0, 0.25), "target": (0.25, 0.05)})
+    for a in ((0.5, -0.25), (1.0, 1.0), (-2.0, 0.0)):
+        reward = env.step(np.array(a))[1]
+        a1, a2 = np.clip(a, -1, 1)
+        assert reward == pytest.approx(-2.0 * (a1 * a1 + a2 * a2) * 0.02, rel=1e-15, abs=0)
+    env.reset(options={"start": (0.15, 0.15), "target": (0.17, 0.14)})
+    _, reward, terminated, _, info = env.step(np.array([0.1, 0.0]))
+    assert terminated and info["is_success"] and reward == pytest.approx(0.4 - 2.0 * 0.01 * 0.02, rel=1e-15)
+
+
+def test_the_stop_at_rest_ends_the_episode_after_its_dwell():
+    """[stopping] dwell 0.1 s at dt 0.02 s: touching at rest is rewarded after 5 steps, not at once;
+    at dt 0.01 s after 10 (the dwell counted in the env's own steps, as evaluation counts it)."""
+    for dt, steps in ((0.02, 5), (0.01, 10)):
+        env = HandReachEnv(config={"stopping": {"dwell": 0.1, "speed": 0.05, "from_trial": 10**6}}, dt=dt)
+        env.reset(options={"start": (0.15, 0.15), "target": (0.17, 0.14)})
+        ends = [env.step(np.zeros(2))[1:4] for _ in range(steps)]
+        assert ends[:-1] == [(0.0, False, False)] * (steps - 1) and ends[-1] == (0.4, True, False)
+
+
+def test_human_like_config_runs_every_variant():
+    """configs/human-like.toml (actuator lag, no joint-speed clip, stopping curriculum) is made, not refused."""
+    env = gymnasium.make("HandReach-v0", config=HUMAN_LIKE)
+    env.reset(seed=0)
+    env.step(np.array([1.0, -1.0]))
+    assert env.unwrapped.applied_torque[0] == pytest.approx(8.0 * (1 - math.exp(-0.02 / 0.04)), rel=1e-12)
+    assert np.isinf(HandReachEnv(HUMAN_LIKE, obs_mode="raw").observation_space.high[2])
+
+
+@pytest.mark.parametrize("variant", [["--config", "configs/human-like.toml"],
+                                     ["--set", "stopping.dwell=0.1", "--set", "stopping.speed=0.05"]],
+                         ids=["human-like", "stop at rest"])
+def test_sb3_ppo_trains_and_is_evaluated_on_a_variant(tmp_path, variant):
+    """handreach baseline: PPO on HandReach-v0 with configs/human-like.toml and with an at-rest end,
+    not refused; its folder evaluated as a run's (evaluation.json from the same evaluate_policy)."""
+    pytest.importorskip("stable_baselines3")
+    import json
+
+    from handreach.cli import main
+    out = tmp_path / "ppo"
+    assert main(["baseline", "--algo", "ppo", "--steps", "512", "--out", str(out), "--n-eval", "8",
+                 "--curve-pairs", "4", "--set", "n_steps=64", "--set", "batch_size=64", *variant]) == 0
+    assert json.loads((out / "baseline.json").read_text())["steps"] == 512
+    saved = Config.load(out / "config.toml")
+    assert saved.actuator.time_constant == 0.04 if "--config" in variant else saved.stopping.dwell == 0.1
+    assert json.loads((out / "evaluation.json").read_text())["n"] == 8

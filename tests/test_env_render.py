@@ -2,6 +2,7 @@
 window's contract, render_fps, and Gymnasium's RecordVideo / HumanRendering wrappers."""
 import pickle
 import time
+import warnings
 
 import gymnasium
 import numpy as np
@@ -10,7 +11,6 @@ import pytest
 import handreach  # noqa: F401  (registers HandReach-v0)
 from handreach.envs import HandReachEnv
 from handreach.envs import rendering
-from handreach.errors import HandreachError
 
 HAND_AT, TARGET_AT = (0.06, 0.06), (0.24, 0.24)
 
@@ -104,14 +104,21 @@ def test_human_mode_shows_a_frame_at_every_reset_and_step(monkeypatch):
     assert len(frames) == 3 and all(f.shape == (320, 600, 3) for f in frames)
 
 
-def test_human_mode_without_a_display_is_a_one_line_error():
-    # The test machine has no display: matplotlib runs on Agg.
+def test_human_mode_without_a_display_is_made_and_warns_once_when_a_frame_is_shown():
+    """As Gymnasium's checker needs: the env is made in human mode without a display; the first
+    frame that needs the window warns in one line, and no frame after it warns again."""
     import matplotlib
     if matplotlib.get_backend().lower() != "agg":
         pytest.skip("a display is available")
-    with pytest.raises(HandreachError, match="needs a display") as exc:
-        HandReachEnv(render_mode="human")
-    assert "\n" not in str(exc.value)
+    env = HandReachEnv(render_mode="human")              # no window yet: nothing to report
+    with pytest.warns(UserWarning, match="render_mode = 'human' needs a display") as caught:
+        env.reset(seed=0)
+    assert len(caught) == 1 and "\n" not in str(caught[0].message)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.step(np.zeros(2))
+        assert env.render() is None
+        env.close()
 
 
 def test_sb3_make_vec_env_one_liner_works():

@@ -6,6 +6,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import handreach  # noqa: F401  (registers HandReach-v0)
+from handreach.config import Config
 from handreach.envs import HandReachEnv, HandReachVectorEnv
 from handreach.errors import HandreachError
 
@@ -52,6 +53,15 @@ def test_equals_single_envs_with_raw_obs_small_start_range_and_eval_dt():
     assert ends > 0
 
 
+def test_equals_single_envs_with_every_variant():
+    """Actuator lag, no joint-speed clip, the stop at rest, motor noise and effort (each arm's
+    noise from its own episode stream) through autoresets, as N single envs."""
+    config = (Config.load("configs/human-like.toml").replace("noise", signal_dependent=0.1, constant=0.05)
+              .replace("effort", weight=1.0).replace("stopping", dwell=0.06))
+    vec, ends = run_both(4, 400, seed=9, config=config, start_radius=0.08, max_episode_steps=60)
+    assert ends > 8
+
+
 def test_infos_through_successes_and_time_limits():
     """Short episodes (30 steps) at a small start range: reaches, truncations and autoresets."""
     vec, ends = run_both(8, 200, seed=5, start_radius=0.07, max_episode_steps=30)
@@ -95,8 +105,9 @@ def test_truncations_agree():
 def test_make_vec_uses_the_compiled_vector_env():
     envs = gymnasium.make_vec("HandReach-v0", num_envs=5)
     assert isinstance(envs.unwrapped, HandReachVectorEnv) and envs.num_envs == 5
-    assert envs.unwrapped.max_steps == 200                     # the registered limit
+    assert envs.unwrapped.max_steps == 200                     # task.max_time / task.dt
     assert gymnasium.make_vec("HandReach-v0", num_envs=2, max_episode_steps=50).unwrapped.max_steps == 50
+    assert gymnasium.make_vec("HandReach-v0", num_envs=2, config={"task": {"max_time": 1.0}}).unwrapped.max_steps == 50
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (5, 65) and obs.dtype == np.float32
     assert envs.observation_space.contains(obs)
@@ -134,11 +145,38 @@ def test_bad_input_raises():
         HandReachVectorEnv(0)
     with pytest.raises(HandreachError, match="max_episode_steps"):
         HandReachVectorEnv(2, max_episode_steps=0)
-    with pytest.raises(HandreachError, match="render_mode"):
-        HandReachVectorEnv(2, render_mode="rgb_array")
+    with pytest.raises(HandreachError, match="render_mode = 'human' is not supported; allowed: None, 'rgb_array'"):
+        HandReachVectorEnv(2, render_mode="human")
     vec = HandReachVectorEnv(2)
     vec.reset(seed=0)
-    with pytest.raises(HandreachError):
+    with pytest.raises(HandreachError, match=r"expected shape \(2, 2\), got shape \(3, 2\)"):
         vec.step(np.zeros((3, 2)))
     with pytest.raises(HandreachError):
         vec.reset(options={"start": np.zeros((2, 2))})
+
+
+def test_a_non_finite_action_is_named_not_its_shape():
+    vec = HandReachVectorEnv(3)
+    vec.reset(seed=0)
+    actions = np.zeros((3, 2))
+    actions[1, 0] = actions[2, 1] = np.nan
+    with pytest.raises(HandreachError) as exc:
+        vec.step(actions)
+    message = str(exc.value)
+    assert "2 value(s) not finite, the first at arm 1, joint 0 (nan)" in message and "shape" not in message
+
+
+def test_make_vec_renders_rgb_array_frames_of_each_arm():
+    """gymnasium.make_vec(..., render_mode="rgb_array"): one frame per arm, each the single env's."""
+    envs = gymnasium.make_vec("HandReach-v0", num_envs=4, render_mode="rgb_array")
+    assert envs.render_mode == "rgb_array" and envs.metadata["render_fps"] == 50.0
+    envs.reset(seed=8)
+    envs.step(np.full((4, 2), 0.5))
+    frames = envs.render()
+    assert len(frames) == 4 and all(f.shape == (320, 600, 3) and f.dtype == np.uint8 for f in frames)
+    for i in (0, 3):
+        single = gymnasium.make("HandReach-v0", render_mode="rgb_array")
+        single.reset(seed=8 + i)
+        single.step(np.full(2, 0.5))
+        np.testing.assert_array_equal(frames[i], single.render())
+    assert not np.array_equal(frames[0], frames[3])

@@ -54,6 +54,22 @@ def _visual_field() -> tuple[float, float]:
     return 0.0, float(sensor_core.FIELD_SIZE)
 
 
+def pair_problem(hand_x, hand_y, target_x, target_y, p) -> str | None:
+    """What makes a start/target pair [m] invalid, or None: the rule of a pairs file and of
+    the environment's reset options. Both points finite, the hand within the arm's reach
+    with both joints inside 0..pi (``core.task.reachable_start``, as a training start; ``p``
+    the ``ArmParams``), the target inside the visual field."""
+    if not all(math.isfinite(v) for v in (hand_x, hand_y, target_x, target_y)):
+        return f"hand ({hand_x}, {hand_y}) and target ({target_x}, {target_y}) must be finite"
+    if not task_core.reachable_start(hand_x, hand_y, p):
+        return (f"hand ({hand_x}, {hand_y}) is out of reach "
+                f"(must be within the arm's reach with both joints inside 0..pi)")
+    field_low, field_high = _visual_field()
+    if not (field_low <= target_x <= field_high and field_low <= target_y <= field_high):
+        return f"target ({target_x}, {target_y}) is outside the visual field {field_low}..{field_high}"
+    return None
+
+
 def read_pairs(path, config: Config) -> np.ndarray:
     """Read and check a pairs CSV (columns hand_x,hand_y,target_x,target_y, any order; other
     columns are ignored). A UTF-8 byte-order mark is allowed and blank lines are skipped;
@@ -80,7 +96,6 @@ def read_pairs(path, config: Config) -> np.ndarray:
         raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}; required: {','.join(PAIR_COLUMNS)}")
     where = [header.index(c) for c in PAIR_COLUMNS]
     p = config.arm_params()
-    field_low, field_high = _visual_field()
     rows = []
     for line, record in records:
         if len(record) != len(header):
@@ -95,13 +110,9 @@ def read_pairs(path, config: Config) -> np.ndarray:
             if not math.isfinite(value):
                 raise HandreachError(f"{path}: line {line}: {column} = {raw!r} is not a finite number")
             values.append(value)
-        hx, hy, tx, ty = values
-        if not task_core.reachable_start(hx, hy, p):
-            raise HandreachError(f"{path}: line {line}: hand ({hx}, {hy}) is out of reach "
-                                 f"(must be within the arm's reach with both joints inside 0..pi)")
-        if not (field_low <= tx <= field_high and field_low <= ty <= field_high):
-            raise HandreachError(f"{path}: line {line}: target ({tx}, {ty}) is outside the visual field "
-                                 f"{field_low}..{field_high}")
+        problem = pair_problem(*values, p)
+        if problem:
+            raise HandreachError(f"{path}: line {line}: {problem}")
         rows.append(values)
     if not rows:
         raise HandreachError(f"{path}: no pairs (header only)")

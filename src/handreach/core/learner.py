@@ -29,8 +29,10 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, ActuatorParams, NoiseParams, StoppingParams, TaskParams,
-                   actuate, motion_to_torque, noisy_torque, outcome_with_stopping, sample_start, sample_target)
+# EffortParams and effort_cost live with the task's step; ``Params`` groups them with the rest.
+from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, ActuatorParams, EffortParams, NoiseParams,
+                   StoppingParams, TaskParams, effort_cost, motion_to_torque, plant_step, sample_start,
+                   sample_target, start_reach)
 
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,
  CUR_TRIALS, CUR_SUCCESS, TRIALS, STEPS) = range(12)
@@ -77,12 +79,6 @@ class CriticParams(NamedTuple):
     rule: int                    # TS or TD0
     gamma: float                 # TD(0) discount per step
     adaptive_slope: bool         # eq. (4) after each success; False: N_max stays learner.n_max_start
-
-
-class EffortParams(NamedTuple):
-    """Config section [effort]: a cost c = weight sum_i (tau_i / tau_max_i)^2 dt per
-    step of commanded torque, in value units (docs/readings.md: how it enters)."""
-    weight: float                # value units per second
 
 
 class Params(NamedTuple):
@@ -144,17 +140,7 @@ def make_buffers(n_inputs, n_hidden):
 def start_trial(buf):
     """Forget the previous trial: no step to train, the actuator at rest, no dwell."""
     buf.flags[HAS_PREV] = 0
-    buf.applied[0] = 0.0
-    buf.applied[1] = 0.0
-    buf.dwell[0] = 0
-
-
-@compiled
-def effort_cost(tau1, tau2, dt, ef, p):
-    """c = w ((tau1 / tau_max1)^2 + (tau2 / tau_max2)^2) dt (``EffortParams``)."""
-    r1 = tau1 / p.tau_max1
-    r2 = tau2 / p.tau_max2
-    return ef.weight * (r1 * r1 + r2 * r2) * dt
+    start_reach(buf.applied, buf.dwell)
 
 
 @compiled
@@ -236,11 +222,9 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     rnd[1] = amplitude * c2 * c2 * c2
     tau1 = motion_to_torque(out[1], rnd[0], p.tau_max1)
     tau2 = motion_to_torque(out[2], rnd[1], p.tau_max2)
-    cost = effort_cost(tau1, tau2, tp.dt, ef, p) if with_cost else 0.0
-    act(state, tau1, tau2, tp.dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, rng, True)
-    hx, hy = arm_core.hand_position(state[0], state[1], p)
+    outcome, cost, hx, hy = plant_step(state, tau1, tau2, tp.dt, target_x, target_y, params, p, buf.applied,
+                                       buf.dwell, buf.scratch, rng, True, ls[TRIALS])
     hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy
-    outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell, ls[TRIALS])
 
     if outcome != CONTINUE:
         final = tp.value_max if outcome == REACHED else tp.value_min
@@ -276,17 +260,6 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
         flags[N_ACTIVE_PREV] = n_active
         flags[HAS_PREV] = 1
     return outcome, amplitude
-
-
-@compiled_inline
-def act(state, tau1, tau2, dt, tp, ap, nz, p, applied, scratch, rng, noisy):
-    """The commanded torques through motor noise (``noisy`` and [noise] on) and the
-    actuator ([actuator]) to one step of the arm: the one physical step of
-    learning and of the greedy rollout. ``applied`` is the actuator's state."""
-    if noisy and (nz.signal_dependent > 0.0 or nz.constant > 0.0):
-        tau1 = noisy_torque(tau1, p.tau_max1, nz, rng)
-        tau2 = noisy_torque(tau2, p.tau_max2, nz, rng)
-    actuate(state, tau1, tau2, dt, tp, ap, p, applied, scratch)
 
 
 @compiled

@@ -6,8 +6,8 @@ from . import arm as arm_core
 from . import network
 from . import sensor
 from .compile import compiled
-from .learner import act, make_buffers
-from .task import CONTINUE, TIMEOUT, motion_to_torque, outcome_with_stopping
+from .learner import make_buffers
+from .task import CONTINUE, TIMEOUT, curriculum_end, motion_to_torque, plant_step
 
 
 @compiled
@@ -26,7 +26,7 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
 
     ``params`` is a ``learner.Params`` (``Config.rollout_params(dt)``): the reach
     runs every variant the learner does (actuator filter, stopping rule), with
-    the same physical step (``learner.act``); without motor noise unless a
+    the same plant/task step (``task.plant_step``); without motor noise unless a
     random stream ``noise_rng`` (4 uint64 words, advanced in place) is given.
     Fills ``states[0..n]`` (n + 1 rows), ``torques[0..n-1]`` (the commanded
     torques) and ``values[0..n-1]`` (V at each state acted on). Returns
@@ -46,6 +46,7 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     th1, th2 = arm_core.joint_angles(start_x, start_y, p)
     state[0], state[1] = th1, th2
     states[0, :] = state
+    end = curriculum_end(params.stopping)
     for n in range(max_steps):
         network_outputs(state, target_x, target_y, w_in, w_out, tp.sensor, p,
                         buf.x, buf.active, buf.hidden, buf.out, buf.applied)
@@ -53,12 +54,10 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
         tau2 = motion_to_torque(buf.out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2
         values[n] = buf.out[0]
-        act(state, tau1, tau2, dt, tp, params.actuator, params.noise, p, buf.applied, buf.scratch, rng, noisy)
-        states[n + 1, :] = state
-        hx, hy = arm_core.hand_position(state[0], state[1], p)
         # A greedy reach runs the stopping rule as at the end of its curriculum.
-        outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, tp, params.stopping, p, buf.dwell,
-                                         params.stopping.from_trial + params.stopping.ramp_trials)
+        outcome, _, _, _ = plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, buf.applied, buf.dwell,
+                                      buf.scratch, rng, noisy, end)
+        states[n + 1, :] = state
         if outcome != CONTINUE:
             return outcome, n + 1
     return TIMEOUT, max_steps

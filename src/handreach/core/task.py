@@ -1,5 +1,11 @@
-"""The reaching task (paper §2.1): torque mapping, one physical step, the end
-of a trial, and the choice of start and target.
+"""The reaching task (paper §2.1): torque mapping, the one plant/task step, the
+end of a trial, and the choice of start and target.
+
+``plant_step`` is the one step from a commanded torque to the next state and
+outcome: effort cost, motor noise, actuator, RK4, joint-speed clip, the stop.
+The learner (``core.learner.learning_step``), the greedy rollout
+(``core.rollout.rollout``) and the Gymnasium environments (``envs._kernels``)
+all call it, so every variant runs alike in each of them.
 
 ``TaskParams`` carries the task's settings the compiled code needs (config
 section [task]); ``handreach.config`` builds it from the typed, validated config.
@@ -67,10 +73,32 @@ class StoppingParams(NamedTuple):
     ramp_trials: float           # trials
 
 
+class EffortParams(NamedTuple):
+    """Config section [effort]: a cost c = weight sum_i (tau_i / tau_max_i)^2 dt per
+    step of commanded torque, in value units (docs/readings.md: how it enters)."""
+    weight: float                # value units per second
+
+
 @compiled
 def motion_to_torque(m, rnd, tau_max):
     """tau = tau_max * 2 * clip(m + rnd, -0.5, 0.5): the sigmoid's range onto +-tau_max."""
     return tau_max * 2.0 * min(0.5, max(-0.5, m + rnd))
+
+
+@compiled
+def action_torque(a, tau_max):
+    """tau = clip(a, -1, 1) * tau_max: an action in [-1, 1] (the environment's) onto +-tau_max.
+    a = 2 clip(m + rnd, -0.5, 0.5) gives ``motion_to_torque``'s torque to the last bit
+    (doubling is exact in floating point)."""
+    return min(1.0, max(-1.0, a)) * tau_max
+
+
+@compiled
+def effort_cost(tau1, tau2, dt, ef, p):
+    """c = w ((tau1 / tau_max1)^2 + (tau2 / tau_max2)^2) dt (``EffortParams``)."""
+    r1 = tau1 / p.tau_max1
+    r2 = tau2 / p.tau_max2
+    return ef.weight * (r1 * r1 + r2 * r2) * dt
 
 
 @kernel
@@ -200,6 +228,57 @@ def actuate(state, command1, command2, dt, hp, ap, p, applied, scratch):
     applied[0] = command1 + d1 * e_end
     applied[1] = command2 + d2 * e_end
     clip_velocities(state, scratch, hp.velocity_limit)
+
+
+@compiled_inline
+def act(state, tau1, tau2, dt, tp, ap, nz, p, applied, scratch, rng, noisy):
+    """The commanded torques through motor noise (``noisy`` and [noise] on) and the
+    actuator ([actuator]) to one step of the arm (RK4 and the joint-speed clip).
+    ``applied`` is the actuator's state; ``rng`` the xoshiro stream of the noise."""
+    if noisy and (nz.signal_dependent > 0.0 or nz.constant > 0.0):
+        tau1 = noisy_torque(tau1, p.tau_max1, nz, rng)
+        tau2 = noisy_torque(tau2, p.tau_max2, nz, rng)
+    actuate(state, tau1, tau2, dt, tp, ap, p, applied, scratch)
+
+
+@compiled_inline
+def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dwell, scratch, rng, noisy,
+               trials_done):
+    """The one plant/task step: the commanded torques (tau1, tau2) [N m] held for ``dt`` [s].
+
+    Effort cost of the command ([effort]), motor noise (``noisy`` and [noise] on,
+    drawn from the xoshiro stream ``rng``), the actuator ([actuator]; ``applied``
+    its torques), RK4 and the joint-speed clip, then the outcome under the
+    stopping rule after ``trials_done`` trials ([stopping]; ``dwell`` its count).
+    ``params`` is a ``learner.Params`` (its task, effort, actuator, noise and
+    stopping groups are read). ``state``, ``applied``, ``dwell`` and ``rng`` are
+    updated in place; ``scratch`` is 4 floats of RK4 output.
+
+    Returns (outcome, cost, hand_x, hand_y): the outcome code, the cost of this
+    command in value units (0 without [effort]) and the hand [m] at the new state.
+    """
+    ef = params.effort
+    cost = effort_cost(tau1, tau2, dt, ef, p) if ef.weight > 0.0 else 0.0
+    act(state, tau1, tau2, dt, params.task, params.actuator, params.noise, p, applied, scratch, rng, noisy)
+    hx, hy = arm_core.hand_position(state[0], state[1], p)
+    outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, params.task, params.stopping, p, dwell,
+                                    trials_done)
+    return outcome, cost, hx, hy
+
+
+@compiled
+def start_reach(applied, dwell):
+    """The plant at the start of a reach: the actuator at rest (``applied`` = 0), no dwell."""
+    applied[0] = 0.0
+    applied[1] = 0.0
+    dwell[0] = 0
+
+
+@compiled
+def curriculum_end(sp):
+    """A trial count at which the stopping curriculum is over (``StoppingParams``): a reach
+    after learning (the greedy rollout, the environment) runs the rule it ends with."""
+    return sp.from_trial + sp.ramp_trials
 
 
 @compiled

@@ -7,18 +7,17 @@ imports the module named before the colon; it has no plugin entry points any
 more). ``gymnasium.make_vec("HandReach-v0", num_envs=N)`` gives
 ``HandReachVectorEnv``, which steps all N arms in one compiled call.
 
-Episodes are truncated by Gymnasium's ``TimeLimit`` at the registered
-``MAX_EPISODE_STEPS``: round(task.max_time / task.dt) of the default config,
-4 s / 0.02 s = 200 (written out here so that registering imports no numba;
-``tests/test_env.py`` checks it against ``Config().max_steps``).
+Episodes are truncated by the environments themselves, after task.max_time / dt
+steps of their own config (200 for the paper's 4 s at 0.02 s) or their
+``max_episode_steps``: the registration sets no limit, since a fixed one could
+not follow a config given to ``gymnasium.make``.
 
 The classes are imported on first use, so registering costs only the
 Gymnasium import (numba and the core load when an environment is made).
 """
 ENV_ID = "HandReach-v0"
-MAX_EPISODE_STEPS = 200
 
-__all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "HandReachEnv", "HandReachVectorEnv", "register_envs"]
+__all__ = ["ENV_ID", "HandReachEnv", "HandReachVectorEnv", "register_envs"]
 
 
 def register_envs():
@@ -26,8 +25,7 @@ def register_envs():
     import gymnasium
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="handreach.envs.hand_reach:HandReachEnv",
-                           vector_entry_point="handreach.envs.vector:HandReachVectorEnv",
-                           max_episode_steps=MAX_EPISODE_STEPS)
+                           vector_entry_point="handreach.envs.vector:HandReachVectorEnv")
 
 
 def __getattr__(name):

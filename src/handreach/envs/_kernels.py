@@ -1,120 +1,160 @@
-"""Compiled steps of the environment: one arm (``step_arm``) and many at once
-(``step_arms``, ``reset_arms``). They only chain the core's own functions, so an
-environment step is exactly a training step without learning or exploration.
+"""Compiled steps of the environments, for one arm or many (``step_arms``,
+``reset_arms``, ``place_arm``): the single env is the vector env's one-arm case.
+
+An arm's step is the core's one plant/task step (``core.task.plant_step``) from
+the action's torque (``core.task.action_torque``), so an environment step is a
+training step without learning or exploration: effort cost, motor noise,
+actuator lag, joint-speed clip and the stopping rule run as in the learner.
+The stopping rule is the one the learner's curriculum ends with (as in a greedy
+reach): an environment has no trial count to schedule it by.
 """
+from typing import NamedTuple
+
 import numpy as np
-from numba import njit
 
 from ..core import arm as arm_core
 from ..core import sensor as sensor_core
 from ..core import task as task_core
+from ..core.compile import compiled
 
 INPUTS, RAW = 0, 1          # observation modes
-N_RAW = 8                   # theta1, theta2, dtheta1, dtheta2, hand_x, hand_y, target_x, target_y
+RAW_SIZE = 8                # theta1, theta2, dtheta1, dtheta2, hand_x, hand_y, target_x, target_y
 
 
-@njit(cache=True)
-def observe(state, target_x, target_y, mode, sensor, p, x, obs):
-    """Write the observation of ``state`` into ``obs`` (float32); ``x`` is float64 scratch of
-    ``core.sensor.n_inputs(sensor)`` (65 by default); ``sensor``: ``core.sensor.SensorParams``."""
+class Arms(NamedTuple):
+    """Every array of the environments' arms, one row per arm (the single env has one)."""
+    states: np.ndarray       # (n, 4) theta1, theta2 [rad], dtheta1, dtheta2 [rad/s]
+    targets: np.ndarray      # (n, 2) [m]
+    applied: np.ndarray      # (n, 2) the actuator's torques on the joints [N m] (0 at a reset)
+    dwell: np.ndarray        # (n, 1) int64, steps touching at rest so far ([stopping])
+    rngs: np.ndarray         # (n, 4) uint64 xoshiro state of each arm's episode: its reset's draws, then its noise
+    steps: np.ndarray        # (n,) int64, steps since the arm's reset
+    torques: np.ndarray      # (n, 2) commanded torques of the last step [N m] (before noise and actuator)
+    obs: np.ndarray          # (n, obs size) float32
+    rewards: np.ndarray      # (n,)
+    terminated: np.ndarray   # (n,) bool
+    truncated: np.ndarray    # (n,) bool
+    outcomes: np.ndarray     # (n,) int64, core.task outcome codes of the last step
+    x: np.ndarray            # (n_inputs,) float64 scratch of the sensor
+    scratch: np.ndarray      # (4,) float64 scratch of RK4
+
+
+def make_arms(n: int, obs_size: int, n_inputs: int) -> Arms:
+    """Zeroed ``Arms`` for ``n`` arms."""
+    return Arms(np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 1), np.int64),
+                np.zeros((n, 4), np.uint64), np.zeros(n, np.int64), np.zeros((n, 2)),
+                np.zeros((n, obs_size), np.float32), np.zeros(n), np.zeros(n, np.bool_), np.zeros(n, np.bool_),
+                np.zeros(n, np.int64), np.zeros(n_inputs), np.zeros(4))
+
+
+@compiled
+def observe(arms, i, mode, sp, p):
+    """Arm i's observation into ``arms.obs[i]`` (float32): the network's inputs
+    (``core.sensor.encode_inputs``, the actuator's torques included where the sensor
+    sees them; ``sp``: ``SensorParams``) or the raw state."""
+    state, obs = arms.states[i], arms.obs[i]
+    tx, ty = arms.targets[i, 0], arms.targets[i, 1]
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     if mode == INPUTS:
-        sensor_core.encode_inputs(state, hx, hy, target_x, target_y, sensor, x)
-        for i in range(x.shape[0]):
-            obs[i] = x[i]
+        x = arms.x
+        sensor_core.encode_inputs(state, hx, hy, tx, ty, sp, x, arms.applied[i])
+        for k in range(x.shape[0]):
+            obs[k] = x[k]
     else:
         obs[0], obs[1], obs[2], obs[3] = state[0], state[1], state[2], state[3]
-        obs[4], obs[5], obs[6], obs[7] = hx, hy, target_x, target_y
+        obs[4], obs[5], obs[6], obs[7] = hx, hy, tx, ty
 
 
-@njit(cache=True)
-def step_arm(state, target_x, target_y, a1, a2, dt, hp, p, scratch):
-    """Torques from actions in [-1, 1], one ``task.advance``, then ``task.trial_outcome``."""
-    tau1 = min(1.0, max(-1.0, a1)) * p.tau_max1
-    tau2 = min(1.0, max(-1.0, a2)) * p.tau_max2
-    task_core.advance(state, tau1, tau2, dt, hp.velocity_limit, p, scratch)
-    return task_core.trial_outcome(state, target_x, target_y, hp, p)
+@compiled
+def place_arm(arms, i, start_x, start_y, target_x, target_y, mode, sp, p):
+    """Arm i at rest with the hand at the start [m], the actuator at rest, no dwell, its
+    step count 0 and its observation made."""
+    th1, th2 = arm_core.joint_angles(start_x, start_y, p)
+    state = arms.states[i]
+    state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
+    arms.targets[i, 0], arms.targets[i, 1] = target_x, target_y
+    task_core.start_reach(arms.applied[i], arms.dwell[i])
+    arms.steps[i] = 0
+    observe(arms, i, mode, sp, p)
 
 
-@njit(cache=True)
-def env_step(state, target_x, target_y, a1, a2, dt, mode, hp, p, scratch, x, obs):
-    """One step of the single env in one compiled call (a call's dispatch costs about as much
-    as the step): ``step_arm``, the new observation into ``obs``; returns (outcome, reward)."""
-    outcome = step_arm(state, target_x, target_y, a1, a2, dt, hp, p, scratch)
-    observe(state, target_x, target_y, mode, hp.sensor, p, x, obs)
-    return outcome, reward_of(outcome, hp)
-
-
-@njit(cache=True)
-def reward_of(outcome, hp):
-    if outcome == task_core.REACHED:
-        return hp.value_max
-    if outcome == task_core.PENALTY:
-        return hp.value_min
-    return 0.0
-
-
-@njit(cache=True)
-def reset_arm(state, targets, i, radius, rng, hp, p):
-    """Target and start drawn with the training samplers; the arm at rest at the start.
-    Returns False (nothing changed) when the start sampler found no valid start."""
-    tx, ty = task_core.sample_target(rng, hp)
-    sx, sy, found = task_core.sample_start(tx, ty, radius, rng, hp, p)
+@compiled
+def reset_arm(arms, i, radius, mode, tp, p):
+    """Target and start drawn from ``arms.rngs[i]`` with the training samplers, then
+    ``place_arm``. Returns False (nothing changed) when the start sampler found no valid start."""
+    rng = arms.rngs[i]
+    tx, ty = task_core.sample_target(rng, tp)
+    sx, sy, found = task_core.sample_start(tx, ty, radius, rng, tp, p)
     if not found:
         return False
-    th1, th2 = arm_core.joint_angles(sx, sy, p)
-    state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
-    targets[i, 0], targets[i, 1] = tx, ty
+    place_arm(arms, i, sx, sy, tx, ty, mode, tp.sensor, p)
     return True
 
 
-@njit(cache=True)
-def reset_arms(mask, rngs, radius, mode, hp, p, states, targets, steps, obs):
-    """Reset the arms where ``mask`` is true, each from its own xoshiro state ``rngs[i]``.
-    Returns False when the start sampler found no valid start for one of them."""
-    x = np.zeros(sensor_core.n_inputs(hp.sensor))
-    for i in range(states.shape[0]):
-        if mask[i]:
-            if not reset_arm(states[i], targets, i, radius, rngs[i], hp, p):
-                return False
-            steps[i] = 0
-            observe(states[i], targets[i, 0], targets[i, 1], mode, hp.sensor, p, x, obs[i])
+@compiled
+def reset_arms(mask, arms, radius, mode, tp, p):
+    """``reset_arm`` for the arms where ``mask`` is true. Returns False when the start
+    sampler found no valid start for one of them."""
+    for i in range(arms.states.shape[0]):
+        if mask[i] and not reset_arm(arms, i, radius, mode, tp, p):
+            return False
     return True
 
 
-@njit(cache=True)
-def step_arms(actions, resetting, rngs, radius, mode, dt, max_steps, hp, p,
-              states, targets, steps, obs, rewards, terminated, truncated, outcomes):
+@compiled
+def reward_of(outcome, cost, tp):
+    """task.reward on reaching, task.penalty at a joint limit, else 0; minus the effort
+    cost of the step's command, as the learner's value pays it ([effort])."""
+    if outcome == task_core.REACHED:
+        return tp.value_max - cost
+    if outcome == task_core.PENALTY:
+        return tp.value_min - cost
+    return 0.0 - cost
+
+
+@compiled
+def step_arm(arms, i, a1, a2, dt, max_steps, mode, params, p, noisy):
+    """One step of arm i from actions in [-1, 1]: ``task.plant_step`` of the torques
+    ``task.action_torque(a, tau_max)``, motor noise from ``arms.rngs[i]`` when ``noisy``;
+    sets its reward, end flags (truncated after ``max_steps`` steps, whether or not
+    this step also terminated, as Gymnasium's ``TimeLimit``), outcome and observation."""
+    tau1 = task_core.action_torque(a1, p.tau_max1)
+    tau2 = task_core.action_torque(a2, p.tau_max2)
+    arms.torques[i, 0], arms.torques[i, 1] = tau1, tau2
+    tx, ty = arms.targets[i, 0], arms.targets[i, 1]
+    outcome, cost, _, _ = task_core.plant_step(arms.states[i], tau1, tau2, dt, tx, ty, params, p, arms.applied[i],
+                                               arms.dwell[i], arms.scratch, arms.rngs[i], noisy,
+                                               task_core.curriculum_end(params.stopping))
+    arms.steps[i] += 1
+    arms.rewards[i] = reward_of(outcome, cost, params.task)
+    arms.terminated[i] = outcome != task_core.CONTINUE
+    arms.truncated[i] = arms.steps[i] >= max_steps
+    arms.outcomes[i] = outcome
+    observe(arms, i, mode, params.task.sensor, p)
+
+
+@compiled
+def step_arms(actions, resetting, arms, radius, dt, max_steps, mode, params, p, noisy):
     """One step of every arm in one call, Gymnasium's next-step autoreset included:
-    an arm flagged in ``resetting`` (it ended on the previous step) is reset from
-    ``rngs[i]`` and its action ignored, with reward 0, no end flags and outcome
-    CONTINUE. Truncation follows Gymnasium's ``TimeLimit``: after ``max_steps``
-    steps, whether or not that step also terminated.
-    Returns False when the start sampler found no valid start for such an arm."""
-    x = np.zeros(sensor_core.n_inputs(hp.sensor))
-    scratch = np.zeros(4)
-    for i in range(states.shape[0]):
+    an arm flagged in ``resetting`` (it ended on the previous step) is reset
+    (``reset_arm``) and its action ignored, with reward 0, no end flags and outcome
+    CONTINUE; the others ``step_arm``. ``params``: ``learner.Params`` at this dt
+    (``Config.rollout_params(dt)``). Returns False when the start sampler found no
+    valid start for an arm being reset."""
+    for i in range(arms.states.shape[0]):
         if resetting[i]:
-            if not reset_arm(states[i], targets, i, radius, rngs[i], hp, p):
+            if not reset_arm(arms, i, radius, mode, params.task, p):
                 return False
-            steps[i] = 0
-            rewards[i] = 0.0
-            terminated[i] = False
-            truncated[i] = False
-            outcomes[i] = task_core.CONTINUE
+            arms.rewards[i] = 0.0
+            arms.terminated[i] = False
+            arms.truncated[i] = False
+            arms.outcomes[i] = task_core.CONTINUE
         else:
-            outcome = step_arm(states[i], targets[i, 0], targets[i, 1], actions[i, 0], actions[i, 1],
-                               dt, hp, p, scratch)
-            steps[i] += 1
-            rewards[i] = reward_of(outcome, hp)
-            terminated[i] = outcome != task_core.CONTINUE
-            truncated[i] = steps[i] >= max_steps
-            outcomes[i] = outcome
-        observe(states[i], targets[i, 0], targets[i, 1], mode, hp.sensor, p, x, obs[i])
+            step_arm(arms, i, actions[i, 0], actions[i, 1], dt, max_steps, mode, params, p, noisy)
     return True
 
 
-@njit(cache=True)
+@compiled
 def hand_positions(states, mask, p, out):
     """Hand (x, y) [m] of the arms where ``mask`` is true into ``out``; 0 elsewhere (as SyncVectorEnv fills)."""
     for i in range(states.shape[0]):

@@ -11,9 +11,9 @@ from gymnasium import spaces
 from ..config import Config
 from ..core import arm as arm_core
 from ..core import rng as rng_core
-from ..core import sensor as sensor_core
 from ..core import task as task_core
 from ..errors import HandreachError
+from ..evaluation import pair_problem
 from . import _kernels
 
 OBS_MODES = ("inputs", "raw")
@@ -43,29 +43,18 @@ def check_render_mode(render_mode, allowed):
                              + "".join(f", {m!r}" for m in allowed))
 
 
-# Settings the environment does not simulate (it steps the paper's arm and reward rule):
-# only their defaults (off) are accepted, rather than other values silently ignored.
-# Sensor, joint-speed limit and arm settings it runs.
-UNSUPPORTED = (("actuator", "time_constant"), ("actuator", "seen"),
-               ("noise", "signal_dependent"), ("noise", "constant"), ("stopping", "dwell"))
-
-
-def check_supported(config: Config) -> None:
-    """A HandreachError naming the first setting the environment would ignore."""
-    for section, key in UNSUPPORTED:
-        value, off = getattr(getattr(config, section), key), getattr(getattr(Config(), section), key)
-        if value != off:
-            raise HandreachError(f"config: {section}.{key} = {value!r} is not simulated by the environment; "
-                                 f"allowed: {off!r} (the learner and evaluation run it: handreach train/evaluate)")
+class ResetNeeded(HandreachError, gym.error.ResetNeeded):
+    """step() outside an episode: before the first reset() or after the episode ended.
+    Also Gymnasium's own ``gymnasium.error.ResetNeeded`` (what its ``OrderEnforcing`` raises)."""
 
 
 def resolve_settings(config, obs_mode, start_radius, dt):
     """Validated (config, obs mode code, start radius) shared by the single and the vector env.
 
-    ``dt`` goes through the config so that its range check is the config's own.
+    ``dt`` goes through the config so that its range check is the config's own. Every
+    setting of the config is simulated (``core.task.plant_step``): none is refused.
     """
     config = as_config(config)
-    check_supported(config)
     if obs_mode not in OBS_MODES:
         raise HandreachError(f"obs_mode = {obs_mode!r} is not allowed; allowed: {', '.join(OBS_MODES)}")
     if dt is not None:
@@ -80,13 +69,32 @@ def resolve_settings(config, obs_mode, start_radius, dt):
     return config, mode, float(radius)
 
 
+def episode_limit(max_episode_steps, config: Config) -> int:
+    """Steps after which an episode is truncated: ``max_episode_steps``, or by default
+    task.max_time at the config's task.dt (``Config.max_steps``), as a learning trial."""
+    if max_episode_steps is None:
+        return config.max_steps
+    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) \
+            or max_episode_steps < 1:
+        raise HandreachError(f"max_episode_steps = {max_episode_steps!r}: must be a whole number of at least 1 "
+                             f"(default: task.max_time / task.dt = {config.max_steps})")
+    return int(max_episode_steps)
+
+
+def check_motor_noise(motor_noise) -> bool:
+    if not isinstance(motor_noise, (bool, np.bool_)):
+        raise HandreachError(f"motor_noise = {motor_noise!r}: allowed: True, False")
+    return bool(motor_noise)
+
+
 def observation_space(config: Config, mode: int) -> spaces.Box:
     if mode == _kernels.INPUTS:
         return spaces.Box(0.0, 1.0, shape=(config.n_inputs,), dtype=np.float32)
     # Angles can leave [0, pi] by one step before the penalty ends the episode,
-    # so the raw box is wide enough for that last observation.
+    # so the raw box is wide enough for that last observation. Joint speeds are
+    # unbounded without task.velocity_clip.
     reach = config.arm.length1 + config.arm.length2
-    v = config.task.velocity_limit
+    v = config.task_params().velocity_limit
     low = [-math.pi, -math.pi, -v, -v, config.arm.base_x - reach, config.arm.base_y - reach, -1.0, -1.0]
     high = [2 * math.pi, 2 * math.pi, v, v, config.arm.base_x + reach, config.arm.base_y + reach, 1.0, 1.0]
     return spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
@@ -96,28 +104,25 @@ def action_space() -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
-def start_state(start, config: Config) -> np.ndarray:
-    """The arm at rest with the hand at ``start``; HandreachError if out of reach or past a joint limit."""
-    p = config.arm_params()
-    try:
-        x, y = float(start[0]), float(start[1])
-    except (TypeError, ValueError, IndexError):
-        raise HandreachError(f"options['start'] = {start!r}: expected (x, y) in m") from None
-    th1, th2 = arm_core.joint_angles(x, y, p)
-    if math.isnan(th1) or not (0.0 <= th1 <= math.pi and 0.0 <= th2 <= math.pi):
-        raise HandreachError(f"options['start'] = ({x}, {y}): out of reach or past a joint limit "
-                             f"(both joint angles must be in 0..pi)")
-    return np.array([th1, th2, 0.0, 0.0])
+def given_pair(start, target, p, source="reset options") -> tuple[float, float, float, float]:
+    """(start_x, start_y, target_x, target_y) [m] from reset options, checked with the rule
+    of a pairs file (``evaluation.pair_problem``): a one-line HandreachError otherwise."""
+    values = []
+    for name, point in (("start", start), ("target", target)):
+        try:
+            x, y = point
+            values += [float(x), float(y)]
+        except (TypeError, ValueError):
+            raise HandreachError(f"{source}: {name} = {point!r}: expected (x, y) in m") from None
+    problem = pair_problem(*values, p)
+    if problem:
+        raise HandreachError(f"{source}: {problem}")
+    return tuple(values)
 
 
-def target_point(target) -> tuple[float, float]:
-    try:
-        x, y = float(target[0]), float(target[1])
-    except (TypeError, ValueError, IndexError):
-        raise HandreachError(f"options['target'] = {target!r}: expected (x, y) in m") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise HandreachError(f"options['target'] = ({x}, {y}): must be finite")
-    return x, y
+def seed_stream(np_random) -> np.ndarray:
+    """An episode's xoshiro state, from one integer of the env's Gymnasium generator."""
+    return rng_core.seed_state(int(np_random.integers(2**63)))
 
 
 NO_START = ("reset: no valid start within start_radius = {radius} m of the drawn target in the task's start "
@@ -134,16 +139,21 @@ class HandReachEnv(gym.Env):
     bring its hand onto a target seen through a 5 x 5 visual sensor over
     0 <= x, y <= 0.3 m, from rest, with the paper's sparse reward. One step is
     one training step of ``handreach train`` without learning or exploration:
-    the same compiled ``core.task.advance`` (RK4 + joint-velocity clipping),
-    ``core.task.trial_outcome`` and ``core.sensor.encode_inputs``, and at reset
-    the training samplers ``core.task.sample_target`` / ``sample_start``.
+    the core's one plant/task step ``core.task.plant_step`` (effort cost, motor
+    noise, actuator lag, RK4, joint-speed clip, the stopping rule), the
+    network's inputs ``core.sensor.encode_inputs``, and at reset the training
+    samplers ``core.task.sample_target`` / ``sample_start``. Every setting of
+    the config is simulated as the learner runs it (``configs/human-like.toml``
+    included).
 
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)``: torque_i = clip(a_i, -1, 1) * tau_max_i,
-    held for one step of ``dt`` s (default task.dt = 0.02 s). Actions are used
-    in float64 as given: a float64 action a = 2 clip(m, -0.5, 0.5) reproduces
-    the network's torque for motion signal m exactly.
+    ``Box(-1, 1, (2,), float32)``: torque_i = clip(a_i, -1, 1) * tau_max_i
+    (``core.task.action_torque``), the command held for one step of ``dt`` s
+    (default task.dt = 0.02 s). Actions are used in float64 as given: a float64
+    action a = 2 clip(m, -0.5, 0.5) reproduces the network's torque for motion
+    signal m exactly. With [actuator] the command reaches the joints through
+    the actuator's lag, with [noise] plus motor noise, as in learning.
 
         =====  ================  =====  ======================================
         index  action            range  torque
@@ -155,7 +165,8 @@ class HandReachEnv(gym.Env):
     ## Observation Space
 
     ``obs_mode="inputs"`` (default): ``Box(0, 1, (65,), float32)``, the paper's
-    network inputs (``core.sensor``):
+    network inputs (``core.sensor``; another size with the config's [sensor] or
+    ``actuator.seen``, which adds the actuator's torques, ``Config.n_inputs``):
 
         =========  =====================================================  ========
         index      meaning                                                 range
@@ -169,14 +180,16 @@ class HandReachEnv(gym.Env):
         55-64      dtheta2 localised over [-pi, pi] rad/s                  0..1
         =========  =====================================================  ========
 
-    ``obs_mode="raw"``: ``Box((8,), float32)``, the state itself:
+    ``obs_mode="raw"``: ``Box((8,), float32)``, the arm's state (the actuator's
+    torques, state too under [actuator], are not in it):
 
         =====  ==========  =========  =============================================
         index  name        unit       note
         =====  ==========  =========  =============================================
         0, 1   theta1, 2   rad        0..pi inside the limits (theta2: elbow
                                       flexion, clockwise from link 1)
-        2, 3   dtheta1, 2  rad/s      clipped to +-task.velocity_limit (pi)
+        2, 3   dtheta1, 2  rad/s      clipped to +-task.velocity_limit (pi);
+                                      unbounded without task.velocity_clip
         4, 5   hand x, y   m          sensor frame, origin its bottom-left corner
         6, 7   target x,y  m
         =====  ==========  =========  =============================================
@@ -186,30 +199,45 @@ class HandReachEnv(gym.Env):
     Sparse, as in the paper (section 2.1): task.reward (+0.4) when the hand
     square touches the target square (|dx|, |dy| < task.touch_size = 0.06 m)
     with hand speed below task.speed_limit (0.06 sqrt(8) m/s); task.penalty
-    (-0.4) when a joint angle leaves [0, pi]; 0 otherwise.
+    (-0.4) when a joint angle leaves [0, pi]; 0 otherwise. With [effort] every
+    step's reward is lowered by the cost of its command, w sum_i (tau_i /
+    tau_max_i)^2 dt (``core.task.effort_cost``), as the learner's value pays it.
 
     ## Starting State
 
-    From rest. The target is uniform in (0.03, 0.27)^2 m and the start uniform
-    in the square of half-width ``start_radius`` [m] around the target,
-    restricted to the start range of the task (-0.09..0.39 m, inside the reach
-    circle, not already touching). ``start_radius`` defaults to
-    curriculum.radius_max, the full range the paper's learner ends with.
-    ``reset(options={"start": (x, y), "target": (x, y)})`` [m] sets the pair
-    instead. All randomness comes from ``self.np_random``: each reset draws one
-    integer from it to seed the xoshiro state of the compiled samplers.
+    From rest, the actuator at rest. The target is uniform in (0.03, 0.27)^2 m
+    and the start uniform in the square of half-width ``start_radius`` [m]
+    around the target, restricted to the start range of the task (-0.09..0.39
+    m, inside the reach circle, not already touching). ``start_radius``
+    defaults to curriculum.radius_max, the full range the paper's learner ends
+    with. ``reset(options={"start": (x, y), "target": (x, y)})`` [m] sets the
+    pair instead, checked with the rule of a pairs file
+    (``evaluation.pair_problem``: finite, the hand within reach with both joints
+    inside 0..pi, the target inside the visual field).
+
+    All randomness comes from ``self.np_random``: each reset draws one integer
+    from it to seed the episode's xoshiro stream (``core.rng``), which draws the
+    reset's target and start (unless given) and then, step by step, the motor
+    noise, exactly as the learner draws it (``core.task.noisy_torque``).
+    ``noise_state`` is that stream's state.
 
     ## Episode End
 
     Terminated when the target is reached (reward +0.4, ``info["is_success"]``
-    True) or a joint leaves its limits (reward -0.4). Truncated by Gymnasium's
-    ``TimeLimit``: ``gymnasium.make`` applies the registered
-    ``max_episode_steps`` = round(task.max_time / task.dt) of the default config
-    (200 steps, 4 s at 0.02 s); ``gymnasium.make(..., max_episode_steps=N)``
-    overrides it. The step count of task.max_time at this env's dt is
-    ``env.unwrapped.max_time_steps``: pass it as ``max_episode_steps`` when dt or
-    task.max_time differ from the defaults (e.g. 400 at dt = 0.01 s). The class
-    made directly has no step limit.
+    True) or a joint leaves its limits (reward -0.4). Under [stopping] the
+    reach is rewarded only after the hand has stayed on the target below
+    stopping.speed for stopping.dwell s, the rule the learner's stopping
+    curriculum ends with (the environment has no trial count to schedule it by).
+    Truncated after ``max_episode_steps`` steps: by default task.max_time /
+    dt of the config (200 steps: 4 s at 0.02 s; 400 at dt = 0.01 s), also in
+    ``gymnasium.make``, whose registration sets no limit of its own.
+    ``gymnasium.make(..., max_episode_steps=N)`` adds Gymnasium's ``TimeLimit``
+    over that, which can only end episodes earlier; for a longer limit give
+    task.max_time in the config, or ``max_episode_steps`` to the class.
+
+    ``step()`` before the first ``reset()`` or after the episode ended raises
+    ``ResetNeeded`` (a ``HandreachError`` and Gymnasium's ``ResetNeeded``)
+    rather than moving an arm past its end.
 
     ``info``: ``reset`` gives {"start": hand (x, y), "target": (x, y)} as float64
     arrays [m]; ``step`` gives {"is_success": True when this step reached the
@@ -218,81 +246,93 @@ class HandReachEnv(gym.Env):
     ## Rendering
 
     ``render_mode="rgb_array"``: ``render()`` returns a (320, 600, 3) uint8
-    frame (``rendering.HEIGHT``, ``rendering.WIDTH``), the arm over the visual field beside the 5 x 5 sensor image, drawn
-    like the animation of ``handreach figures``. ``render_mode="human"``: the
-    same frame in a matplotlib window at every reset and step; it needs an
-    interactive matplotlib backend (a display) and raises a one-line error
-    otherwise. ``metadata["render_fps"]`` = 1 / dt, so
+    frame (``rendering.HEIGHT``, ``rendering.WIDTH``), the arm over the visual
+    field beside the 5 x 5 sensor image, drawn like the animation of
+    ``handreach figures``. ``render_mode="human"``: the same frame in a
+    matplotlib window at every reset and step; without a display (a
+    non-interactive matplotlib backend) the env is made all the same, and the
+    first frame that needs the window warns once in one line and frames are not
+    shown. ``metadata["render_fps"]`` = 1 / dt, so
     ``gymnasium.wrappers.RecordVideo`` plays in real time.
 
     ## Arguments
 
     - ``config``: a ``handreach.config.Config``, a dict {section: {key: value}}
-      or a TOML path (default: the paper's settings). The environment steps the
-      paper's arm and reward rule: a config with an actuator lag, motor noise or a
-      stopping dwell is refused (``UNSUPPORTED``); sensor, joint-speed and arm
-      settings are simulated.
-    - ``obs_mode``: "inputs" (the 65 network inputs) or "raw" (the 8 state values).
+      or a TOML path (default: the paper's settings); every setting is simulated.
+    - ``obs_mode``: "inputs" (the network inputs) or "raw" (the 8 state values).
     - ``start_radius``: half-width of the start square around the target [m].
     - ``dt``: integration step [s] (overrides task.dt).
+    - ``max_episode_steps``: the step limit (default task.max_time / dt).
+    - ``motor_noise``: True (default) draws the config's [noise] in every step, as
+      in learning; False steps without it (as evaluation without noise.in_evaluation).
     - ``render_mode``: None, "rgb_array" or "human".
 
     ```python
     import gymnasium, handreach
-    env = gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}}, max_episode_steps=100)
+    env = gymnasium.make("HandReach-v0", config="configs/human-like.toml")   # 200-step episodes
     ```
 
     ## Version History
 
-    - v0: the paper's task; the step limit moved from the env into the
-      registration's ``TimeLimit``; ``info["is_success"]``; rendering.
+    - v0: the paper's task; ``info["is_success"]``; rendering; every variant of
+      the config simulated, the step limit from task.max_time / dt.
     """
 
     # render_fps: 1 / task.dt of the default config here; each instance has 1 / its own dt.
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 1.0 / Config().task.dt}
 
-    def __init__(self, config=None, *, obs_mode: str = "inputs",
-                 start_radius: float | None = None, dt: float | None = None, render_mode: str | None = None):
+    def __init__(self, config=None, *, obs_mode: str = "inputs", start_radius: float | None = None,
+                 dt: float | None = None, max_episode_steps: int | None = None, motor_noise: bool = True,
+                 render_mode: str | None = None):
         check_render_mode(render_mode, RENDER_MODES)
         self.config, self._mode, self.start_radius = resolve_settings(config, obs_mode, start_radius, dt)
         self.obs_mode = obs_mode
         self.dt = self.config.task.dt
-        self.max_time_steps = self.config.max_steps
+        self.max_episode_steps = episode_limit(max_episode_steps, self.config)
+        self.motor_noise = check_motor_noise(motor_noise)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
         self.render_mode = render_mode
         self._window = None
         if render_mode == "human":
             from .rendering import HumanWindow
             self._window = HumanWindow(self.metadata["render_fps"])
-        self._hp = self.config.task_params()
+        self._params = self.config.rollout_params(self.dt)
         self._p = self.config.arm_params()
         self.observation_space = observation_space(self.config, self._mode)
         self.action_space = action_space()
-        self._state = np.zeros(4)
-        self._targets = np.zeros((1, 2))
-        self._scratch = np.zeros(4)
-        self._x = np.zeros(self.config.n_inputs)
-        self._obs = np.zeros(self.observation_space.shape, np.float32)
-        self._steps = 0
+        self._arms = _kernels.make_arms(1, self.observation_space.shape[0], self.config.n_inputs)
+        self._stepping = np.zeros(1, np.bool_)     # step_arms' autoreset mask: never set here
+        self._ended = "before"                     # None inside an episode
 
     # ---- what the arm is doing ---------------------------------------
     @property
     def state(self) -> np.ndarray:
         """(theta1, theta2 [rad], dtheta1, dtheta2 [rad/s]), a copy."""
-        return self._state.copy()
+        return self._arms.states[0].copy()
 
     @property
     def target(self) -> tuple[float, float]:
-        return float(self._targets[0, 0]), float(self._targets[0, 1])
+        return float(self._arms.targets[0, 0]), float(self._arms.targets[0, 1])
 
     @property
     def hand(self) -> tuple[float, float]:
-        return arm_core.hand_position(self._state[0], self._state[1], self._p)
+        state = self._arms.states[0]
+        return arm_core.hand_position(state[0], state[1], self._p)
+
+    @property
+    def applied_torque(self) -> np.ndarray:
+        """The actuator's torques on the joints [N m], a copy: the command itself without [actuator]."""
+        return self._arms.applied[0].copy()
+
+    @property
+    def noise_state(self) -> np.ndarray:
+        """The episode's xoshiro state (4 uint64 words), a copy: the next motor noise is drawn from it."""
+        return self._arms.rngs[0].copy()
 
     @property
     def elapsed_steps(self) -> int:
         """Steps since the last reset."""
-        return self._steps
+        return int(self._arms.steps[0])
 
     # ---- Gymnasium API -------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -300,30 +340,38 @@ class HandReachEnv(gym.Env):
         options = options or {}
         if ("start" in options) != ("target" in options):
             raise HandreachError("reset options: give both 'start' and 'target' (x, y) in m, or neither")
-        if "start" in options:
-            self._state[:] = start_state(options["start"], self.config)
-            self._targets[0] = target_point(options["target"])
-        else:
-            rng = rng_core.seed_state(int(self.np_random.integers(2**63)))
-            if not _kernels.reset_arm(self._state, self._targets, 0, self.start_radius, rng, self._hp, self._p):
-                raise HandreachError(NO_START.format(radius=self.start_radius))
-        self._steps = 0
+        pair = given_pair(options["start"], options["target"], self._p) if "start" in options else None
+        arms = self._arms
+        arms.rngs[0] = seed_stream(self.np_random)
+        tp = self._params.task
+        if pair is not None:
+            _kernels.place_arm(arms, 0, *pair, self._mode, tp.sensor, self._p)
+        elif not _kernels.reset_arm(arms, 0, self.start_radius, self._mode, tp, self._p):
+            raise HandreachError(NO_START.format(radius=self.start_radius))
+        self._ended = None
         if self.render_mode == "human":
             self.render()
-        return self._observe(), {"start": np.array(self.hand), "target": self._targets[0].copy()}
+        return arms.obs[0].copy(), {"start": np.array(self.hand), "target": arms.targets[0].copy()}
 
     def step(self, action):
+        if self._ended is not None:
+            raise ResetNeeded("step() before reset(): call reset() first" if self._ended == "before" else
+                              f"step() after the episode ended ({self._ended}): call reset() first")
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise HandreachError(f"action {action!r}: expected 2 finite values in [-1, 1]")
-        tx, ty = self._targets[0]
-        outcome, reward = _kernels.env_step(self._state, tx, ty, a[0], a[1], self.dt, self._mode, self._hp,
-                                            self._p, self._scratch, self._x, self._obs)
-        self._steps += 1
+        arms = self._arms
+        _kernels.step_arms(a.reshape(1, 2), self._stepping, arms, self.start_radius, self.dt,
+                           self.max_episode_steps, self._mode, self._params, self._p, self.motor_noise)
+        terminated, truncated = bool(arms.terminated[0]), bool(arms.truncated[0])
+        outcome = int(arms.outcomes[0])
+        if terminated or truncated:
+            self._ended = (f"{task_core.OUTCOME_NAMES[outcome]} at step {arms.steps[0]}" if terminated else
+                           f"truncated after max_episode_steps = {self.max_episode_steps} steps")
         if self.render_mode == "human":
             self.render()
-        return (self._obs.copy(), float(reward), outcome != task_core.CONTINUE, False,
-                {"is_success": outcome == task_core.REACHED})
+        return arms.obs[0].copy(), float(arms.rewards[0]), terminated, truncated, \
+            {"is_success": outcome == task_core.REACHED}
 
     def render(self):
         """The frame (rgb_array), or show it in the window (human); see the class docstring."""
@@ -332,7 +380,7 @@ class HandReachEnv(gym.Env):
                             "render_mode='rgb_array' or 'human'")
             return None
         from .rendering import draw_frame
-        frame = draw_frame(self._state, self.target, self._p, t=self._steps * self.dt)
+        frame = draw_frame(self._arms.states[0], self.target, self._p, t=self.elapsed_steps * self.dt)
         if self.render_mode == "rgb_array":
             return frame
         self._window.show(frame)
@@ -341,8 +389,3 @@ class HandReachEnv(gym.Env):
     def close(self):
         if self._window is not None:
             self._window.close()
-
-    def _observe(self) -> np.ndarray:
-        tx, ty = self._targets[0]
-        _kernels.observe(self._state, tx, ty, self._mode, self._hp.sensor, self._p, self._x, self._obs)
-        return self._obs.copy()

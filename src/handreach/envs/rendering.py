@@ -6,14 +6,14 @@ target square red, the sensor grid; the sensor image in grey levels, 0 white and
 where matplotlib's Agg canvas takes tens.
 
 ``render_mode="human"`` shows the same frames in a matplotlib window; it needs an
-interactive matplotlib backend (a display), and says so in one line otherwise.
+interactive matplotlib backend (a display), and says so in one warning line
+otherwise, when the first frame is to be shown.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..core import sensor as sensor_core
-from ..errors import HandreachError
 from ..figures.data import arm_pose
 
 HEIGHT = 320                    # px, the frame is HEIGHT x WIDTH x 3, uint8
@@ -76,26 +76,28 @@ def draw_frame(state, target, p, t=None) -> np.ndarray:
 
 
 class HumanWindow:
-    """A matplotlib window showing frames at ``fps`` frames per second."""
+    """A matplotlib window showing frames at ``fps`` frames per second.
+
+    Made without a display too (as Gymnasium's checker makes every declared render
+    mode): the first frame that needs the window then warns, in one line, that no
+    display is there, and frames are dropped, as matplotlib itself does on Agg."""
 
     def __init__(self, fps: float):
-        import matplotlib
-        from matplotlib.backends import BackendFilter, backend_registry
-        backend = matplotlib.get_backend().lower()
-        if backend in backend_registry.list_builtin(BackendFilter.NON_INTERACTIVE):
-            raise HandreachError(f"render_mode = 'human' needs a display: matplotlib's backend is {backend!r} "
-                                 f"(non-interactive); set MPLBACKEND (e.g. TkAgg or QtAgg) where a display exists, "
-                                 f"or use render_mode = 'rgb_array'")
         self.fps = fps
         self._figure = self._image = None
+        self._headless = False
 
     def __getstate__(self):
         """A pickled or copied env gets its own window, opened at its first frame."""
-        return {"fps": self.fps, "_figure": None, "_image": None}
+        return {"fps": self.fps, "_figure": None, "_image": None, "_headless": False}
 
     def show(self, frame: np.ndarray):
+        if self._headless:
+            return
         import matplotlib.pyplot as plt
         if self._figure is None or not plt.fignum_exists(self._figure.number):   # first frame, or window closed
+            if not self._display():
+                return
             plt.ion()
             self._figure, ax = plt.subplots(figsize=(WIDTH / 100, HEIGHT / 100), dpi=100)
             ax.set_axis_off()
@@ -105,6 +107,20 @@ class HumanWindow:
             self._image.set_data(frame)
         self._figure.canvas.draw_idle()
         plt.pause(1.0 / self.fps)
+
+    def _display(self) -> bool:
+        """Whether matplotlib can open a window; warns once (one line) where it cannot."""
+        import matplotlib
+        from matplotlib.backends import BackendFilter, backend_registry
+        backend = matplotlib.get_backend().lower()
+        if backend in backend_registry.list_builtin(BackendFilter.NON_INTERACTIVE):
+            import gymnasium
+            self._headless = True
+            gymnasium.logger.warn(f"render_mode = 'human' needs a display: matplotlib's backend is {backend!r} "
+                                  f"(non-interactive), so frames are not shown; set MPLBACKEND (e.g. TkAgg or "
+                                  f"QtAgg) where a display exists, or use render_mode = 'rgb_array'")
+            return False
+        return True
 
     def close(self):
         if self._figure is not None:
