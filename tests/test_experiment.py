@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -86,12 +87,68 @@ def test_named_conditions(tmp_path):
     ('[plan]\nseeds=[0]\ntrials=10\n[factor]\n"learner.zeta"=[1]', ["unknown key factor"]),
     ('[plan]\nseeds=[0]\ntrials=10', ["nothing to compare"]),
     ('[plan\nseeds=[0]', ["not valid TOML"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[factors]\n"learner.zeta.x"=[1.0, 2.0]', ["learner.zeta.x", "section.key"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[conditions.a]\n"learner.zeta.x"=1.0', ["learner.zeta.x", "section.key"]),
+    ('[plan]\nseeds=[0]\ntrials=10\n[conditions.a]\nlearner.zeta.x=1.0', ["learner.zeta.x", "section.key"]),
+    ('[plan]\nseeds={count=1000000000}\ntrials=10\n[factors]\n"learner.zeta"=[1]',
+     ["plan.seeds.count", "1,000,000,000", "limit of 100,000 runs"]),
+    ('[plan]\nseeds={count=60000}\ntrials=10\n[factors]\n"learner.zeta"=[1, 2]',
+     ["2 conditions x 60,000 seeds", "limit of 100,000 runs"]),
 ])
 def test_bad_plans_are_refused_before_anything_starts(tmp_path, capsys, text, words):
     path = tmp_path / "bad.toml"
     path.write_text(text)
     fails(capsys, ["experiment", str(path), "--out", str(tmp_path / "out")], *words)
     assert not (tmp_path / "out").exists()
+
+
+# 13 single-level factors (their defaults): one grid condition, named after all its levels, 351 bytes long.
+THIRTEEN = "\n".join(f'"{key}" = [{value}]' for key, value in [
+    ("learner.clip_value_signal", "true"), ("curriculum.radius_growth", 1.05), ("curriculum.radius_start", 0.1),
+    ("curriculum.target_pull", 0.25), ("actuator.time_constant", 0.0), ("noise.signal_dependent", 0.0),
+    ("learner.learning_rate", 0.5), ("learner.amplitude_max", 1.0), ("learner.amplitude_min", 0.05),
+    ("curriculum.radius_max", 0.36), ("critic.adaptive_slope", "true"), ("curriculum.threshold", 0.8),
+    ("stopping.ramp_trials", 0)])
+
+
+@pytest.mark.parametrize("table, words", [
+    ('[conditions."a\\u0000b"]', ["condition name", "control character"]),
+    ('[conditions."a\\nb"]', ["condition name", "control character"]),
+    ("[conditions." + "a" * 300 + "]", ["condition name", "300 bytes", "limit of 255"]),
+    ("[factors]\n" + THIRTEEN, ["condition name", "351 bytes", "limit of 255", "fewer factors"]),
+])
+@pytest.mark.parametrize("dry_run", [True, False], ids=["dry-run", "run"])
+def test_a_condition_name_that_cannot_be_a_folder_is_refused_before_anything_is_written(
+        tmp_path, capsys, table, words, dry_run):
+    path = tmp_path / "bad.toml"
+    path.write_text("[plan]\nseeds = [0]\ntrials = 10\n" + table + "\n")
+    fails(capsys, ["experiment", str(path), "--out", str(tmp_path / "out")] + ["--dry-run"] * dry_run, *words)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("dry_run", [True, False], ids=["dry-run", "run"])
+def test_an_out_folder_name_over_255_bytes_is_refused(tmp_path, capsys, dry_run):
+    fails(capsys, ["experiment", str(_plan(tmp_path)), "--out", str(tmp_path / ("d" * 256))] + ["--dry-run"] * dry_run,
+          "256 bytes", "limit of 255")
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.toml"]
+
+
+def test_a_plan_of_many_seeds_validates_each_condition_once(monkeypatch, tmp_path):
+    """10,000 seeds: the config checks (a compiled geometry pass each) run per condition, not per
+    run, so a --dry-run of a large plan takes about as long as a small one."""
+    from handreach.config import Config
+    from handreach.experiment.engine import prepare
+    calls = []
+    real = Config._check_geometry
+    monkeypatch.setattr(Config, "_check_geometry", lambda self, source: calls.append(source) or real(self, source))
+    plan = plan_from_dict({"plan": {"seeds": {"first": 0, "count": 10_000}, "trials": 100},
+                           "factors": {"learner.zeta": [1.0, 2.0]}})
+    assert len(plan.runs) == 20_000 and len(calls) <= 1 + 2 * 3    # [base], then each condition and its seeds' range
+    run = plan.runs[-1]
+    assert (run.seed, run.config.training.seed, run.config.training.trials, run.config.learner.zeta) == (9999, 9999, 100, 2.0)
+    assert run.config == Config().replace("learner", zeta=2.0).replace("training", seed=9999, trials=100)
+    _, specs = prepare(plan, tmp_path / "out")
+    assert specs[0]["pairs"] is specs[-1]["pairs"]       # one list of the pairs, not one per run
 
 
 def test_a_folder_holding_another_plan_is_refused(tmp_path, capsys):
@@ -170,12 +227,163 @@ def test_a_worker_killed_mid_run_is_resumed_and_counted_once(tmp_path, undisturb
     assert _runs_csv(out) == _runs_csv(undisturbed)
 
 
+def _marked(tmp_path):
+    """An environment whose processes (the driver, its pool workers, their resource tracker:
+    all inherit it) can be found again in /proc, and the finder."""
+    mark = f"{tmp_path.name}-{os.getpid()}-{time.monotonic_ns()}"
+    needle = f"HANDREACH_TEST_MARK={mark}".encode()
+
+    def alive():
+        found = []
+        for entry in os.listdir("/proc"):
+            try:
+                with open(f"/proc/{entry}/environ", "rb") as f:     # empty for a zombie: not counted
+                    if needle in f.read().split(b"\0"):
+                        with open(f"/proc/{entry}/cmdline", "rb") as c:
+                            found.append((int(entry), c.read().replace(b"\0", b" ").decode(errors="replace")))
+            except (OSError, ValueError):
+                continue
+        return found
+    return dict(ENV, HANDREACH_TEST_MARK=mark), alive
+
+
+def _pool_workers(driver_pid):
+    """The pids of the driver's spawned pool workers (not its resource tracker)."""
+    pids = []
+    for task in os.listdir(f"/proc/{driver_pid}/task"):
+        try:
+            children = open(f"/proc/{driver_pid}/task/{task}/children").read().split()
+        except OSError:
+            continue
+        for child in children:
+            try:
+                if b"spawn_main" in open(f"/proc/{child}/cmdline", "rb").read():
+                    pids.append(int(child))
+            except OSError:
+                pass
+    return pids
+
+
+def _wait_for(condition, what, timeout=120):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.01)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _training(out, n):
+    """``n`` runs are in their learning loop now: locked by a worker, with a row in learning.csv
+    (past the compile, where a signal is answered with a checkpoint and a stop)."""
+    busy = []
+    for lock in out.glob("runs/*/*/.lock"):
+        try:
+            holder = lock.read_text()
+            rows = (lock.parent / "learning.csv").read_text().count("\n")
+        except OSError:
+            continue
+        if "pid" in holder and rows >= 2:
+            busy.append(lock.parent)
+    return len(busy) >= n
+
+
+def _none_left_after(alive, seconds=10.0):
+    """No process of the plan is left ``seconds`` after its driver died."""
+    deadline = time.time() + seconds
+    while alive() and time.time() < deadline:
+        time.sleep(0.05)
+    assert alive() == [], alive()
+
+
+def _kill_the_driver_at(moment, argv, env, alive):
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    out = Path(argv[argv.index("--out") + 1])
+    try:
+        moment(proc, out)
+        proc.kill()
+        proc.wait()
+        _none_left_after(alive)
+    finally:
+        proc.kill()
+        proc.wait()
+        for pid, _ in alive():          # whatever a failure left (marked, so started by this test)
+            os.kill(pid, signal.SIGKILL)
+
+
+def _at_start_up(proc, out):
+    """A pool worker exists and no run has begun: the worker is still importing."""
+    _wait_for(lambda: _pool_workers(proc.pid), "a pool worker")
+    assert not list(out.glob("runs/*/*/config.toml"))
+
+
+def _while_both_train(proc, out):
+    _wait_for(lambda: _training(out, 2), "two runs training")
+
+
+def _while_one_trains(proc, out):
+    _wait_for(lambda: _training(out, 1), "a run training")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds the plan's processes in /proc")
+@pytest.mark.parametrize("moment", [_at_start_up, _while_both_train], ids=["start-up", "training"])
+def test_no_process_of_the_plan_outlives_a_killed_driver(tmp_path, moment):
+    """SIGKILL of the driver of ``--jobs 2``: within 10 s its workers (and their resource tracker) are
+    gone, whether they were starting or training; a worker that checkpointed on the death signal
+    used to return to the dead driver's queue and wait there forever."""
+    env, alive = _marked(tmp_path)
+    # Long runs (the kill comes long before their end), each block on disk at once.
+    plan = _plan(tmp_path, trials=200_000, first=100_000)
+    plan.write_text(plan.read_text().replace("log_block = 500", "log_block = 500\ntraining.checkpoint_every = 500"))
+    argv = CMD + [str(plan), "--out", str(tmp_path / "out"), "--jobs", "2"]
+    _kill_the_driver_at(moment, argv, env, alive)
+
+
+def _evaluating(proc, out):
+    """A run's weights at a point are saved and its evaluation there is not written yet."""
+    def now():
+        return [p for p in out.glob("runs/*/*/evaluations/checkpoint-*.npz")
+                if not p.with_name(p.name.replace("checkpoint-", "trials-").replace(".npz", ".json")).exists()]
+    _wait_for(now, "an evaluation under way")
+
+
+def _one_idle(proc, out):
+    """All runs but one are complete: one of the two workers has nothing to do."""
+    _wait_for(lambda: len(list(out.glob("runs/*/*/evaluations/trials-3000.json"))) == 3, "three runs complete")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds the plan's processes in /proc")
+def test_no_process_of_the_plan_outlives_its_driver_killed_at_twenty_moments(tmp_path):
+    """The same at 20 moments: starting, training, evaluating, one worker idle, each at a
+    random delay after the state is seen; the last folder is then finished by a rerun."""
+    import random
+    rng = random.Random(20261217)
+    plan = tmp_path / "plan.toml"
+    plan.write_text(PLAN.format(seeds="[0]", trials=3000, first=1000)
+                    .replace("log_block = 500", "log_block = 500\ntraining.checkpoint_every = 500")
+                    .replace("n = 4", "n = 300"))               # evaluations long enough to be seen
+    moments = [_at_start_up, _while_one_trains, _evaluating, _one_idle] * 5
+    for i, moment in enumerate(moments):
+        env, alive = _marked(tmp_path)
+        argv = CMD + [str(plan), "--out", str(tmp_path / f"out{i}"), "--jobs", "2"]
+        delay = 0.0 if moment is _at_start_up else rng.uniform(0.0, 0.3)
+
+        def at(proc, out, moment=moment, delay=delay):
+            moment(proc, out)
+            time.sleep(delay)
+        _kill_the_driver_at(at, argv, env, alive)
+    rerun = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert len((tmp_path / f"out{len(moments) - 1}" / "runs.csv").read_text().splitlines()) == 1 + 4 * 2
+
+
 def test_a_killed_driver_is_finished_by_a_rerun(tmp_path, undisturbed):
     out = tmp_path / "out"
     argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _holder_pid(out)
-    time.sleep(1.0)
+    _wait_for(lambda: list(out.glob("runs/*/*/evaluations/trials-500.json")), "a first evaluation")
     proc.kill()
     proc.wait()
     rerun = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=300)
@@ -260,6 +468,46 @@ def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbe
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err[-3000:]
     assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
+def test_a_ray_head_passes_the_address_check(ray_cluster):
+    from handreach.experiment.engine import _check_ray
+    address, env = ray_cluster
+    _check_ray(address)
+
+
+def test_a_closed_ray_address_is_refused_at_once(tmp_path, capsys):
+    pytest.importorskip("ray")
+    port = _free_port()        # bound and closed again: nothing listens there
+    fails(capsys, ["experiment", str(_plan(tmp_path)), "--out", str(tmp_path / "o"), "--engine", "ray",
+                   "--address", f"127.0.0.1:{port}"], f"--address 127.0.0.1:{port}", "cannot connect", "ray start")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_silent_ray_address_is_refused_after_a_bounded_wait_or_at_sigterm(tmp_path):
+    """A port that accepts connections and never answers (not a Ray head): refused after
+    RAY_CONNECT_TIMEOUT_S, naming it; a SIGTERM during that wait ends the command at once."""
+    pytest.importorskip("ray")
+    import socket
+    from handreach.experiment.engine import RAY_CONNECT_TIMEOUT_S
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(4)
+        address = "127.0.0.1:%d" % listener.getsockname()[1]
+        argv = CMD + [str(_plan(tmp_path)), "--out", str(tmp_path / "o"), "--engine", "ray", "--address", address]
+        result = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.strip() == (f"handreach experiment: error: --address {address}: no answer within "
+                                         f"{RAY_CONNECT_TIMEOUT_S:g} s; is a Ray head running there "
+                                         f"(ray start --head --port PORT)?")
+        listener.accept()[0].close()
+        proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        conn, _ = listener.accept()          # the command is now waiting for an answer
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=RAY_CONNECT_TIMEOUT_S)     # before the wait would have ended by itself
+        conn.close()
+        assert proc.returncode in (-signal.SIGTERM, 128 + signal.SIGTERM)
+    assert not (tmp_path / "o").exists()
 
 
 def test_address_without_ray_engine_is_refused(tmp_path, capsys):

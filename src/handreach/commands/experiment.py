@@ -24,13 +24,13 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..errors import HandreachError
-    from ..experiment.engine import ExperimentInterrupted, echo_stderr, prepare, run_plan, write_partial
+    from ..experiment.engine import ExperimentInterrupted, check_folder, echo_stderr, run_plan, write_partial
     from ..experiment.plan import load_plan
     if args.jobs < 1:
         raise HandreachError(f"--jobs {args.jobs}: must be at least 1")
     plan = load_plan(args.plan)
     if args.dry_run:
-        prepare(plan, args.out)
+        check_folder(plan, args.out)
         for r in plan.runs:
             print(f"{r.folder}  trials {', '.join(f'{t:,}' for t in plan.points)}")
         print(f"{len(plan.runs)} runs; {len(plan.conditions)} conditions x {len(plan.seeds)} seeds; "

@@ -23,6 +23,7 @@ import json
 import math
 import os
 import signal
+import socket
 import sys
 import threading
 import time
@@ -38,7 +39,7 @@ from ..errors import HandreachError
 from ..files import FolderLock, atomic_write_bytes, atomic_write_text
 from ..runs import CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, load_config
 from ..training import TrainingInterrupted
-from .plan import Plan, evaluation_pairs
+from .plan import MAX_NAME_BYTES, Plan, evaluation_pairs
 
 ENGINES = ("local", "ray")
 MAX_ATTEMPTS = 3
@@ -53,10 +54,11 @@ def point_file(run_dir: Path, trials: int) -> Path:
 
 # ---- one job (runs in a worker) ------------------------------------------------------------
 
-def job_spec(plan: Plan, run, out: Path, pairs) -> dict:
-    """Everything a worker needs, as plain data (a Ray worker on another machine sees only this)."""
+def job_spec(plan: Plan, run, out: Path, pairs: list) -> dict:
+    """Everything a worker needs, as plain data (a Ray worker on another machine sees only this);
+    ``pairs``: the evaluation pairs as a list, one object shared by every job of the plan."""
     return dict(run_dir=str(out / run.folder), config=run.config.to_toml(), points=plan.points,
-                pairs=pairs.tolist(), dt=plan.eval_dt)
+                pairs=pairs, dt=plan.eval_dt)
 
 
 def run_job(spec: dict) -> dict:
@@ -106,14 +108,25 @@ def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
             time.sleep(0.2)
 
 
-def worker_init(driver_pid=None):
+WATCH_INTERVAL_S = 0.25   # how often a pool worker looks at its driver (a syscall and a shared int)
+ORPHAN_GRACE_S = 5.0      # an orphaned worker's time to checkpoint before it exits regardless
+
+
+def worker_init(driver_pid=None, stop=None):
     """Pool-worker initializer. An idle worker ignores Ctrl-C (the terminal sends it to
     the whole group; the driver decides), while ``train`` answers it with a checkpoint.
-    On Linux the worker gets SIGTERM when the driver dies, however it dies, so that
-    no orphan keeps training; its run checkpoints and a rerun resumes it. A driver
-    (``driver_pid``) that died while the worker was still starting, before the death
-    signal was armed, is caught by looking at the parent once armed: the worker then
-    ends itself the same way instead of waiting forever on the dead driver's queue."""
+
+    With ``driver_pid`` a watchdog thread keeps the worker tied to its driver. Once the
+    driver is gone (killed, however: the worker is reparented), the worker sends itself
+    SIGTERM, again every ``WATCH_INTERVAL_S``: inside ``train`` that is a checkpoint and
+    a stop, anywhere else (between jobs, waiting on the dead driver's queue, evaluating)
+    the default action ends the process; after ``ORPHAN_GRACE_S`` it exits regardless
+    (every write to a run folder is atomic, so the folder resumes whatever the moment).
+    A single death signal is not enough: ``train`` turns it into a checkpoint and the
+    worker would then wait forever on a queue it holds the write end of itself.
+    ``stop`` (a shared int): the driver's request to pass a signal on to its running
+    jobs, so that the driver needs no list of its pool's processes.
+    On Linux the kernel's death signal (SIGTERM) also comes at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
@@ -122,8 +135,29 @@ def worker_init(driver_pid=None):
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
         except OSError:
             pass
-        if driver_pid is not None and os.getppid() != driver_pid:
+    if driver_pid is not None:
+        if os.getppid() != driver_pid:
+            # The driver died while this worker was starting, before anything was armed.
             os.kill(os.getpid(), signal.SIGTERM)
+        threading.Thread(target=_watch_driver, args=(driver_pid, stop), name="handreach-driver-watch",
+                         daemon=True).start()
+
+
+def _watch_driver(driver_pid: int, stop, interval: float = WATCH_INTERVAL_S, grace: float = ORPHAN_GRACE_S):
+    """The watchdog of ``worker_init`` (it only reads the parent pid and ``stop``: the
+    training it watches is untouched)."""
+    passed_on = 0
+    while os.getppid() == driver_pid:
+        asked = stop.value if stop is not None else 0
+        if asked and asked != passed_on:
+            passed_on = asked
+            os.kill(os.getpid(), asked)
+        time.sleep(interval)
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(interval)
+    os._exit(128 + signal.SIGTERM)
 
 
 def _job_done(spec: dict) -> bool:
@@ -166,10 +200,11 @@ class ExperimentInterrupted(HandreachError):
         return 128 + self.signum
 
 
-def prepare(plan: Plan, out) -> tuple[Path, list]:
+def check_folder(plan: Plan, out) -> Path:
     """Check DIR against the plan and every existing run folder against its config,
-    before anything starts; returns (DIR, job specs)."""
+    before anything starts (``--dry-run`` does only this); returns DIR."""
     out = Path(out)
+    check_out_path(out)
     if out.exists() and not out.is_dir():
         raise HandreachError(f"{out} is a file, not an experiment folder")
     # The run folders first: their error names the folder and the key that differs.
@@ -192,9 +227,24 @@ def prepare(plan: Plan, out) -> tuple[Path, list]:
                                  f"evaluation points or pairs); give another --out or the same plan")
     elif out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
         raise HandreachError(f"{out} is not empty and holds no plan; choose an empty or new folder")
+    return out
+
+
+def check_out_path(out: Path):
+    """A component of DIR longer than a folder name may be is refused with one line,
+    not met as ``OSError: File name too long`` once runs are under way."""
+    for part in Path(out).parts:
+        if len(os.fsencode(part)) > MAX_NAME_BYTES:
+            raise HandreachError(f"--out {str(out)[:80]}...: the folder name {part[:40]!r}... is "
+                                 f"{len(os.fsencode(part))} bytes long, over the limit of {MAX_NAME_BYTES}")
+
+
+def prepare(plan: Plan, out) -> tuple[Path, list]:
+    """``check_folder``, then the job specs of every run; returns (DIR, job specs)."""
+    out = check_folder(plan, out)
     # The same pairs for every condition: drawn with the control's settings.
     control = next(r.config for r in plan.runs if r.condition == plan.control)
-    pairs = evaluation_pairs(plan, control)
+    pairs = evaluation_pairs(plan, control).tolist()
     return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
 
 
@@ -208,6 +258,8 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
     if address is not None and engine != "ray":
         raise HandreachError("--address goes with --engine ray")
     out, specs = prepare(plan, out)
+    if engine == "ray":
+        _check_ray(address)     # before DIR exists: a cluster that cannot be reached leaves nothing behind
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -238,8 +290,10 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
     context = get_context("spawn")   # a fresh interpreter per worker: no state shared with numba
     with _Stop() as stop:
         while pending:
+            # The signal the workers are to pass on to their jobs (0: none), read by their watchdogs.
+            pass_on = context.Value("i", 0, lock=False)
             pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=context,
-                                       initializer=worker_init, initargs=(os.getpid(),))
+                                       initializer=worker_init, initargs=(os.getpid(), pass_on))
             futures = {}
             try:
                 queue = list(pending)
@@ -272,27 +326,57 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
                 continue
             finally:
                 if stop.signum is not None:
-                    _stop_workers(pool, stop.signum)
+                    # Each running ``train`` saves a checkpoint and stops (an idle worker ignores SIGINT).
+                    pass_on.value = signal.SIGTERM if stop.signum == signal.SIGTERM else signal.SIGINT
                 pool.shutdown(wait=True, cancel_futures=True)
             if stop.signum is not None:
                 raise ExperimentInterrupted(stop.signum, total - len(pending), total)
     return timings
 
 
-def _stop_workers(pool, signum):
-    """Pass the signal on: each running ``train`` saves a checkpoint and stops."""
-    for process in list(getattr(pool, "_processes", {}).values()):
-        try:
-            os.kill(process.pid, signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
-        except (ProcessLookupError, OSError):
-            pass
+RAY_CONNECT_TIMEOUT_S = 5.0
+# An HTTP/2 client's connection preface and an empty SETTINGS frame: a Ray head's GCS port is a
+# gRPC server, which must answer with a SETTINGS frame of its own (RFC 9113, section 3.4).
+_HTTP2_HELLO = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+
+
+def _check_ray(address, timeout: float = RAY_CONNECT_TIMEOUT_S):
+    """Ray installed, and a HOST:PORT address answering as a gRPC server within ``timeout``:
+    ``ray.init`` itself retries a missing head for a minute and answers no signal meanwhile.
+    ``auto`` and ``ray://`` addresses are left to Ray's own lookup, as is a head with TLS
+    (``RAY_USE_TLS``), which does not speak plain HTTP/2."""
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise HandreachError("--engine ray needs Ray: pip install 'handreach[ray]'") from None
+    if address is None or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    host = host.strip("[]") or "127.0.0.1"
+    hint = "is a Ray head running there (ray start --head --port PORT)?"
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout) as conn:
+            if os.environ.get("RAY_USE_TLS", "0").lower() in ("1", "true"):
+                return
+            conn.sendall(_HTTP2_HELLO)
+            reply = b""
+            while len(reply) < 9:
+                part = conn.recv(9 - len(reply))
+                if not part:
+                    break
+                reply += part
+    except TimeoutError:
+        raise HandreachError(f"--address {address}: no answer within {timeout:g} s; {hint}") from None
+    except OSError as exc:
+        raise HandreachError(f"--address {address}: cannot connect ({exc.strerror or exc}); {hint}") from None
+    if len(reply) < 9 or reply[3] != 4:
+        raise HandreachError(f"--address {address}: what answers there is not a Ray head (not a gRPC server); {hint}")
 
 
 def _run_ray(todo, jobs, address, echo, total) -> dict:
-    try:
-        import ray
-    except ImportError:
-        raise HandreachError("--engine ray needs Ray: pip install 'handreach[ray]'") from None
+    import ray
     started_here = not ray.is_initialized()
     if started_here:
         kwargs = dict(address=address, include_dashboard=False, log_to_driver=False,

@@ -30,6 +30,8 @@ its runs live in ``DIR/runs/<condition>/seed<S>``.
 """
 from __future__ import annotations
 
+import collections
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -48,6 +50,10 @@ EVALUATION_KEYS = {"n", "pairs", "dt"}
 TOP_KEYS = {"plan", "base", "factors", "conditions", "evaluation"}
 # Keys that the plan itself sets for every run: a factor on them would be silently overridden.
 RESERVED = {"training.seed": "list the seeds in [plan] seeds", "training.trials": "set [plan] trials / evaluate_at"}
+# Runs (conditions x seeds) in one plan: checked before any list of that size is built.
+MAX_RUNS = 100_000
+# A condition names a folder: at most this many bytes (NAME_MAX of Linux, macOS and Windows file systems).
+MAX_NAME_BYTES = 255
 
 
 @dataclass(frozen=True)
@@ -120,7 +126,7 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
         raise HandreachError(f"{source}: plan.evaluate_at {points[-1]} is beyond plan.trials {trials}")
     points = sorted(set(points) | {trials})
 
-    base = _nested(_table(data, "base", source), f"{source}: [base]")
+    base = _nested(_table(data, "base", source), source, "[base]")
     for key, hint in RESERVED.items():
         section, name = key.split(".")
         if name in base.get(section, {}):
@@ -144,10 +150,13 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
             if len({json.dumps(v) for v in levels}) != len(levels):
                 raise HandreachError(f"{source}: factors.{key} lists a level twice: {levels}")
             factors[key] = levels
+        _check_size(math.prod(len(levels) for levels in factors.values()), len(seeds), source)
         conditions = {}
         for combo in itertools.product(*factors.values()):
             assignment = dict(zip(factors, combo))
-            conditions[",".join(f"{k}={_level_text(v)}" for k, v in assignment.items())] = assignment
+            name = ",".join(f"{k}={_level_text(v)}" for k, v in assignment.items())
+            _check_name(name, source)
+            conditions[name] = assignment
     else:
         conditions = {}
         for name, assignment in named.items():
@@ -158,6 +167,7 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
             for key in flat:
                 _check_key(key, source, f"[conditions.{name}]")
             conditions[name] = flat
+        _check_size(len(conditions), len(seeds), source)
         factors = {}   # named conditions are compared by name, not along factor levels
 
     control = meta.get("control", next(iter(conditions)))
@@ -186,15 +196,20 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
     for name, assignment in conditions.items():
         data_c = json.loads(json.dumps(base))
         for key, value in assignment.items():
-            section, key_name = key.split(".")
+            section, key_name = _split_key(key, source, f"condition {name}")
             data_c.setdefault(section, {})[key_name] = value
         config = Config.from_dict(data_c, f"{source}: condition {name}")
         fingerprint = json.dumps(config.to_dict(), sort_keys=True)
         if fingerprint in seen:
             raise HandreachError(f"{source}: conditions {seen[fingerprint]!r} and {name!r} are the same settings")
         seen[fingerprint] = name
+        # Validated once (its lowest and highest seed: the training keys are checked one by one,
+        # apart from the rest); each run's copy then changes only the seed, without the whole
+        # validation (a compiled geometry check) again per seed.
+        for seed in {min(seeds), max(seeds)}:
+            config.replace("training", seed=seed, trials=trials)
         for seed in seeds:
-            c = config.replace("training", seed=seed, trials=trials)
+            c = dataclasses.replace(config, training=dataclasses.replace(config.training, seed=seed, trials=trials))
             plan.runs.append(RunSpec(condition=name, seed=seed, config=c, folder=f"runs/{name}/seed{seed}"))
     if pairs_file is not None:
         from ..evaluation import read_pairs
@@ -235,21 +250,43 @@ def _seeds(value, source) -> list:
     if isinstance(value, dict):
         _only(value, {"first", "count"}, source, "plan.seeds.")
         first = _whole(value.get("first", 0), f"{what}.first")
-        seeds = list(range(first, first + _whole(value.get("count"), f"{what}.count", low=1)))
+        count = _whole(value.get("count"), f"{what}.count", low=1)
+        if count > MAX_RUNS:
+            raise HandreachError(f"{what}.count = {count:,} is over the limit of {MAX_RUNS:,} runs per plan")
+        seeds = list(range(first, first + count))
     else:
         seeds = [_whole(s, what) for s in _list(value, what)]
+        if len(seeds) > MAX_RUNS:
+            raise HandreachError(f"{what} lists {len(seeds):,} seeds, over the limit of {MAX_RUNS:,} runs per plan")
     if not seeds:
         raise HandreachError(f"{what} is empty; give at least one seed")
     if len(set(seeds)) != len(seeds):
-        raise HandreachError(f"{what} lists a seed twice: {seeds}")
+        twice = sorted(s for s, n in collections.Counter(seeds).items() if n > 1)
+        raise HandreachError(f"{what} lists a seed twice: {', '.join(map(str, twice[:10]))}"
+                             f"{' ...' if len(twice) > 10 else ''}")
     if max(seeds) > 2**63 - 1:
         raise HandreachError(f"{what}: seeds must be below 2**63")
     return seeds
 
 
-def _check_key(key, source, where):
+def _split_key(key, source, where) -> tuple[str, str]:
+    """'learner.zeta' -> ('learner', 'zeta'); anything but two parts is refused."""
     section, dot, name = key.partition(".")
-    if not dot or section not in SECTIONS:
+    if not dot or not name or "." in name:
+        raise HandreachError(f"{source}: {where} {key!r} is not a config key section.key (two parts, "
+                             f"e.g. learner.zeta)")
+    return section, name
+
+
+def _check_size(n_conditions, n_seeds, source):
+    if n_conditions * n_seeds > MAX_RUNS:
+        raise HandreachError(f"{source}: {n_conditions:,} conditions x {n_seeds:,} seeds = "
+                             f"{n_conditions * n_seeds:,} runs, over the limit of {MAX_RUNS:,} runs per plan")
+
+
+def _check_key(key, source, where):
+    section, _ = _split_key(key, source, where)
+    if section not in SECTIONS:
         raise HandreachError(f"{source}: {where} {key!r} is not a config key section.key; sections: "
                              f"{', '.join(SECTIONS)}")
     if key in RESERVED:
@@ -257,8 +294,20 @@ def _check_key(key, source, where):
 
 
 def _check_name(name, source):
-    if not name or name in (".", "..") or "/" in name or name.startswith("."):
-        raise HandreachError(f"{source}: condition name {name!r} must be a plain folder name")
+    """A condition's name is a folder name (DIR/runs/<name>): refused here, before any
+    output exists, rather than by the file system once the plan is running."""
+    shown = name if len(name) <= 60 else name[:60] + "..."
+    if not name or name in (".", "..") or "/" in name or "\\" in name or name.startswith("."):
+        raise HandreachError(f"{source}: condition name {shown!r} must be a plain folder name "
+                             f"(no '/' or '\\', not starting with '.')")
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        raise HandreachError(f"{source}: condition name {shown!r} holds a control character (NUL, newline, ...); "
+                             f"allowed: printable characters")
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if size > MAX_NAME_BYTES:
+        raise HandreachError(f"{source}: condition name {shown!r} is {size} bytes long, over the limit of "
+                             f"{MAX_NAME_BYTES} for a folder name; use shorter names (or fewer factors: a grid "
+                             f"condition is named after all its levels)")
 
 
 def _flatten(table, prefix="") -> dict:
@@ -273,12 +322,10 @@ def _flatten(table, prefix="") -> dict:
     return flat
 
 
-def _nested(table, source) -> dict:
+def _nested(table, source, where) -> dict:
     nested = {}
     for key, value in _flatten(table).items():
-        section, dot, name = key.partition(".")
-        if not dot or "." in name:
-            raise HandreachError(f"{source}: {key!r} is not a config key section.key")
+        section, name = _split_key(key, source, where)
         nested.setdefault(section, {})[name] = value
     return nested
 
