@@ -552,3 +552,85 @@ def test_a_worker_whose_driver_died_before_it_started_ends_itself():
     child = subprocess.run([sys.executable, "-c", code, str(os.getpid())], capture_output=True, text=True,
                            timeout=60)
     assert child.returncode == 0 and child.stdout == "alive\n"
+
+
+# ---- progress ----------------------------------------------------------------------------
+
+def _progress_specs(tmp_path, n_runs, trials):
+    specs = []
+    for i in range(n_runs):
+        run_dir = tmp_path / f"run{i}"
+        run_dir.mkdir()
+        specs.append(dict(run_dir=str(run_dir), points=[trials]))
+    return specs
+
+
+def _learned(spec, trial_end):
+    """A run folder's learning.csv with blocks up to ``trial_end`` (as train writes it)."""
+    rows = "".join(f"{t},100,0.5\n" for t in range(100, trial_end + 1, 100))
+    (Path(spec["run_dir"]) / "learning.csv").write_text("trial_end,trials,success\n" + rows)
+
+
+def _finish(spec):
+    from handreach.experiment.engine import point_file
+    path = point_file(spec["run_dir"], spec["points"][-1])
+    path.parent.mkdir()
+    path.write_text("{}")
+
+
+def test_progress_off_a_terminal_is_a_line_per_tenth_with_the_time_left(tmp_path):
+    """Two runs of 1,000 trials: the runs under way are read from their learning.csv; each tenth
+    of the plan's trials is printed once; the time left is the trials still to learn at this
+    session's rate (trials learned / wall time)."""
+    from handreach.experiment.engine import PlanProgress
+    specs = _progress_specs(tmp_path, 2, 1000)
+    _learned(specs[1], 200)                      # resumed: 200 trials from an earlier session
+    now, lines = [100.0], []
+    progress = PlanProgress(specs, specs, lines.append, clock=lambda: now[0])
+    assert progress.done() == 200 and lines == []
+    now[0] = 110.0
+    _learned(specs[0], 300)
+    progress.update(specs)                       # 500 of 2,000: a quarter, tenth 2
+    assert lines == [" 25 % of the trials (500 of 2,000), 0/2 runs complete, 10 s so far, about 50 s left"]
+    progress.update(specs)                       # nothing new: nothing printed
+    now[0] = 130.0
+    _learned(specs[0], 1000)
+    _finish(specs[0])
+    progress.finished(specs[0])
+    progress.update([specs[1]])                  # 1,200 of 2,000 in 30 s since 200
+    assert lines[1:] == [" 60 % of the trials (1,200 of 2,000), 1/2 runs complete, 30 s so far, about 24 s left"]
+    _learned(specs[1], 1000)
+    _finish(specs[1])
+    progress.finished(specs[1])
+    progress.update()
+    assert lines[2:] == ["100 % of the trials (2,000 of 2,000), 2/2 runs complete, 30 s so far"]
+
+
+def test_progress_off_a_terminal_is_bounded_whatever_the_plan_size(tmp_path):
+    from handreach.experiment.engine import PlanProgress
+    specs = _progress_specs(tmp_path, 500, 100)
+    lines = []
+    progress = PlanProgress(specs, specs, lines.append)
+    for spec in specs:
+        _learned(spec, 100)
+        _finish(spec)
+        progress.finished(spec)
+        progress.update()
+    assert len(lines) == 10
+    assert [line.split(" %")[0].strip() for line in lines] == [str(p) for p in range(10, 101, 10)]
+    assert lines[-1].startswith("100 % of the trials (50,000 of 50,000), 500/500 runs complete")
+
+
+def test_progress_on_a_terminal_rewrites_one_line(tmp_path, capsys):
+    from handreach.experiment.engine import PlanProgress
+    specs = _progress_specs(tmp_path, 1, 1000)
+    now = [0.0]
+    progress = PlanProgress(specs, specs, print, live=True, clock=lambda: now[0])
+    for t in (100, 200, 300):
+        now[0] += 0.5                            # refreshed once a second, not at every call
+        _learned(specs[0], t)
+        progress.update(specs)
+    progress.close()
+    err = capsys.readouterr().err
+    assert err == ("\r 10 % of the trials (100 of 1,000), 0/1 runs complete, 0 s so far, about 4 s left\x1b[K"
+                   "\r 30 % of the trials (300 of 1,000), 0/1 runs complete, 2 s so far, about 4 s left\x1b[K\n")

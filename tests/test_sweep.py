@@ -15,8 +15,19 @@ def test_sweep_writes_the_experiment_outputs(tmp_path, capsys):
     argv = ["sweep", "--out", str(tmp_path / "sw"), "--vary", "learner.actor_rule=printed,td",
             "--seeds", "0,1", "--trials", "300", "--n-eval", "3"]
     assert main(argv) == 0
-    out = capsys.readouterr().out
-    assert "learner.actor_rule" in out
+    captured = capsys.readouterr()
+    out = captured.out.splitlines()
+    # A short summary and where the outputs are, not summary.md's tables.
+    assert out[0] == "At 300 trials (means over seeds; confidence intervals in summary.md):"
+    assert out[1].startswith("  learner.actor_rule=printed (control): success ") and out[1].endswith(", 2 seed(s)")
+    assert out[2].startswith("  learner.actor_rule=td: success ")
+    assert out[3] == (f"Outputs in {tmp_path / 'sw'}: report.html (the report), summary.md, comparisons.md, "
+                      f"runs.csv, figures/")
+    assert len(out) == 4
+    # Off a terminal: at most one progress line per tenth of the trials, the last one at 100 %.
+    progress = [line for line in captured.err.splitlines() if "% of the trials" in line]
+    assert 1 <= len(progress) <= 10
+    assert progress[-1].startswith("100 % of the trials (1,200 of 1,200), 4/4 runs complete")
     rows = (tmp_path / "sw" / "runs.csv").read_text().splitlines()
     assert rows[0].startswith("condition,learner.actor_rule,seed,trials,success_rate") and len(rows) == 5
     run = tmp_path / "sw" / "runs" / "learner.actor_rule=td" / "seed1"

@@ -23,8 +23,11 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    import sys
+
     from ..errors import HandreachError
-    from ..experiment.engine import ExperimentInterrupted, check_folder, echo_stderr, run_plan, write_partial
+    from ..experiment.engine import (ExperimentInterrupted, check_folder, echo_stderr, run_plan, short_summary,
+                                     write_partial)
     from ..experiment.plan import load_plan
     if args.jobs < 1:
         raise HandreachError(f"--jobs {args.jobs}: must be at least 1")
@@ -40,13 +43,10 @@ def run(args) -> int:
         write_partial(plan, args.out, echo=echo_stderr)
         return 0
     try:
-        written = run_plan(plan, args.out, engine=args.engine, jobs=args.jobs, address=args.address,
-                           echo=echo_stderr)
+        run_plan(plan, args.out, engine=args.engine, jobs=args.jobs, address=args.address,
+                 echo=echo_stderr, live=sys.stderr.isatty())
     except ExperimentInterrupted as stop:
         echo_stderr(f"handreach experiment: {stop}")
         return stop.exit_code
-    summary = [p for p in written if p.name == "summary.md"]
-    if summary:
-        print(summary[0].read_text(encoding="utf-8").rstrip())
-    print(f"-> {args.out}/report.html")
+    print(short_summary(plan, args.out))
     return 0

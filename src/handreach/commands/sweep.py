@@ -73,12 +73,14 @@ def build_plan(args):
 
 
 def run(args) -> int:
-    from ..experiment.engine import ExperimentInterrupted, echo_stderr, run_plan
+    import sys
+
+    from ..experiment.engine import ExperimentInterrupted, echo_stderr, run_plan, short_summary
     plan = build_plan(args)
     try:
-        written = run_plan(plan, args.out, jobs=args.jobs, echo=echo_stderr)
+        run_plan(plan, args.out, jobs=args.jobs, echo=echo_stderr, live=sys.stderr.isatty())
     except ExperimentInterrupted as stop:
         echo_stderr(f"handreach sweep: {stop}")
         return stop.exit_code
-    print(next(p for p in written if p.name == "summary.md").read_text(encoding="utf-8").rstrip())
+    print(short_summary(plan, args.out))
     return 0

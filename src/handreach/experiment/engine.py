@@ -249,8 +249,10 @@ def prepare(plan: Plan, out) -> tuple[Path, list]:
 
 
 def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None,
-             echo=print) -> list:
-    """Run every missing job of the plan and write the outputs; returns the written paths."""
+             echo=print, live: bool = False) -> list:
+    """Run every missing job of the plan and write the outputs; returns the written paths.
+    ``echo`` takes the lines of progress (``PlanProgress``; ``live``: one line rewritten in
+    place on a terminal, stderr)."""
     if engine not in ENGINES:
         raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
     if jobs < 1:
@@ -275,15 +277,116 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
         t0 = time.perf_counter()
         if todo:
             runner = _run_local if engine == "local" else _run_ray
-            timings = runner(todo, jobs, address, echo, total=len(specs))
+            progress = PlanProgress(specs, todo, echo, live)
+            try:
+                timings = runner(todo, jobs, address, progress, total=len(specs))
+            finally:
+                progress.close()
         t1 = time.perf_counter()
         _write_timings(out, timings)
+        echo(f"statistics, tables, figures and report of {len(specs)} runs (bootstrap intervals: this takes a while)")
         written = collect_and_write(plan, out)
         echo(f"runs {t1 - t0:.1f} s, statistics and outputs {time.perf_counter() - t1:.1f} s")
         return written
 
 
-def _run_local(todo, jobs, address, echo, total) -> dict:
+def trials_on_disk(spec: dict) -> int:
+    """The trials a run has learned as far as its folder says: its budget once its last
+    evaluation is written, else the end of the last block in learning.csv (written with each
+    checkpoint, so at most ``training.CHECKPOINT_SECONDS`` behind), short of the budget by
+    one until then: a plan is at 100 % only when every run is complete."""
+    budget = spec["points"][-1]
+    if _job_done(spec):
+        return budget
+    try:
+        with open(Path(spec["run_dir"]) / LEARNING_FILE, "rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - 4096))
+            last = f.read().rstrip(b"\n").rsplit(b"\n", 1)[-1]
+        return min(int(last.split(b",", 1)[0]), budget - 1)
+    except (OSError, ValueError):
+        return 0
+
+
+def duration_text(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class PlanProgress:
+    """What the driver shows while runs go: the share of the plan's trials learned (the runs
+    under way read from their folders), the runs complete, and an estimate of the time left
+    from the trials this session has learned per second of wall time (so from finished and
+    running runs alike, their evaluations included). Off a terminal one line per tenth of the
+    plan, each printed once (as ``train`` does): a bounded number whatever the plan's size; on
+    a terminal (``live``) one line rewritten in place, every ``REFRESH_S``."""
+
+    REFRESH_S = 1.0
+
+    def __init__(self, specs: list, todo: list, echo=print, live: bool = False, clock=time.perf_counter):
+        self.echo, self.live, self.clock = echo, live, clock
+        self.n_runs = len(specs)
+        self.total = sum(s["points"][-1] for s in specs)
+        todo_dirs = {s["run_dir"] for s in todo}
+        self.complete = sum(s["points"][-1] for s in specs if s["run_dir"] not in todo_dirs)
+        self.n_complete = len(specs) - len(todo)
+        self.learned = {s["run_dir"]: trials_on_disk(s) for s in todo}   # runs not complete
+        self.at_start = self.done()
+        self.t0 = clock()
+        self.printed_tenth = (10 * self.at_start) // self.total
+        self.last_refresh = -math.inf
+        self.shown = False
+
+    def done(self) -> int:
+        return self.complete + sum(self.learned.values())
+
+    def finished(self, spec: dict):
+        self.learned.pop(spec["run_dir"], None)
+        self.complete += spec["points"][-1]
+        self.n_complete += 1
+
+    def line(self) -> str:
+        done, elapsed = self.done(), self.clock() - self.t0
+        text = (f"{100 * done / self.total:3.0f} % of the trials ({done:,} of {self.total:,}), "
+                f"{self.n_complete}/{self.n_runs} runs complete, {duration_text(elapsed)} so far")
+        gained = done - self.at_start
+        if gained > 0 and done < self.total:
+            text += f", about {duration_text((self.total - done) * elapsed / gained)} left"
+        return text
+
+    def update(self, running=()):
+        """Called every half second or so by the driver with the specs of the runs under way
+        (after ``finished`` for those that have just finished)."""
+        for spec in running:
+            self.learned[spec["run_dir"]] = trials_on_disk(spec)
+        if self.live:
+            now = self.clock()
+            if now - self.last_refresh >= self.REFRESH_S:
+                self.last_refresh = now
+                sys.stderr.write("\r" + self.line() + "\x1b[K")
+                sys.stderr.flush()
+                self.shown = True
+            return
+        tenth = (10 * self.done()) // self.total
+        if tenth > self.printed_tenth:
+            self.printed_tenth = tenth
+            self.echo(self.line())
+
+    def say(self, text: str):
+        """A message of its own (a worker died): on a terminal, on a line of its own."""
+        self.close()
+        self.echo(text)
+
+    def close(self):
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.shown = False
+
+
+def _run_local(todo, jobs, address, progress, total) -> dict:
     attempts = {s["run_dir"]: 0 for s in todo}
     timings = {}
     pending = list(todo)
@@ -314,7 +417,8 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
                                                  f"run the plan again to resume it") from None
                         timings[spec["run_dir"]] = result["seconds"]
                         pending.remove(spec)
-                        echo(f"done {total - len(pending)}/{total}: {spec['run_dir']}")
+                        progress.finished(spec)
+                    progress.update(futures.values())
             except BrokenProcessPool:
                 # A worker died (SIGKILL, out of memory): its job and the ones beside it are
                 # resumable from their folders; start a new pool for everything not done.
@@ -322,7 +426,7 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
                     if attempts[spec["run_dir"]] >= MAX_ATTEMPTS:
                         raise HandreachError(f"{spec['run_dir']}: its worker died {MAX_ATTEMPTS} times; "
                                              f"see that run folder") from None
-                echo(f"a worker died; restarting {len(pending)} unfinished run(s) from their checkpoints")
+                progress.say(f"a worker died; restarting {len(pending)} unfinished run(s) from their checkpoints")
                 continue
             finally:
                 if stop.signum is not None:
@@ -375,7 +479,7 @@ def _check_ray(address, timeout: float = RAY_CONNECT_TIMEOUT_S):
         raise HandreachError(f"--address {address}: what answers there is not a Ray head (not a gRPC server); {hint}")
 
 
-def _run_ray(todo, jobs, address, echo, total) -> dict:
+def _run_ray(todo, jobs, address, progress, total) -> dict:
     import ray
     started_here = not ray.is_initialized()
     if started_here:
@@ -410,7 +514,8 @@ def _run_ray(todo, jobs, address, echo, total) -> dict:
                         raise HandreachError(f"{spec['run_dir']}: Ray gave up on it "
                                              f"({type(exc).__name__})") from None
                     timings[spec["run_dir"]] = result["seconds"]
-                    echo(f"done {total - len(queue) - len(refs)}/{total}: {spec['run_dir']}")
+                    progress.finished(spec)
+                progress.update(refs.values())
             if stop.signum is not None:
                 for ref in refs:
                     ray.cancel(ref)   # KeyboardInterrupt in the task: train checkpoints and stops
@@ -535,6 +640,36 @@ def write_partial(plan: Plan, out, echo=print) -> list:
     rows = (out / PARTIAL_DIR / "runs.csv").read_text(encoding="utf-8").splitlines()[1:]
     echo(f"outputs of the runs complete so far ({len(rows)} rows of runs.csv) -> {out / PARTIAL_DIR}")
     return written
+
+
+SUMMARY_CONDITIONS = 10   # conditions named in the closing summary; summary.md has them all
+
+
+def short_summary(plan: Plan, out) -> str:
+    """What a finished plan ends with on the terminal: each condition's success and human-like
+    fractions at the last evaluation point (means over seeds, from summary.csv), at most
+    ``SUMMARY_CONDITIONS`` of them, and where the outputs are."""
+    from .report import REPORT_HTML
+    from .figures import FIGURE_DIR
+    from .tables import COMPARISONS_MD, RUNS_CSV, SUMMARY_CSV, SUMMARY_MD
+    out = Path(out)
+    with open(out / SUMMARY_CSV, encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if int(float(r["trials"])) == plan.trials]
+
+    def percent(row, metric):
+        value = float(row.get(f"{metric}.mean") or "nan")
+        return "-" if math.isnan(value) else f"{100 * value:.0f} %"
+
+    lines = [f"At {plan.trials:,} trials (means over seeds; confidence intervals in {SUMMARY_MD}):"]
+    for row in rows[:SUMMARY_CONDITIONS]:
+        name = row["condition"] + (" (control)" if row["condition"] == plan.control else "")
+        lines.append(f"  {name}: success {percent(row, 'success_rate')}, "
+                     f"human-like {percent(row, 'human_like_fraction')}, {row['n_seeds']} seed(s)")
+    if len(rows) > SUMMARY_CONDITIONS:
+        lines.append(f"  ... and {len(rows) - SUMMARY_CONDITIONS} more conditions in {SUMMARY_MD}")
+    lines.append(f"Outputs in {out}: {REPORT_HTML} (the report), {SUMMARY_MD}, {COMPARISONS_MD}, {RUNS_CSV}, "
+                 f"{FIGURE_DIR}/")
+    return "\n".join(lines)
 
 
 def echo_stderr(text):
