@@ -633,7 +633,7 @@ def collect_and_write(plan: Plan, out: Path, partial: bool = False) -> list:
 def write_partial(plan: Plan, out, echo=print) -> list:
     """The statistics and outputs of the runs a plan has finished so far, into DIR/partial;
     trains nothing and takes no lock, so the plan may be running meanwhile."""
-    out, _ = prepare(plan, out)
+    out = check_folder(plan, out)
     if not (out / PLAN_JSON).is_file():
         raise HandreachError(f"{out} holds no plan yet; run it first")
     written = collect_and_write(plan, out, partial=True)
