@@ -235,8 +235,8 @@ def check_out_path(out: Path):
     not met as ``OSError: File name too long`` once runs are under way."""
     for part in Path(out).parts:
         if len(os.fsencode(part)) > MAX_NAME_BYTES:
-            raise HandreachError(f"--out {str(out)[:80]}...: the folder name {part[:40]!r}... is "
-                                 f"{len(os.fsencode(part))} bytes long, over the limit of {MAX_NAME_BYTES}")
+            raise HandreachError(f"--out: the folder name {part[:40] + '...'!r} is {len(os.fsencode(part))} "
+                                 f"bytes long, over the limit of {MAX_NAME_BYTES}; give a shorter --out")
 
 
 def prepare(plan: Plan, out) -> tuple[Path, list]:
