@@ -23,6 +23,7 @@ import json
 import math
 import os
 import signal
+import socket
 import sys
 import threading
 import time
@@ -38,7 +39,7 @@ from ..errors import HandreachError
 from ..files import FolderLock, atomic_write_bytes, atomic_write_text
 from ..runs import CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, load_config
 from ..training import TrainingInterrupted
-from .plan import Plan, evaluation_pairs
+from .plan import MAX_NAME_BYTES, Plan, evaluation_pairs
 
 ENGINES = ("local", "ray")
 MAX_ATTEMPTS = 3
@@ -53,10 +54,11 @@ def point_file(run_dir: Path, trials: int) -> Path:
 
 # ---- one job (runs in a worker) ------------------------------------------------------------
 
-def job_spec(plan: Plan, run, out: Path, pairs) -> dict:
-    """Everything a worker needs, as plain data (a Ray worker on another machine sees only this)."""
+def job_spec(plan: Plan, run, out: Path, pairs: list) -> dict:
+    """Everything a worker needs, as plain data (a Ray worker on another machine sees only this);
+    ``pairs``: the evaluation pairs as a list, one object shared by every job of the plan."""
     return dict(run_dir=str(out / run.folder), config=run.config.to_toml(), points=plan.points,
-                pairs=pairs.tolist(), dt=plan.eval_dt)
+                pairs=pairs, dt=plan.eval_dt)
 
 
 def run_job(spec: dict) -> dict:
@@ -106,14 +108,25 @@ def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
             time.sleep(0.2)
 
 
-def worker_init(driver_pid=None):
+WATCH_INTERVAL_S = 0.25   # how often a pool worker looks at its driver (a syscall and a shared int)
+ORPHAN_GRACE_S = 5.0      # an orphaned worker's time to checkpoint before it exits regardless
+
+
+def worker_init(driver_pid=None, stop=None):
     """Pool-worker initializer. An idle worker ignores Ctrl-C (the terminal sends it to
     the whole group; the driver decides), while ``train`` answers it with a checkpoint.
-    On Linux the worker gets SIGTERM when the driver dies, however it dies, so that
-    no orphan keeps training; its run checkpoints and a rerun resumes it. A driver
-    (``driver_pid``) that died while the worker was still starting, before the death
-    signal was armed, is caught by looking at the parent once armed: the worker then
-    ends itself the same way instead of waiting forever on the dead driver's queue."""
+
+    With ``driver_pid`` a watchdog thread keeps the worker tied to its driver. Once the
+    driver is gone (killed, however: the worker is reparented), the worker sends itself
+    SIGTERM, again every ``WATCH_INTERVAL_S``: inside ``train`` that is a checkpoint and
+    a stop, anywhere else (between jobs, waiting on the dead driver's queue, evaluating)
+    the default action ends the process; after ``ORPHAN_GRACE_S`` it exits regardless
+    (every write to a run folder is atomic, so the folder resumes whatever the moment).
+    A single death signal is not enough: ``train`` turns it into a checkpoint and the
+    worker would then wait forever on a queue it holds the write end of itself.
+    ``stop`` (a shared int): the driver's request to pass a signal on to its running
+    jobs, so that the driver needs no list of its pool's processes.
+    On Linux the kernel's death signal (SIGTERM) also comes at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
@@ -122,8 +135,29 @@ def worker_init(driver_pid=None):
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
         except OSError:
             pass
-        if driver_pid is not None and os.getppid() != driver_pid:
+    if driver_pid is not None:
+        if os.getppid() != driver_pid:
+            # The driver died while this worker was starting, before anything was armed.
             os.kill(os.getpid(), signal.SIGTERM)
+        threading.Thread(target=_watch_driver, args=(driver_pid, stop), name="handreach-driver-watch",
+                         daemon=True).start()
+
+
+def _watch_driver(driver_pid: int, stop, interval: float = WATCH_INTERVAL_S, grace: float = ORPHAN_GRACE_S):
+    """The watchdog of ``worker_init`` (it only reads the parent pid and ``stop``: the
+    training it watches is untouched)."""
+    passed_on = 0
+    while os.getppid() == driver_pid:
+        asked = stop.value if stop is not None else 0
+        if asked and asked != passed_on:
+            passed_on = asked
+            os.kill(os.getpid(), asked)
+        time.sleep(interval)
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(interval)
+    os._exit(128 + signal.SIGTERM)
 
 
 def _job_done(spec: dict) -> bool:
@@ -166,10 +200,11 @@ class ExperimentInterrupted(HandreachError):
         return 128 + self.signum
 
 
-def prepare(plan: Plan, out) -> tuple[Path, list]:
+def check_folder(plan: Plan, out) -> Path:
     """Check DIR against the plan and every existing run folder against its config,
-    before anything starts; returns (DIR, job specs)."""
+    before anything starts (``--dry-run`` does only this); returns DIR."""
     out = Path(out)
+    check_out_path(out)
     if out.exists() and not out.is_dir():
         raise HandreachError(f"{out} is a file, not an experiment folder")
     # The run folders first: their error names the folder and the key that differs.
@@ -192,15 +227,32 @@ def prepare(plan: Plan, out) -> tuple[Path, list]:
                                  f"evaluation points or pairs); give another --out or the same plan")
     elif out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
         raise HandreachError(f"{out} is not empty and holds no plan; choose an empty or new folder")
+    return out
+
+
+def check_out_path(out: Path):
+    """A component of DIR longer than a folder name may be is refused with one line,
+    not met as ``OSError: File name too long`` once runs are under way."""
+    for part in Path(out).parts:
+        if len(os.fsencode(part)) > MAX_NAME_BYTES:
+            raise HandreachError(f"--out: the folder name {part[:40] + '...'!r} is {len(os.fsencode(part))} "
+                                 f"bytes long, over the limit of {MAX_NAME_BYTES}; give a shorter --out")
+
+
+def prepare(plan: Plan, out) -> tuple[Path, list]:
+    """``check_folder``, then the job specs of every run; returns (DIR, job specs)."""
+    out = check_folder(plan, out)
     # The same pairs for every condition: drawn with the control's settings.
     control = next(r.config for r in plan.runs if r.condition == plan.control)
-    pairs = evaluation_pairs(plan, control)
+    pairs = evaluation_pairs(plan, control).tolist()
     return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
 
 
 def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None,
-             echo=print) -> list:
-    """Run every missing job of the plan and write the outputs; returns the written paths."""
+             echo=print, live: bool = False) -> list:
+    """Run every missing job of the plan and write the outputs; returns the written paths.
+    ``echo`` takes the lines of progress (``PlanProgress``; ``live``: one line rewritten in
+    place on a terminal, stderr)."""
     if engine not in ENGINES:
         raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
     if jobs < 1:
@@ -208,6 +260,8 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
     if address is not None and engine != "ray":
         raise HandreachError("--address goes with --engine ray")
     out, specs = prepare(plan, out)
+    if engine == "ray":
+        _check_ray(address)     # before DIR exists: a cluster that cannot be reached leaves nothing behind
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -223,23 +277,126 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
         t0 = time.perf_counter()
         if todo:
             runner = _run_local if engine == "local" else _run_ray
-            timings = runner(todo, jobs, address, echo, total=len(specs))
+            progress = PlanProgress(specs, todo, echo, live)
+            try:
+                timings = runner(todo, jobs, address, progress, total=len(specs))
+            finally:
+                progress.close()
         t1 = time.perf_counter()
         _write_timings(out, timings)
+        echo(f"statistics, tables, figures and report of {len(specs)} runs (bootstrap intervals: this takes a while)")
         written = collect_and_write(plan, out)
         echo(f"runs {t1 - t0:.1f} s, statistics and outputs {time.perf_counter() - t1:.1f} s")
         return written
 
 
-def _run_local(todo, jobs, address, echo, total) -> dict:
+def trials_on_disk(spec: dict) -> int:
+    """The trials a run has learned as far as its folder says: its budget once its last
+    evaluation is written, else the end of the last block in learning.csv (written with each
+    checkpoint, so at most ``training.CHECKPOINT_SECONDS`` behind), short of the budget by
+    one until then: a plan is at 100 % only when every run is complete."""
+    budget = spec["points"][-1]
+    if _job_done(spec):
+        return budget
+    try:
+        with open(Path(spec["run_dir"]) / LEARNING_FILE, "rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - 4096))
+            last = f.read().rstrip(b"\n").rsplit(b"\n", 1)[-1]
+        return min(int(last.split(b",", 1)[0]), budget - 1)
+    except (OSError, ValueError):
+        return 0
+
+
+def duration_text(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class PlanProgress:
+    """What the driver shows while runs go: the share of the plan's trials learned (the runs
+    under way read from their folders), the runs complete, and an estimate of the time left
+    from the trials this session has learned per second of wall time (so from finished and
+    running runs alike, their evaluations included). Off a terminal one line per tenth of the
+    plan, each printed once (as ``train`` does): a bounded number whatever the plan's size; on
+    a terminal (``live``) one line rewritten in place, every ``REFRESH_S``."""
+
+    REFRESH_S = 1.0
+
+    def __init__(self, specs: list, todo: list, echo=print, live: bool = False, clock=time.perf_counter):
+        self.echo, self.live, self.clock = echo, live, clock
+        self.n_runs = len(specs)
+        self.total = sum(s["points"][-1] for s in specs)
+        todo_dirs = {s["run_dir"] for s in todo}
+        self.complete = sum(s["points"][-1] for s in specs if s["run_dir"] not in todo_dirs)
+        self.n_complete = len(specs) - len(todo)
+        self.learned = {s["run_dir"]: trials_on_disk(s) for s in todo}   # runs not complete
+        self.at_start = self.done()
+        self.t0 = clock()
+        self.printed_tenth = (10 * self.at_start) // self.total
+        self.last_refresh = -math.inf
+        self.shown = False
+
+    def done(self) -> int:
+        return self.complete + sum(self.learned.values())
+
+    def finished(self, spec: dict):
+        self.learned.pop(spec["run_dir"], None)
+        self.complete += spec["points"][-1]
+        self.n_complete += 1
+
+    def line(self) -> str:
+        done, elapsed = self.done(), self.clock() - self.t0
+        text = (f"{100 * done / self.total:3.0f} % of the trials ({done:,} of {self.total:,}), "
+                f"{self.n_complete}/{self.n_runs} runs complete, {duration_text(elapsed)} so far")
+        gained = done - self.at_start
+        if gained > 0 and done < self.total:
+            text += f", about {duration_text((self.total - done) * elapsed / gained)} left"
+        return text
+
+    def update(self, running=()):
+        """Called every half second or so by the driver with the specs of the runs under way
+        (after ``finished`` for those that have just finished)."""
+        for spec in running:
+            self.learned[spec["run_dir"]] = trials_on_disk(spec)
+        if self.live:
+            now = self.clock()
+            if now - self.last_refresh >= self.REFRESH_S:
+                self.last_refresh = now
+                sys.stderr.write("\r" + self.line() + "\x1b[K")
+                sys.stderr.flush()
+                self.shown = True
+            return
+        tenth = (10 * self.done()) // self.total
+        if tenth > self.printed_tenth:
+            self.printed_tenth = tenth
+            self.echo(self.line())
+
+    def say(self, text: str):
+        """A message of its own (a worker died): on a terminal, on a line of its own."""
+        self.close()
+        self.echo(text)
+
+    def close(self):
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.shown = False
+
+
+def _run_local(todo, jobs, address, progress, total) -> dict:
     attempts = {s["run_dir"]: 0 for s in todo}
     timings = {}
     pending = list(todo)
     context = get_context("spawn")   # a fresh interpreter per worker: no state shared with numba
     with _Stop() as stop:
         while pending:
+            # The signal the workers are to pass on to their jobs (0: none), read by their watchdogs.
+            pass_on = context.Value("i", 0, lock=False)
             pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=context,
-                                       initializer=worker_init, initargs=(os.getpid(),))
+                                       initializer=worker_init, initargs=(os.getpid(), pass_on))
             futures = {}
             try:
                 queue = list(pending)
@@ -260,7 +417,8 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
                                                  f"run the plan again to resume it") from None
                         timings[spec["run_dir"]] = result["seconds"]
                         pending.remove(spec)
-                        echo(f"done {total - len(pending)}/{total}: {spec['run_dir']}")
+                        progress.finished(spec)
+                    progress.update(futures.values())
             except BrokenProcessPool:
                 # A worker died (SIGKILL, out of memory): its job and the ones beside it are
                 # resumable from their folders; start a new pool for everything not done.
@@ -268,31 +426,61 @@ def _run_local(todo, jobs, address, echo, total) -> dict:
                     if attempts[spec["run_dir"]] >= MAX_ATTEMPTS:
                         raise HandreachError(f"{spec['run_dir']}: its worker died {MAX_ATTEMPTS} times; "
                                              f"see that run folder") from None
-                echo(f"a worker died; restarting {len(pending)} unfinished run(s) from their checkpoints")
+                progress.say(f"a worker died; restarting {len(pending)} unfinished run(s) from their checkpoints")
                 continue
             finally:
                 if stop.signum is not None:
-                    _stop_workers(pool, stop.signum)
+                    # Each running ``train`` saves a checkpoint and stops (an idle worker ignores SIGINT).
+                    pass_on.value = signal.SIGTERM if stop.signum == signal.SIGTERM else signal.SIGINT
                 pool.shutdown(wait=True, cancel_futures=True)
             if stop.signum is not None:
                 raise ExperimentInterrupted(stop.signum, total - len(pending), total)
     return timings
 
 
-def _stop_workers(pool, signum):
-    """Pass the signal on: each running ``train`` saves a checkpoint and stops."""
-    for process in list(getattr(pool, "_processes", {}).values()):
-        try:
-            os.kill(process.pid, signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
-        except (ProcessLookupError, OSError):
-            pass
+RAY_CONNECT_TIMEOUT_S = 5.0
+# An HTTP/2 client's connection preface and an empty SETTINGS frame: a Ray head's GCS port is a
+# gRPC server, which must answer with a SETTINGS frame of its own (RFC 9113, section 3.4).
+_HTTP2_HELLO = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
 
 
-def _run_ray(todo, jobs, address, echo, total) -> dict:
+def _check_ray(address, timeout: float = RAY_CONNECT_TIMEOUT_S):
+    """Ray installed, and a HOST:PORT address answering as a gRPC server within ``timeout``:
+    ``ray.init`` itself retries a missing head for a minute and answers no signal meanwhile.
+    ``auto`` and ``ray://`` addresses are left to Ray's own lookup, as is a head with TLS
+    (``RAY_USE_TLS``), which does not speak plain HTTP/2."""
     try:
-        import ray
+        import ray  # noqa: F401
     except ImportError:
         raise HandreachError("--engine ray needs Ray: pip install 'handreach[ray]'") from None
+    if address is None or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    host = host.strip("[]") or "127.0.0.1"
+    hint = "is a Ray head running there (ray start --head --port PORT)?"
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout) as conn:
+            if os.environ.get("RAY_USE_TLS", "0").lower() in ("1", "true"):
+                return
+            conn.sendall(_HTTP2_HELLO)
+            reply = b""
+            while len(reply) < 9:
+                part = conn.recv(9 - len(reply))
+                if not part:
+                    break
+                reply += part
+    except TimeoutError:
+        raise HandreachError(f"--address {address}: no answer within {timeout:g} s; {hint}") from None
+    except OSError as exc:
+        raise HandreachError(f"--address {address}: cannot connect ({exc.strerror or exc}); {hint}") from None
+    if len(reply) < 9 or reply[3] != 4:
+        raise HandreachError(f"--address {address}: what answers there is not a Ray head (not a gRPC server); {hint}")
+
+
+def _run_ray(todo, jobs, address, progress, total) -> dict:
+    import ray
     started_here = not ray.is_initialized()
     if started_here:
         kwargs = dict(address=address, include_dashboard=False, log_to_driver=False,
@@ -326,7 +514,8 @@ def _run_ray(todo, jobs, address, echo, total) -> dict:
                         raise HandreachError(f"{spec['run_dir']}: Ray gave up on it "
                                              f"({type(exc).__name__})") from None
                     timings[spec["run_dir"]] = result["seconds"]
-                    echo(f"done {total - len(queue) - len(refs)}/{total}: {spec['run_dir']}")
+                    progress.finished(spec)
+                progress.update(refs.values())
             if stop.signum is not None:
                 for ref in refs:
                     ray.cancel(ref)   # KeyboardInterrupt in the task: train checkpoints and stops
@@ -438,13 +627,43 @@ def collect_and_write(plan: Plan, out: Path, partial: bool = False) -> list:
 def write_partial(plan: Plan, out, echo=print) -> list:
     """The statistics and outputs of the runs a plan has finished so far, into DIR/partial;
     trains nothing and takes no lock, so the plan may be running meanwhile."""
-    out, _ = prepare(plan, out)
+    out = check_folder(plan, out)
     if not (out / PLAN_JSON).is_file():
         raise HandreachError(f"{out} holds no plan yet; run it first")
     written = collect_and_write(plan, out, partial=True)
     rows = (out / PARTIAL_DIR / "runs.csv").read_text(encoding="utf-8").splitlines()[1:]
     echo(f"outputs of the runs complete so far ({len(rows)} rows of runs.csv) -> {out / PARTIAL_DIR}")
     return written
+
+
+SUMMARY_CONDITIONS = 10   # conditions named in the closing summary; summary.md has them all
+
+
+def short_summary(plan: Plan, out) -> str:
+    """What a finished plan ends with on the terminal: each condition's success and human-like
+    fractions at the last evaluation point (means over seeds, from summary.csv), at most
+    ``SUMMARY_CONDITIONS`` of them, and where the outputs are."""
+    from .report import REPORT_HTML
+    from .figures import FIGURE_DIR
+    from .tables import COMPARISONS_MD, RUNS_CSV, SUMMARY_CSV, SUMMARY_MD
+    out = Path(out)
+    with open(out / SUMMARY_CSV, encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if int(float(r["trials"])) == plan.trials]
+
+    def percent(row, metric):
+        value = float(row.get(f"{metric}.mean") or "nan")
+        return "-" if math.isnan(value) else f"{100 * value:.0f} %"
+
+    lines = [f"At {plan.trials:,} trials (means over seeds; confidence intervals in {SUMMARY_MD}):"]
+    for row in rows[:SUMMARY_CONDITIONS]:
+        name = row["condition"] + (" (control)" if row["condition"] == plan.control else "")
+        lines.append(f"  {name}: success {percent(row, 'success_rate')}, "
+                     f"human-like {percent(row, 'human_like_fraction')}, {row['n_seeds']} seed(s)")
+    if len(rows) > SUMMARY_CONDITIONS:
+        lines.append(f"  ... and {len(rows) - SUMMARY_CONDITIONS} more conditions in {SUMMARY_MD}")
+    lines.append(f"Outputs in {out}: {REPORT_HTML} (the report), {SUMMARY_MD}, {COMPARISONS_MD}, {RUNS_CSV}, "
+                 f"{FIGURE_DIR}/")
+    return "\n".join(lines)
 
 
 def echo_stderr(text):
