@@ -48,7 +48,11 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     assert [float(v) for v in first[1:5]] == pairs[0].tolist()
     with np.load(out / "policy.npz", allow_pickle=False) as weights:
         assert len(weights.files) > 0
-    assert "success" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "success" in printed.out and "human-like (straight and bell-shaped) " in printed.out
+    # Off a terminal: one line per tenth of the training and of the evaluation.
+    assert "evaluate: 16/16 reaches" in printed.err
+    assert f"baseline: {trained:,}/{steps:,} environment steps (100%)" in printed.err
     # The learning curve: success against environment steps, from 0 to the steps trained.
     curve = read_curve(out / "learning.csv")
     assert list(curve[0]) == list(baselines.CURVE_COLUMNS)
@@ -60,9 +64,9 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     # The folder reads back as a reacher that reproduces evaluation.json (as 'handreach evaluate' would).
     reacher = load_any(out)
     assert not has_value(reacher) and reacher.config == Config()
+    # Reached one by one, the pairs give the summary of the batched evaluation, exactly.
     again, _ = evaluate_policy(reacher.reach, pairs, reacher.config.task.eval_dt)
-    assert {k: again[k] for k in ("success_rate", "penalty_rate", "mean_time_s")} == \
-        {k: summary[k] for k in ("success_rate", "penalty_rate", "mean_time_s")}
+    assert json.loads(json.dumps(again)) == {k: v for k, v in summary.items() if k != "pairs"}
     assert np.isnan(reacher.reach(pairs[0][:2], pairs[0][2:]).values).all()
     # Its learning curve on the axis of the paper learner's (training episodes, with exploration).
     common = learning_curve(out)
@@ -120,9 +124,10 @@ def test_batched_reaches_follow_the_single_env():
     (reach,) = reach_pairs(lambda obs: np.array([[0.0, -1.0]]), config, straight, 0.01)
     assert reach.outcome == "penalty" and reach.states[-1, 1] < 0.0 <= reach.states[-2, 1]
     np.testing.assert_array_equal(reach.torques[:, 1], -4.0)
-    summary, rows = evaluate_model(Constant([0.0, 0.0]), config, pairs)
-    assert summary["success_rate"] == 0.5 and summary["timeout_rate"] == 0.5
-    assert rows[0]["time_s"] == pytest.approx(0.01)
+    evaluation = evaluate_model(Constant([0.0, 0.0]), config, pairs)
+    assert evaluation.summary["success_rate"] == 0.5 and evaluation.summary["timeout_rate"] == 0.5
+    assert evaluation.rows["time_s"][0] == pytest.approx(0.01)
+    assert evaluation.summary["pairs"] == "array of 2 pairs" and evaluation.json_path is None
 
 
 def test_set_changes_the_algorithm_and_the_config(tmp_path):

@@ -15,9 +15,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,9 +22,8 @@ import numpy as np
 
 from .config import Config
 from .errors import HandreachError
-from .files import atomic_write_text
 from .policy import Policy
-from .runs import LEARNING_FILE, TRAIN_FILE, load_config
+from .runs import LEARNING_FILE, TRAIN_FILE, load_config, refuse_baseline
 
 __all__ = ["Config", "Evaluation", "Policy", "Run", "Table", "evaluate", "train"]
 
@@ -219,6 +215,7 @@ class Run:
             If the folder, its config, ``train.json`` or ``learning.csv`` is missing or corrupt.
         """
         path = Path(path)
+        refuse_baseline(path, "Run.load")
         config = load_config(path)
         summary_path = path / TRAIN_FILE
         try:
@@ -337,42 +334,10 @@ def evaluate(run, pairs=None, *, n=None, dt=None, json_out=None, progress=False)
         On a missing or corrupt run, bad pairs (shape, non-finite, out of reach,
         target outside the visual field), or ``n``/``dt`` out of range.
     """
-    from .evaluation import PAIR_COLUMNS, evaluate_run
+    from .evaluation import evaluate_run
     run_dir = run.path if isinstance(run, Run) else run
-    if pairs is None or isinstance(pairs, (str, os.PathLike)):
-        summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs, n, dt, json_out, progress=progress)
-    else:
-        array = np.asarray(pairs, dtype=float) if _is_numeric(pairs) else None
-        if array is None or array.ndim != 2 or array.shape[1] != 4 or array.shape[0] < 1:
-            shape = "not numbers" if array is None else f"shape {array.shape}"
-            raise HandreachError(f"pairs: expected a CSV path or an (n, 4) array of "
-                                 f"{', '.join(PAIR_COLUMNS)} with n >= 1, got {shape}")
-        # evaluate_run reads pairs from a file, where every check lives: hand it the
-        # array as one (repr keeps each float exactly), then name the source honestly.
-        with tempfile.TemporaryDirectory(prefix="handreach-pairs-") as tmp:
-            pairs_file = Path(tmp) / "pairs.csv"
-            pairs_file.write_text(",".join(PAIR_COLUMNS) + "\n"
-                                  + "".join(",".join(repr(float(v)) for v in row) + "\n" for row in array),
-                                  encoding="utf-8")
-            try:
-                summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs_file, n, dt, json_out,
-                                                                  progress=progress)
-            except HandreachError as exc:
-                # the file's line 2 is the array's row 0
-                message = re.sub(r"line (\d+)", lambda m: f"row {int(m.group(1)) - 2}", str(exc))
-                raise HandreachError(message.replace(str(pairs_file), "pairs array")) from None
-        summary["pairs"] = f"array of {array.shape[0]} pairs"
-        try:
-            atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
-        except OSError as exc:
-            raise HandreachError(f"{json_path}: cannot write ({exc.strerror or exc})") from None
+    # A pairs array is checked row by row (``pairs.check_pairs``), as a file is line by line.
+    summary, rows, json_path, csv_path = evaluate_run(run_dir, pairs, n, dt, json_out, progress=progress)
     return Evaluation(summary=summary, rows=Table.from_rows(rows), json_path=Path(json_path),
                       csv_path=Path(csv_path))
 
-
-def _is_numeric(values) -> bool:
-    try:
-        np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return True

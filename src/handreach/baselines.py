@@ -1,17 +1,17 @@
-"""Stable-Baselines3 PPO and SAC on ``HandReach-v0``, evaluated like the paper's learner
-(``handreach baseline``), and a baseline's folder read back as a reacher (``load_reacher``).
+"""Stable-Baselines3 PPO and SAC trained on ``HandReach-v0`` and evaluated like the paper's
+learner (``handreach baseline``). Reading a baseline's folder back, and evaluating any
+policy in memory, is ``handreach.baseline_folder`` (no SB3, no torch); its names are
+re-exported here for the scripts that import them from this module.
 
 Stable-Baselines3 and torch are an optional extra (``pip install 'handreach[sb3]'``)
-and are imported only inside the functions that train; reading a baseline back
-needs neither.
+and are imported only inside the functions that train.
 
 Evaluation: every start/target pair is reached from rest by the trained policy
 acting deterministically in the environment at ``task.eval_dt`` (0.01 s, as
 ``handreach evaluate``). The policy is the one saved in ``policy.npz`` (plain
-weights, no pickle) run in numpy by ``NumpyPolicy``, so ``handreach evaluate DIR``
-on a baseline's folder gives the numbers ``handreach baseline`` wrote. SB3
-policies have no critic output comparable to the paper's V, so ``Reach.values``
-is NaN and ``has_value`` is False.
+weights, no pickle) run in numpy by ``baseline_folder.NumpyPolicy``, through the
+same ``BaselineReacher.evaluate_rows`` as ``handreach evaluate DIR``, so that
+command gives the numbers ``handreach baseline`` wrote.
 
 Learning curve: while training, ``DIR/learning.csv`` gets one row per
 ``eval_every`` environment steps (``CURVE_COLUMNS``): the deterministic policy on
@@ -26,28 +26,23 @@ import inspect
 import json
 import math
 import platform
+import sys
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
+from .baseline_folder import (ALGOS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
+                              NumpyPolicy, PolicyReacher, evaluate_model, is_baseline, load_reacher,
+                              paper_env_steps, reach_pairs)
 from .config import Config, parse_assignment
-from .core.sensor import N_INPUTS
-from .core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
 from .envs import ENV_ID
 from .errors import HandreachError
-from .evaluation import evaluate_policy, random_pairs, read_pairs, write_outputs
+from .evaluation import random_pairs, read_pairs, write_outputs
 from .files import atomic_savez, atomic_write_bytes, atomic_write_text
-from .policy import Reach
-from .runs import LEARNING_FILE, load_config
+from .runs import BASELINE_FILE, LEARNING_FILE
 
-ALGOS = ("ppo", "sac")
-MODEL_FILE = "model.zip"
-WEIGHTS_FILE = "policy.npz"
-BASELINE_FILE = "baseline.json"
-EVALUATION_FILE = "evaluation.json"
 BASELINE_FILES = (MODEL_FILE, WEIGHTS_FILE, BASELINE_FILE, "config.toml", LEARNING_FILE)
 
 # Settings tried (docs/baselines.md). PPO: 8 environments x 256 steps per update
@@ -212,194 +207,11 @@ def make_model(algo: str, config: Config, seed: int, start_radius: float | None 
                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
 
 
-# ---- reaching with any policy -------------------------------------------------
-def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps: int | None = None) -> list[Reach]:
-    """Reach every pair from rest with ``predict(obs (n, 65)) -> actions (n, 2)``, all arms at
-    once, for at most ``max_steps`` steps (default: task.max_time / dt)."""
-    from .envs.vector import HandReachVectorEnv
-    pairs = np.asarray(pairs, dtype=float)
-    n = len(pairs)
-    env = HandReachVectorEnv(n, config, dt=dt)
-    if max_steps is None:
-        max_steps = env.max_steps
-    obs, _ = env.reset(options={"start": pairs[:, :2], "target": pairs[:, 2:]})
-    p = env.config.arm_params()
-    tau_max = np.array([p.tau_max1, p.tau_max2])
-    states = np.zeros((max_steps + 1, n, 4))
-    torques = np.zeros((max_steps, n, 2))
-    states[0] = env.states
-    alive = np.ones(n, np.bool_)
-    lengths = np.full(n, max_steps)
-    outcomes = np.full(n, TIMEOUT)
-    for k in range(max_steps):
-        actions = np.asarray(predict(obs), dtype=np.float64).reshape(n, 2)
-        torques[k] = np.clip(actions, -1.0, 1.0) * tau_max
-        obs, rewards, terminated, truncated, infos = env.step(actions)
-        # Arms that ended are autoreset by the next step: their rows stop here.
-        states[k + 1, alive] = env.states[alive]
-        ended = alive & (terminated | truncated)
-        outcomes[ended & terminated & infos["is_success"]] = REACHED
-        outcomes[ended & terminated & ~infos["is_success"]] = PENALTY
-        lengths[ended] = k + 1
-        alive &= ~ended
-        if not alive.any():
-            break
-    reaches = []
-    for i in range(n):
-        m = lengths[i]
-        reaches.append(Reach.from_states(pairs[i, :2], pairs[i, 2:], dt, OUTCOME_NAMES[outcomes[i]],
-                                         states[:m + 1, i].copy(), torques[:m, i].copy(), np.full(m, np.nan), p))
-    return reaches
-
-
-def evaluate_model(model, config: Config, pairs: np.ndarray, dt: float | None = None):
-    """(summary, rows) of ``evaluate_policy`` for an SB3 model acting deterministically
-    through its own ``predict``, all pairs at once (for models in memory, e.g. in
-    benchmarks/sample_efficiency.py and the tutorial)."""
-    dt = config.task.eval_dt if dt is None else dt
-    reaches = reach_pairs(lambda obs: model.predict(obs, deterministic=True)[0], config, pairs, dt)
-    by_pair = iter(reaches)
-
-    def reach_fn(start, target, _dt):
-        reach = next(by_pair)
-        assert reach.start == (float(start[0]), float(start[1]))
-        assert reach.target == (float(target[0]), float(target[1]))
-        return reach
-
-    return evaluate_policy(reach_fn, pairs, dt)
-
-
-# ---- a baseline's folder read back ---------------------------------------------
-class NumpyPolicy:
-    """The deterministic action of an SB3 ``MlpPolicy`` from its saved weights, in numpy.
-
-    PPO: tanh hidden layers (``mlp_extractor/policy_net``), then ``action_net``; the
-    action is the Gaussian's mean clipped to [-1, 1] (SB3's ``predict``). SAC: ReLU
-    hidden layers (``actor/latent_pi``), then ``actor/mu``, squashed by tanh. float32,
-    as torch computes it.
-    """
-    LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", np.tanh),
-              "sac": ("actor/latent_pi/", "actor/mu/", lambda x: np.maximum(x, 0.0))}
-
-    def __init__(self, algo: str, weights: dict, source: str = WEIGHTS_FILE):
-        if algo not in self.LAYOUT:
-            raise HandreachError(f"{source}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
-        hidden_prefix, head_prefix, self.activation = self.LAYOUT[algo]
-        self.squash = algo == "sac"
-        indices = sorted(int(k[len(hidden_prefix):].split("/")[0]) for k in weights
-                         if k.startswith(hidden_prefix) and k.endswith("/weight"))
-        names = [f"{hidden_prefix}{i}/" for i in indices] + [head_prefix]
-        self.layers = []
-        width = N_INPUTS
-        for name in names:
-            for part in ("weight", "bias"):
-                if name + part not in weights:
-                    raise HandreachError(f"{source}: not a {algo.upper()} policy (no '{name}{part}' array)")
-            w = np.asarray(weights[name + "weight"], dtype=np.float32)
-            b = np.asarray(weights[name + "bias"], dtype=np.float32)
-            if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],) \
-                    or not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
-                raise HandreachError(f"{source}: corrupt policy ('{name}weight' is {list(w.shape)}, expected "
-                                     f"[*, {width}] with a bias of its length, all finite)")
-            self.layers.append((np.ascontiguousarray(w.T), b))
-            width = w.shape[0]
-        if width != 2:
-            raise HandreachError(f"{source}: corrupt policy (the action layer has {width} outputs, expected 2)")
-
-    def __call__(self, obs) -> np.ndarray:
-        """Actions (n, 2) for observations (n, 65)."""
-        x = np.asarray(obs, dtype=np.float32)
-        for w, b in self.layers[:-1]:
-            x = self.activation(x @ w + b)
-        w, b = self.layers[-1]
-        a = x @ w + b
-        return np.tanh(a) if self.squash else np.clip(a, -1.0, 1.0)
-
-
-class BaselineReacher:
-    """A baseline's policy with the interface of ``policy.Policy`` that reaching needs:
-    ``config``, ``task_params``, ``arm_params``, ``reach``; ``has_value`` is False."""
-    has_value = False
-
-    def __init__(self, config: Config, policy: NumpyPolicy, algo: str, run_dir=None):
-        self.config = config
-        self.policy = policy
-        self.algo = algo
-        self.arm_params = config.arm_params()
-        self.task_params = config.task_params()
-        self.run_dir = None if run_dir is None else Path(run_dir)
-
-    def reach(self, start, target, dt=None, max_time=None) -> Reach:
-        """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt),
-        acting deterministically, for at most ``max_time`` s (default: task.max_time)."""
-        dt = self.config.task.eval_dt if dt is None else float(dt)
-        max_time = self.config.task.max_time if max_time is None else float(max_time)
-        pair = np.array([[start[0], start[1], target[0], target[1]]], dtype=float)
-        return reach_pairs(self.policy, self.config, pair, dt, max(1, int(round(max_time / dt))))[0]
-
-
-def is_baseline(run_dir) -> bool:
-    """True if ``run_dir`` holds a baseline written by ``handreach baseline``."""
-    return (Path(run_dir) / BASELINE_FILE).is_file()
-
-
-def load_reacher(run_dir) -> BaselineReacher:
-    """The policy of a baseline's folder (baseline.json, config.toml, policy.npz) as a reacher.
-
-    Needs neither SB3 nor torch, and loads no pickle; a missing or corrupt file is a
-    one-line HandreachError naming it.
-    """
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise HandreachError(f"{run_dir}: no such folder")
-    record_path = run_dir / BASELINE_FILE
-    try:
-        record = json.loads(record_path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise HandreachError(f"{record_path}: cannot read ({exc.strerror or exc}); "
-                             f"is {run_dir} a folder written by 'handreach baseline'?") from None
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise HandreachError(f"{record_path}: not valid JSON ({exc})") from None
-    algo = record.get("algo") if isinstance(record, dict) else None
-    if algo not in ALGOS:
-        raise HandreachError(f"{record_path}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
-    config = load_config(run_dir)
-    weights_path = run_dir / WEIGHTS_FILE
-    if not weights_path.is_file():
-        raise HandreachError(f"{weights_path}: missing (is {run_dir} a folder written by 'handreach baseline'?)")
-    try:
-        with np.load(weights_path, allow_pickle=False) as data:
-            weights = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise HandreachError(f"{weights_path}: corrupt weights ({type(exc).__name__}: {exc})") from None
-    return BaselineReacher(config, NumpyPolicy(algo, weights, str(weights_path)), algo, run_dir)
-
-
 # ---- the learning curve ----------------------------------------------------------
-def paper_env_steps(learning) -> np.ndarray:
-    """Environment steps at the end of each row of the paper learner's learning.csv:
-    the cumulative sum of trials x mean_steps (steps of task.dt per trial, over the block).
-
-    ``learning``: a mapping with "trials" and "mean_steps" columns (arrays), or the
-    path of a learning.csv. This is the one place the two axes are converted.
-    """
-    if isinstance(learning, (str, Path)):
-        import csv
-        path = Path(learning)
-        try:
-            rows = list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
-            learning = {c: np.array([float(r[c]) for r in rows]) for c in ("trials", "mean_steps")}
-        except (OSError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise HandreachError(f"{path}: not a learning.csv with trials and mean_steps columns "
-                                 f"({type(exc).__name__}: {exc})") from None
-    trials = np.asarray(learning["trials"], dtype=float)
-    mean_steps = np.asarray(learning["mean_steps"], dtype=float)
-    return np.cumsum(trials * mean_steps)
-
-
-def _curve_callback(evaluate, every: int):
+def _curve_callback(evaluate, every: int, say=None):
     """An SB3 callback: a learning-curve row at the start, then every ``every`` environment
-    steps and at the end. ``evaluate(model) -> (success, penalty, timeout, mean_steps)``."""
+    steps and at the end. ``evaluate(model) -> (success, penalty, timeout, mean_steps)``;
+    ``say(row)``, if given, is called with every row after the first."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class LearningCurve(BaseCallback):
@@ -442,6 +254,8 @@ def _curve_callback(evaluate, every: int):
             self._eval_seconds += time.perf_counter() - t
             self._episodes = self._successes = self._steps = 0
             self.next_row = (self.num_timesteps // every + 1) * every
+            if say is not None and len(self.rows) > 1:
+                say(self.rows[-1])
 
     return LearningCurve()
 
@@ -482,11 +296,14 @@ def _whole(name, value, low=1):
 def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed: int = 0,
                  n_eval: int | None = None, pairs_path=None, start_radius: float | None = None,
                  settings=(), progress: bool = False, tensorboard=None, eval_every: int | None = None,
-                 curve_pairs: int = CURVE_PAIRS):
+                 curve_pairs: int = CURVE_PAIRS, log: bool = False):
     """Train ``algo`` for ``steps`` environment steps, save it and evaluate it into ``out``.
 
     ``settings``: 'name=value' assignments for the algorithm (``settings_for``).
-    ``progress``: SB3's progress bar (needs tqdm and rich). ``tensorboard``: a folder
+    ``progress``: SB3's progress bar (needs tqdm and rich) while training, and the
+    evaluation's bar. ``log``: without SB3's bar, one line on stderr per tenth of the
+    training (with the learning curve's success so far), and the evaluation's progress
+    (a bar on a terminal, one line per tenth off it). ``tensorboard``: a folder
     for SB3's TensorBoard logs. ``eval_every`` (default: a twentieth of ``steps``, at
     least one PPO rollout) and ``curve_pairs``: the learning curve's spacing and pairs.
 
@@ -527,14 +344,15 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
         return (sum(r.outcome == "reached" for r in reaches) / n, sum(r.outcome == "penalty" for r in reaches) / n,
                 sum(r.outcome == "timeout" for r in reaches) / n, float(np.mean([len(r.torques) for r in reaches])))
 
-    curve = _curve_callback(evaluate_curve, eval_every)
+    curve = _curve_callback(evaluate_curve, eval_every,
+                            _TrainingLines(steps, curve_pairs) if log and not progress else None)
     model.learn(total_timesteps=steps, callback=curve, progress_bar=progress)
     train_seconds = curve.rows[-1]["train_seconds"]     # the learning curve's evaluations excluded
 
     # The final evaluation runs the saved weights, as 'handreach evaluate DIR' does.
     t0 = time.perf_counter()
     reacher = BaselineReacher(config, NumpyPolicy(algo, _state_dict(model)), algo, out)
-    summary, rows = evaluate_policy(reacher.reach, pairs, config.task.eval_dt)
+    summary, rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=progress or log)
     eval_seconds = time.perf_counter() - t0
     summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
     record = dict(
@@ -562,6 +380,24 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
         _remove_outputs(out, created)
         raise
     return record, summary
+
+
+class _TrainingLines:
+    """One line on stderr per tenth of the training budget, from the learning curve's rows
+    (off a terminal SB3 shows nothing while it trains), in the form of ``handreach train``'s."""
+
+    def __init__(self, total: int, curve_pairs: int):
+        self.total, self.curve_pairs = total, curve_pairs
+        self.printed_tenth = 0
+        self.t0 = time.perf_counter()
+
+    def __call__(self, row: dict):
+        tenth = min(10, (10 * row["env_steps"]) // self.total)
+        if tenth > self.printed_tenth:
+            self.printed_tenth = tenth
+            print(f"baseline: {row['env_steps']:,}/{self.total:,} environment steps ({10 * tenth}%), "
+                  f"{time.perf_counter() - self.t0:.0f} s; success {100 * row['success']:.1f}% "
+                  f"on {self.curve_pairs} pairs without exploration", file=sys.stderr, flush=True)
 
 
 def _remove_outputs(out: Path, created: bool):

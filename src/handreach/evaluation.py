@@ -23,14 +23,12 @@ import numpy as np
 from . import metrics, metrics_kernels
 from .config import Config
 from .core import rng as rng_core
-from .core import sensor as sensor_core
 from .core import task as task_core
 from .core.task import OUTCOME_NAMES
 from .errors import HandreachError
 from .files import atomic_write_text, write_error
+from .pairs import PAIR_COLUMNS, check_pair, check_pairs
 from .policy import noise_stream, noisy_evaluation
-
-PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
 
 
 def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
@@ -47,11 +45,6 @@ def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
                                  f"of the target ({tx:.3f}, {ty:.3f}) in the start range; check the config's ranges")
         pairs[i] = (sx, sy, tx, ty)
     return pairs
-
-
-def _visual_field() -> tuple[float, float]:
-    """(low, high) [m] of the visual field in x and y: a target outside it is never seen."""
-    return 0.0, float(sensor_core.FIELD_SIZE)
 
 
 def read_pairs(path, config: Config) -> np.ndarray:
@@ -80,7 +73,6 @@ def read_pairs(path, config: Config) -> np.ndarray:
         raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}; required: {','.join(PAIR_COLUMNS)}")
     where = [header.index(c) for c in PAIR_COLUMNS]
     p = config.arm_params()
-    field_low, field_high = _visual_field()
     rows = []
     for line, record in records:
         if len(record) != len(header):
@@ -95,14 +87,7 @@ def read_pairs(path, config: Config) -> np.ndarray:
             if not math.isfinite(value):
                 raise HandreachError(f"{path}: line {line}: {column} = {raw!r} is not a finite number")
             values.append(value)
-        hx, hy, tx, ty = values
-        if not task_core.reachable_start(hx, hy, p):
-            raise HandreachError(f"{path}: line {line}: hand ({hx}, {hy}) is out of reach "
-                                 f"(must be within the arm's reach with both joints inside 0..pi)")
-        if not (field_low <= tx <= field_high and field_low <= ty <= field_high):
-            raise HandreachError(f"{path}: line {line}: target ({tx}, {ty}) is outside the visual field "
-                                 f"{field_low}..{field_high}")
-        rows.append(values)
+        rows.append(check_pair(*values, p, f"{path}: line {line}"))
     if not rows:
         raise HandreachError(f"{path}: no pairs (header only)")
     return np.array(rows)
@@ -345,13 +330,13 @@ def write_outputs(json_path: Path, csv_path: Path, summary: dict, rows: list):
 def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False):
     """``handreach evaluate``: reach the pairs with the run's policy and write the summary
     JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``);
-    ``progress``: a progress bar (or lines) on stderr.
+    ``pairs_path``: a pairs CSV, or an (n, 4) array of pairs (``pairs.check_pairs``), or
+    None for random pairs; ``progress``: a progress bar (or lines) on stderr.
 
     Returns (summary, rows, json path, csv path).
     """
-    from .policy import Policy
     from .reachers import load_any
-    policy = load_any(run_dir)   # the paper's network, or a baseline's policy
+    policy = load_any(run_dir)   # any reacher: the paper's network, or a baseline's policy
     config = policy.config
     if n is not None and n < 1:
         raise HandreachError(f"--n {n}: must be at least 1")
@@ -359,14 +344,14 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
         raise HandreachError(f"--dt {dt}: allowed 0.0001..0.1 s")
     dt = config.task.eval_dt if dt is None else dt
     json_path, csv_path = output_paths(run_dir, json_out)
-    if pairs_path:
-        pairs = read_pairs(pairs_path, config)
+    if pairs_path is None or isinstance(pairs_path, (str, os.PathLike)):
+        pairs = read_pairs(pairs_path, config) if pairs_path else \
+            random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
+        source = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
     else:
-        pairs = random_pairs(config, n or config.evaluation.n, config.evaluation.seed)
-    if isinstance(policy, Policy):
-        summary, rows = evaluate_learned(policy, pairs, dt, progress)
-    else:
-        summary, rows = evaluate_policy(policy.reach, pairs, dt, progress)
-    summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
+        pairs = check_pairs(pairs_path, config.arm_params())
+        source = f"array of {len(pairs)} pairs"
+    summary, rows = policy.evaluate_rows(pairs, dt, progress)
+    summary["pairs"] = source
     write_outputs(json_path, csv_path, summary, rows)
     return summary, rows, json_path, csv_path

@@ -2,11 +2,16 @@
 (``handreach train``) or a Stable-Baselines3 baseline (``handreach baseline``);
 and either folder's learning curve on one axis of environment steps.
 
-Every reacher has ``config``, ``task_params``, ``arm_params``, ``run_dir``,
-``reach(start, target, dt=None, max_time=None) -> policy.Reach`` and ``has_value``:
-True when ``Reach.values`` holds a critic's V (the paper's network; its
-``outputs(state, target)`` gives (V, m1, m2)), False for a baseline (values are NaN
-and there is no ``outputs``), so value-function figures are skipped there.
+Every reacher is a ``policy.Reacher``: ``config``, ``task_params``, ``arm_params``,
+``run_dir``, ``kind``, ``description``, ``reach(start, target, dt=None, max_time=None)
+-> policy.Reach``, ``evaluate_rows``/``evaluate`` and ``has_value``: True when
+``Reach.values`` holds a critic's V (the paper's network; its ``outputs(state,
+target)`` gives (V, m1, m2)), False for a baseline (values are NaN and there is no
+``outputs``), so value-function figures are skipped there.
+
+``load_any`` is the one loader of a folder: ``Policy.load`` and ``api.Run.load`` are
+the paper learner's own, and on a baseline's folder they say so and name this one.
+This module needs neither Stable-Baselines3 nor torch.
 """
 from __future__ import annotations
 
@@ -15,24 +20,24 @@ from pathlib import Path
 
 import numpy as np
 
-from .baselines import is_baseline, load_reacher, paper_env_steps
+from .baseline_folder import load_reacher, paper_env_steps
 from .errors import HandreachError
-from .runs import LEARNING_FILE
+from .policy import Policy, Reacher
+from .runs import LEARNING_FILE, is_baseline
 
 
-def load_any(run_dir):
-    """The reacher of ``run_dir``: ``baselines.load_reacher`` where the folder holds a
-    baseline (baseline.json), else ``policy.Policy.load``. A missing or corrupt folder is
-    a one-line HandreachError naming the file."""
+def load_any(run_dir) -> Reacher:
+    """The reacher of ``run_dir``: ``baseline_folder.load_reacher`` where the folder holds a
+    baseline (``runs.is_baseline``), else ``policy.Policy.load``. A missing or corrupt
+    folder is a one-line HandreachError naming the file."""
     if is_baseline(run_dir):
         return load_reacher(run_dir)
-    from .policy import Policy
     return Policy.load(Path(run_dir))
 
 
 def has_value(reacher) -> bool:
     """True when ``reacher`` has a critic (``outputs`` and ``Reach.values``); see the module doc."""
-    return bool(getattr(reacher, "has_value", True))
+    return bool(reacher.has_value)
 
 
 def learning_curve(run_dir) -> dict:
@@ -41,7 +46,7 @@ def learning_curve(run_dir) -> dict:
 
     ``success`` and ``mean_steps`` are those of the training trials or episodes, with
     exploration, since the previous row: the paper learner's learning.csv columns, with
-    env_steps from ``baselines.paper_env_steps``; a baseline's train_success and
+    env_steps from ``baseline_folder.paper_env_steps``; a baseline's train_success and
     train_mean_steps (NaN where no episode ended), against its env_steps.
     """
     path = Path(run_dir) / LEARNING_FILE

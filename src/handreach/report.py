@@ -34,7 +34,7 @@ import numpy as np
 
 from . import metrics
 from .errors import HandreachError
-from .evaluation import evaluate_learned, evaluate_policy, random_pairs
+from .evaluation import random_pairs
 from .files import atomic_write_text
 from .pairs import fig3_pairs
 from .runs import CONFIG_FILE, TRAIN_FILE
@@ -69,7 +69,6 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     """
     from .figures import FIGURE_DIR, FIGURES, check_writable, make_figures
     from .human.compare import COMPARE_DIR, load_comparison
-    from .policy import Policy
     from .reachers import load_any
 
     say = progress or (lambda message: None)
@@ -86,8 +85,8 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     if comparison is None:
         comparison = load_comparison(run_dir / COMPARE_DIR)
 
-    evaluate = ((lambda pairs: evaluate_learned(policy, pairs, dt)) if isinstance(policy, Policy)
-                else (lambda pairs: evaluate_policy(policy.reach, pairs, dt)))
+    def evaluate(pairs):
+        return policy.evaluate_rows(pairs, dt)
     if random_evaluation is not None and random_evaluation[0]["n"] == n and random_evaluation[0]["dt"] == dt:
         random_summary, random_rows = random_evaluation
         say("evaluating the 12 Fig. 3 pairs")
@@ -120,7 +119,7 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     blocks += [("h2", "Config"), ("p", f"`{CONFIG_FILE}` of the run:"),
                ("code", (run_dir / CONFIG_FILE).read_text(encoding="utf-8"))]
 
-    title = f"handreach report: {run_dir.name}"
+    title = f"handreach report: {run_dir.name}" + ("" if policy.kind == "paper" else f" ({policy.description})")
     head = [("h1", title),
             ("p", f"Run folder `{run_dir}`. Reaches without exploration from rest at dt = {dt} s, "
                   f"with the same compiled simulation as training. Metric definitions: `docs/metrics.md`."),
@@ -257,7 +256,7 @@ def _summary_rows(s: dict) -> list[list[str]]:
 
 
 def _training_blocks(run_dir: Path, learning, caption) -> list:
-    from .baselines import BASELINE_FILE, is_baseline
+    from .runs import BASELINE_FILE, is_baseline
 
     blocks = []
     baseline = is_baseline(run_dir)

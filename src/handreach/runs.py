@@ -34,6 +34,7 @@ LEARNING_COLUMNS = ("trial_end", "trials", "success", "penalty", "timeout", "mea
                     "mean_steps_success", "n_max", "amplitude", "start_radius")   # learning.csv, in order
 RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, LEARNING_FILE, TRAIN_FILE, LOCK_FILE)  # a run's own files
 CHECKPOINT_FORMAT = 1
+BASELINE_FILE = "baseline.json"   # what marks a folder of 'handreach baseline' (``is_baseline``)
 
 
 @dataclass
@@ -118,3 +119,20 @@ def load_config(run_dir) -> Config:
 
 def save_config(run_dir, config: Config):
     atomic_write_text(Path(run_dir) / CONFIG_FILE, config.to_toml())
+
+
+def is_baseline(run_dir) -> bool:
+    """True if ``run_dir`` holds a Stable-Baselines3 baseline (``handreach baseline``
+    writes baseline.json last, so its presence marks a complete one): the one test that
+    tells a baseline's folder from a run of the paper's learner."""
+    return (Path(run_dir) / BASELINE_FILE).is_file()
+
+
+def refuse_baseline(run_dir, loader: str):
+    """A one-line HandreachError if ``run_dir`` holds a baseline, which ``loader`` (a loader
+    of the paper's learner) cannot load; it names the loader that can."""
+    if is_baseline(run_dir):
+        raise HandreachError(f"{run_dir}: holds a Stable-Baselines3 baseline ({BASELINE_FILE}), not a run of "
+                             f"'handreach train', so {loader} cannot load it; load any folder with "
+                             f"handreach.reachers.load_any({str(run_dir)!r}) (reach, evaluate), "
+                             f"or evaluate it with handreach.evaluate")

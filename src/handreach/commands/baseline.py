@@ -8,7 +8,7 @@ from ..config import Config
 
 
 def add_parser(sub):
-    from ..baselines import ALGOS
+    from ..baseline_folder import ALGOS
     p = sub.add_parser("baseline", help="train a Stable-Baselines3 PPO or SAC on HandReach-v0 and evaluate it",
                        description="Train Stable-Baselines3 PPO or SAC on HandReach-v0 (the 65 network inputs, "
                                    "the paper's sparse reward) for N environment steps, writing a learning curve "
@@ -32,9 +32,18 @@ def add_parser(sub):
     p.add_argument("--curve-pairs", type=int, default=100, metavar="N",
                    help="evaluation pairs per learning-curve row (default 100)")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="SB3's progress bar (needs tqdm and rich; default: on a terminal, when installed)")
+                   help="SB3's progress bar while training (needs tqdm and rich; default: on a terminal, "
+                        "when installed); without it, one line per tenth of the training on stderr. The "
+                        "evaluation shows its progress either way (a bar on a terminal, one line per tenth off it)")
     p.add_argument("--tensorboard", metavar="DIR", help="write SB3's TensorBoard logs into DIR (needs tensorboard)")
     p.set_defaults(run=run)
+
+
+def human_like_line(s: dict) -> str:
+    """The human-like fraction of an evaluation summary (metrics.classify), in words."""
+    fraction = s.get("human_like_fraction")
+    share = "n/a (no reach succeeded)" if fraction is None else f"{100 * fraction:.1f}%"
+    return f"human-like (straight and bell-shaped) {share} of the successful reaches"
 
 
 def run(args) -> int:
@@ -55,8 +64,9 @@ def run(args) -> int:
     record, s = run_baseline(args.out, args.algo, args.steps, config, seed=args.seed, n_eval=args.n_eval,
                              pairs_path=args.pairs, start_radius=args.start_radius, settings=algo_sets,
                              progress=progress, tensorboard=args.tensorboard, eval_every=args.eval_every,
-                             curve_pairs=args.curve_pairs)
+                             curve_pairs=args.curve_pairs, log=True)
     print(f"{args.algo.upper()}: trained {record['steps']:,} environment steps in {record['train_seconds']:.1f} s")
     print(format_summary(s))
+    print(human_like_line(s))
     print(f"-> {args.out}")
     return 0

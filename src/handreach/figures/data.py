@@ -24,7 +24,7 @@ from ..core import task as task_core
 from ..errors import HandreachError
 from ..evaluation import random_pairs, reach_row
 from ..pairs import FIG3_POINTS, fig3_pairs
-from ..runs import LEARNING_COLUMNS, LEARNING_FILE
+from ..runs import LEARNING_COLUMNS, LEARNING_FILE, is_baseline
 
 SENSOR_SIZE = sensor_core.FIELD_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
 FIG5_PAIR = ((0.06, 0.06), (0.24, 0.24))                    # paper: Fig. 3 (3) 2
@@ -227,9 +227,7 @@ def learning_data(run_dir) -> dict:
             from None
     reader = csv.DictReader(text.splitlines())
     header = reader.fieldnames or []
-    kind, columns = "paper", LEARNING_COLUMNS
-    if "env_steps" in header and "trial_end" not in header:
-        kind, columns = "baseline", BASELINE_LEARNING_COLUMNS
+    kind, columns = ("baseline", BASELINE_LEARNING_COLUMNS) if is_baseline(run_dir) else ("paper", LEARNING_COLUMNS)
     missing = [c for c in columns if c not in header]
     if missing:
         raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}")

@@ -1,0 +1,286 @@
+"""A Stable-Baselines3 baseline's folder read back as a reacher, and any policy in memory
+evaluated like the paper's learner. Needs neither Stable-Baselines3 nor torch
+(training them is ``handreach.baselines``) and loads no pickle.
+
+DIR/ (written by ``handreach baseline``, ``baselines.run_baseline``)
+  baseline.json    algorithm, settings, steps, seconds, versions (written last: marks a complete baseline)
+  config.toml      the config the environment ran
+  policy.npz       the policy's weights under their torch names, '.' written '/' (plain arrays)
+  model.zip        SB3's own save (for SB3; handreach never reads it)
+  learning.csv     the learning curve (``baselines.CURVE_COLUMNS``)
+  evaluation.json, evaluation.csv   its evaluation, as ``handreach evaluate DIR`` writes them
+
+Reaching: every pair is reached from rest by the policy acting deterministically in
+``HandReachVectorEnv`` (the same environment it trained in, at the reach's dt), many
+arms at once (``reach_pairs``). ``NumpyPolicy`` runs the saved weights in numpy with
+each observation's arithmetic independent of the others in its batch, so that a pair
+gets the same reach alone (``reach``) or among a thousand (``evaluate_rows``).
+SB3 policies have no critic output comparable to the paper's V, so ``Reach.values``
+is NaN and ``has_value`` is False.
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .core import task as task_core
+from .core.sensor import N_INPUTS
+from .core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
+from .errors import HandreachError
+from .policy import Reach, Reacher
+from .runs import BASELINE_FILE, is_baseline, load_config
+
+__all__ = ["ALGOS", "BASELINE_FILE", "BaselineReacher", "NumpyPolicy", "PolicyReacher", "evaluate_model",
+           "is_baseline", "load_reacher", "paper_env_steps", "reach_pairs"]
+
+ALGOS = ("ppo", "sac")
+MODEL_FILE = "model.zip"
+WEIGHTS_FILE = "policy.npz"
+EVALUATION_FILE = "evaluation.json"
+CHUNK = 100   # pairs reached at once in an evaluation: a live progress bar, and few Python steps per reach
+
+
+# ---- reaching with any policy -------------------------------------------------
+def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps: int | None = None) -> list[Reach]:
+    """Reach every pair from rest with ``predict(obs (n, 65)) -> actions (n, 2)``, all arms at
+    once, for at most ``max_steps`` steps (default: task.max_time / dt). The pairs are not
+    checked here (``pairs.check_pairs`` is the caller's)."""
+    from .envs.vector import HandReachVectorEnv
+    pairs = np.asarray(pairs, dtype=float)
+    n = len(pairs)
+    if max_steps is None:
+        max_steps = task_core.step_count(config.task.max_time, dt)
+    env = HandReachVectorEnv(n, config, dt=dt, max_episode_steps=max_steps)
+    obs, _ = env.reset(options={"start": pairs[:, :2], "target": pairs[:, 2:]})
+    p = env.config.arm_params()
+    tau_max = np.array([p.tau_max1, p.tau_max2])
+    states = np.zeros((max_steps + 1, n, 4))
+    torques = np.zeros((max_steps, n, 2))
+    states[0] = env.states
+    alive = np.ones(n, np.bool_)
+    lengths = np.full(n, max_steps)
+    outcomes = np.full(n, TIMEOUT)
+    for k in range(max_steps):
+        actions = np.asarray(predict(obs), dtype=np.float64).reshape(n, 2)
+        torques[k] = np.clip(actions, -1.0, 1.0) * tau_max
+        obs, rewards, terminated, truncated, infos = env.step(actions)
+        # Arms that ended are autoreset by the next step: their rows stop here.
+        states[k + 1, alive] = env.states[alive]
+        ended = alive & (terminated | truncated)
+        outcomes[ended & terminated & infos["is_success"]] = REACHED
+        outcomes[ended & terminated & ~infos["is_success"]] = PENALTY
+        lengths[ended] = k + 1
+        alive &= ~ended
+        if not alive.any():
+            break
+    reaches = []
+    for i in range(n):
+        m = lengths[i]
+        reaches.append(Reach.from_states(pairs[i, :2], pairs[i, 2:], dt, OUTCOME_NAMES[outcomes[i]],
+                                         states[:m + 1, i].copy(), torques[:m, i].copy(), np.full(m, np.nan), p))
+    return reaches
+
+
+class PolicyReacher(Reacher):
+    """Any policy ``predict(obs (n, 65)) -> actions (n, 2)`` in [-1, 1] as a ``policy.Reacher``,
+    reaching through the environment (``reach_pairs``); no value function."""
+    has_value = False
+    kind = "baseline"
+
+    def __init__(self, config: Config, predict, description: str = "a policy in memory", run_dir=None):
+        self.config = config
+        self.predict = predict
+        self.description = description
+        self.arm_params = config.arm_params()
+        self.task_params = config.task_params()
+        self.run_dir = None if run_dir is None else Path(run_dir)
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self.description}" + (f", {str(self.run_dir)!r})" if self.run_dir else ")")
+
+    def reach(self, start, target, dt=None, max_time=None) -> Reach:
+        """Reach from rest at ``start`` toward ``target`` with step ``dt`` (default: task.eval_dt),
+        acting deterministically, for at most ``max_time`` s (default: task.max_time)."""
+        pair, dt, max_time = self._limits(start, target, dt, max_time)
+        return reach_pairs(self.predict, self.config, np.array([pair]), dt, task_core.step_count(max_time, dt))[0]
+
+    def evaluate_rows(self, pairs, dt=None, progress: bool = False):
+        """``Reacher.evaluate_rows``, ``CHUNK`` pairs reached at once: the rows of reaching them one by one."""
+        from .evaluation import evaluate_policy
+        dt = self._dt(dt)
+        pairs = np.asarray(pairs, dtype=float).reshape(-1, 4)
+        batch, asked = [], [0]
+
+        def reach_fn(start, target, _dt):
+            # evaluate_policy asks for the pairs in order: reach the next CHUNK when its first is asked for.
+            i = asked[0]
+            asked[0] += 1
+            if i % CHUNK == 0:
+                batch[:] = reach_pairs(self.predict, self.config, pairs[i:i + CHUNK], dt)
+            return batch[i % CHUNK]
+
+        return evaluate_policy(reach_fn, pairs, dt, progress)
+
+
+class NumpyPolicy:
+    """The deterministic action of an SB3 ``MlpPolicy`` from its saved weights, in numpy.
+
+    PPO: tanh hidden layers (``mlp_extractor/policy_net``), then ``action_net``; the
+    action is the Gaussian's mean clipped to [-1, 1] (SB3's ``predict``). SAC: ReLU
+    hidden layers (``actor/latent_pi``), then ``actor/mu``, squashed by tanh.
+
+    Each layer is float32 in and out, as torch computes it, summed in float64 one input
+    at a time (``_dense``): a BLAS product may round a row differently with the batch it
+    is in (numpy uses one kernel for one row, another for many), so this keeps one
+    observation's action the same in any batch.
+    """
+    LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", np.tanh),
+              "sac": ("actor/latent_pi/", "actor/mu/", lambda x: np.maximum(x, 0.0))}
+
+    def __init__(self, algo: str, weights: dict, source: str = WEIGHTS_FILE):
+        if algo not in self.LAYOUT:
+            raise HandreachError(f"{source}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
+        hidden_prefix, head_prefix, self.activation = self.LAYOUT[algo]
+        self.squash = algo == "sac"
+        indices = sorted(int(k[len(hidden_prefix):].split("/")[0]) for k in weights
+                         if k.startswith(hidden_prefix) and k.endswith("/weight"))
+        names = [f"{hidden_prefix}{i}/" for i in indices] + [head_prefix]
+        self.layers = []
+        width = N_INPUTS
+        for name in names:
+            for part in ("weight", "bias"):
+                if name + part not in weights:
+                    raise HandreachError(f"{source}: not a {algo.upper()} policy (no '{name}{part}' array)")
+            w = np.asarray(weights[name + "weight"], dtype=np.float32)
+            b = np.asarray(weights[name + "bias"], dtype=np.float32)
+            if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],) \
+                    or not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise HandreachError(f"{source}: corrupt policy ('{name}weight' is {list(w.shape)}, expected "
+                                     f"[*, {width}] with a bias of its length, all finite)")
+            # float64 copies of float32 numbers: each product x * w is exact in float64.
+            self.layers.append((np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64)))
+            width = w.shape[0]
+        if width != 2:
+            raise HandreachError(f"{source}: corrupt policy (the action layer has {width} outputs, expected 2)")
+
+    @staticmethod
+    def _dense(x, w, b) -> np.ndarray:
+        """float32(b + sum_j x[:, j] w[j]), summed in the order j = 0, 1, ... for every row alike."""
+        acc = np.broadcast_to(b, (len(x), len(b))).copy()
+        term = np.empty_like(acc)
+        for j in range(w.shape[0]):
+            np.multiply(x[:, j, None], w[j], out=term)
+            acc += term
+        return acc.astype(np.float32)
+
+    def __call__(self, obs) -> np.ndarray:
+        """Actions (n, 2) for observations (n, 65)."""
+        x = np.asarray(obs, dtype=np.float32)
+        for w, b in self.layers[:-1]:
+            x = self.activation(self._dense(x.astype(np.float64), w, b))
+        w, b = self.layers[-1]
+        a = self._dense(x.astype(np.float64), w, b)
+        return np.tanh(a) if self.squash else np.clip(a, -1.0, 1.0)
+
+
+class BaselineReacher(PolicyReacher):
+    """A baseline's saved policy (``NumpyPolicy``) as a ``policy.Reacher``; ``has_value`` is False."""
+
+    def __init__(self, config: Config, policy: NumpyPolicy, algo: str, run_dir=None):
+        super().__init__(config, policy, f"Stable-Baselines3 {algo.upper()} baseline", run_dir)
+        self.policy = policy
+        self.algo = algo
+
+
+def load_reacher(run_dir) -> BaselineReacher:
+    """The policy of a baseline's folder (baseline.json, config.toml, policy.npz) as a reacher.
+
+    Needs neither SB3 nor torch, and loads no pickle; a missing or corrupt file is a
+    one-line HandreachError naming it.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise HandreachError(f"{run_dir}: no such folder")
+    record_path = run_dir / BASELINE_FILE
+    try:
+        record = json.loads(record_path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise HandreachError(f"{record_path}: cannot read ({exc.strerror or exc}); "
+                             f"is {run_dir} a folder written by 'handreach baseline'?") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise HandreachError(f"{record_path}: not valid JSON ({exc})") from None
+    algo = record.get("algo") if isinstance(record, dict) else None
+    if algo not in ALGOS:
+        raise HandreachError(f"{record_path}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
+    config = load_config(run_dir)
+    weights_path = run_dir / WEIGHTS_FILE
+    if not weights_path.is_file():
+        raise HandreachError(f"{weights_path}: missing (is {run_dir} a folder written by 'handreach baseline'?)")
+    try:
+        with np.load(weights_path, allow_pickle=False) as data:
+            weights = {k: data[k] for k in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise HandreachError(f"{weights_path}: corrupt weights ({type(exc).__name__}: {exc})") from None
+    return BaselineReacher(config, NumpyPolicy(algo, weights, str(weights_path)), algo, run_dir)
+
+
+def evaluate_model(model, config: Config, pairs=None, dt: float | None = None, *, vec_normalize=None,
+                   n: int | None = None, progress: bool = False):
+    """Evaluate a policy in memory like ``handreach.evaluate`` evaluates a run; returns the same
+    ``api.Evaluation`` (nothing is written: its ``json_path`` and ``csv_path`` are None).
+
+    Parameters
+    ----------
+    model : SB3 model or callable
+        Anything with SB3's ``predict(obs, deterministic=True) -> (actions, state)``, acting
+        deterministically, or a callable ``obs (n, 65) -> actions (n, 2)`` in [-1, 1].
+    config : Config
+        The config the policy reaches in (e.g. ``run.config``).
+    pairs : array_like (n, 4), str or os.PathLike, optional
+        Start/target pairs, or a pairs CSV; default: ``n`` random pairs from the config's
+        evaluation seed (``evaluation.random_pairs``).
+    dt : float, optional
+        Step [s] (default task.eval_dt).
+    vec_normalize : stable_baselines3 VecNormalize, optional
+        The normalisation the model was trained behind: its ``normalize_obs`` is applied to
+        every observation before the model sees it, as SB3 does (its statistics are not updated).
+    """
+    act = (lambda obs: model.predict(obs, deterministic=True)[0]) if hasattr(model, "predict") else model
+    if not callable(act):
+        raise HandreachError(f"model: expected an SB3 model (with predict) or a callable obs -> actions, "
+                             f"got {type(model).__name__}")
+    if vec_normalize is None:
+        predict = act
+    elif hasattr(vec_normalize, "normalize_obs"):
+        def predict(obs):
+            return act(vec_normalize.normalize_obs(obs))
+    else:
+        raise HandreachError(f"vec_normalize: expected SB3's VecNormalize (with normalize_obs), "
+                             f"got {type(vec_normalize).__name__}")
+    return PolicyReacher(config, predict).evaluate(pairs, n=n, dt=dt, progress=progress)
+
+
+# ---- the learning curve ----------------------------------------------------------
+def paper_env_steps(learning) -> np.ndarray:
+    """Environment steps at the end of each row of the paper learner's learning.csv:
+    the cumulative sum of trials x mean_steps (steps of task.dt per trial, over the block).
+
+    ``learning``: a mapping with "trials" and "mean_steps" columns (arrays), or the
+    path of a learning.csv. This is the one place the two axes are converted.
+    """
+    if isinstance(learning, (str, Path)):
+        import csv
+        path = Path(learning)
+        try:
+            rows = list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
+            learning = {c: np.array([float(r[c]) for r in rows]) for c in ("trials", "mean_steps")}
+        except (OSError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise HandreachError(f"{path}: not a learning.csv with trials and mean_steps columns "
+                                 f"({type(exc).__name__}: {exc})") from None
+    trials = np.asarray(learning["trials"], dtype=float)
+    mean_steps = np.asarray(learning["mean_steps"], dtype=float)
+    return np.cumsum(trials * mean_steps)
