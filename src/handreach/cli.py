@@ -8,7 +8,8 @@ import sys
 from . import __version__
 from .errors import HandreachError
 
-COMMANDS = ["train", "evaluate", "reproduce", "experiment", "sweep", "baseline", "compare", "figures", "report"]
+COMMANDS = ["train", "evaluate", "reproduce", "experiment", "sweep", "baseline", "compare", "compare-runs", "figures",
+            "report"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"handreach {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"handreach.commands.{name}").add_parser(sub)
+        importlib.import_module(f"handreach.commands.{name.replace('-', '_')}").add_parser(sub)
     return parser
 
 
