@@ -69,7 +69,7 @@ def sb3_method(algo, config, step_budgets, pairs, seed, start_radius=None):
         t0 = time.perf_counter()
         model.learn(total_timesteps=max(1, budget - model.num_timesteps), reset_num_timesteps=False)
         wall += time.perf_counter() - t0
-        summary, _ = evaluate_model(model, config, pairs)
+        summary = evaluate_model(model, config, pairs).summary
         radius = config.curriculum.radius_max if start_radius is None else start_radius
         rows.append(dict(method=f"SB3 {algo.upper()}" + ("" if start_radius is None else f", start radius {radius} m"),
                          trials=None, steps=int(model.num_timesteps), wall_seconds=wall,

@@ -279,3 +279,37 @@ def test_missing_extra_names_the_install_command(monkeypatch, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "pip install 'handreach[sb3]'" in err and "stable_baselines3" in err
     assert not (tmp_path / "x").exists()
+
+
+def test_evaluate_model_applies_vec_normalize_as_sb3_does():
+    """A PPO trained behind VecNormalize: evaluated without its normalisation it acts on other
+    inputs (other reaches); with it, exactly as with the normalisation applied by hand."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+    config = Config()
+    env = VecNormalize(baselines.make_env(config, 2, seed=0), norm_obs=True, norm_reward=False)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu", verbose=0)
+    model.learn(128)
+    with torch.no_grad():   # away from the initial weights, whose actions are all near 0
+        torch.manual_seed(0)
+        for weights in model.policy.parameters():
+            weights.add_(torch.randn_like(weights) * 0.3)
+    env.training = False
+    rms, eps, clip = env.obs_rms, env.epsilon, env.clip_obs
+    assert np.abs(rms.mean).max() > 0.01          # the statistics were learned
+
+    def by_hand(obs):
+        x = np.clip((obs - rms.mean) / np.sqrt(rms.var + eps), -clip, clip).astype(np.float32)
+        return model.predict(x, deterministic=True)[0]
+
+    pairs = random_pairs(config, 8, config.evaluation.seed)
+    normalised = evaluate_model(model, config, pairs, vec_normalize=env)
+    raw = evaluate_model(model, config, pairs)
+    manual = evaluate_model(by_hand, config, pairs)
+    assert json.dumps(normalised.summary) == json.dumps(manual.summary)
+    for column in ("outcome", "time_s", "path_length_ratio", "peak_speed"):
+        np.testing.assert_array_equal(normalised.rows[column], manual.rows[column])
+    assert normalised.rows["time_s"].tolist() != raw.rows["time_s"].tolist()   # other reaches
+    with pytest.raises(HandreachError, match="vec_normalize: expected SB3's VecNormalize"):
+        evaluate_model(model, config, pairs, vec_normalize=object())

@@ -63,23 +63,25 @@ def test_every_reacher_evaluates_like_its_reaches(reachers):
         assert json.dumps(evaluation.summary) == json.dumps(dict(summary, pairs="array of 3 pairs"))
 
 
-def test_a_baseline_policy_acts_the_same_on_an_observation_alone_or_in_a_batch():
+@pytest.mark.parametrize("algo, hidden, head, activation", [
+    ("ppo", "mlp_extractor/policy_net/{}/", "action_net/", np.tanh),
+    ("sac", "actor/latent_pi/{}/", "actor/mu/", lambda x: np.maximum(x, 0))])
+def test_a_baseline_policy_acts_the_same_on_an_observation_alone_or_in_a_batch(algo, hidden, head, activation):
     rng = np.random.default_rng(0)
-    weights = {"mlp_extractor/policy_net/0/weight": rng.normal(0, 0.3, (64, 65)),
-               "mlp_extractor/policy_net/0/bias": rng.normal(0, 0.1, 64),
-               "mlp_extractor/policy_net/2/weight": rng.normal(0, 0.3, (64, 64)),
-               "mlp_extractor/policy_net/2/bias": rng.normal(0, 0.1, 64),
-               "action_net/weight": rng.normal(0, 0.3, (2, 64)), "action_net/bias": np.zeros(2)}
-    policy = NumpyPolicy("ppo", weights)
+    weights = {hidden.format(0) + "weight": rng.normal(0, 0.3, (64, 65)), hidden.format(0) + "bias": rng.normal(0, 0.1, 64),
+               hidden.format(2) + "weight": rng.normal(0, 0.3, (64, 64)), hidden.format(2) + "bias": rng.normal(0, 0.1, 64),
+               head + "weight": rng.normal(0, 0.3, (2, 64)), head + "bias": np.zeros(2)}
+    policy = NumpyPolicy(algo, weights)
     obs = rng.uniform(0, 1, (300, 65)).astype(np.float32)
     alone = np.concatenate([policy(obs[i:i + 1]) for i in range(len(obs))])
     np.testing.assert_array_equal(policy(obs), alone)
+    np.testing.assert_array_equal(policy(obs[:7]), alone[:7])
     # and it is the network's float32 forward pass, to float32 rounding
-    x = obs.astype(np.float64)
-    for name in ("mlp_extractor/policy_net/0/", "mlp_extractor/policy_net/2/"):
-        x = np.tanh(x @ weights[name + "weight"].astype(np.float32).T + weights[name + "bias"].astype(np.float32))
-    want = np.clip(x @ weights["action_net/weight"].astype(np.float32).T, -1, 1)
-    np.testing.assert_allclose(policy(obs), want, atol=1e-5)
+    x = obs
+    for layer in (hidden.format(0), hidden.format(2)):
+        x = activation(x @ weights[layer + "weight"].astype(np.float32).T + weights[layer + "bias"].astype(np.float32))
+    a = x @ weights[head + "weight"].astype(np.float32).T
+    np.testing.assert_allclose(policy(obs), np.tanh(a) if algo == "sac" else np.clip(a, -1, 1), atol=1e-5)
 
 
 def test_unreachable_pairs_are_one_error_everywhere(reachers, tiny_run, tmp_path):
@@ -137,3 +139,13 @@ def test_reading_a_baseline_folder_imports_no_training_code():
             "print(sorted(m for m in ('handreach.baselines', 'torch', 'stable_baselines3') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_baseline_report_says_it_is_a_baseline_in_its_title(baseline, tmp_path):
+    import shutil
+
+    from handreach.report import write_report
+    folder = shutil.copytree(baseline, tmp_path / "ppo")
+    md, html = (path.read_text() for path in write_report(folder, n=3))
+    assert md.startswith("# handreach report: ppo (Stable-Baselines3 PPO baseline)\n")
+    assert "<title>handreach report: ppo (Stable-Baselines3 PPO baseline)</title>" in html

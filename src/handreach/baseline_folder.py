@@ -12,7 +12,7 @@ DIR/ (written by ``handreach baseline``, ``baselines.run_baseline``)
 
 Reaching: every pair is reached from rest by the policy acting deterministically in
 ``HandReachVectorEnv`` (the same environment it trained in, at the reach's dt), many
-arms at once (``reach_pairs``). ``NumpyPolicy`` runs the saved weights in numpy with
+arms at once (``reach_pairs``). ``NumpyPolicy`` runs the saved weights without torch,
 each observation's arithmetic independent of the others in its batch, so that a pair
 gets the same reach alone (``reach``) or among a thousand (``evaluate_rows``).
 SB3 policies have no critic output comparable to the paper's V, so ``Reach.values``
@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import Config
+from .core import mlp as mlp_core
 from .core import task as task_core
 from .core.sensor import N_INPUTS
 from .core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
@@ -127,24 +128,23 @@ class PolicyReacher(Reacher):
 
 
 class NumpyPolicy:
-    """The deterministic action of an SB3 ``MlpPolicy`` from its saved weights, in numpy.
+    """The deterministic action of an SB3 ``MlpPolicy`` from its saved weights, without torch.
 
     PPO: tanh hidden layers (``mlp_extractor/policy_net``), then ``action_net``; the
     action is the Gaussian's mean clipped to [-1, 1] (SB3's ``predict``). SAC: ReLU
     hidden layers (``actor/latent_pi``), then ``actor/mu``, squashed by tanh.
 
-    Each layer is float32 in and out, as torch computes it, summed in float64 one input
-    at a time (``_dense``): a BLAS product may round a row differently with the batch it
-    is in (numpy uses one kernel for one row, another for many), so this keeps one
-    observation's action the same in any batch.
+    Each layer is float32 in and out, as torch computes it, its product in compiled code
+    one row at a time (``core.mlp.dense``): a BLAS product may round a row differently
+    with the batch it is in, and this keeps one observation's action the same in any batch.
     """
-    LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", np.tanh),
-              "sac": ("actor/latent_pi/", "actor/mu/", lambda x: np.maximum(x, 0.0))}
+    LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", "tanh"),
+              "sac": ("actor/latent_pi/", "actor/mu/", "relu")}
 
     def __init__(self, algo: str, weights: dict, source: str = WEIGHTS_FILE):
         if algo not in self.LAYOUT:
             raise HandreachError(f"{source}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
-        hidden_prefix, head_prefix, self.activation = self.LAYOUT[algo]
+        hidden_prefix, head_prefix, activation = self.LAYOUT[algo]
         self.squash = algo == "sac"
         indices = sorted(int(k[len(hidden_prefix):].split("/")[0]) for k in weights
                          if k.startswith(hidden_prefix) and k.endswith("/weight"))
@@ -161,30 +161,23 @@ class NumpyPolicy:
                     or not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
                 raise HandreachError(f"{source}: corrupt policy ('{name}weight' is {list(w.shape)}, expected "
                                      f"[*, {width}] with a bias of its length, all finite)")
-            # float64 copies of float32 numbers: each product x * w is exact in float64.
-            self.layers.append((np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64)))
+            # float64 copies of the float32 numbers: each product x * w is exact in float64.
+            self.layers.append((np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64), activation))
             width = w.shape[0]
         if width != 2:
             raise HandreachError(f"{source}: corrupt policy (the action layer has {width} outputs, expected 2)")
-
-    @staticmethod
-    def _dense(x, w, b) -> np.ndarray:
-        """float32(b + sum_j x[:, j] w[j]), summed in the order j = 0, 1, ... for every row alike."""
-        acc = np.broadcast_to(b, (len(x), len(b))).copy()
-        term = np.empty_like(acc)
-        for j in range(w.shape[0]):
-            np.multiply(x[:, j, None], w[j], out=term)
-            acc += term
-        return acc.astype(np.float32)
+        w, b, _ = self.layers[-1]   # the action layer: SAC squashes it by tanh, PPO clips it (below)
+        self.layers[-1] = (w, b, "tanh" if self.squash else "linear")
 
     def __call__(self, obs) -> np.ndarray:
         """Actions (n, 2) for observations (n, 65)."""
-        x = np.asarray(obs, dtype=np.float32)
-        for w, b in self.layers[:-1]:
-            x = self.activation(self._dense(x.astype(np.float64), w, b))
-        w, b = self.layers[-1]
-        a = self._dense(x.astype(np.float64), w, b)
-        return np.tanh(a) if self.squash else np.clip(a, -1.0, 1.0)
+        x = np.ascontiguousarray(obs, dtype=np.float32)
+        x = x.reshape(-1, x.shape[-1]) if x.ndim else x
+        for w, b, activation in self.layers:
+            out = np.empty((len(x), w.shape[1]), np.float32)
+            mlp_core.dense(x, w, b, activation == "relu", out)
+            x = np.tanh(out, out=out) if activation == "tanh" else out   # float32, elementwise
+        return x if self.squash else np.clip(x, -1.0, 1.0)
 
 
 class BaselineReacher(PolicyReacher):
