@@ -212,7 +212,8 @@ class Run:
         Raises
         ------
         HandreachError
-            If the folder, its config, ``train.json`` or ``learning.csv`` is missing or corrupt.
+            If the folder, its config, ``train.json`` or ``learning.csv`` is missing or corrupt;
+            for a baseline's folder, one line naming ``handreach.reachers.load_any``.
         """
         path = Path(path)
         refuse_baseline(path, "Run.load")

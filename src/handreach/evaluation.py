@@ -327,6 +327,12 @@ def write_outputs(json_path: Path, csv_path: Path, summary: dict, rows: list):
         raise
 
 
+def check_dt(dt, name: str = "--dt"):
+    """An evaluation's step must lie in 0.0001..0.1 s; a one-line HandreachError naming ``name``."""
+    if not (0.0001 <= dt <= 0.1):
+        raise HandreachError(f"{name} {dt}: allowed 0.0001..0.1 s")
+
+
 def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False):
     """``handreach evaluate``: reach the pairs with the run's policy and write the summary
     JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``);
@@ -340,8 +346,8 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
     config = policy.config
     if n is not None and n < 1:
         raise HandreachError(f"--n {n}: must be at least 1")
-    if dt is not None and not (0.0001 <= dt <= 0.1):
-        raise HandreachError(f"--dt {dt}: allowed 0.0001..0.1 s")
+    if dt is not None:
+        check_dt(dt)
     dt = config.task.eval_dt if dt is None else dt
     json_path, csv_path = output_paths(run_dir, json_out)
     if pairs_path is None or isinstance(pairs_path, (str, os.PathLike)):

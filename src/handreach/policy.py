@@ -97,7 +97,8 @@ class Reacher:
     (``baseline_folder.evaluate_model``) and any learner added later.
 
     Attributes every reacher has: ``config``, ``arm_params``, ``task_params``, ``run_dir``
-    (its folder, or None), ``kind`` ("paper" or "baseline", the kind of its folder),
+    (its folder, or None), ``kind`` ("paper", "baseline": the kind of its folder; a new
+    learner names its own),
     ``description`` (a few words naming it, e.g. for a report's title) and ``has_value``:
     True when ``Reach.values`` holds a critic's V and ``outputs(state, target)`` gives
     (V, m1, m2); False where there is no critic (the values are NaN), so value-function
@@ -108,7 +109,7 @@ class Reacher:
     the same rows) and ``evaluate`` (the same as an ``Evaluation``, in memory).
     """
     has_value = False
-    kind = "paper"
+    kind = "reacher"
     description = "a reacher"
     run_dir = None
 
@@ -130,11 +131,13 @@ class Reacher:
         ``handreach.evaluate`` does, but in memory: an ``Evaluation`` whose ``json_path`` and
         ``csv_path`` are None (nothing is written)."""
         from .api import Evaluation, Table
-        from .evaluation import random_pairs, read_pairs
+        from .evaluation import check_dt, random_pairs, read_pairs
         from .pairs import check_pairs
         config = self.config
         if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1):
             raise HandreachError(f"n = {n!r}: must be a whole number of at least 1")
+        if dt is not None:
+            check_dt(dt, "dt =")
         if pairs is None:
             pairs, source = (random_pairs(config, int(n or config.evaluation.n), config.evaluation.seed),
                              f"random (seed {config.evaluation.seed})")
