@@ -48,7 +48,11 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     assert [float(v) for v in first[1:5]] == pairs[0].tolist()
     with np.load(out / "policy.npz", allow_pickle=False) as weights:
         assert len(weights.files) > 0
-    assert "success" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "success" in printed.out and "human-like (straight and bell-shaped) " in printed.out
+    # Off a terminal: one line per tenth of the training and of the evaluation.
+    assert "evaluate: 16/16 reaches" in printed.err
+    assert f"baseline: {trained:,}/{steps:,} environment steps (100%)" in printed.err
     # The learning curve: success against environment steps, from 0 to the steps trained.
     curve = read_curve(out / "learning.csv")
     assert list(curve[0]) == list(baselines.CURVE_COLUMNS)
@@ -60,9 +64,9 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     # The folder reads back as a reacher that reproduces evaluation.json (as 'handreach evaluate' would).
     reacher = load_any(out)
     assert not has_value(reacher) and reacher.config == Config()
+    # Reached one by one, the pairs give the summary of the batched evaluation, exactly.
     again, _ = evaluate_policy(reacher.reach, pairs, reacher.config.task.eval_dt)
-    assert {k: again[k] for k in ("success_rate", "penalty_rate", "mean_time_s")} == \
-        {k: summary[k] for k in ("success_rate", "penalty_rate", "mean_time_s")}
+    assert json.loads(json.dumps(again)) == {k: v for k, v in summary.items() if k != "pairs"}
     assert np.isnan(reacher.reach(pairs[0][:2], pairs[0][2:]).values).all()
     # Its learning curve on the axis of the paper learner's (training episodes, with exploration).
     common = learning_curve(out)
@@ -120,9 +124,10 @@ def test_batched_reaches_follow_the_single_env():
     (reach,) = reach_pairs(lambda obs: np.array([[0.0, -1.0]]), config, straight, 0.01)
     assert reach.outcome == "penalty" and reach.states[-1, 1] < 0.0 <= reach.states[-2, 1]
     np.testing.assert_array_equal(reach.torques[:, 1], -4.0)
-    summary, rows = evaluate_model(Constant([0.0, 0.0]), config, pairs)
-    assert summary["success_rate"] == 0.5 and summary["timeout_rate"] == 0.5
-    assert rows[0]["time_s"] == pytest.approx(0.01)
+    evaluation = evaluate_model(Constant([0.0, 0.0]), config, pairs)
+    assert evaluation.summary["success_rate"] == 0.5 and evaluation.summary["timeout_rate"] == 0.5
+    assert evaluation.rows["time_s"][0] == pytest.approx(0.01)
+    assert evaluation.summary["pairs"] == "array of 2 pairs" and evaluation.json_path is None
 
 
 def test_set_changes_the_algorithm_and_the_config(tmp_path):
@@ -274,3 +279,37 @@ def test_missing_extra_names_the_install_command(monkeypatch, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "pip install 'handreach[sb3]'" in err and "stable_baselines3" in err
     assert not (tmp_path / "x").exists()
+
+
+def test_evaluate_model_applies_vec_normalize_as_sb3_does():
+    """A PPO trained behind VecNormalize: evaluated without its normalisation it acts on other
+    inputs (other reaches); with it, exactly as with the normalisation applied by hand."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+    config = Config()
+    env = VecNormalize(baselines.make_env(config, 2, seed=0), norm_obs=True, norm_reward=False)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu", verbose=0)
+    model.learn(128)
+    with torch.no_grad():   # away from the initial weights, whose actions are all near 0
+        torch.manual_seed(0)
+        for weights in model.policy.parameters():
+            weights.add_(torch.randn_like(weights) * 0.3)
+    env.training = False
+    rms, eps, clip = env.obs_rms, env.epsilon, env.clip_obs
+    assert np.abs(rms.mean).max() > 0.01          # the statistics were learned
+
+    def by_hand(obs):
+        x = np.clip((obs - rms.mean) / np.sqrt(rms.var + eps), -clip, clip).astype(np.float32)
+        return model.predict(x, deterministic=True)[0]
+
+    pairs = random_pairs(config, 8, config.evaluation.seed)
+    normalised = evaluate_model(model, config, pairs, vec_normalize=env)
+    raw = evaluate_model(model, config, pairs)
+    manual = evaluate_model(by_hand, config, pairs)
+    assert json.dumps(normalised.summary) == json.dumps(manual.summary)
+    for column in ("outcome", "time_s", "path_length_ratio", "peak_speed"):
+        np.testing.assert_array_equal(normalised.rows[column], manual.rows[column])
+    assert normalised.rows["time_s"].tolist() != raw.rows["time_s"].tolist()   # other reaches
+    with pytest.raises(HandreachError, match="vec_normalize: expected SB3's VecNormalize"):
+        evaluate_model(model, config, pairs, vec_normalize=object())

@@ -346,7 +346,7 @@ def test_bad_reset_options_and_actions_raise():
                                            ((0.1, 0.1), (0.1, -0.01))])
 def test_reset_options_follow_the_rule_of_a_pairs_file(start, target, tmp_path):
     """A start out of reach, a target outside the visual field: refused with the pairs
-    file's own words (evaluation.pair_problem), one line."""
+    file's own words (pairs.check_pair), one line."""
     path = tmp_path / "pairs.csv"
     path.write_text(f"hand_x,hand_y,target_x,target_y\n{start[0]},{start[1]},{target[0]},{target[1]}\n")
     with pytest.raises(HandreachError) as from_file:

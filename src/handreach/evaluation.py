@@ -24,15 +24,13 @@ import numpy as np
 from . import metrics, metrics_kernels
 from .config import MAX_PAIRS, Config, check_setting, pairs_limit, pairs_memory, said
 from .core import rng as rng_core
-from .core import sensor as sensor_core
 from .core import task as task_core
 from .core.task import OUTCOME_NAMES
 from .errors import HandreachError
 from .files import atomic_write_text, write_error
+from .pairs import PAIR_COLUMNS, check_pair, check_pairs
 from .policy import noise_stream, noisy_evaluation
 from .progress import Progress, Waiting
-
-PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
 
 # How evaluate_run's errors name its arguments: as the CLI's flags, or as the Python API's
 # keywords (``handreach.evaluate``), so that an error names what its caller wrote.
@@ -67,27 +65,6 @@ def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
                                  f"of the target ({tx:.3f}, {ty:.3f}) in the start range; check the config's ranges")
         pairs[i] = (sx, sy, tx, ty)
     return pairs
-
-
-def _visual_field() -> tuple[float, float]:
-    """(low, high) [m] of the visual field in x and y: a target outside it is never seen."""
-    return 0.0, float(sensor_core.FIELD_SIZE)
-
-
-def pair_problem(hand_x, hand_y, target_x, target_y, p) -> str | None:
-    """What makes a start/target pair [m] invalid, or None: the rule of a pairs file and of
-    the environment's reset options. Both points finite, the hand within the arm's reach
-    with both joints inside 0..pi (``core.task.reachable_start``, as a training start; ``p``
-    the ``ArmParams``), the target inside the visual field."""
-    if not all(math.isfinite(v) for v in (hand_x, hand_y, target_x, target_y)):
-        return f"hand ({hand_x}, {hand_y}) and target ({target_x}, {target_y}) must be finite"
-    if not task_core.reachable_start(hand_x, hand_y, p):
-        return (f"hand ({hand_x}, {hand_y}) is out of reach "
-                f"(must be within the arm's reach with both joints inside 0..pi)")
-    field_low, field_high = _visual_field()
-    if not (field_low <= target_x <= field_high and field_low <= target_y <= field_high):
-        return f"target ({target_x}, {target_y}) is outside the visual field {field_low}..{field_high}"
-    return None
 
 
 def read_pairs(path, config: Config) -> np.ndarray:
@@ -146,10 +123,7 @@ def read_pairs(path, config: Config) -> np.ndarray:
             if not math.isfinite(value):
                 raise HandreachError(f"{path}: line {line}: {column} = {raw!r} is not a finite number")
             values.append(value)
-        problem = pair_problem(*values, p)
-        if problem:
-            raise HandreachError(f"{path}: line {line}: {problem}")
-        rows.append(values)
+        rows.append(check_pair(*values, p, f"{path}: line {line}"))
     if not rows:
         raise HandreachError(f"{path}: no pairs (header only)")
     return np.array(rows)
@@ -235,9 +209,9 @@ def _rows_from_arrays(pairs, outcomes, values) -> list:
     n_peaks = ROW_KEYS.index("n_peaks")
     rows = []
     flag_columns = [flags[flag].tolist() for flag in metrics.FLAG_NAMES]
-    for i, (pair, code, numbers, *flag_values) in enumerate(zip(
+    for i, (pair, code, measures, *flag_values) in enumerate(zip(
             pairs.tolist(), outcomes.tolist(), values.tolist(), *flag_columns)):
-        cells = [i, *pair, OUTCOME_NAMES[code], *numbers, *(int(f) for f in flag_values)]
+        cells = [i, *pair, OUTCOME_NAMES[code], *measures, *(int(f) for f in flag_values)]
         cells[n_peaks] = int(cells[n_peaks])
         rows.append(dict(zip(ROW_KEYS, cells)))
     return rows
@@ -381,21 +355,27 @@ def write_outputs(json_path: Path, csv_path: Path, summary: dict, rows: list):
         raise
 
 
+def check_dt(dt, name: str = "--dt"):
+    """An evaluation's step must be a number in 0.0001..0.1 s; a one-line HandreachError naming ``name``."""
+    if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not (0.0001 <= dt <= 0.1):
+        raise HandreachError(f"{said(name, dt)}: allowed 0.0001..0.1 s")
+
+
 def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False, names=CLI_NAMES):
     """``handreach evaluate``: reach the pairs with the run's policy and write the summary
     JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``:
-    RUN/evaluation.reaches.csv); ``progress``: what it is doing and how far, on stderr.
-    ``names``: how errors name the arguments (``CLI_NAMES``, or ``API_NAMES`` from Python).
+    RUN/evaluation.reaches.csv). ``pairs_path``: a pairs CSV, or an (n, 4) array of pairs
+    (``pairs.check_pairs``), or None for random pairs; ``progress``: what it is doing and how
+    far, on stderr. ``names``: how errors name the arguments (``CLI_NAMES``, or ``API_NAMES``
+    from Python).
 
     Returns (summary, rows, json path, csv path).
     """
-    from .policy import Policy
     from .reachers import load_any
     if n is not None:
         n = check_setting("evaluation", "n", n, names["n"])   # the range of [evaluation] n, and its memory
-    if dt is not None and (isinstance(dt, bool) or not isinstance(dt, numbers.Real)
-                           or not (0.0001 <= dt <= 0.1)):
-        raise HandreachError(f"{said(names['dt'], dt)}: allowed 0.0001..0.1 s")
+    if dt is not None:
+        check_dt(dt, names["dt"])
     # the paper's network, or a baseline's policy; its config check compiles on a fresh machine
     with Waiting("evaluate: loading the run and checking its config", "compiled once; numba caches it",
                  enabled=progress, after_s=NOTICE_AFTER_S):
@@ -403,20 +383,24 @@ def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progr
     config = policy.config
     dt = config.task.eval_dt if dt is None else float(dt)
     json_path, csv_path = output_paths(run_dir, json_out, names["json"])
-    if pairs_path:
+    if pairs_path is not None and not isinstance(pairs_path, (str, os.PathLike)):
+        if len(np.shape(pairs_path)) == 2 and np.shape(pairs_path)[0] > MAX_PAIRS:
+            raise HandreachError(f"{names['pairs']}: {pairs_memory(np.shape(pairs_path)[0])}")
+        pairs = check_pairs(pairs_path, config.arm_params(), names["pairs"] + " array")
+        source = f"array of {len(pairs)} pairs"
+    elif pairs_path:
         for path in (json_path, csv_path):
             if path.exists() and Path(pairs_path).exists() and os.path.samefile(path, pairs_path):
                 raise HandreachError(f"{said(names['pairs'], pairs_path)}: is {path}, which this evaluation "
                                      f"would replace with its output; copy it or choose another {names['json']}")
         pairs = read_pairs(pairs_path, config)
+        source = str(pairs_path)
     else:
         n = n or config.evaluation.n
         with Waiting(f"evaluate: drawing {n:,} random pairs", enabled=progress, after_s=NOTICE_AFTER_S):
             pairs = random_pairs(config, n, config.evaluation.seed)
-    if isinstance(policy, Policy):
-        summary, rows = evaluate_learned(policy, pairs, dt, progress)
-    else:
-        summary, rows = evaluate_policy(policy.reach, pairs, dt, progress)
-    summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
+        source = f"random (seed {config.evaluation.seed})"
+    summary, rows = policy.evaluate_rows(pairs, dt, progress)
+    summary["pairs"] = source
     write_outputs(json_path, csv_path, summary, rows)
     return summary, rows, json_path, csv_path

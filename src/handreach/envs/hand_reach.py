@@ -13,7 +13,7 @@ from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
 from ..errors import HandreachError
-from ..evaluation import pair_problem
+from ..pairs import check_start_target
 from . import _kernels
 
 OBS_MODES = ("inputs", "raw")
@@ -106,18 +106,8 @@ def action_space() -> spaces.Box:
 
 def given_pair(start, target, p, source="reset options") -> tuple[float, float, float, float]:
     """(start_x, start_y, target_x, target_y) [m] from reset options, checked with the rule
-    of a pairs file (``evaluation.pair_problem``): a one-line HandreachError otherwise."""
-    values = []
-    for name, point in (("start", start), ("target", target)):
-        try:
-            x, y = point
-            values += [float(x), float(y)]
-        except (TypeError, ValueError):
-            raise HandreachError(f"{source}: {name} = {point!r}: expected (x, y) in m") from None
-    problem = pair_problem(*values, p)
-    if problem:
-        raise HandreachError(f"{source}: {problem}")
-    return tuple(values)
+    every pair is held to (``pairs.check_start_target``): a one-line HandreachError otherwise."""
+    return check_start_target(start, target, p, source)
 
 
 def seed_stream(np_random) -> np.ndarray:
@@ -212,7 +202,7 @@ class HandReachEnv(gym.Env):
     defaults to curriculum.radius_max, the full range the paper's learner ends
     with. ``reset(options={"start": (x, y), "target": (x, y)})`` [m] sets the
     pair instead, checked with the rule of a pairs file
-    (``evaluation.pair_problem``: finite, the hand within reach with both joints
+    (``pairs.check_pair``: finite, the hand within reach with both joints
     inside 0..pi, the target inside the visual field).
 
     All randomness comes from ``self.np_random``: each reset draws one integer
