@@ -78,6 +78,7 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps
         alive &= ~ended
         if not alive.any():
             break
+    p = env.config.arm_params()
     reaches = []
     for i in range(n):
         m = lengths[i]
