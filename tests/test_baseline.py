@@ -34,13 +34,13 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     out = tmp_path / algo
     assert main(["baseline", "--algo", algo, "--steps", str(steps), "--out", str(out), *SMALL]) == 0
     assert {p.name for p in out.iterdir()} == {"model.zip", "policy.npz", "config.toml", "baseline.json",
-                                               "evaluation.json", "evaluation.csv", "learning.csv"}
+                                               "evaluation.json", "evaluation.reaches.csv", "learning.csv"}
     record = json.loads((out / "baseline.json").read_text())
     assert record["algo"] == algo and record["steps"] == trained   # PPO trains in whole 2048-step rollouts
     summary = json.loads((out / "evaluation.json").read_text())
     assert summary["n"] == 16 and summary["dt"] == 0.01
     assert summary["success_rate"] + summary["penalty_rate"] + summary["timeout_rate"] == pytest.approx(1.0)
-    lines = (out / "evaluation.csv").read_text().splitlines()
+    lines = (out / "evaluation.reaches.csv").read_text().splitlines()
     assert len(lines) == 17
     # The pairs are those of 'handreach evaluate': random_pairs with the evaluation seed.
     pairs = random_pairs(Config(), 16, Config().evaluation.seed)

@@ -39,7 +39,7 @@ from .baseline_folder import (ALGOS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, 
 from .config import Config, parse_assignment
 from .envs import ENV_ID
 from .errors import HandreachError
-from .evaluation import random_pairs, read_pairs, write_outputs
+from .evaluation import random_pairs, reaches_path, read_pairs, write_outputs
 from .files import atomic_savez, atomic_write_bytes, atomic_write_text
 from .runs import BASELINE_FILE, LEARNING_FILE
 
@@ -308,7 +308,7 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
     least one PPO rollout) and ``curve_pairs``: the learning curve's spacing and pairs.
 
     Writes out/model.zip, out/policy.npz, out/config.toml, out/baseline.json,
-    out/learning.csv, out/evaluation.json and out/evaluation.csv, all after training
+    out/learning.csv, out/evaluation.json and out/evaluation.reaches.csv, all after training
     (nothing is left in ``out`` if it fails); returns (baseline.json dict, evaluation summary).
     """
     out = Path(out)
@@ -371,7 +371,7 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
         save_model(model, out)
         atomic_write_text(out / "config.toml", config.to_toml())
         atomic_write_text(out / LEARNING_FILE, curve_csv_text(curve.rows))
-        write_outputs(out / EVALUATION_FILE, out / "evaluation.csv", summary, rows)
+        write_outputs(out / EVALUATION_FILE, reaches_path(out / EVALUATION_FILE), summary, rows)
         atomic_write_text(out / BASELINE_FILE, json.dumps(record, indent=2) + "\n")   # last: marks it complete
     except OSError as exc:
         _remove_outputs(out, created)
@@ -402,7 +402,7 @@ class _TrainingLines:
 
 def _remove_outputs(out: Path, created: bool):
     """No half of a baseline is left behind: remove what run_baseline wrote (and ``out`` if it made it)."""
-    for name in BASELINE_FILES + (EVALUATION_FILE, "evaluation.csv"):
+    for name in BASELINE_FILES + (EVALUATION_FILE, reaches_path(EVALUATION_FILE).name):
         try:
             (out / name).unlink()
         except OSError:
