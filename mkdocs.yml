@@ -8,6 +8,14 @@ site_description: >-
 docs_dir: docs
 strict: true
 
+# Material: the navigation is a sidebar (the default theme's top bar wrapped onto three rows), each
+# section folded until opened; the page's own contents on the right.
+theme:
+  name: material
+  features:
+    - navigation.top
+    - search.highlight
+
 nav:
   - Home: index.md
   - Readings of the paper: readings.md
@@ -60,7 +68,8 @@ validation:
     unrecognized_links: warn
 
 markdown_extensions:
-  - tables
+  - tables          # also in docstrings: the environment's spaces are Markdown tables
+  - admonition
   - toc:
       permalink: true
 
@@ -79,4 +88,9 @@ plugins:
             members_order: source
             heading_level: 2
             merge_init_into_class: true
+            # The heading is the name alone; the signature, with its annotations, in a block below it
+            # (inline, the environment's heading wrapped over four lines), laid out by ruff (the docs extra).
+            separate_signature: true
             show_signature_annotations: true
+            signature_crossrefs: true
+            line_length: 88

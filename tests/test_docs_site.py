@@ -80,3 +80,52 @@ def test_other_reference_pages_have_their_classes(site):
     assert "Config" in _text(site / "api" / "config" / "index.html")
     assert "HandReachEnv" in _text(site / "api" / "envs" / "index.html")
     assert "reach" in _text(site / "api" / "policy" / "index.html")
+
+
+class _Headings(HTMLParser):
+    """The visible text of every h2 heading and the tables' cells of a page."""
+
+    def __init__(self):
+        super().__init__()
+        self.h2, self.cells, self._in_h2, self._in_cell = {}, [], None, False
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "h2":
+            self._in_h2 = dict(attrs).get("id", "")
+            self.h2[self._in_h2] = ""
+        elif tag in ("td", "th"):
+            self._in_cell = True
+            self.cells.append("")
+        elif tag == "a" and self._in_h2 is not None and "headerlink" in (dict(attrs).get("class") or ""):
+            self._in_h2 = None   # the permalink's ¶ is not the heading's text
+
+    def handle_endtag(self, tag):
+        if tag == "h2":
+            self._in_h2 = None
+        elif tag in ("td", "th"):
+            self._in_cell = False
+
+    def handle_data(self, data):
+        if self._in_h2 is not None:
+            self.h2[self._in_h2] += data
+        if self._in_cell:
+            self.cells[-1] += data
+
+
+def test_the_environment_page_shows_its_spaces_as_tables_under_a_short_heading(site):
+    page = (site / "api" / "envs" / "index.html").read_text(encoding="utf-8")
+    parsed = _Headings()
+    parsed.feed(page)
+    assert page.count("<table>") >= 3                  # the action space and both observation spaces
+    assert not re.search(r"^\s*=====", _text(site / "api" / "envs" / "index.html"), re.M)
+    assert "=====" not in page                         # no reStructuredText table left as text
+    assert "shoulder torque" in parsed.cells and "55-64" in parsed.cells
+    # The class's heading is its name; the signature sits in its own block below it.
+    assert parsed.h2["handreach.envs.hand_reach.HandReachEnv"].strip() == "HandReachEnv"
+    assert 'class="doc-signature' in page
+
+
+def test_the_site_uses_a_theme_whose_navigation_is_a_sidebar():
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    assert config["theme"]["name"] == "material"
+    assert "navigation.tabs" not in config["theme"].get("features", [])   # tabs would be the top bar again

@@ -176,7 +176,8 @@ def test_report_html_is_self_contained(written):
     assert "a &lt;b&gt;plan&lt;/b&gt;" in html                                    # the plan, escaped
     assert "Summary per condition" in html and "Comparisons with the control" in html
     md = (out / "report.md").read_text()
-    assert "![success_rate against the factors](figures/metric_success_rate.png)" in md
+    assert "![success [%] (`success_rate`) against the factors' levels](figures/metric_success_rate.png)" in md
+    assert '<div class="grid">' in html                                         # the metrics' figures side by side
 
 
 def test_figures_are_png(written):
@@ -239,3 +240,82 @@ def test_cells_are_exact_text():
 def test_trials_tick_labels():
     assert [figures.trials_label(t) for t in (300_000, 1_000_000, 3_000_000, 2_500, 100_000, 50)] == \
         ["300k", "1M", "3M", "2.5k", "100k", "50"]
+
+
+def test_the_report_is_titled_by_the_plan_s_name(tmp_path):
+    named = '[plan]\nname = "Hidden sizes"\n' + PLAN
+    write_outputs(tmp_path / "out", hand_runs(), {}, FACTORS, CONDITIONS, "control", named)
+    assert (tmp_path / "out" / "report.md").read_text().startswith("# handreach experiment: Hidden sizes\n")
+    assert "<title>handreach experiment: Hidden sizes</title>" in (tmp_path / "out" / "report.html").read_text()
+    assert report.report_title({"plan": {"name": "E5 levers"}}, tmp_path) == "handreach experiment: E5 levers"
+    # A plan without a name: the folder's.
+    assert report.report_title(PLAN, tmp_path / "study") == "handreach experiment: study"
+
+
+def test_metric_labels_are_words_with_units():
+    assert figures.metric_label("human_like_fraction") == ("human-like [% of reached pairs]", True)
+    assert figures.metric_label("success_rate") == ("success [%]", True)
+    assert figures.metric_label("mean_time_s") == ("mean movement time [s]", False)
+    assert figures.metric_label("initial_direction_error_deg_median") == ("median initial direction error [deg]", False)
+    assert figures.metric_label("fig3_path_length_ratio_median") == ("Fig. 3 pairs: median path length / chord", False)
+    assert figures.metric_label("some_new_metric") == ("some new metric", False)
+
+
+def _named_results(values):
+    """Named conditions, 3 seeds each, one evaluation point, metric values ``values[condition]``."""
+    from handreach.experiment import stats
+    conditions = {name: {} for name in values}
+    runs = [{"condition": name, "seed": s, "trials": 300_000, **{m: v[s] for m, v in metrics.items()}}
+            for name, metrics in values.items() for s in range(3)]
+    return stats.analyse(stats.experiment(runs, {}, conditions, next(iter(values))))
+
+
+def test_a_fraction_is_drawn_in_percent_from_zero():
+    results = _named_results({"paper": {"human_like_fraction": [0.0, 0.0, 0.0], "sparc_median": [-1.7, -1.6, -1.8]},
+                              "effort": {"human_like_fraction": [0.0, 0.0, 0.0], "sparc_median": [-1.5, -1.4, -1.6]}})
+    ax = figures.metric_figure(results, "human_like_fraction").axes[0]
+    assert ax.get_ylim() == (0.0, 100.0)              # all zero: on the axis of a whole fraction, not below 0
+    assert ax.get_ylabel() == "human-like [% of reached pairs]"
+    results = _named_results({"paper": {"human_like_fraction": [0.01, 0.02, 0.03]},
+                              "effort": {"human_like_fraction": [0.05, 0.06, 0.07]}})
+    ax = figures.metric_figure(results, "human_like_fraction").axes[0]
+    low, high = ax.get_ylim()
+    assert low == 0.0 and 7.0 <= high <= 100.0        # percent, from 0, up to the data
+    assert ax.lines[0].get_ydata().tolist() == pytest.approx([2.0, 6.0])
+
+
+def _texts_near_the_edge(fig, margin_px):
+    from test_figures import drawn_texts
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.canvas.get_width_height()
+    near = []
+    for text in drawn_texts(fig):
+        box = text.get_window_extent(renderer)
+        if box.x0 < margin_px or box.y0 < margin_px or box.x1 > width - margin_px or box.y1 > height - margin_px:
+            near.append(text.get_text())
+    return near
+
+
+def test_experiment_figures_have_one_legend_words_for_labels_and_a_margin(written):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from test_figures import overlapping_texts
+
+    from handreach.experiment import stats
+    exp = stats.experiment(hand_runs(), FACTORS, CONDITIONS, "control")
+    results = stats.analyse(exp)
+    learning = figures.learning_figure(stats.curve_bands(curves(), exp), exp)
+    metric = figures.metric_figure(results, "mean_time_s")
+    named = figures.metric_figure(_named_results({"paper": {"time_to_peak_accel_ratio_median": [0.1, 0.2, 0.3]},
+                                                  "effort": {"time_to_peak_accel_ratio_median": [0.2, 0.3, 0.4]}}),
+                                  "time_to_peak_accel_ratio_median")
+    legends = [ax.get_legend() for ax in learning.axes if ax.get_legend() is not None] + list(learning.legends)
+    assert len(legends) == 1                          # the same two conditions in every panel: named once
+    assert [t.get_text() for t in legends[0].get_texts()] == ["control (n = 2)", "big (n = 2)"]
+    for fig in (learning, metric, named):
+        FigureCanvasAgg(fig)                          # as figures.png_bytes draws them
+        assert not [ax.get_ylabel() for ax in fig.axes if "_" in ax.get_ylabel()]
+        assert overlapping_texts(fig) == []
+        # 8 px at 110 dpi: a label or title clear of the figure's edge (the layout's pad is 0.12 in = 13 px)
+        assert _texts_near_the_edge(fig, 8) == []
+    assert metric.axes[0].get_ylabel() == "mean movement time [s]"

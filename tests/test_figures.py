@@ -9,7 +9,7 @@ from PIL import Image
 
 from handreach import arm
 from handreach.cli import main
-from handreach.figures import FIGURES, make_figures
+from handreach.figures import FIGURES, WIDTHS, make_figures
 from handreach.figures import data as fd
 from handreach.figures import draw
 from handreach.policy import Policy
@@ -446,3 +446,108 @@ def test_the_speed_line_is_the_runs_own_reward_limit(policy):
     from handreach.policy import Policy
     held = Policy(policy.config.replace("stopping", dwell=0.01, speed=0.1), policy.w_in, policy.w_out)
     assert fig3_data(held)["speed_limit"] == 0.1
+
+
+# ---- what a reader sees: labels apart, legends off the data --------------------------------------
+
+def long_learning_data(n=300, block=1000):
+    """A learning log of ``n`` blocks (300k trials): curves that sweep their panels from corner to
+    corner, so a legend anywhere inside a panel lies on a curve."""
+    t = np.arange(1, n + 1) * block
+    rise = 1 - np.exp(-t / (0.2 * t[-1]))
+    return dict(trial_end=t.astype(float), success=rise, penalty=1 - rise, timeout=0.5 * np.ones(n) * rise * (1 - rise),
+                mean_steps=200 * (1 - rise) + 20, mean_steps_success=150 * (1 - rise) + 10, n_max=100 + 100 * rise,
+                amplitude=1 - 0.9 * rise, start_radius=0.1 + 0.26 * rise)
+
+
+def _in_view(axis):
+    """The tick labels of ``axis`` that are drawn (their tick inside the view interval)."""
+    low, high = sorted(axis.get_view_interval())
+    span = high - low
+    return [label for loc, label in zip(axis.get_majorticklocs(), axis.get_majorticklabels())
+            if low - 1e-9 * span <= loc <= high + 1e-9 * span and label.get_visible() and label.get_text().strip()]
+
+
+def drawn_texts(fig) -> list:
+    """Every text ``fig`` draws: tick labels in view, axis labels, titles, legend entries, its title."""
+    texts = [fig._suptitle] if fig._suptitle is not None else []
+    for ax in fig.axes:
+        if not ax.get_visible() or not ax.axison:
+            continue
+        texts += _in_view(ax.xaxis) + _in_view(ax.yaxis) + [ax.xaxis.label, ax.yaxis.label, ax.title]
+        if ax.get_legend() is not None:
+            texts += ax.get_legend().get_texts()
+    for legend in fig.legends:
+        texts += legend.get_texts()
+    return [t for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def overlapping_texts(fig) -> list:
+    """Pairs of texts of ``fig`` (tick labels, axis labels, titles, legend entries) whose boxes on the
+    rendered page overlap: labels that run together."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    texts = [t for t in drawn_texts(fig) if t is not fig._suptitle]
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    return [(texts[i].get_text(), texts[j].get_text()) for i in range(len(texts)) for j in range(i + 1, len(texts))
+            if boxes[i].x0 < boxes[j].x1 - 0.5 and boxes[j].x0 < boxes[i].x1 - 0.5
+            and boxes[i].y0 < boxes[j].y1 - 0.5 and boxes[j].y0 < boxes[i].y1 - 0.5]
+
+
+def legend_covered_points(fig) -> list:
+    """(legend entry, line label) for every line of ``fig`` that passes under a legend inside its panel:
+    the line's points (and 8 more along each segment) in page pixels, within the panel, inside a legend's box."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    covered = []
+    for ax in fig.axes:
+        legends = ([ax.get_legend()] if ax.get_legend() is not None else []) + list(fig.legends)
+        boxes = [legend.get_window_extent(renderer) for legend in legends]
+        panel = ax.get_window_extent(renderer)
+        for line in ax.get_lines():
+            xy = line.get_transform().transform(np.asarray(line.get_xydata(), dtype=float))
+            xy = xy[np.isfinite(xy).all(axis=1)]
+            if len(xy) > 1:
+                f = np.linspace(0, 1, 10)[:, None, None]
+                xy = (xy[:-1] * (1 - f) + xy[1:] * f).reshape(-1, 2)
+            inside_panel = ((panel.x0 <= xy[:, 0]) & (xy[:, 0] <= panel.x1) & (panel.y0 <= xy[:, 1])
+                            & (xy[:, 1] <= panel.y1))
+            for box in boxes:
+                under = ((box.x0 < xy[:, 0]) & (xy[:, 0] < box.x1) & (box.y0 < xy[:, 1]) & (xy[:, 1] < box.y1))
+                if np.any(inside_panel & under):
+                    covered.append(line.get_label())
+    return covered
+
+
+PRINT = [("default", None), ("paper", "single"), ("paper", "double")]
+
+
+@pytest.mark.parametrize("style, width", PRINT)
+def test_learning_figure_tick_labels_stay_apart_and_legends_cover_no_curve(style, width):
+    for log_x in (False, True):
+        with draw.style(style):
+            fig = draw.draw_learning(long_learning_data(), width=WIDTHS.get(width),
+                                     log_x=log_x)
+            assert overlapping_texts(fig) == [], (style, width, log_x)
+            assert legend_covered_points(fig) == [], (style, width, log_x)
+        ticks = [t.get_text() for t in _in_view(fig.axes[4].xaxis)]
+        if not log_x:
+            assert ticks[-1] == "300k" and all(t.endswith("k") or t == "0" for t in ticks), ticks
+        draw.plt.close(fig)
+
+
+@pytest.mark.parametrize("style, width", PRINT)
+def test_figures_of_a_run_keep_labels_apart_and_legends_off_the_data(drawn, style, width):
+    with draw.style(style):
+        for name in ("fig3", "fig4", "fig5", "fig7", "fig8"):
+            fig = getattr(draw, f"draw_{name}")(drawn[1][name]["data"], width=WIDTHS.get(width))
+            assert overlapping_texts(fig) == [], (name, style, width)
+            if name == "fig3":   # its speed panels: a legend of three reaches, above the curves
+                assert legend_covered_points(fig) == [], (name, style, width)
+            draw.plt.close(fig)
+
+
+def test_fig4_has_a_title(drawn):
+    fig = draw.draw_fig4(drawn[1]["fig4"]["data"])
+    assert fig.axes[0].get_title() == "arm at the 4 starts of Fig. 3"
+    draw.plt.close(fig)

@@ -106,6 +106,7 @@ def _box(md):
 
 def test_the_report_opens_with_the_summary_box(reported):
     run, md, html = reported
+    assert md.startswith("# handreach report: run\n")   # the paper's learner: no baseline in the title
     box = _box(md)
     assert box.startswith("## Summary")
     assert "| reaching |" in box and "| straight path |" in box and "| one speed peak |" in box
@@ -146,6 +147,14 @@ def test_summary_box_measures_the_bell_by_the_standard_metrics():
     assert "time to peak / time 0.30 (minimum jerk 0.50)" in bell
     assert "peak / mean speed 1.600 (minimum jerk 1.875)" in bell
     assert "SPARC -1.70" in bell and "LDLJ" not in bell   # a metric without a value is left out
+
+
+def test_summary_box_has_a_human_like_row_with_the_rule_s_criteria():
+    rows = _box_table(dict(SUMMARY, human_like_fraction=0.0625))
+    assert list(rows) == ["reaching", "straight path", "one speed peak", "human-like"]
+    assert rows["human-like"] == ("human-like 6.2 % of reached pairs (all of: single peak, peak speed at 0.4-0.6, "
+                                  "peak accel >= 0.1, peak/mean 1.7-2.1, path <= 1.05)")
+    assert "human-like" not in _box_table(dict(SUMMARY, human_like_fraction=None))
 
 
 def test_corrupt_evaluation_json_is_a_one_line_error_before_any_output(tiny_run, tmp_path, capsys):
@@ -296,6 +305,8 @@ def test_report_of_a_baseline_folder(tiny_run, tmp_path):
     folder = make_baseline_folder(tiny_run, tmp_path / "ppo")
     md, html = (path.read_text() for path in write_report(folder, n=3))
     assert "A Stable-Baselines3 baseline (`baseline.json`): PPO, 3,000 environment steps" in md
+    assert md.startswith("# handreach report: ppo (Stable-Baselines3 PPO baseline)\n")
+    assert "<title>handreach report: ppo (Stable-Baselines3 PPO baseline)</title>" in html
     assert "Fig. 6 is not drawn" in md and "figures/fig6.png" not in md and 'id="fig6"' not in html
     assert "against environment steps (learning.csv)" in md
     assert len(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)) == 7   # every image but the value map

@@ -241,3 +241,82 @@ def test_report_html_loads_every_image_and_logs_no_error(report_html, tmp_path):
     animation = next(i for i in seen["images"] if i["alt"].startswith("Animation"))
     assert animation["width"] >= 800   # large enough to read
     assert seen["errors"] == []
+
+
+# ---- the experiment report at a laptop's and a wide screen's width ----------------------------
+
+# Runs in the page: the viewport's width, how wide the page is (more: it scrolls sideways), each
+# table's visible box (its own, or that of the box it scrolls in), the figures' tops, and for each
+# table cell of five words or more its text and lines.
+LAYOUT_JS = """(() => {
+  const clip = el => { for (let a = el.parentElement; a && a !== document.body; a = a.parentElement) {
+      const o = getComputedStyle(a).overflowX; if (o === 'auto' || o === 'scroll' || o === 'hidden') return a; }
+    return el; };
+  const lines = el => { const r = document.createRange(); r.selectNodeContents(el);
+    return new Set(Array.from(r.getClientRects()).map(b => Math.round(b.top))).size; };
+  return JSON.stringify({
+    view: document.documentElement.clientWidth, page: document.documentElement.scrollWidth, title: document.title,
+    tables: Array.from(document.querySelectorAll('table')).map(t => { const b = clip(t).getBoundingClientRect();
+      return {left: b.left, right: b.right}; }),
+    figures: Array.from(document.querySelectorAll('figure')).map(f => Math.round(f.getBoundingClientRect().top)),
+    cells: Array.from(document.querySelectorAll('td')).filter(td => td.textContent.trim().split(/\\s+/).length >= 5)
+      .map(td => ({text: td.textContent, words: td.textContent.trim().split(/\\s+/).length, lines: lines(td)}))});
+})()"""
+
+
+def page_layout(path: Path, profile: Path, width: int) -> dict:
+    """LAYOUT_JS's answer for ``path`` loaded in a ``width`` px wide viewport."""
+    browser = Browser(profile)
+    try:
+        browser.call("Page.enable")
+        browser.call("Emulation.setDeviceMetricsOverride", width=width, height=1000, deviceScaleFactor=1, mobile=False)
+        browser.call("Page.navigate", url=path.resolve().as_uri())
+        browser.wait_for("Page.loadEventFired")
+        return json.loads(browser.call("Runtime.evaluate", expression=LAYOUT_JS, returnByValue=True)["result"]["value"])
+    finally:
+        browser.quit()
+
+
+@pytest.fixture(scope="module")
+def experiment_html(tmp_path_factory):
+    """An experiment's report as wide as E5's: 12 named conditions, 3 seeds, 2 evaluation points, a metric
+    whose comparisons carry a note (every seed equal: not tested)."""
+    from handreach.experiment.report import write_outputs
+    names = ["paper"] + [f"condition_number_{k}" for k in range(1, 12)]
+    conditions = {name: ({} if k == 0 else {"learner.effort": round(0.1 * k, 1), "task.dt": 0.01}) for k, name in enumerate(names)}
+    runs = [{"condition": name, "seed": s, "trials": t, "success_rate": 0.5 + 0.01 * k + 0.02 * s,
+             "human_like_fraction": 0.0, "mean_time_s": 0.4 + 0.001 * k * s}
+            for k, name in enumerate(names) for s in range(3) for t in (300_000, 1_000_000)]
+    out = tmp_path_factory.mktemp("experiment") / "out"
+    write_outputs(out, runs, {}, {}, conditions, "paper", '[plan]\nname = "Wide plan"\n')
+    return out / "report.html"
+
+
+def test_the_layout_check_sees_a_table_wider_than_the_page(tmp_path):
+    _need_chromium()
+    page = tmp_path / "wide.html"
+    page.write_text('<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>wide</title></head><body><table>'
+                    '<tr>' + "<td>cell</td>" * 400 + "</tr></table></body></html>")
+    seen = page_layout(page, tmp_path / "profile", 1200)
+    assert seen["page"] > seen["view"] and seen["tables"][0]["right"] > seen["view"]
+
+
+def test_experiment_report_fits_a_1200_px_window(experiment_html, tmp_path):
+    _need_chromium()
+    seen = page_layout(experiment_html, tmp_path / "profile", 1200)
+    assert seen["title"] == "handreach experiment: Wide plan"
+    assert seen["page"] <= seen["view"]                       # the page never scrolls sideways ...
+    for table in seen["tables"]:                              # ... a wide table scrolls inside its own box
+        assert 0 <= table["left"] and table["right"] <= seen["view"], (table, seen["view"])
+    tops = seen["figures"]
+    assert len(tops) == 3 and len(set(tops)) < len(tops), tops   # the metrics' figures side by side
+    assert seen["cells"], "the comparisons' notes"
+
+
+def test_experiment_report_s_notes_wrap_at_a_readable_width(experiment_html, tmp_path):
+    _need_chromium()
+    for width in (1200, 1700):
+        seen = page_layout(experiment_html, tmp_path / f"profile{width}", width)
+        assert seen["cells"]
+        for cell in seen["cells"]:
+            assert len(cell["text"]) >= 15 * cell["lines"], (width, cell)   # not a word or two per line

@@ -20,6 +20,7 @@ Both files are built from one list of blocks, so they always say the same thing:
   ("code", text)                    preformatted text
   ("toc", [(level, text, anchor)])  table of contents
   ("box", blocks)                   the blocks inside a framed box
+  ("grid", blocks)                  images side by side (HTML; a click enlarges one), one after another (markdown)
 """
 from __future__ import annotations
 
@@ -120,7 +121,7 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     blocks += [("h2", "Config"), ("p", f"`{CONFIG_FILE}` of the run:"),
                ("code", (run_dir / CONFIG_FILE).read_text(encoding="utf-8"))]
 
-    title = f"handreach report: {run_dir.name}"
+    title = report_title(run_dir, policy)
     head = [("h1", title),
             ("p", f"Run folder `{run_dir}`. Reaches without exploration from rest at dt = {dt} s, "
                   f"with the same compiled simulation as training. Metric definitions: `docs/metrics.md`."),
@@ -131,6 +132,17 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     atomic_write_text(md_path, to_markdown(blocks))
     atomic_write_text(html_path, to_html(blocks, run_dir, title=title))
     return md_path, html_path
+
+
+def report_title(run_dir: Path, reacher) -> str:
+    """The report's title: the folder's name, and for a baseline (``baselines.is_baseline``, as
+    ``reachers.load_any`` decides) that it is one and of which algorithm."""
+    from .baselines import is_baseline
+
+    title = f"handreach report: {Path(run_dir).name}"
+    if is_baseline(run_dir):
+        title += f" (Stable-Baselines3 {str(getattr(reacher, 'algo', '?')).upper()} baseline)"
+    return title
 
 
 # ---- the summary box --------------------------------------------------------------------------
@@ -207,6 +219,14 @@ def summary_blocks(summary: dict, source: str) -> list:
                 ([f"medians: {', '.join(shape)}"] if shape else [])
         rows.append(["bell-shaped speed", "the speed curve is roughly bell-shaped, some not exactly (Fig. 3)",
                      "; ".join(parts)])
+    human = _number(summary, "human_like_fraction")
+    if human is not None:
+        # The criteria's names from the one definition (metrics.human_like_criteria); the fraction as the
+        # evaluation summary gives it.
+        criteria = ", ".join(metrics.human_like_criteria(reference))
+        rows.append(["human-like", "not a claim of the paper: this project's rule for a human reach, "
+                                   "in bands around the minimum-jerk bell (docs/metrics.md)",
+                     f"human-like {pct(human)} of reached pairs (all of: {criteria})"])
     blocks = [("h2", "Summary")]
     if rows:
         blocks += [("table", ["claim", "the paper", "this run"], rows),
@@ -348,6 +368,8 @@ def table_of_contents(blocks: list) -> list:
             entries.append((1, block[1], anchor(block[1])))
         elif block[0] == "img":
             entries.append((2, block[4], block[3]))
+        elif block[0] == "grid":
+            entries += table_of_contents(block[1])
     return entries
 
 
@@ -383,6 +405,8 @@ def to_markdown(blocks: list) -> str:
         elif kind == "toc":
             out.append("**Contents**\n\n" + "\n".join(f"{'  ' * (level - 1)}- [{text}](#{name})"
                                                      for level, text, name in block[1]))
+        elif kind == "grid":
+            out.append(to_markdown(block[1]).rstrip("\n"))
         elif kind == "box":
             inner = to_markdown(block[1]).rstrip("\n")
             out.append("\n".join(("> " + line).rstrip() for line in inner.splitlines()))
@@ -399,20 +423,38 @@ def _inline_html(text: str) -> str:
 
 _MIME = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".svg": "image/svg+xml"}
 
-CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;line-height:1.45;color:#222}
-table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}
-th{background:#eee}td:first-child,th:first-child{text-align:left}img{max-width:100%;border:1px solid #ddd}
+# Tables scroll sideways inside their own box (never the page) with the first column held in view; a
+# cell of a few words (a number, its CI, a verdict) stays on one line, a longer text (a note, a list of
+# settings) wraps at a readable width instead of one word per line. Figures of a "grid" block sit side by side; a click enlarges one to
+# the full width.
+WRAP_WORDS = 5   # a cell of this many words or more may wrap
+CSS = """body{font-family:system-ui,sans-serif;max-width:1800px;margin:2em auto;padding:0 1.5em;line-height:1.45;color:#222}
+p,nav.toc,pre{max-width:1100px}
+.table{overflow-x:auto;max-width:100%;margin:1em 0}
+table{border-collapse:collapse;font-size:0.9em}th,td{border:1px solid #bbb;padding:3px 7px;text-align:left}
+th{text-align:center}td{white-space:nowrap}td.num{text-align:right}td.wrap{white-space:normal;min-width:16em}
+th{background:#eee;min-width:4em}td:first-child,th:first-child{text-align:left;position:sticky;left:0;background:#fff}
+th:first-child{background:#eee}img{max-width:100%;border:1px solid #ddd}
 pre{background:#f5f5f5;padding:0.8em;overflow-x:auto;font-size:0.85em}code{background:#f2f2f2;padding:0 3px}
 figure{margin:1.2em 0}figcaption{color:#444;font-size:0.92em;margin-top:0.3em}
 figure.animation img{width:100%;max-width:960px}
+.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(min(100%,520px),1fr));gap:0.5em 1.2em}
+.grid figure{margin:0.4em 0;cursor:zoom-in}.grid figure.wide{grid-column:1/-1;cursor:zoom-out}
+.grid img{width:100%}.grid figcaption{font-size:0.85em}.grid figure.wide img{width:auto}
 .summary{border:2px solid #4a7ab0;background:#f4f8fc;padding:0.2em 1.2em 0.6em;margin:1.2em 0;border-radius:4px}
-.summary td,.summary th{text-align:left;vertical-align:top}nav.toc ul{margin:0.2em 0}"""
+.summary td,.summary th{text-align:left;vertical-align:top;white-space:normal;background:none}nav.toc ul{margin:0.2em 0}"""
+# A click on a figure of a grid shows it across the page (and back).
+GRID_JS = ("document.querySelectorAll('.grid figure').forEach(f=>f.addEventListener('click',"
+           "()=>f.classList.toggle('wide')));")
 
 
 def to_html(blocks: list, base: Path, title: str) -> str:
     """One HTML file with every image embedded as base64 (no external reference)."""
     out = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
-           f"<style>{CSS}</style></head><body>", _html_blocks(blocks, base), "</body></html>\n"]
+           f"<style>{CSS}</style></head><body>", _html_blocks(blocks, base)]
+    if any(block[0] == "grid" for block in blocks):
+        out.append(f"<script>{GRID_JS}</script>")
+    out.append("</body></html>\n")
     return "\n".join(out)
 
 
@@ -426,10 +468,10 @@ def _html_blocks(blocks: list, base: Path) -> str:
             out.append(f"<p>{_inline_html(block[1])}</p>")
         elif kind == "table":
             header, rows = block[1], block[2]
-            out.append("<table><thead><tr>" + "".join(f"<th>{_inline_html(c)}</th>" for c in header)
-                       + "</tr></thead><tbody>"
-                       + "".join("<tr>" + "".join(f"<td>{_inline_html(c)}</td>" for c in row) + "</tr>"
-                                 for row in rows) + "</tbody></table>")
+            out.append('<div class="table"><table><thead><tr>'
+                       + "".join(f"<th>{_inline_html(c)}</th>" for c in header) + "</tr></thead><tbody>"
+                       + "".join("<tr>" + "".join(_td(c) for c in row) + "</tr>" for row in rows)
+                       + "</tbody></table></div>")
         elif kind == "img":
             _, rel, caption, name, _ = block
             path = base / rel
@@ -447,7 +489,18 @@ def _html_blocks(blocks: list, base: Path) -> str:
             out.append('<nav class="toc"><strong>Contents</strong>' + _toc_html(block[1]) + "</nav>")
         elif kind == "box":
             out.append(f'<section class="summary">{_html_blocks(block[1], base)}</section>')
+        elif kind == "grid":
+            out.append(f'<div class="grid">{_html_blocks(block[1], base)}</div>')
     return "\n".join(out)
+
+
+NUMBER_CELL = re.compile(r"[-+−]?(\d|\.\d|nan\b|inf\b|—$)")   # a number (with its CI, its unit), or none
+
+
+def _td(text: str) -> str:
+    """A cell: a number right-aligned, a long text free to wrap, any other text on one line."""
+    css = "num" if NUMBER_CELL.match(text) else "wrap" if len(text.split()) >= WRAP_WORDS else ""
+    return f'<td class="{css}">{_inline_html(text)}</td>' if css else f"<td>{_inline_html(text)}</td>"
 
 
 def _toc_html(entries: list) -> str:

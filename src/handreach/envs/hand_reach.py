@@ -145,41 +145,34 @@ class HandReachEnv(gym.Env):
     in float64 as given: a float64 action a = 2 clip(m, -0.5, 0.5) reproduces
     the network's torque for motion signal m exactly.
 
-        =====  ================  =====  ======================================
-        index  action            range  torque
-        =====  ================  =====  ======================================
-        0      shoulder torque   -1..1  a_0 * arm.tau_max1 (8 N m by default)
-        1      elbow torque      -1..1  a_1 * arm.tau_max2 (4 N m by default)
-        =====  ================  =====  ======================================
+    | index | action          | range | torque                                 |
+    |-------|-----------------|-------|----------------------------------------|
+    | 0     | shoulder torque | -1..1 | a_0 * arm.tau_max1 (8 N m by default)  |
+    | 1     | elbow torque    | -1..1 | a_1 * arm.tau_max2 (4 N m by default)  |
 
     ## Observation Space
 
     ``obs_mode="inputs"`` (default): ``Box(0, 1, (65,), float32)``, the paper's
     network inputs (``core.sensor``):
 
-        =========  =====================================================  ========
-        index      meaning                                                 range
-        =========  =====================================================  ========
-        0-24       visual cells, index ix*5 + iy: (target area + hand      0..1
-                   area) / cell area, clipped at 1; cells 0.06 m square
-                   over 0 <= x, y <= 0.3 m
-        25-34      theta1 localised over [0, pi] rad (10 fields)           0..1
-        35-44      theta2 localised over [0, pi] rad                       0..1
-        45-54      dtheta1 localised over [-pi, pi] rad/s                  0..1
-        55-64      dtheta2 localised over [-pi, pi] rad/s                  0..1
-        =========  =====================================================  ========
+    | index | meaning                                                                 | range |
+    |-------|-------------------------------------------------------------------------|-------|
+    | 0-24  | visual cells, index ix*5 + iy: (target + hand area) / cell area, at most 1 | 0..1  |
+    | 25-34 | theta1 localised over [0, pi] rad (10 fields)                           | 0..1  |
+    | 35-44 | theta2 localised over [0, pi] rad                                       | 0..1  |
+    | 45-54 | dtheta1 localised over [-pi, pi] rad/s                                  | 0..1  |
+    | 55-64 | dtheta2 localised over [-pi, pi] rad/s                                  | 0..1  |
+
+    The visual cells are 0.06 m squares over 0 <= x, y <= 0.3 m.
 
     ``obs_mode="raw"``: ``Box((8,), float32)``, the state itself:
 
-        =====  ==========  =========  =============================================
-        index  name        unit       note
-        =====  ==========  =========  =============================================
-        0, 1   theta1, 2   rad        0..pi inside the limits (theta2: elbow
-                                      flexion, clockwise from link 1)
-        2, 3   dtheta1, 2  rad/s      clipped to +-task.velocity_limit (pi)
-        4, 5   hand x, y   m          sensor frame, origin its bottom-left corner
-        6, 7   target x,y  m
-        =====  ==========  =========  =============================================
+    | index | name        | unit  | note                                                             |
+    |-------|-------------|-------|------------------------------------------------------------------|
+    | 0, 1  | theta1, 2   | rad   | 0..pi inside the limits (theta2: elbow flexion, clockwise from link 1) |
+    | 2, 3  | dtheta1, 2  | rad/s | clipped to +-task.velocity_limit (pi)                            |
+    | 4, 5  | hand x, y   | m     | sensor frame, origin its bottom-left corner                      |
+    | 6, 7  | target x, y | m     |                                                                  |
 
     ## Rewards
 

@@ -13,6 +13,7 @@ atomically.
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 from ..files import atomic_write_bytes, atomic_write_text
@@ -40,7 +41,8 @@ def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text
     results = stats.analyse(exp, margins)
     texts = tables.table_files(results)
     pngs = figures.figure_files(results, curves or {})
-    blocks = report_blocks(results, plan_text, list(pngs), title=_title(out_dir))
+    title = report_title(plan_text, out_dir)
+    blocks = report_blocks(results, plan_text, list(pngs), title=title)
 
     out = check_writable(Path(out_dir))
     (out / figures.FIGURE_DIR).mkdir(exist_ok=True)
@@ -52,7 +54,7 @@ def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text
         atomic_write_bytes(out / name, data)
         written.append(out / name)
     atomic_write_text(out / REPORT_MD, to_markdown(blocks))
-    atomic_write_text(out / REPORT_HTML, to_html(blocks, out, title=_title(out_dir)))
+    atomic_write_text(out / REPORT_HTML, to_html(blocks, out, title=title))
     # A figure of a metric these runs no longer have would sit beside the report as if it belonged to it.
     for stale in (out / figures.FIGURE_DIR).glob("metric_*.png"):
         if stale not in written:
@@ -60,8 +62,18 @@ def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text
     return written + [out / REPORT_MD, out / REPORT_HTML]
 
 
-def _title(out_dir) -> str:
-    return f"handreach experiment: {Path(out_dir).name}"
+def report_title(plan_text, out_dir) -> str:
+    """"handreach experiment: " and the plan's name ([plan] name), else the output folder's name."""
+    if isinstance(plan_text, str):
+        try:
+            plan_text = tomllib.loads(plan_text)
+        except tomllib.TOMLDecodeError:
+            plan_text = {}
+    meta = plan_text.get("plan") if isinstance(plan_text, dict) else None
+    name = meta.get("name") if isinstance(meta, dict) else None
+    if not isinstance(name, str) or not name.strip():
+        name = Path(out_dir).name
+    return f"handreach experiment: {name.strip()}"
 
 
 def _plan_text(plan_text) -> str:
@@ -84,8 +96,16 @@ def report_blocks(results: stats.Results, plan_text, figure_names, title) -> lis
               ("h2", "Summary per condition"), *tables.summary_blocks(results, heading="h3"),
               ("h2", "Comparisons with the control"), *tables.comparison_blocks(results),
               ("h2", "Figures")]
+    # The learning curves across the page; the metrics' figures side by side (a click enlarges one).
+    grid, against = [], "factors' levels" if exp.factors else "conditions"
     for name in figure_names:
-        caption = ("Learning curves per condition" if name == figures.LEARNING_FIGURE
-                   else f"{Path(name).stem.removeprefix('metric_')} against the factors")
-        blocks.append(("img", name, caption, Path(name).stem, caption))   # handreach.report's image block
+        if name == figures.LEARNING_FIGURE:
+            caption = "Learning curves per condition"
+            blocks.append(("img", name, caption, Path(name).stem, caption))   # handreach.report's image block
+        else:
+            metric = Path(name).stem.removeprefix("metric_")
+            caption = f"{figures.metric_label(metric)[0]} (`{metric}`) against the {against}"
+            grid.append(("img", name, caption, Path(name).stem, caption))
+    if grid:
+        blocks += [("p", "Each metric's figure; click one to see it at full width."), ("grid", grid)]
     return blocks

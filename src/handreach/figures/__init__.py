@@ -53,6 +53,14 @@ FIGURES = {
 }
 
 
+def trials_label(trials) -> str:
+    """300000 -> '300k', 1000000 -> '1M', 2500 -> '2.5k': short tick labels of a trials axis."""
+    for size, suffix in ((1_000_000, "M"), (1_000, "k")):
+        if abs(trials) >= size:
+            return f"{trials / size:g}{suffix}"
+    return f"{trials:g}"
+
+
 def parse_names(text: str | None) -> list[str]:
     """Figure names from a comma-separated list (None or empty: all), checked against FIGURES."""
     if not text:

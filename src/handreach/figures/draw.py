@@ -24,7 +24,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from ..core import sensor as sensor_core  # noqa: E402
 from ..files import atomic_write_bytes  # noqa: E402
-from . import DEFAULT_DPI, STYLES  # noqa: E402
+from . import DEFAULT_DPI, STYLES, trials_label  # noqa: E402
 
 COLORS = ("tab:blue", "tab:orange", "tab:green")
 ANIMATION_SIZE = (8.0, 3.9)   # in; at ANIMATION_DPI the GIF is 800 x 390 px, readable at its natural size
@@ -85,6 +85,23 @@ def _legend(ax, exclude=(), **kwargs):
     return ax.legend(list(unique.values()), list(unique), **kwargs)
 
 
+def _legend_above(ax, exclude=(), ncols=1):
+    """A legend just above the panel, outside its data area, so that it covers no curve whatever
+    the data (constrained layout makes room for it)."""
+    return _legend(ax, exclude, loc="lower left", bbox_to_anchor=(0.0, 1.02), borderaxespad=0.0, ncols=ncols)
+
+
+def _count_axis(axis, label):
+    """A trials or steps axis: short tick labels ('10k', '1.5M', ``trials_label``) at most 6 of them,
+    so that they never run together at any width."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    if axis.axes.get_xscale() == "linear":
+        axis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10], integer=True))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: trials_label(v)))
+    axis.axes.set_xlabel(label)
+
+
 def sensor_grid(ax, size=None, cell=sensor_core.CELL_SIZE, n=sensor_core.N_CELLS, label=None):
     """The 5 x 5 visual cells as one light grid line (NaN-separated), the sensor's outline solid."""
     size = n * cell if size is None else size
@@ -122,7 +139,7 @@ def draw_fig3(data, width=None):
     speed panels share their y-axis, so the curves compare across starts."""
     points, reaches = data["points"], data["reaches"]
     if _narrow(width):
-        fig, axes = _figure((7, 3.3 * len(points)), width, nrows=len(points), ncols=2)
+        fig, axes = _figure((7, 4.0 * len(points)), width, nrows=len(points), ncols=2)
         panels = [(axes[k, 0], axes[k, 1]) for k in range(len(points))]
     else:
         fig, axes = _figure((4 * len(points), 8.4), width, nrows=2, ncols=len(points),
@@ -152,7 +169,7 @@ def draw_fig3(data, width=None):
         if col == 0 or _narrow(width):
             ax_speed.set_ylabel("hand speed [m/s]")
         ax_speed.set_ylim(bottom=0)
-        _legend(ax_speed, exclude=SHARED_LABELS, loc="upper right")
+        _legend_above(ax_speed, exclude=SHARED_LABELS)
     # The elements every panel shares, once for the figure.
     shared = {}
     for ax in axes.flat:
@@ -181,6 +198,7 @@ def draw_fig4(data, width=None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
+    ax.set_title(f"arm at the {len(data['hands'])} starts of Fig. 3")
     fig.legend(loc="outside lower center", ncols=1 if _narrow(width) else 2)
     return fig
 
@@ -306,7 +324,7 @@ def draw_learning(data, width=None, log_x=False):
         return _draw_baseline_learning(data, width, log_x)
     trials = data["trial_end"]
     if _narrow(width):
-        fig, axes = _figure((7, 9), width, nrows=3, ncols=2, sharex=True)
+        fig, axes = _figure((7, 10.5), width, nrows=3, ncols=2, sharex=True)
         a, b, c, d, e, f = axes.flat
     else:
         fig, axes = _figure((14, 7), width, nrows=2, ncols=3, sharex=True)
@@ -321,13 +339,14 @@ def draw_learning(data, width=None, log_x=False):
     c.plot(trials, data["n_max"], color="C4", label="step limit N_max")
     c.set_ylabel("N_max [steps]")
     d.plot(trials, data["amplitude"], color="C1", label="exploration amplitude")
-    d.set_ylabel("exploration amplitude A")
+    d.set_ylabel("amplitude A")
     e.plot(trials, data["start_radius"], color="C5", label="start range half-width")
-    e.set_ylabel("start range half-width [m]")
+    e.set_ylabel("half-width [m]")
     for ax in (a, b, c, d, e):
-        _legend(ax)
+        _legend_above(ax, ncols=3 if ax is a and not _narrow(width) else 1)
         if log_x:
             ax.set_xscale("log")
+        _count_axis(ax.xaxis, "")
     f.axis("off")
     for ax in (d, e) + ((c,) if not _narrow(width) else ()):   # the panels with no panel below them
         ax.xaxis.set_tick_params(labelbottom=True)
@@ -347,11 +366,11 @@ def _draw_baseline_learning(data, width=None, log_x=False):
     b.plot(steps, data["mean_steps"], color="C0", label="mean steps per reach")
     b.set_ylabel("mean steps per reach")
     for ax in (a, b):
-        _legend(ax)
+        _legend_above(ax, ncols=3 if ax is a else 1)
         if log_x:
             ax.set_xscale("log")
         ax.xaxis.set_tick_params(labelbottom=True)
-        ax.set_xlabel("environment steps")
+        _count_axis(ax.xaxis, "environment steps")
     return fig
 
 
