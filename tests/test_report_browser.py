@@ -304,10 +304,10 @@ def test_the_layout_check_sees_a_table_wider_than_the_page(tmp_path):
 def test_experiment_report_fits_a_1200_px_window(experiment_html, tmp_path):
     _need_chromium()
     seen = page_layout(experiment_html, tmp_path / "profile", 1200)
-    assert seen["title"] == "handreach experiment: Wide plan"
     assert seen["page"] <= seen["view"]                       # the page never scrolls sideways ...
     for table in seen["tables"]:                              # ... a wide table scrolls inside its own box
         assert 0 <= table["left"] and table["right"] <= seen["view"], (table, seen["view"])
+    assert seen["title"] == "handreach experiment: Wide plan"
     tops = seen["figures"]
     assert len(tops) == 3 and len(set(tops)) < len(tops), tops   # the metrics' figures side by side
     assert seen["cells"], "the comparisons' notes"

@@ -424,10 +424,10 @@ def _inline_html(text: str) -> str:
 _MIME = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".svg": "image/svg+xml"}
 
 # Tables scroll sideways inside their own box (never the page) with the first column held in view; a
-# cell of a few words (a number, its CI, a verdict) stays on one line, a longer text (a note, a list of
-# settings) wraps at a readable width instead of one word per line. Figures of a "grid" block sit side by side; a click enlarges one to
+# cell of a few words (a number, its CI, a verdict, a start and target) stays on one line, a longer text
+# (a note, a list of settings) wraps at a readable width instead of one word per line. Figures of a "grid" block sit side by side; a click enlarges one to
 # the full width.
-WRAP_WORDS = 5   # a cell of this many words or more may wrap
+WRAP_WORDS, WRAP_CHARS = 4, 40   # a text cell of this many words (or characters) or more may wrap
 CSS = """body{font-family:system-ui,sans-serif;max-width:1800px;margin:2em auto;padding:0 1.5em;line-height:1.45;color:#222}
 p,nav.toc,pre{max-width:1100px}
 .table{overflow-x:auto;max-width:100%;margin:1em 0}
@@ -499,7 +499,9 @@ NUMBER_CELL = re.compile(r"[-+−]?(\d|\.\d|nan\b|inf\b|—$)")   # a number (wi
 
 def _td(text: str) -> str:
     """A cell: a number right-aligned, a long text free to wrap, any other text on one line."""
-    css = "num" if NUMBER_CELL.match(text) else "wrap" if len(text.split()) >= WRAP_WORDS else ""
+    words = [w for w in text.split() if re.search(r"[^\W\d_]{2}", w)]
+    prose = len(words) >= WRAP_WORDS or len(text) >= WRAP_CHARS
+    css = "num" if NUMBER_CELL.match(text) else "wrap" if prose else ""
     return f'<td class="{css}">{_inline_html(text)}</td>' if css else f"<td>{_inline_html(text)}</td>"
 
 

@@ -141,8 +141,8 @@ def _suptitle(fig, text):
 def _fraction_axis(ax):
     """A fraction's axis, in percent: from 0 (a rate is never negative, an all-zero one sits on the
     axis) up to the data's top, at most 100 %."""
-    data_top = ax.dataLim.y1 if ax.dataLim.height >= 0 else 0.0
-    ax.set_ylim(0.0, 100.0 if not data_top > 0 else min(ax.get_ylim()[1], 100.0))
+    all_zero = not ax.dataLim.y1 > 0       # also a panel with no point (its data limits are empty)
+    ax.set_ylim(0.0, 100.0 if all_zero else min(ax.get_ylim()[1], 100.0))
 
 
 def _trials_axis(ax, points, ticks_at_points=False):

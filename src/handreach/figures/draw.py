@@ -86,20 +86,23 @@ def _legend(ax, exclude=(), **kwargs):
 
 
 def _legend_above(ax, exclude=(), ncols=1):
-    """A legend just above the panel, outside its data area, so that it covers no curve whatever
-    the data (constrained layout makes room for it)."""
-    return _legend(ax, exclude, loc="lower left", bbox_to_anchor=(0.0, 1.02), borderaxespad=0.0, ncols=ncols)
+    """A legend just above the panel, outside its data area, so that it covers no curve whatever the
+    data (constrained layout makes room for it). Aligned with the panel's outer edge in the first and
+    last column, so that a legend wider than a narrow panel spills inward, not off the page."""
+    spec = ax.get_subplotspec()
+    loc, x = (("lower left", 0.0) if spec.is_first_col() else ("lower right", 1.0) if spec.is_last_col()
+              else ("lower center", 0.5))
+    return _legend(ax, exclude, loc=loc, bbox_to_anchor=(x, 1.02), borderaxespad=0.0, ncols=ncols, handlelength=1.5)
 
 
-def _count_axis(axis, label):
-    """A trials or steps axis: short tick labels ('10k', '1.5M', ``trials_label``) at most 6 of them,
-    so that they never run together at any width."""
+def _count_axis(axis):
+    """A trials or steps axis: short tick labels ('10k', '1.5M', ``trials_label``), at most 6 of them
+    on a linear axis, so that they never run together at any width."""
     from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     if axis.axes.get_xscale() == "linear":
         axis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10], integer=True))
     axis.set_major_formatter(FuncFormatter(lambda v, _: trials_label(v)))
-    axis.axes.set_xlabel(label)
 
 
 def sensor_grid(ax, size=None, cell=sensor_core.CELL_SIZE, n=sensor_core.N_CELLS, label=None):
@@ -346,7 +349,7 @@ def draw_learning(data, width=None, log_x=False):
         _legend_above(ax, ncols=3 if ax is a and not _narrow(width) else 1)
         if log_x:
             ax.set_xscale("log")
-        _count_axis(ax.xaxis, "")
+        _count_axis(ax.xaxis)
     f.axis("off")
     for ax in (d, e) + ((c,) if not _narrow(width) else ()):   # the panels with no panel below them
         ax.xaxis.set_tick_params(labelbottom=True)
@@ -370,7 +373,8 @@ def _draw_baseline_learning(data, width=None, log_x=False):
         if log_x:
             ax.set_xscale("log")
         ax.xaxis.set_tick_params(labelbottom=True)
-        _count_axis(ax.xaxis, "environment steps")
+        _count_axis(ax.xaxis)
+        ax.set_xlabel("environment steps")
     return fig
 
 
