@@ -24,7 +24,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from ..core import sensor as sensor_core  # noqa: E402
 from ..files import atomic_write_bytes  # noqa: E402
-from . import DEFAULT_DPI, STYLES  # noqa: E402
+from . import DEFAULT_DPI, STYLES, trials_label  # noqa: E402
 
 COLORS = ("tab:blue", "tab:orange", "tab:green")
 ANIMATION_SIZE = (8.0, 3.9)   # in; at ANIMATION_DPI the GIF is 800 x 390 px, readable at its natural size
@@ -85,6 +85,26 @@ def _legend(ax, exclude=(), **kwargs):
     return ax.legend(list(unique.values()), list(unique), **kwargs)
 
 
+def _legend_above(ax, exclude=(), ncols=1):
+    """A legend just above the panel, outside its data area, so that it covers no curve whatever the
+    data (constrained layout makes room for it). Aligned with the panel's outer edge in the first and
+    last column, so that a legend wider than a narrow panel spills inward, not off the page."""
+    spec = ax.get_subplotspec()
+    loc, x = (("lower left", 0.0) if spec.is_first_col() else ("lower right", 1.0) if spec.is_last_col()
+              else ("lower center", 0.5))
+    return _legend(ax, exclude, loc=loc, bbox_to_anchor=(x, 1.02), borderaxespad=0.0, ncols=ncols, handlelength=1.5)
+
+
+def _count_axis(axis):
+    """A trials or steps axis: short tick labels ('10k', '1.5M', ``trials_label``), at most 6 of them
+    on a linear axis, so that they never run together at any width."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    if axis.axes.get_xscale() == "linear":
+        axis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10], integer=True))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: trials_label(v)))
+
+
 def sensor_grid(ax, size=None, cell=sensor_core.CELL_SIZE, n=sensor_core.N_CELLS, label=None):
     """The 5 x 5 visual cells as one light grid line (NaN-separated), the sensor's outline solid."""
     size = n * cell if size is None else size
@@ -122,7 +142,7 @@ def draw_fig3(data, width=None):
     speed panels share their y-axis, so the curves compare across starts."""
     points, reaches = data["points"], data["reaches"]
     if _narrow(width):
-        fig, axes = _figure((7, 3.3 * len(points)), width, nrows=len(points), ncols=2)
+        fig, axes = _figure((7, 4.0 * len(points)), width, nrows=len(points), ncols=2)
         panels = [(axes[k, 0], axes[k, 1]) for k in range(len(points))]
     else:
         fig, axes = _figure((4 * len(points), 8.4), width, nrows=2, ncols=len(points),
@@ -152,7 +172,7 @@ def draw_fig3(data, width=None):
         if col == 0 or _narrow(width):
             ax_speed.set_ylabel("hand speed [m/s]")
         ax_speed.set_ylim(bottom=0)
-        _legend(ax_speed, exclude=SHARED_LABELS, loc="upper right")
+        _legend_above(ax_speed, exclude=SHARED_LABELS)
     # The elements every panel shares, once for the figure.
     shared = {}
     for ax in axes.flat:
@@ -181,6 +201,7 @@ def draw_fig4(data, width=None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
+    ax.set_title(f"arm at the {len(data['hands'])} starts of Fig. 3")
     fig.legend(loc="outside lower center", ncols=1 if _narrow(width) else 2)
     return fig
 
@@ -306,7 +327,7 @@ def draw_learning(data, width=None, log_x=False):
         return _draw_baseline_learning(data, width, log_x)
     trials = data["trial_end"]
     if _narrow(width):
-        fig, axes = _figure((7, 9), width, nrows=3, ncols=2, sharex=True)
+        fig, axes = _figure((7, 10.5), width, nrows=3, ncols=2, sharex=True)
         a, b, c, d, e, f = axes.flat
     else:
         fig, axes = _figure((14, 7), width, nrows=2, ncols=3, sharex=True)
@@ -321,13 +342,14 @@ def draw_learning(data, width=None, log_x=False):
     c.plot(trials, data["n_max"], color="C4", label="step limit N_max")
     c.set_ylabel("N_max [steps]")
     d.plot(trials, data["amplitude"], color="C1", label="exploration amplitude")
-    d.set_ylabel("exploration amplitude A")
+    d.set_ylabel("amplitude A")
     e.plot(trials, data["start_radius"], color="C5", label="start range half-width")
-    e.set_ylabel("start range half-width [m]")
+    e.set_ylabel("half-width [m]")
     for ax in (a, b, c, d, e):
-        _legend(ax)
+        _legend_above(ax, ncols=3 if ax is a and not _narrow(width) else 1)
         if log_x:
             ax.set_xscale("log")
+        _count_axis(ax.xaxis)
     f.axis("off")
     for ax in (d, e) + ((c,) if not _narrow(width) else ()):   # the panels with no panel below them
         ax.xaxis.set_tick_params(labelbottom=True)
@@ -347,10 +369,11 @@ def _draw_baseline_learning(data, width=None, log_x=False):
     b.plot(steps, data["mean_steps"], color="C0", label="mean steps per reach")
     b.set_ylabel("mean steps per reach")
     for ax in (a, b):
-        _legend(ax)
+        _legend_above(ax, ncols=3 if ax is a else 1)
         if log_x:
             ax.set_xscale("log")
         ax.xaxis.set_tick_params(labelbottom=True)
+        _count_axis(ax.xaxis)
         ax.set_xlabel("environment steps")
     return fig
 
