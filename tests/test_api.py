@@ -219,7 +219,8 @@ def test_pairs_array_is_the_pairs_file(tiny_run, tmp_path):
 
 
 def test_a_pairs_array_beyond_the_limit_is_refused_before_it_is_written(tiny_run, tmp_path, monkeypatch):
-    monkeypatch.setattr(api, "MAX_PAIRS", 2)
+    from handreach import evaluation
+    monkeypatch.setattr(evaluation, "MAX_PAIRS", 2)
     with pytest.raises(HandreachError, match=r"^pairs: 3 pairs would need about 0.0 MiB of memory; the limit is"):
         handreach.evaluate(tiny_run, PAIRS, json_out=tmp_path / "e.json")
     assert list(tmp_path.iterdir()) == []

@@ -363,7 +363,7 @@ def test_reset_options_follow_the_rule_of_a_pairs_file(start, target, tmp_path):
 
 @pytest.mark.parametrize("start, target", [((0.1, 0.1), (float("nan"), 0.1)), ((float("inf"), 0.1), (0.1, 0.1))])
 def test_reset_options_must_be_finite(start, target):
-    with pytest.raises(HandreachError, match="must be finite"):
+    with pytest.raises(HandreachError, match="is not a finite number"):
         HandReachEnv().reset(options={"start": start, "target": target})
 
 
