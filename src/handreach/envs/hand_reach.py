@@ -169,16 +169,6 @@ class HandReachEnv(gym.Env):
     ``obs_mode="raw"``: ``Box((8,), float32)``, the arm's state (the actuator's
     torques, state too under [actuator], are not in it):
 
-        index  name        unit       note
-        =====  ==========  =========  =============================================
-        0, 1   theta1, 2   rad        0..pi inside the limits (theta2: elbow
-                                      flexion, clockwise from link 1)
-        2, 3   dtheta1, 2  rad/s      clipped to +-task.velocity_limit (pi);
-                                      unbounded without task.velocity_clip
-        4, 5   hand x, y   m          sensor frame, origin its bottom-left corner
-        6, 7   target x,y  m
-        =====  ==========  =========  =============================================
-=======
     | index | name        | unit  | note                                                             |
     |-------|-------------|-------|------------------------------------------------------------------|
     | 0, 1  | theta1, 2   | rad   | 0..pi inside the limits (theta2: elbow flexion, clockwise from link 1) |
