@@ -59,13 +59,37 @@ def hand_velocity(th1, th2, dth1, dth2, p):
             p.l1 * ca.cos(th1) * dth1 + p.l2 * ca.cos(th1 - th2) * d12)
 
 
+def rk4_step_varying(f, x, tau_start, tau_mid, tau_end, dt):
+    """One classical RK4 step of length dt under a torque known at the stage times 0, dt/2
+    and dt, as ``core.arm.rk4_step_varying``."""
+    k1 = f(x, tau_start)
+    k2 = f(x + 0.5 * dt * k1, tau_mid)
+    k3 = f(x + 0.5 * dt * k2, tau_mid)
+    k4 = f(x + dt * k3, tau_end)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def rk4_interval(f, x, u, h, substeps):
     """Classical RK4 over one interval of length h in ``substeps`` equal steps, u held."""
     dt = h / substeps
     for _ in range(substeps):
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * dt * k1, u)
-        k3 = f(x + 0.5 * dt * k2, u)
-        k4 = f(x + dt * k3, u)
-        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = rk4_step_varying(f, x, u, u, u, dt)
     return x
+
+
+def lagged_interval(f, x, command, h, substeps, time_constant):
+    """The arm through the actuator's first-order lag over one interval of length h,
+    the command held, in ``substeps`` steps of ``core.task.actuate`` (without its
+    velocity clip): the applied torque (x[4:6]) follows its exact exponential response
+    c + (tau0 - c) exp(-s / time_constant), sampled at the RK4 stage times, and the arm
+    state (x[0:4]) takes an RK4 step under it. ``f(arm_state, torque)`` is the arm's."""
+    ca = casadi()
+    dt = h / substeps
+    e_mid = ca.exp(-0.5 * dt / time_constant)
+    e_end = ca.exp(-dt / time_constant)
+    arm, applied = x[:4], x[4:]
+    for _ in range(substeps):
+        d = applied - command
+        arm = rk4_step_varying(f, arm, applied, command + d * e_mid, command + d * e_end, dt)
+        applied = command + d * e_end
+    return ca.vertcat(arm, applied)

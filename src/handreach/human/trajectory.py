@@ -17,6 +17,7 @@ import numpy as np
 
 from ..arm import hand_kinematics
 from ..core import arm as arm_core
+from ..core import task as task_core
 from ..core.compile import compiled
 
 OK = "ok"
@@ -106,6 +107,29 @@ def simulate_torques(state0, torques, dt, p):
     return states
 
 
+@compiled
+def simulate_commands(state0, commands, dt, hp, ap, p):
+    """States (n+1, 4) and applied torques (n+1, 2) of the arm driven by the task's own
+    physical step (``core.task.actuate``: the actuator lag ``ap`` when its time constant
+    is > 0, then RK4 and the velocity clip at ``hp.velocity_limit``) under torque
+    commands (n, 2), each held for one step ``dt`` [s], from rest with no applied torque
+    (as a trial starts). Without a lag the command acts directly and the applied
+    torques returned stay 0."""
+    n = commands.shape[0]
+    states = np.empty((n + 1, 4))
+    applied_hist = np.empty((n + 1, 2))
+    state = state0.copy()
+    applied = np.zeros(2)
+    scratch = np.empty(4)
+    states[0, :] = state
+    applied_hist[0, :] = applied
+    for k in range(n):
+        task_core.actuate(state, commands[k, 0], commands[k, 1], dt, hp, ap, p, applied, scratch)
+        states[k + 1, :] = state
+        applied_hist[k + 1, :] = applied
+    return states, applied_hist
+
+
 def fine_steps(interval, max_dt):
     """Sub-steps per solver interval so that the re-simulation step is at most ``max_dt``."""
     return max(1, int(math.ceil(interval / max_dt - 1e-9)))
@@ -133,3 +157,13 @@ def torque_change_cost(t, torques) -> float:
     t = np.asarray(t, float)
     rate = np.gradient(np.asarray(torques, float), t, axis=0, edge_order=2)
     return float(np.trapezoid(np.sum(rate * rate, axis=1), t))
+
+
+def resample(traj, step):
+    """(t, hand, speed) of a trajectory on a uniform grid from 0 to its end, at the
+    step nearest ``step`` [s] that divides its duration (at least 2 intervals), by
+    linear interpolation: a model measured at the evaluation's sampling, both ends kept."""
+    n = max(2, int(round(traj.duration / step)))
+    t = np.linspace(0.0, traj.duration, n + 1)
+    hand = np.column_stack([np.interp(t, traj.t, traj.hand[:, i]) for i in range(2)])
+    return t, hand, np.interp(t, traj.t, traj.speed)
