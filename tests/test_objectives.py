@@ -154,3 +154,26 @@ def test_resample_keeps_both_ends_at_the_nearest_dividing_step():
     assert len(ts) == 25 and ts[-1] == 0.236          # 0.236 / 0.01 rounds to 24 intervals of 9.83 ms
     np.testing.assert_allclose(hs, np.column_stack([ts, 2 * ts]), atol=1e-15)
     np.testing.assert_allclose(speed, math.sqrt(5), atol=1e-15)
+
+
+def test_the_objectives_table_counts_solved_pairs_and_reads_both_rules():
+    """experiments/objectives.py's summary on hand-made rows: a failed solve is not measured."""
+    import runpy
+    from pathlib import Path
+    script = runpy.run_path(str(Path(__file__).resolve().parents[1] / "experiments" / "objectives.py"),
+                            run_name="not_main")
+    bell = dict(n_peaks=1, movement_time_to_peak_ratio=0.5, movement_time_to_peak_accel_ratio=0.17,
+                movement_peak_to_mean_speed_ratio=1.66, movement_bell_rmse=0.0, path_length_ratio=1.0,
+                movement_time_s=0.4, T_s=0.45, human_like=1, human_like_t0=1)
+    bang = dict(bell, movement_time_to_peak_accel_ratio=0.0, movement_peak_to_mean_speed_ratio=1.9,
+                movement_bell_rmse=0.1, movement_time_s=0.2, T_s=0.2, human_like=0, human_like_t0=0)
+    name = script["OBJECTIVES"][0][0]
+    rows = [dict(objective=name, status="ok", **bell), dict(objective=name, status="ok", **bang),
+            dict(objective=name, status="ok", **bang),
+            dict(objective=name, status="no convergence (IPOPT: Maximum_Iterations_Exceeded)")]
+    s = script["summarize"](rows)[0]
+    assert (s["pairs"], s["solved"]) == (4, 3)
+    assert s["human_like"] == s["human_like_t0"] == pytest.approx(1 / 3)
+    assert s["movement_time_to_peak_accel_ratio"] == 0.0 and s["T_s"] == 0.2        # medians of the three
+    assert s["pass: peak accel at 0.08-0.3"] == pytest.approx(1 / 3) and s["pass: single peak"] == 1.0
+    assert all(t["solved"] == 0 for t in script["summarize"](rows)[1:])

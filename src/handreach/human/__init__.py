@@ -4,7 +4,8 @@
 - ``torque_change``: Uno, Kawato & Suzuki (1989), minimum torque change of the
   same arm, by direct multiple shooting with CasADi + IPOPT.
 - ``minimum_time``: the fastest reach of the same arm under its torque and
-  velocity limits, same solver.
+  velocity limits, same solver; also time plus effort (``effort``) and the arm
+  through the core's actuator lag (``time_constant``).
 - ``compare``: the learned reach against the three, pair by pair.
 
 CasADi is an optional dependency (``pip install handreach[human]``); only the
