@@ -3,14 +3,15 @@ each objective, re-simulated by the core and measured by both human-like rules.
 
 For the 12 Fig. 3 pairs and ``--n`` random pairs (``evaluation.random_pairs``, seed
 ``--seed``, the evaluation's own sampler), each objective of ``OBJECTIVES`` is solved
-(``human.minimum_time.solve``: minimum time, time plus effort, either through the
-actuator's 40 ms lag, each ended at the paper's touch or at rest; and
+(``human.minimum_time.solve``: minimum time and time plus effort at three weights, each
+also through the actuator's 40 ms lag, each ended at the paper's touch or at rest; and
 ``human.torque_change.solve`` over a fixed duration for reference), re-simulated by the
 core, sampled at the evaluation step (0.01 s, the nearest step that divides the
 duration: ``human.trajectory.resample``) and measured with ``metrics.movement_metrics``.
 
 Writes into ``--out`` (default docs/results/objectives/): ``objectives.csv`` (one row per
-objective and pair: status, T, effort, the metrics read by the table and both flags),
+objective and pair: status, T, effort, the metrics read by the table and both flags, 6
+significant digits; not committed),
 ``summary.csv`` and ``summary.md`` (one row per objective: solved pairs, human-like by the
 movement rule and the t0 rule over the solved ones, medians over them of time to peak
 speed and acceleration on the movement, peak/mean, bell rmse, path ratio, movement time
@@ -39,20 +40,19 @@ from handreach.pairs import fig3_pairs
 
 LAG = 0.04                    # s, the actuator lag of configs/human-like.toml
 EFFORTS = (0.01, 0.3, 10.0)   # 1/(N^2 m^2): nearly minimum time, between, slow
-LAG_EFFORT = EFFORTS[1]
 TORQUE_CHANGE_DURATION = 0.5  # s, minimum torque change to rest at the target
 
 # (name, description, solver keyword arguments); torque change has 'duration'.
 OBJECTIVES = (
     [("time_touch", "minimum time to the touch (the paper's)", dict(end="touch")),
      ("time_rest", "minimum time to rest", dict(end="rest"))]
-    + [(f"effort{w:g}_{end}", f"time + {w:g} |tau|^2, to {'the touch' if end == 'touch' else 'rest'}",
+    + [(f"effort{w:g}_{end}", f"time + {w:g} ‖τ‖², to {'the touch' if end == 'touch' else 'rest'}",
         dict(end=end, effort=w)) for w in EFFORTS for end in ("touch", "rest")]
     + [(f"lag_time_{end}", f"minimum time through the 40 ms lag, to {'the touch' if end == 'touch' else 'rest'}",
         dict(end=end, time_constant=LAG)) for end in ("touch", "rest")]
-    + [(f"lag_effort{LAG_EFFORT:g}_{end}",
-        f"time + {LAG_EFFORT:g} |tau|^2 through the 40 ms lag, to {'the touch' if end == 'touch' else 'rest'}",
-        dict(end=end, effort=LAG_EFFORT, time_constant=LAG)) for end in ("touch", "rest")]
+    + [(f"lag_effort{w:g}_{end}",
+        f"time + {w:g} ‖τ‖² through the 40 ms lag, to {'the touch' if end == 'touch' else 'rest'}",
+        dict(end=end, effort=w, time_constant=LAG)) for w in EFFORTS for end in ("touch", "rest")]
     + [("torque_change", f"minimum torque change, {TORQUE_CHANGE_DURATION} s to rest (reference)",
         dict(duration=TORQUE_CHANGE_DURATION))])
 
@@ -150,7 +150,7 @@ def to_csv(rows, columns):
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n", extrasaction="ignore")
     writer.writeheader()
-    writer.writerows(rows)
+    writer.writerows({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()} for row in rows)
     return buffer.getvalue()
 
 
