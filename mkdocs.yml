@@ -40,6 +40,7 @@ nav:
       - "Human-like config vs human models": results/human-like/compare/compare.md
       - "E9 torque seen: summary": results/e9/summary.md
       - "E9 torque seen: comparisons": results/e9/comparisons.md
+      - "What each objective allows at best": results/objectives/summary.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
