@@ -153,7 +153,7 @@ def test_summary_box_has_a_human_like_row_with_the_rule_s_criteria():
     rows = _box_table(dict(SUMMARY, human_like_fraction=0.0625))
     assert list(rows) == ["reaching", "straight path", "one speed peak", "human-like"]
     assert rows["human-like"] == ("human-like 6.2 % of reached pairs (all of: single peak, peak speed at 0.4-0.6, "
-                                  "peak accel >= 0.1, peak/mean 1.7-2.1, path <= 1.05)")
+                                  "peak accel at 0.08-0.3, peak/mean 1.5-1.86, bell rmse <= 0.05, path <= 1.05)")
     assert "human-like" not in _box_table(dict(SUMMARY, human_like_fraction=None))
 
 
