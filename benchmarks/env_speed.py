@@ -17,7 +17,7 @@ import gymnasium
 import numpy as np
 
 import handreach  # noqa: F401  (registers HandReach-v0)
-from handreach.envs import HandReachEnv
+from handreach.rl import HandReachEnv
 
 
 def time_single(env, seconds, seed=0):

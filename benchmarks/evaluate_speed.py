@@ -29,10 +29,10 @@ import numba
 import numpy as np
 
 import handreach
-from handreach import evaluation
+from handreach.analysis import evaluation
 from handreach.config import Config
-from handreach.policy import Policy
-from handreach.training import train
+from handreach.learning.policy import Policy
+from handreach.learning.training import train
 
 BASELINE_COMMIT = "0135fe989bbcfe00a8b576de87af613e4a9775fc"   # the last commit before the compiled metrics
 REPO = Path(__file__).resolve().parents[1]

@@ -1,6 +1,6 @@
 """Microseconds per learning step: the compiled trial loop against a minimal
 numba loop of the same step (the speed reference) and the plain-numpy oracle
-(handreach.reference), in the same run, on one thread.
+(handreach.model.reference), in the same run, on one thread.
 
 A learning step is one call of the step rule: observe, forward pass, TS training
 of the previous step, exploration, torque, RK4, outcome (and terminal training).
@@ -41,7 +41,7 @@ from pathlib import Path  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from handreach import reference  # noqa: E402
+from handreach.model import reference  # noqa: E402
 from handreach.config import Config  # noqa: E402
 from handreach.core import arm as arm_core  # noqa: E402
 from handreach.core import learner, network, task  # noqa: E402

@@ -2,7 +2,7 @@
 the paper's learner, Stable-Baselines3 PPO and SAC on the same task.
 
 Every method is stopped at a few budgets and evaluated there on the same random
-pairs (``handreach.evaluation.random_pairs`` with the evaluation seed, full start
+pairs (``handreach.analysis.evaluation.random_pairs`` with the evaluation seed, full start
 range, from rest, no exploration, dt = task.eval_dt = 0.01 s). Wall time is the
 cumulative training time only (evaluations excluded). Environment steps are
 steps of dt = 0.02 s taken while learning (the paper's learner: its trial steps,
@@ -23,13 +23,13 @@ import time
 
 import numpy as np
 
-from handreach.baselines import evaluate_model, import_sb3, make_model, settings_for
+from handreach.rl.baselines import evaluate_model, import_sb3, make_model, settings_for
 from handreach.config import Config
 from handreach.core import learner as learner_core
-from handreach.evaluation import evaluate_policy, random_pairs
-from handreach.files import atomic_write_text
-from handreach.policy import Policy
-from handreach.training import fresh_checkpoint
+from handreach.analysis.evaluation import evaluate_policy, random_pairs
+from handreach.runtime.files import atomic_write_text
+from handreach.learning.policy import Policy
+from handreach.learning.training import fresh_checkpoint
 
 
 def budgets(text):

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from handreach import metrics
-from handreach.evaluation import random_pairs
-from handreach.policy import Policy
-from handreach.runs import load_checkpoint, load_config
+from handreach.analysis import metrics
+from handreach.analysis.evaluation import random_pairs
+from handreach.learning.policy import Policy
+from handreach.learning.runs import load_checkpoint, load_config
 
 
 def load_policy(run_dir: Path, trials: int | None) -> Policy:

@@ -1,12 +1,12 @@
 """Which of the human-like criteria (docs/metrics.md) the reaches of a run fail, by both rules.
 
 For each per-reach CSV (a run's ``evaluations/trials-T.csv``, or the CSV of
-``handreach evaluate``) and each rule of ``handreach.metrics.HUMAN_RULES`` ("movement",
+``handreach evaluate``) and each rule of ``handreach.analysis.metrics.HUMAN_RULES`` ("movement",
 the ``human_like`` flag, measured from the movement's onset to its offset; "t0", the earlier
 ``human_like_t0``, from t = 0 to the end of the trial): the share of its reached reaches that
 pass each criterion alone, all of them (the flag), and all but one, so that the criterion
 standing most in the way is the one whose removal gains most. The criteria are the package's
-own (``handreach.metrics.human_like_criteria``). A CSV written before the movement rule lacks
+own (``handreach.analysis.metrics.human_like_criteria``). A CSV written before the movement rule lacks
 its columns: that rule is reported as missing (re-evaluate the run with ``handreach evaluate``).
 
     python experiments/criteria.py STUDY/e8/runs/human_like/seed*/evaluations/trials-2000000.csv
@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from handreach import metrics
+from handreach.analysis import metrics
 
 
 def criteria(rows: list[dict], rule: str = "movement") -> dict:

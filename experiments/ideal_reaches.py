@@ -22,9 +22,9 @@ import argparse
 
 import numpy as np
 
-from handreach import metrics
+from handreach.analysis import metrics
 from handreach.config import Config
-from handreach.evaluation import random_pairs
+from handreach.analysis.evaluation import random_pairs
 from handreach.human.minimum_jerk import hand_trajectory
 
 CUTS = ("paper", "at rest", "whole")

@@ -31,12 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from handreach import metrics
+from handreach.analysis import metrics
 from handreach.config import Config
-from handreach.evaluation import random_pairs
+from handreach.analysis.evaluation import random_pairs
 from handreach.human import minimum_time, torque_change
 from handreach.human.trajectory import resample
-from handreach.pairs import fig3_pairs
+from handreach.model.pairs import fig3_pairs
 
 LAG = 0.04                    # s, the actuator lag of configs/human-like.toml
 EFFORTS = (0.01, 0.3, 10.0)   # 1/(N^2 m^2): nearly minimum time, between, slow

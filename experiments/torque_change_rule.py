@@ -14,10 +14,10 @@ import argparse
 
 import numpy as np
 
-from handreach import metrics
+from handreach.analysis import metrics
 from handreach.config import Config
 from handreach.human import torque_change
-from handreach.pairs import fig3_pairs
+from handreach.model.pairs import fig3_pairs
 
 
 def main():

@@ -2,7 +2,7 @@
 import pytest
 
 from handreach.config import Config
-from handreach.training import train
+from handreach.learning.training import train
 
 SMALL_TRIALS = 3000
 

@@ -2,7 +2,7 @@
 and the network's outputs by the dense formula (an oracle independent of the sparse core)."""
 import numpy as np
 
-from handreach import sensor
+from handreach.model import sensor
 
 from handreach.cli import main
 

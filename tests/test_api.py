@@ -15,7 +15,7 @@ import handreach
 from handreach import api
 from handreach.config import Config
 from handreach.errors import HandreachError
-from handreach.training import train as driver_train
+from handreach.learning.training import train as driver_train
 
 SMALL = {"training": {"trials": 1200, "seed": 5, "log_block": 500, "checkpoint_every": 1000}}
 PAIRS = [[0.06, 0.06, 0.24, 0.24], [0.24, 0.06, 0.06, 0.24], [0.0, 0.3, 0.15, 0.15]]
@@ -40,7 +40,7 @@ def small_run(tmp_path_factory):
 
 def test_public_names_import_from_the_package():
     from handreach import Config as C, Evaluation, Policy, Run, evaluate, train
-    from handreach.policy import Policy as policy_class
+    from handreach.learning.policy import Policy as policy_class
     assert (C, Policy, train, evaluate, Run, Evaluation) == (Config, policy_class, api.train, api.evaluate,
                                                             api.Run, api.Evaluation)
     assert set(["Config", "train", "evaluate", "Policy", "Run", "Evaluation"]) <= set(handreach.__all__)
@@ -52,7 +52,7 @@ def test_public_names_import_from_the_package():
 def test_dir_of_the_package_shows_its_names_and_no_helpers():
     code = "import handreach; print(dir(handreach))"
     names = eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
-    assert names == ["Config", "Evaluation", "Policy", "Run", "Table", "__version__", "envs", "evaluate", "train"]
+    assert names == ["Config", "Evaluation", "Policy", "Run", "Table", "__version__", "evaluate", "rl", "train"]
 
 
 def test_import_handreach_loads_neither_numba_nor_the_core():
@@ -219,8 +219,8 @@ def test_pairs_array_is_the_pairs_file(tiny_run, tmp_path):
 
 
 def test_a_pairs_array_beyond_the_limit_is_refused_before_it_is_written(tiny_run, tmp_path, monkeypatch):
-    from handreach import evaluation
-    monkeypatch.setattr(evaluation, "MAX_PAIRS", 2)
+    from handreach import reachers
+    monkeypatch.setattr(reachers, "MAX_PAIRS", 2)
     with pytest.raises(HandreachError, match=r"^pairs: 3 pairs would need about 0.0 MiB of memory; the limit is"):
         handreach.evaluate(tiny_run, PAIRS, json_out=tmp_path / "e.json")
     assert list(tmp_path.iterdir()) == []
@@ -330,7 +330,8 @@ def test_config_and_its_building_methods_have_numpy_docstrings():
 def _public_callables():
     for name in api.__all__:
         obj = getattr(api, name)
-        if getattr(obj, "__module__", None) != api.__name__:
+        if getattr(obj, "__module__", None) not in (api.__name__, "handreach.analysis.table",
+                                                    "handreach.analysis.evaluation"):
             continue  # re-exported (Config, Policy): documented where they live
         yield name, obj
         if inspect.isclass(obj):

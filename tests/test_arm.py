@@ -1,4 +1,4 @@
-"""The arm (handreach.arm) against facts derived here from first principles.
+"""The arm (handreach.model.arm) against facts derived here from first principles.
 
 Geometry and Table 1 only: two uniform rods of mass 2 kg and length 0.3 m,
 centre of mass at mid-length, base at (-0.12, 0), theta2 the clockwise
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from handreach import arm
+from handreach.model import arm
 
 MASS, LENGTH = 2.0, 0.3
 COM = LENGTH / 2

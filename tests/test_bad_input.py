@@ -147,13 +147,13 @@ def test_random_pairs_beyond_the_limit_are_refused_before_any_memory_is_taken():
     # The experiment plan draws its random pairs here, with its own [evaluation] n.
     from handreach.config import Config
     from handreach.errors import HandreachError
-    from handreach.evaluation import random_pairs
+    from handreach.analysis.evaluation import random_pairs
     with pytest.raises(HandreachError, match=r"^evaluation pairs: 1,000,000,000,000 pairs would need about"):
         random_pairs(Config(), 10**12, 0)
 
 
 def test_an_endless_pairs_file_is_read_only_up_to_its_limit(tiny_run, tmp_path, capsys, monkeypatch):
-    from handreach import evaluation
+    from handreach.analysis import evaluation
     monkeypatch.setattr(evaluation, "MAX_PAIRS_FILE_BYTES", 4096)
     out = tmp_path / "e.json"
     fails(capsys, ["evaluate", str(tiny_run), "--pairs", "/dev/zero", "--json", str(out)],
@@ -165,7 +165,8 @@ def test_an_endless_pairs_file_is_read_only_up_to_its_limit(tiny_run, tmp_path, 
 
 
 def test_a_pairs_file_with_more_rows_than_one_evaluation_takes(tiny_run, tmp_path, capsys, monkeypatch):
-    from handreach import config, evaluation
+    from handreach import config
+    from handreach.analysis import evaluation
     monkeypatch.setattr(config, "MAX_PAIRS", 2)
     monkeypatch.setattr(evaluation, "MAX_PAIRS", 2)
     pairs = tmp_path / "p.csv"

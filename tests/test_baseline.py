@@ -12,12 +12,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from handreach import baselines  # noqa: E402
-from handreach.baselines import evaluate_model, reach_pairs  # noqa: E402
+from handreach.rl import baselines  # noqa: E402
+from handreach.rl.baselines import evaluate_model, reach_pairs  # noqa: E402
 from handreach.cli import main  # noqa: E402
 from handreach.config import Config  # noqa: E402
 from handreach.errors import HandreachError  # noqa: E402
-from handreach.evaluation import evaluate_policy, random_pairs  # noqa: E402
+from handreach.analysis.evaluation import evaluate_policy, random_pairs  # noqa: E402
 from handreach.reachers import has_value, learning_curve, load_any  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -239,9 +239,9 @@ def test_paper_env_steps_from_learning_csv():
 
 
 def test_load_any_gives_the_paper_policy_for_a_training_run(tmp_path):
-    from handreach.policy import Policy
-    from handreach.runs import save_checkpoint, save_config
-    from handreach.training import fresh_checkpoint
+    from handreach.learning.policy import Policy
+    from handreach.learning.runs import save_checkpoint, save_config
+    from handreach.learning.training import fresh_checkpoint
     config = Config()
     save_config(tmp_path, config)
     save_checkpoint(tmp_path, fresh_checkpoint(config), config)

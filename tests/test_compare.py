@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from handreach import metrics
+from handreach.analysis import metrics
 from handreach.human import compare
-from handreach.pairs import FIG3_POINTS, fig3_pairs
+from handreach.model.pairs import FIG3_POINTS, fig3_pairs
 
 
 def test_fig3_pairs_are_the_twelve_combinations():
@@ -149,7 +149,7 @@ def test_a_reach_that_is_minimum_jerk_matches_minimum_jerk_exactly():
     against minimum jerk every RMSE is 0, and the numbers of one curve are the same."""
     from handreach.config import Config
     from handreach.human import minimum_jerk
-    from handreach.policy import Reach
+    from handreach.learning.policy import Reach
     config = Config()
     p, hp = config.arm_params(), config.task_params()
     # 101 samples: the normalised grid of the RMSEs, so no interpolation error enters.
@@ -211,7 +211,7 @@ def test_every_line_of_the_comparison_figures_has_a_legend_entry():
     from handreach.human import figures as figs
     from handreach.human import minimum_jerk
     from handreach.human.trajectory import failed
-    from handreach.policy import Reach
+    from handreach.learning.policy import Reach
     config = Config()
     p, hp = config.arm_params(), config.task_params()
     mj = minimum_jerk.minimum_jerk_reach((0.24, 0.06), (0.06, 0.24), 0.6, p, samples=101)

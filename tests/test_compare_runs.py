@@ -8,9 +8,9 @@ import pytest
 from handreach.cli import main
 from handreach.commands.compare_runs import compare_runs, compare_runs_text
 from handreach.config import Config
-from handreach.evaluation import evaluate_run
+from handreach.reachers import evaluate_run
 from handreach.experiment import stats
-from handreach.training import train
+from handreach.learning.training import train
 from test_figures import make_baseline_folder
 
 N = 12   # evaluation pairs per folder

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from handreach import arm
+from handreach.model import arm
 from handreach.config import Config
 from handreach.core import learner, task
 from handreach.core import rng as rng_core

@@ -2,7 +2,7 @@
 import numpy as np
 
 from handreach.config import Config
-from handreach.training import train
+from handreach.learning.training import train
 
 
 def _train(path, seed):

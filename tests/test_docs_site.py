@@ -121,7 +121,7 @@ def test_the_environment_page_shows_its_spaces_as_tables_under_a_short_heading(s
     assert "=====" not in page                         # no reStructuredText table left as text
     assert "shoulder torque" in parsed.cells and "55-64" in parsed.cells
     # The class's heading is its name; the signature sits in its own block below it.
-    assert parsed.h2["handreach.envs.hand_reach.HandReachEnv"].strip() == "HandReachEnv"
+    assert parsed.h2["handreach.rl.hand_reach.HandReachEnv"].strip() == "HandReachEnv"
     assert 'class="doc-signature' in page
 
 

@@ -19,11 +19,11 @@ from handreach.config import Config
 from handreach.core import arm as arm_core
 from handreach.core import learner as learner_core
 from handreach.errors import HandreachError
-from handreach.evaluation import random_pairs, read_pairs
-from handreach.envs import HandReachEnv, HandReachVectorEnv
-from handreach.envs.hand_reach import ResetNeeded
-from handreach.policy import Policy
-from handreach.training import fresh_checkpoint
+from handreach.analysis.evaluation import random_pairs, read_pairs
+from handreach.rl import HandReachEnv, HandReachVectorEnv
+from handreach.rl.hand_reach import ResetNeeded
+from handreach.learning.policy import Policy
+from handreach.learning.training import fresh_checkpoint
 
 HUMAN_LIKE = Config.load("configs/human-like.toml")
 L1 = L2 = 0.3

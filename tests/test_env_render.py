@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import handreach  # noqa: F401  (registers HandReach-v0)
-from handreach.envs import HandReachEnv
-from handreach.envs import rendering
+from handreach.rl import HandReachEnv
+from handreach.rl import rendering
 
 HAND_AT, TARGET_AT = (0.06, 0.06), (0.24, 0.24)
 

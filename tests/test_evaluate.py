@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-from handreach import evaluation
+from handreach.analysis import evaluation
 from handreach.cli import main
 from helpers import fails
 
@@ -99,7 +99,8 @@ def test_a_failed_write_is_one_line_and_leaves_nothing(run, tmp_path, capsys, mo
             raise OSError(code, __import__("os").strerror(code), str(path))
         real_write(path, text)
 
-    monkeypatch.setattr(evaluation, "atomic_write_text", write)
+    from handreach.learning import evaluation_files
+    monkeypatch.setattr(evaluation_files, "atomic_write_text", write)
     out = tmp_path / "e.json"
     failed = ("e.reaches.csv", "e.json")[failing_call]
     fails(capsys, ["evaluate", str(run), "--n", "3", "--quiet", "--json", str(out)], failed, __import__("os").strerror(code))
@@ -142,8 +143,8 @@ def _compiled_equals_python(policy, pairs, dt):
 def test_the_compiled_evaluation_equals_the_python_one(tiny_run):
     # evaluate_learned (rollout, kinematics and metrics in one compiled loop) against Policy.reach
     # and metrics.movement_metrics one reach at a time, for reached, penalised and timed-out reaches.
-    from handreach.pairs import fig3_pairs
-    from handreach.policy import Policy
+    from handreach.model.pairs import fig3_pairs
+    from handreach.learning.policy import Policy
     policy = Policy.load(tiny_run)
     pairs = np.vstack([fig3_pairs(), evaluation.random_pairs(policy.config, 8, 3)])
     for dt in (0.01, 0.02):
@@ -165,7 +166,7 @@ def test_summary_has_mean_median_p90_of_every_metric(run):
     for key in ("path_length_ratio", "single_peak_fraction", "straight_fraction", "bell_shaped_fraction",
                 "success_rate", "penalty_rate", "timeout_rate", "mean_time_s"):
         assert key in summary
-    from handreach.metrics import METRIC_NAMES
+    from handreach.analysis.metrics import METRIC_NAMES
     for name in METRIC_NAMES:
         assert set(summary[name]) == {"mean", "median", "p90"}, name
     header = (run / "evaluation.reaches.csv").read_text().splitlines()[0].split(",")
@@ -175,8 +176,8 @@ def test_summary_has_mean_median_p90_of_every_metric(run):
 def test_noisy_evaluation_is_seeded_by_the_pair(tiny_run):
     """[noise] in_evaluation: the compiled evaluation and Policy.reach draw the same noise for a pair
     (whatever its place in the list), a second evaluation repeats it exactly, and it moves the reach."""
-    from handreach.pairs import fig3_pairs
-    from handreach.policy import Policy
+    from handreach.model.pairs import fig3_pairs
+    from handreach.learning.policy import Policy
     quiet = Policy.load(tiny_run)
     noisy_config = quiet.config.replace("noise", signal_dependent=0.3, constant=0.05, in_evaluation=True)
     noisy = Policy(noisy_config, quiet.w_in, quiet.w_out)
@@ -193,8 +194,8 @@ def test_noisy_evaluation_is_seeded_by_the_pair(tiny_run):
 
 def test_the_compiled_evaluation_trims_the_dwell_like_policy_reach(tiny_run):
     """Under a [stopping] dwell both paths measure the movement up to the dwell's first sample."""
-    from handreach.pairs import fig3_pairs
-    from handreach.policy import Policy
+    from handreach.model.pairs import fig3_pairs
+    from handreach.learning.policy import Policy
     base = Policy.load(tiny_run)
     held = Policy(base.config.replace("stopping", dwell=0.05, speed=0.5), base.w_in, base.w_out)
     rows = _compiled_equals_python(held, fig3_pairs(), 0.01)
@@ -228,8 +229,8 @@ def test_a_first_evaluate_says_it_compiles_and_then_how_far(run, capsys, monkeyp
     # each waits until its notice is out.
     import time
 
-    import handreach.progress
-    real_init = handreach.progress.Waiting.__init__
+    import handreach.runtime.progress
+    real_init = handreach.runtime.progress.Waiting.__init__
     notices = []
 
     def no_delay(self, label, hint="", **kw):
@@ -249,10 +250,10 @@ def test_a_first_evaluate_says_it_compiles_and_then_how_far(run, capsys, monkeyp
             return real(*args)
         return call
 
-    monkeypatch.setattr(handreach.progress.Waiting, "__init__", no_delay)
+    monkeypatch.setattr(handreach.runtime.progress.Waiting, "__init__", no_delay)
     import handreach.reachers
     monkeypatch.setattr(handreach.reachers, "load_any", slow(handreach.reachers.load_any, False))
-    monkeypatch.setattr(evaluation, "random_pairs", slow(evaluation.random_pairs, False))
+    monkeypatch.setattr(handreach.reachers, "random_pairs", slow(evaluation.random_pairs, False))
     monkeypatch.setattr(evaluation.metrics_kernels, "reach_pairs",
                         slow(evaluation.metrics_kernels.reach_pairs, True))
     assert main(["evaluate", str(run), "--n", "1200"]) == 0

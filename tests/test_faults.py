@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from handreach.config import Config
-from handreach.training import train
+from handreach.learning.training import train
 from helpers import assert_same_run
 
 TRIALS = 6000
@@ -123,7 +123,7 @@ def test_kill_9_inside_a_write_leaves_a_folder_that_resumes_to_the_same_run(tmp_
     config_file.write_text(_config().to_toml())
     run = tmp_path / "run"
     code = ("import os, sys, signal\n"
-            "from handreach import files\n"
+            "from handreach.runtime import files\n"
             "real, calls = os.replace, [0]\n"
             "def replace(src, dst):\n"
             "    calls[0] += 1\n"

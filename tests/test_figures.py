@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from handreach import arm
+from handreach.model import arm
 from handreach.cli import main
-from handreach.figures import FIGURES, WIDTHS, make_figures
-from handreach.figures import data as fd
-from handreach.figures import draw
-from handreach.policy import Policy
+from handreach.outputs.figures import FIGURES, WIDTHS, make_figures
+from handreach.outputs.figures import data as fd
+from handreach.outputs.figures import draw
+from handreach.learning.policy import Policy
 
 POINTS = [(0.06, 0.06), (0.24, 0.06), (0.06, 0.24), (0.24, 0.24)]
 BASE = (-0.12, 0.0)
@@ -352,7 +352,7 @@ def test_fig8_found_in_a_trained_run(trained):
     assert data["found"] and data["n_pairs"] == 200
     reach = data["reach"]
     assert reach.reached
-    from handreach import metrics
+    from handreach.analysis import metrics
     assert metrics.speed_peaks(reach.speed, reach.dt).size >= 2
     assert data["metrics"]["path_length_ratio"] == pytest.approx(data["row"]["path_length_ratio"])
 
@@ -442,8 +442,8 @@ def test_evaluate_accepts_a_baseline_folder(tiny_run, tmp_path, capsys):
 
 def test_the_speed_line_is_the_runs_own_reward_limit(policy):
     """Under a [stopping] dwell the dashed line marks stopping.speed, the limit evaluation rewards."""
-    from handreach.figures.data import fig3_data
-    from handreach.policy import Policy
+    from handreach.outputs.figures.data import fig3_data
+    from handreach.learning.policy import Policy
     held = Policy(policy.config.replace("stopping", dwell=0.01, speed=0.1), policy.w_in, policy.w_out)
     assert fig3_data(held)["speed_limit"] == 0.1
 

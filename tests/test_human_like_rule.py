@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from handreach import metrics
+from handreach.analysis import metrics
 from handreach.errors import HandreachError
 
 FRACTION = 0.05

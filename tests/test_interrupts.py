@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from handreach import interrupts
+from handreach.runtime import interrupts
 from helpers import assert_same_run
 
 TRAIN = [sys.executable, "-m", "handreach", "train"]
@@ -34,7 +34,7 @@ def test_from_the_api_a_signal_is_recorded_and_raises_nothing():
 
 
 def test_from_the_command_line_a_signal_exits_at_once_with_one_line():
-    done = _python("import signal, sys; from handreach import interrupts\n"
+    done = _python("import signal, sys; from handreach.runtime import interrupts\n"
                    "interrupts.install('demo')\n"
                    "signal.raise_signal(signal.SIGTERM)\n"
                    "print('went on')")
@@ -45,7 +45,7 @@ def test_from_the_command_line_a_signal_exits_at_once_with_one_line():
 
 def test_a_signal_inside_a_write_exits_when_the_write_is_whole(tmp_path):
     target = tmp_path / "out.txt"
-    done = _python("import signal; from handreach import interrupts, files\n"
+    done = _python("import signal; from handreach.runtime import interrupts, files\n"
                    "interrupts.install('demo')\n"
                    "real = files._write_replacing\n"
                    "def hit(path, data):\n"
@@ -62,7 +62,7 @@ def test_a_signal_inside_a_write_exits_when_the_write_is_whole(tmp_path):
 
 
 def test_a_signal_acted_on_inside_deferred_does_not_exit_again():
-    done = _python("import signal; from handreach import interrupts\n"
+    done = _python("import signal; from handreach.runtime import interrupts\n"
                    "interrupts.install('demo')\n"
                    "with interrupts.deferred():\n"
                    "    signal.raise_signal(signal.SIGINT)\n"

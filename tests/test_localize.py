@@ -1,4 +1,4 @@
-"""Localisation of a continuous input into receptive fields (handreach.sensor.localize),
+"""Localisation of a continuous input into receptive fields (handreach.model.sensor.localize),
 and the layout of the 65 network inputs.
 
 Default reading (docs/readings.md): n triangular fields with centres evenly spaced on
@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from handreach import sensor
+from handreach.model import sensor
 
 
 def one_hot(k, n=10):
@@ -66,7 +66,7 @@ def test_gaussian_shape():
 
 def test_network_input_layout():
     """[0:25] cells as ix * 5 + iy, then theta1, theta2 on [0, pi] and dtheta1, dtheta2 on [-pi, pi]."""
-    from handreach import arm
+    from handreach.model import arm
     th1, th2 = arm.joint_angles(0.03, 0.09)        # hand centred in cell [0, 1]
     state = np.array([th1, th2, 0.0, -math.pi])
     x = sensor.network_inputs(state, (0.27, 0.27))

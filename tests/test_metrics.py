@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from handreach import metrics
-from handreach.evaluation import reach_row, summarize
+from handreach.analysis import metrics
+from handreach.analysis.evaluation import reach_row, summarize
 
 
 def minimum_jerk(start, end, duration, n=101, t0=0.0):

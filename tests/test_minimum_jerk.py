@@ -4,9 +4,9 @@ import pytest
 
 from handreach.core.arm import ARM_PARAMS as P
 from handreach.human import minimum_jerk
-from handreach.metrics import max_deviation
+from handreach.analysis.metrics import max_deviation
 from handreach.human.trajectory import simulate_torques
-from handreach.metrics import path_length_ratio
+from handreach.analysis.metrics import path_length_ratio
 
 START, END, T = (0.06, 0.06), (0.24, 0.24), 0.8
 D = float(np.hypot(0.18, 0.18))

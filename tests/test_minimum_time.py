@@ -10,8 +10,8 @@ from handreach.config import Config  # noqa: E402
 from handreach.core import arm as arm_core  # noqa: E402
 from handreach.core import task as task_core  # noqa: E402
 from handreach.human import minimum_time  # noqa: E402
-from handreach.pairs import fig3_pairs  # noqa: E402
-from handreach.policy import Policy  # noqa: E402
+from handreach.model.pairs import fig3_pairs  # noqa: E402
+from handreach.learning.policy import Policy  # noqa: E402
 
 CONFIG = Config()
 P, HP = CONFIG.arm_params(), CONFIG.task_params()

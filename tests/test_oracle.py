@@ -1,4 +1,4 @@
-"""The compiled learning step against the plain-numpy oracle (handreach.reference).
+"""The compiled learning step against the plain-numpy oracle (handreach.model.reference).
 
 Both are fed the same starts, targets and random draws for 1,000 consecutive
 steps from a partly trained network, so that trials end by reaching, by the
@@ -19,7 +19,7 @@ one weight changed by one ulp drifts by up to ~1e-8 over 1,000 steps. So:
 import numpy as np
 import pytest
 
-from handreach import arm, reference
+from handreach.model import arm, reference
 from handreach.config import Config
 from handreach.core import learner, network, task
 from handreach.core import rng as rng_core

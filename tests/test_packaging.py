@@ -113,7 +113,7 @@ def test_one_version_number():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     if "version" in project.get("dynamic", []):
         dynamic = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["dynamic"]
-        assert dynamic["version"] == {"attr": "handreach.__version__"}
+        assert dynamic["version"] == {"attr": "handreach._version.__version__"}
     else:
         assert project["version"] == handreach.__version__
     assert re.fullmatch(r"\d+\.\d+\.\d+(?:[ab]\d+|rc\d+|\.dev\d+)?", handreach.__version__)

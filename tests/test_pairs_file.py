@@ -3,7 +3,7 @@ import pytest
 
 from handreach.config import Config
 from handreach.errors import HandreachError
-from handreach.evaluation import read_pairs
+from handreach.analysis.evaluation import read_pairs
 
 HEADER = "hand_x,hand_y,target_x,target_y"
 ROW = "0.1,0.1,0.2,0.2"

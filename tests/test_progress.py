@@ -1,11 +1,11 @@
-"""handreach.progress: what a long wait shows, on a terminal and off it (exact lines on a fake clock)."""
+"""handreach.runtime.progress: what a long wait shows, on a terminal and off it (exact lines on a fake clock)."""
 import io
 import threading
 
 import pytest
 
-from handreach import progress
-from handreach.progress import Progress, Waiting
+from handreach.runtime import progress
+from handreach.runtime.progress import Progress, Waiting
 
 
 class Clock:

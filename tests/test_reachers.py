@@ -11,11 +11,11 @@ import pytest
 
 import handreach
 from handreach import api
-from handreach.baseline_folder import NumpyPolicy
+from handreach.rl.baseline_folder import NumpyPolicy
 from handreach.errors import HandreachError
-from handreach.evaluation import evaluate_policy, read_pairs
-from handreach.pairs import check_pair, check_pairs
-from handreach.policy import Policy, Reach, Reacher
+from handreach.analysis.evaluation import evaluate_policy, read_pairs
+from handreach.model.pairs import check_pair, check_pairs
+from handreach.learning.policy import Policy, Reach, Reacher
 from handreach.reachers import load_any
 from test_figures import make_baseline_folder
 
@@ -135,8 +135,8 @@ def test_no_caller_asks_which_kind_of_reacher_it_holds():
 
 
 def test_reading_a_baseline_folder_imports_no_training_code():
-    code = ("import sys, handreach.reachers, handreach.baseline_folder; "
-            "print(sorted(m for m in ('handreach.baselines', 'torch', 'stable_baselines3') if m in sys.modules))")
+    code = ("import sys, handreach.reachers, handreach.rl.baseline_folder; "
+            "print(sorted(m for m in ('handreach.rl.baselines', 'torch', 'stable_baselines3') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
@@ -144,7 +144,7 @@ def test_reading_a_baseline_folder_imports_no_training_code():
 def test_a_baseline_report_says_it_is_a_baseline_in_its_title(baseline, tmp_path):
     import shutil
 
-    from handreach.report import write_report
+    from handreach.outputs.report import write_report
     folder = shutil.copytree(baseline, tmp_path / "ppo")
     md, html = (path.read_text() for path in write_report(folder, n=3))
     assert md.startswith("# handreach report: ppo (Stable-Baselines3 PPO baseline)\n")

@@ -7,8 +7,8 @@ import shutil
 import pytest
 
 from handreach.cli import main
-from handreach.figures import FIGURES
-from handreach.report import anchor, summary_blocks, to_html, to_markdown, write_report
+from handreach.outputs.figures import FIGURES
+from handreach.outputs.report import anchor, summary_blocks, to_html, to_markdown, write_report
 
 METRIC_TITLES = ("time [s]", "path ratio", "deviation / chord", "speed peaks", "peak speed [m/s]",
                  "time to peak / time", "bell RMSE")
@@ -241,7 +241,7 @@ def _comparison(policy):
 
 @pytest.fixture(scope="module")
 def compared(tiny_run, tmp_path_factory):
-    from handreach.policy import Policy
+    from handreach.learning.policy import Policy
     run = tmp_path_factory.mktemp("compared") / "run"
     shutil.copytree(tiny_run, run)
     data = _comparison(Policy.load(run))
@@ -273,7 +273,7 @@ def test_comparison_is_read_as_data_not_from_the_markdown(compared):
 
 def test_evaluation_json_and_a_comparison_passed_in(tiny_run, tmp_path):
     """The summary box reads RUN/evaluation.json; a comparison passed in is shown instead of any on disk."""
-    from handreach.policy import Policy
+    from handreach.learning.policy import Policy
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
     (run / "evaluation.json").write_text(json.dumps(SUMMARY))

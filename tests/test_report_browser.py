@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from handreach.report import write_report
+from handreach.outputs.report import write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

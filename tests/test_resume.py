@@ -10,7 +10,7 @@ import pytest
 
 from handreach.config import Config
 from handreach.errors import HandreachError
-from handreach.training import train
+from handreach.learning.training import train
 from helpers import assert_same_run
 
 

@@ -10,11 +10,11 @@ import sys
 import numpy as np
 import pytest
 
-from handreach import files
+from handreach.runtime import files
 from handreach.cli import main
 from handreach.config import Config
 from handreach.errors import HandreachError
-from handreach.training import TrainingInterrupted, train
+from handreach.learning.training import TrainingInterrupted, train
 from helpers import assert_same_run, fails
 
 CMD = [sys.executable, "-m", "handreach.cli", "train"]
@@ -94,7 +94,7 @@ def test_a_signal_during_the_compile_raises_nothing_inside_it_and_stops_after_it
     compiler an exception is unsafe: swallowed by a C callback, or a crash on the way out);
     the compile runs to its end, then the run stops at trial 0 with its checkpoint, and
     resumes to the whole run."""
-    from handreach import training
+    from handreach.learning import training
     real = training.learner_core.run_trials
     compiled_to_the_end = []
 
@@ -150,7 +150,7 @@ def test_a_second_writer_is_refused_naming_the_holder(tmp_path, capsys):
 def test_a_lock_left_by_a_killed_process_does_not_block(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
-    code = ("import sys, os; from handreach.files import FolderLock; "
+    code = ("import sys, os; from handreach.runtime.files import FolderLock; "
             f"FolderLock({str(out)!r}, 'x').acquire(); os.kill(os.getpid(), 9)")
     subprocess.run([sys.executable, "-c", code])
     assert (out / ".lock").exists()          # the file stays, its flock died with the process
@@ -176,7 +176,7 @@ def test_two_concurrent_trainers_one_wins_and_the_run_is_whole(tmp_path):
 def test_an_interrupted_run_inside_one_block_is_not_finished(tmp_path, monkeypatch):
     """Ctrl-C while the whole budget fits in one log block used to mark the run finished
     with a header-only learning.csv."""
-    from handreach import training
+    from handreach.learning import training
     real = training.learner_core.run_trials
 
     def interrupt_after_first_chunk(*args):

@@ -80,21 +80,21 @@ def unchecked_config():
 
 
 def test_env_reset_with_an_impossible_config_is_an_error():
-    from handreach.envs.hand_reach import HandReachEnv
+    from handreach.rl.hand_reach import HandReachEnv
     env = HandReachEnv(config=unchecked_config())
     with pytest.raises(HandreachError, match="no valid start"):
         env.reset(seed=0)
 
 
 def test_vector_env_reset_with_an_impossible_config_is_an_error():
-    from handreach.envs.vector import HandReachVectorEnv
+    from handreach.rl.vector import HandReachVectorEnv
     env = HandReachVectorEnv(2, config=unchecked_config())
     with pytest.raises(HandreachError, match="no valid start"):
         env.reset(seed=0)
 
 
 def test_random_pairs_with_an_impossible_start_range_is_an_error():
-    from handreach.evaluation import random_pairs
+    from handreach.analysis.evaluation import random_pairs
     config = Config(task=TaskConfig(start_low=0.45, start_high=0.8))
     with pytest.raises(HandreachError, match="no valid start"):
         random_pairs(config, 3, seed=0)

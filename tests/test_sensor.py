@@ -1,4 +1,4 @@
-"""The 5 x 5 visual sensor (handreach.sensor.visual) on cases computed by hand.
+"""The 5 x 5 visual sensor (handreach.model.sensor.visual) on cases computed by hand.
 
 Cells are 0.06 m squares covering 0 <= x, y <= 0.3; cell [ix, iy] spans
 x in [0.06 ix, 0.06 (ix + 1)], y in [0.06 iy, 0.06 (iy + 1)]. Hand and target
@@ -8,7 +8,7 @@ areas they cover over the cell's area, clipped at 1.
 import numpy as np
 import pytest
 
-from handreach import sensor
+from handreach.model import sensor
 
 FAR = (0.27, 0.27)   # a target parked in the top-right cell, away from the hand
 

@@ -14,7 +14,7 @@ import pytest
 from handreach.config import Config
 from handreach.core import arm as arm_core
 from handreach.core import learner, rollout, task
-from handreach.envs import HandReachEnv, HandReachVectorEnv
+from handreach.rl import HandReachEnv, HandReachVectorEnv
 
 HUMAN_LIKE = Config.load("configs/human-like.toml")
 

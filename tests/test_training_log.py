@@ -5,9 +5,9 @@ import re
 import subprocess
 import sys
 
-from handreach import training
+from handreach.learning import training
 from handreach.config import Config
-from handreach.training import tenth_boundary, train
+from handreach.learning.training import tenth_boundary, train
 
 
 def test_tenth_boundaries_are_exact():

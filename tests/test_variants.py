@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from handreach import arm, sensor
+from handreach.model import arm, sensor
 from handreach.config import Config
-from handreach.policy import Policy
+from handreach.learning.policy import Policy
 from handreach.core import arm as arm_core
 from handreach.core import learner, rollout, task
 from handreach.core import rng as rng_core

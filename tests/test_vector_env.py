@@ -7,7 +7,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import handreach  # noqa: F401  (registers HandReach-v0)
 from handreach.config import Config
-from handreach.envs import HandReachEnv, HandReachVectorEnv
+from handreach.rl import HandReachEnv, HandReachVectorEnv
 from handreach.errors import HandreachError
 
 

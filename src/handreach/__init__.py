@@ -13,14 +13,14 @@ loads neither numba nor the core; it registers ``HandReach-v0`` with Gymnasium).
 """
 from typing import TYPE_CHECKING
 
-__version__ = "0.1.0"
+from ._version import __version__
 
-from .envs import register_envs as _register_envs
+from .rl import register_envs as _register_envs
 
 _register_envs()  # HandReach-v0 for gymnasium.make; only imports Gymnasium
 
 # name -> module that defines it; loaded by __getattr__ on first access
-_API = {"Config": "config", "Policy": "policy", "train": "api", "evaluate": "api",
+_API = {"Config": "config", "Policy": "learning.policy", "train": "api", "evaluate": "api",
         "Run": "api", "Evaluation": "api", "Table": "api"}
 
 __all__ = ["__version__", *_API]
@@ -28,7 +28,7 @@ __all__ = ["__version__", *_API]
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time __getattr__ loads them lazily
     from .api import Evaluation, Run, Table, evaluate, train
     from .config import Config
-    from .policy import Policy
+    from .learning.policy import Policy
 del TYPE_CHECKING   # a helper of this file, not a name of the package
 
 

@@ -5,7 +5,8 @@ import argparse
 import importlib
 import sys
 
-from . import __version__, interrupts
+from ._version import __version__
+from .runtime import interrupts
 from .errors import HandreachError
 
 COMMANDS = ["train", "evaluate", "reproduce", "experiment", "sweep", "baseline", "compare", "compare-runs", "figures",
@@ -31,7 +32,7 @@ def main(argv=None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        from .training import TrainingInterrupted
+        from .learning.training import TrainingInterrupted
         try:
             return int(args.run(args) or 0)
         except TrainingInterrupted as stop:

@@ -16,14 +16,21 @@ This module needs neither Stable-Baselines3 nor torch.
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
 
-from .baseline_folder import load_reacher, paper_env_steps
+from .analysis.evaluation import NOTICE_AFTER_S, check_dt, random_pairs, read_pairs
+from .analysis.reach import Reacher
+from .config import MAX_PAIRS, check_setting, pairs_memory, said
+from .learning.evaluation_files import output_paths, write_outputs
+from .model.pairs import check_pairs
+from .rl.baseline_folder import load_reacher, paper_env_steps
+from .runtime.progress import Waiting
 from .errors import HandreachError
-from .policy import Policy, Reacher
-from .runs import LEARNING_FILE, is_baseline
+from .learning.policy import Policy
+from .learning.runs import LEARNING_FILE, is_baseline
 
 
 def load_any(run_dir) -> Reacher:
@@ -65,3 +72,53 @@ def learning_curve(run_dir) -> dict:
         return dict(env_steps=table["env_steps"], success=table["train_success"],
                     mean_steps=table["train_mean_steps"])
     return dict(env_steps=paper_env_steps(table), success=table["success"], mean_steps=table["mean_steps"])
+
+
+# How evaluate_run's errors name its arguments: as the CLI's flags, or as the Python API's
+# keywords (``handreach.evaluate``), so that an error names what its caller wrote.
+CLI_NAMES = dict(n="--n", dt="--dt", json="--json", pairs="--pairs")
+API_NAMES = dict(n="n", dt="dt", json="json_out", pairs="pairs")
+
+
+def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False, names=CLI_NAMES):
+    """``handreach evaluate``: reach the pairs with the run's policy and write the summary
+    JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``:
+    RUN/evaluation.reaches.csv). ``pairs_path``: a pairs CSV, or an (n, 4) array of pairs
+    (``pairs.check_pairs``), or None for random pairs; ``progress``: what it is doing and how
+    far, on stderr. ``names``: how errors name the arguments (``CLI_NAMES``, or ``API_NAMES``
+    from Python).
+
+    Returns (summary, rows, json path, csv path).
+    """
+    if n is not None:
+        n = check_setting("evaluation", "n", n, names["n"])   # the range of [evaluation] n, and its memory
+    if dt is not None:
+        check_dt(dt, names["dt"])
+    # the paper's network, or a baseline's policy; its config check compiles on a fresh machine
+    with Waiting("evaluate: loading the run and checking its config", "compiled once; numba caches it",
+                 enabled=progress, after_s=NOTICE_AFTER_S):
+        policy = load_any(run_dir)
+    config = policy.config
+    dt = config.task.eval_dt if dt is None else float(dt)
+    json_path, csv_path = output_paths(run_dir, json_out, names["json"])
+    if pairs_path is not None and not isinstance(pairs_path, (str, os.PathLike)):
+        if len(np.shape(pairs_path)) == 2 and np.shape(pairs_path)[0] > MAX_PAIRS:
+            raise HandreachError(f"{names['pairs']}: {pairs_memory(np.shape(pairs_path)[0])}")
+        pairs = check_pairs(pairs_path, config.arm_params(), names["pairs"] + " array")
+        source = f"array of {len(pairs)} pairs"
+    elif pairs_path:
+        for path in (json_path, csv_path):
+            if path.exists() and Path(pairs_path).exists() and os.path.samefile(path, pairs_path):
+                raise HandreachError(f"{said(names['pairs'], pairs_path)}: is {path}, which this evaluation "
+                                     f"would replace with its output; copy it or choose another {names['json']}")
+        pairs = read_pairs(pairs_path, config)
+        source = str(pairs_path)
+    else:
+        n = n or config.evaluation.n
+        with Waiting(f"evaluate: drawing {n:,} random pairs", enabled=progress, after_s=NOTICE_AFTER_S):
+            pairs = random_pairs(config, n, config.evaluation.seed)
+        source = f"random (seed {config.evaluation.seed})"
+    summary, rows = policy.evaluate_rows(pairs, dt, progress)
+    summary["pairs"] = source
+    write_outputs(json_path, csv_path, summary, rows)
+    return summary, rows, json_path, csv_path

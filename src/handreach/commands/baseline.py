@@ -8,7 +8,7 @@ from ..config import Config
 
 
 def add_parser(sub):
-    from ..baseline_folder import ALGOS
+    from ..rl.baseline_folder import ALGOS
     p = sub.add_parser("baseline", help="train a Stable-Baselines3 PPO or SAC on HandReach-v0 and evaluate it",
                        description="Train Stable-Baselines3 PPO or SAC on HandReach-v0 (the 65 network inputs, "
                                    "the paper's sparse reward) for N environment steps, writing a learning curve "
@@ -47,7 +47,7 @@ def human_like_line(s: dict) -> str:
 
 
 def run(args) -> int:
-    from ..baselines import check_progress_bar, run_baseline, split_assignments
+    from ..rl.baselines import check_progress_bar, run_baseline, split_assignments
     from ..errors import HandreachError
     from .evaluate import format_summary
     config_sets, algo_sets = split_assignments(args.set)

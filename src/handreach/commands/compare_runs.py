@@ -56,7 +56,7 @@ def run(args) -> int:
 def compare_runs_text(specs) -> str:
     """The markdown that ``handreach compare-runs`` prints for ``specs`` (folders or NAME=FOLDER)."""
     from ..experiment import stats, tables
-    from ..report import to_markdown
+    from ..outputs.report import to_markdown
     results, folders, evaluation = compare_runs(specs)
     exp = results.experiment
     cells = {(s.condition, s.metric): s for s in results.summaries}
@@ -140,7 +140,7 @@ def compare_runs(specs):
 def _read_folder(spec: str) -> dict:
     """{folder, name (or None), kind, seed, key (what besides the seed sets the condition), evaluation}."""
     from ..experiment.engine import _with_late_flags
-    from ..runs import BASELINE_FILE, TRAIN_FILE, is_baseline, load_config
+    from ..learning.runs import BASELINE_FILE, TRAIN_FILE, is_baseline, load_config
     name, sep, path = str(spec).partition("=")
     if not sep:
         name, path = None, spec

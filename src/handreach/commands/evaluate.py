@@ -20,7 +20,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..evaluation import evaluate_run
+    from ..reachers import evaluate_run
     summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json,
                                                     progress=not args.quiet)
     print(format_summary(summary))

@@ -7,7 +7,7 @@ FIGURE_HELP = "fig3, fig4, fig5, fig6, fig7, fig8, learning, animation"
 
 
 def add_parser(sub):
-    from ..figures import DEFAULT_DPI, DPI_RANGE, STYLES, WIDTHS
+    from ..outputs.figures import DEFAULT_DPI, DPI_RANGE, STYLES, WIDTHS
     p = sub.add_parser("figures", help="draw every figure of the paper from a trained run",
                        description="Draw the paper's Figs. 3-8, the learning curves and an animation from the run "
                                    "folder RUN, with the same simulation as training. PNG (PDF with --pdf) and "
@@ -29,7 +29,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..figures import make_figures, parse_names
+    from ..outputs.figures import make_figures, parse_names
     t0 = time.perf_counter()
     names = parse_names(args.only)   # a bad name fails before anything is loaded or computed
     results = make_figures(args.run_dir, args.out, names=names, pdf=args.pdf, dpi=args.dpi, width=args.width,

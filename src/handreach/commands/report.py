@@ -19,7 +19,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..report import write_report
+    from ..outputs.report import write_report
     t0 = time.perf_counter()
     progress = None if args.quiet else (lambda message: print(message, file=sys.stderr, flush=True))
     md_path, html_path = write_report(args.run_dir, n=args.n, progress=progress)

@@ -20,10 +20,10 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..config import Config
-    from ..report import write_report
-    from ..runs import CHECKPOINT_FILE, CONFIG_FILE
-    from ..training import train
-    from ..evaluation import evaluate_run
+    from ..outputs.report import write_report
+    from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE
+    from ..learning.training import train
+    from ..reachers import evaluate_run
     from .evaluate import format_summary
 
     t0 = time.perf_counter()

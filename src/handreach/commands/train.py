@@ -37,7 +37,7 @@ def config_from_args(args) -> Config | None:
     if args.config:
         config = Config.load(args.config)
     elif args.resume:
-        from ..runs import load_config
+        from ..learning.runs import load_config
         config = load_config(args.out)
     else:
         config = Config()
@@ -49,8 +49,8 @@ def config_from_args(args) -> Config | None:
 
 def run(args) -> int:
     from .. import api
-    from .. import interrupts
-    from ..training import TrainingInterrupted, interrupted_line, not_started_line
+    from ..runtime import interrupts
+    from ..learning.training import TrainingInterrupted, interrupted_line, not_started_line
     if args.trials is not None and args.trials < 1:
         raise HandreachError(f"--trials {args.trials}: must be at least 1")
     if args.resume and not Path(args.out).is_dir():

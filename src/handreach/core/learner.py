@@ -31,7 +31,7 @@ from . import rng as rng_core
 from . import sensor
 # EffortParams and effort_cost live with the task's step; ``Params`` groups them with the rest.
 from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, ActuatorParams, EffortParams, NoiseParams,
-                   StoppingParams, TaskParams, effort_cost, motion_to_torque, plant_step, sample_start,
+                   StoppingParams, TaskParams, motion_to_torque, plant_step, sample_start,
                    sample_target, start_reach)
 
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,

@@ -3,7 +3,7 @@ on a local process pool (the default, no server) or as Ray tasks.
 
 DIR/
   plan.toml          the plan as given;  plan.json: its fingerprint (a DIR holds one plan)
-  runs/<condition>/seed<S>/                 an ordinary run folder (``handreach.runs``) ...
+  runs/<condition>/seed<S>/                 an ordinary run folder (``handreach.learning.runs``) ...
       evaluations/trials-<T>.json, .csv     ... its evaluation at each point T (summary; the reaches)
       evaluations/checkpoint-<T>.npz        ... and its weights there
   runs.csv, summary.*, comparisons.*, figures/, report.html   (``experiment.report``)
@@ -33,12 +33,12 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from pathlib import Path
 
-from .. import metrics
+from ..analysis import metrics
 from ..config import Config
 from ..errors import HandreachError
-from ..files import FolderLock, atomic_write_bytes, atomic_write_text
-from ..runs import CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, load_config
-from ..training import TrainingInterrupted
+from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text
+from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, load_config
+from ..learning.training import TrainingInterrupted
 from .plan import MAX_NAME_BYTES, Plan, evaluation_pairs
 
 ENGINES = ("local", "ray")
@@ -63,9 +63,9 @@ def job_spec(plan: Plan, run, out: Path, pairs: list) -> dict:
 
 def run_job(spec: dict) -> dict:
     """Train the run to each evaluation point in turn and evaluate it there."""
-    from ..evaluation import evaluate_learned, write_rows_csv
-    from ..pairs import fig3_pairs
-    from ..policy import Policy
+    from ..analysis.evaluation import evaluate_learned, write_rows_csv
+    from ..model.pairs import fig3_pairs
+    from ..learning.policy import Policy
     import numpy as np
 
     run_dir = Path(spec["run_dir"])
@@ -96,8 +96,8 @@ def run_job(spec: dict) -> dict:
 def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
     """``train``, waiting while another process holds the run (a worker of a killed
     driver finishing its chunk): then it resumes where that one stopped."""
-    from ..files import FolderBusy
-    from ..training import train
+    from ..runtime.files import FolderBusy
+    from ..learning.training import train
     deadline = time.monotonic() + patience_s
     while True:
         try:
@@ -211,7 +211,7 @@ def check_folder(plan: Plan, out) -> Path:
     for run in plan.runs:
         folder = out / run.folder
         if (folder / CONFIG_FILE).is_file():
-            from ..training import config_difference
+            from ..learning.training import config_difference
             difference = config_difference(load_config(folder), run.config)
             if difference:
                 raise HandreachError(f"{folder} was made with other settings: {difference}; "

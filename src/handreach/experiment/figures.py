@@ -25,7 +25,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..figures import trials_label
+from ..outputs.figures import trials_label
 from . import stats
 from .tables import level_text
 
@@ -36,7 +36,7 @@ DODGE = 0.06          # sideways offset between series, in units of the level sp
 MAX_LEGEND = 16       # series named in a legend; more are drawn but not named
 LOG_X_RATIO = 30      # trials axes span at least this ratio: logarithmic
 MARKERS_UP_TO = 20    # a curve of this few points also gets markers (one point alone is no line)
-# Learning-curve columns drawn, with their axis labels (learning.csv, handreach.training): the success rate
+# Learning-curve columns drawn, with their axis labels (learning.csv, handreach.learning.training): the success rate
 # while learning, the mean steps per trial and the Adaptive Slope Method's N_max; curves without any of
 # them get every column.
 CURVE_COLUMNS = {"success": "success while learning (block) [%]", "mean_steps": "mean steps per trial",

@@ -212,7 +212,7 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
             c = dataclasses.replace(config, training=dataclasses.replace(config.training, seed=seed, trials=trials))
             plan.runs.append(RunSpec(condition=name, seed=seed, config=c, folder=f"runs/{name}/seed{seed}"))
     if pairs_file is not None:
-        from ..evaluation import read_pairs
+        from ..analysis.evaluation import read_pairs
         read_pairs(pairs_file, plan.runs[0].config)   # a malformed file fails now, not in a worker
     return plan
 
@@ -338,7 +338,7 @@ def _level_text(value) -> str:
 
 def evaluation_pairs(plan: Plan, config: Config) -> np.ndarray:
     """The pairs every run is evaluated on: the pairs file's, then ``n_random`` random ones."""
-    from ..evaluation import random_pairs, read_pairs
+    from ..analysis.evaluation import random_pairs, read_pairs
     parts = []
     if plan.pairs_file:
         parts.append(read_pairs(plan.pairs_file, config))

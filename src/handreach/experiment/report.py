@@ -4,7 +4,7 @@ DIR/runs.csv, summary.csv, summary.md, comparisons.csv, training.csv, trends.csv
 (``tables``); DIR/figures/*.png (``figures``); DIR/report.md and DIR/report.html: the plan, the summary
 table, the comparisons (with the control, along training, trends) and the figures. The HTML is
 self-contained (images embedded as base64 PNG); the markdown links the PNGs. Both are built from the
-same blocks as the run report (``handreach.report``), so they say the same thing.
+same blocks as the run report (``handreach.outputs.report``), so they say the same thing.
 
 The inputs are checked and every number, table and figure is made in memory before the first file
 is written, so bad input (a one-line HandreachError) leaves nothing behind; each file is written
@@ -16,7 +16,7 @@ import json
 import tomllib
 from pathlib import Path
 
-from ..files import atomic_write_bytes, atomic_write_text
+from ..runtime.files import atomic_write_bytes, atomic_write_text
 from . import figures, stats, tables
 
 REPORT_MD = "report.md"
@@ -34,8 +34,8 @@ def write_outputs(out_dir, runs, curves, factors, conditions, control, plan_text
     ``margins``: optional {metric: margin}, the largest difference from the control that would not matter;
     a comparison within it reads "equivalent within ±margin" (``stats.comparisons``).
     """
-    from ..figures import check_writable
-    from ..report import to_html, to_markdown
+    from ..outputs.figures import check_writable
+    from ..outputs.report import to_html, to_markdown
 
     exp = stats.experiment(runs, factors, conditions, control)
     results = stats.analyse(exp, margins)
@@ -101,7 +101,7 @@ def report_blocks(results: stats.Results, plan_text, figure_names, title) -> lis
     for name in figure_names:
         if name == figures.LEARNING_FIGURE:
             caption = "Learning curves per condition"
-            blocks.append(("img", name, caption, Path(name).stem, caption))   # handreach.report's image block
+            blocks.append(("img", name, caption, Path(name).stem, caption))   # handreach.outputs.report's image block
         else:
             metric = Path(name).stem.removeprefix("metric_")
             caption = f"{figures.metric_label(metric)[0]} (`{metric}`) against the {against}"

@@ -16,7 +16,7 @@ Files (``table_files``; written by ``write_outputs`` in ``experiment.report``):
   comparisons.md   all three, each with its method in a paragraph on top.
 
 The statistics are ``experiment.stats``; this module only lays them out. Markdown comes from
-"blocks" (``handreach.report``'s format), the same blocks the HTML report shows.
+"blocks" (``handreach.outputs.report``'s format), the same blocks the HTML report shows.
 """
 from __future__ import annotations
 
@@ -284,7 +284,7 @@ def comparison_blocks(results: stats.Results) -> list:
 
 def table_files(results: stats.Results) -> dict[str, str]:
     """{file name: text} of every table; nothing is written here."""
-    from ..report import to_markdown
+    from ..outputs.report import to_markdown
     exp = results.experiment
     return {
         RUNS_CSV: runs_csv(exp),

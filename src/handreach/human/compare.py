@@ -13,7 +13,7 @@ the target ('rest').
 Each model gets a status, 'ok' or why not; a row carries a model's numbers
 only when its status is 'ok' (else the cells are empty / null).
 
-Metrics per curve: path-length ratio and speed peaks (``handreach.metrics``),
+Metrics per curve: path-length ratio and speed peaks (``handreach.analysis.metrics``),
 the largest perpendicular deviation from the start-end chord, peak speed and
 its time as a fraction of the duration. Against the learned curve: speed RMSE
 on normalised time (both over their own duration, 101 samples), speed RMSE on
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
+from ..analysis import metrics
 from ..errors import HandreachError
 from . import END_MODES, INTERVALS_RANGE, minimum_jerk, minimum_time, torque_change
 from .trajectory import failed
@@ -275,9 +275,9 @@ def compare_run(run_dir, pairs_path=None, fig3=True, out=None, end="reach", inte
     (and, with ``figures``, one figure per pair and summary.png) into ``out``
     (default RUN/compare). Returns (summary, rows, output folder): the data the
     report shows."""
-    from ..evaluation import read_pairs
-    from ..files import atomic_write_text
-    from ..pairs import fig3_pairs
+    from ..analysis.evaluation import read_pairs
+    from ..runtime.files import atomic_write_text
+    from ..model.pairs import fig3_pairs
     from ..reachers import load_any
     from .symbolic import casadi
 

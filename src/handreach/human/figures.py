@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from ..core.sensor import FIELD_SIZE as SENSOR   # m, side of the visual field
-from ..files import atomic_write_bytes
+from ..runtime.files import atomic_write_bytes
 from .minimum_jerk import profile
 
 STYLES = dict(mj=dict(color="tab:orange", ls="--", label="minimum jerk"),

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from ..arm import hand_kinematics
+from ..model.arm import hand_kinematics
 from ..core import arm as arm_core
 from ..core import task as task_core
 from ..core.compile import compiled

@@ -21,9 +21,9 @@ Speed is not a goal here; clarity is.
 """
 import numpy as np
 
-from .core import sensor as sensor_core
-from .core import task as task_core
-from .core.learner import GAIN, N_MAX, PRINTED
+from ..core import sensor as sensor_core
+from ..core import task as task_core
+from ..core.learner import GAIN, N_MAX, PRINTED
 
 # The sensor's sizes are facts of the task, shared with the core; its formulas are written anew here.
 N_CELLS = sensor_core.N_CELLS

@@ -3,9 +3,9 @@
 Contents, in order: a summary box (the paper's claims beside what this run
 shows, from RUN/evaluation.json when there is one, else from the report's own
 evaluation), a table of contents, the training facts (train.json) and learning
-curve, the movement metrics (``handreach.metrics``, docs/metrics.md) for the 12
-Fig. 3 pairs and over random pairs (``handreach.evaluation``, the same code as
-``handreach evaluate``), every figure of the paper (``handreach.figures``, drawn
+curve, the movement metrics (``handreach.analysis.metrics``, docs/metrics.md) for the 12
+Fig. 3 pairs and over random pairs (``handreach.analysis.evaluation``, the same code as
+``handreach evaluate``), every figure of the paper (``handreach.outputs.figures``, drawn
 into RUN/figures) with one caption each, the comparison with human reaching
 models (the data of ``handreach compare``: RUN/compare/compare.json, or what the
 caller passes) and the config. The markdown links the images relatively; the
@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics
-from .errors import HandreachError
-from .evaluation import random_pairs
-from .files import atomic_write_text
-from .pairs import fig3_pairs
-from .runs import CONFIG_FILE, TRAIN_FILE
+from ..analysis import metrics
+from ..errors import HandreachError
+from ..analysis.evaluation import random_pairs
+from ..runtime.files import atomic_write_text
+from ..model.pairs import fig3_pairs
+from ..learning.runs import CONFIG_FILE, TRAIN_FILE
 
 REPORT_MD = "report.md"
 REPORT_HTML = "report.html"
@@ -69,8 +69,8 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
     from RUN/compare/compare.json if it is there.
     """
     from .figures import FIGURE_DIR, FIGURES, check_writable, make_figures
-    from .human.compare import COMPARE_DIR, load_comparison
-    from .reachers import load_any
+    from ..human.compare import COMPARE_DIR, load_comparison
+    from ..reachers import load_any
 
     say = progress or (lambda message: None)
     run_dir = Path(run_dir)
@@ -173,7 +173,7 @@ def _number(summary: dict, key: str, stat: str | None = None):
 def minimum_jerk_reference() -> dict:
     """The shape metrics of a minimum-jerk reach (0.2 m in 0.5 s at dt 0.01 s), as
     ``metrics.movement_metrics`` measures them: the bell the summary box compares with."""
-    from .human.minimum_jerk import hand_trajectory
+    from ..human.minimum_jerk import hand_trajectory
     t = np.linspace(0.0, 0.5, 51)
     hand, velocity, _ = hand_trajectory((0.0, 0.0), (0.2, 0.0), 0.5, t)
     return metrics.movement_metrics(t, hand, np.hypot(velocity[:, 0], velocity[:, 1]))
@@ -272,7 +272,7 @@ def _summary_rows(s: dict) -> list[list[str]]:
 
 
 def _training_blocks(run_dir: Path, learning, caption) -> list:
-    from .runs import BASELINE_FILE, is_baseline
+    from ..learning.runs import BASELINE_FILE, is_baseline
 
     blocks = []
     baseline = is_baseline(run_dir)
@@ -326,7 +326,7 @@ def _figure_notes(name: str, data: dict) -> list[str]:
 
 
 def _compare_blocks(run_dir: Path, comparison, compare_dir) -> list:
-    from .human import compare
+    from ..human import compare
 
     blocks = [("h2", "Comparison with human reaching models")]
     if comparison is None:

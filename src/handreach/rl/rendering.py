@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import sensor as sensor_core
-from ..figures.data import arm_pose
+from ..model.arm import arm_pose
 
 HEIGHT = 320                    # px, the frame is HEIGHT x WIDTH x 3, uint8
 ARM_VIEW = (-0.30, 0.50, -0.15, 0.65)   # m: x_low, x_high, y_low, y_high of the left panel (square)

@@ -24,8 +24,8 @@ def register_envs():
     """Register ``HandReach-v0`` (single and vector entry points), once."""
     import gymnasium
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="handreach.envs.hand_reach:HandReachEnv",
-                           vector_entry_point="handreach.envs.vector:HandReachVectorEnv")
+        gymnasium.register(id=ENV_ID, entry_point="handreach.rl.hand_reach:HandReachEnv",
+                           vector_entry_point="handreach.rl.vector:HandReachVectorEnv")
 
 
 def __getattr__(name):

@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 from ..config import Config
 from ..core import task as task_core
 from ..errors import HandreachError
-from . import _kernels
+from ..core import env_step as _kernels
 from .hand_reach import (NO_START, action_space, check_motor_noise, check_render_mode, episode_limit, given_pair,
                          observation_space, resolve_settings, seed_stream)
 

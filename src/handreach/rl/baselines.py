@@ -1,6 +1,6 @@
 """Stable-Baselines3 PPO and SAC trained on ``HandReach-v0`` and evaluated like the paper's
 learner (``handreach baseline``). Reading a baseline's folder back, and evaluating any
-policy in memory, is ``handreach.baseline_folder`` (no SB3, no torch); its names are
+policy in memory, is ``handreach.rl.baseline_folder`` (no SB3, no torch); its names are
 re-exported here for the scripts that import them from this module.
 
 Stable-Baselines3 and torch are an optional extra (``pip install 'handreach[sb3]'``)
@@ -32,16 +32,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .._version import __version__
 from .baseline_folder import (ALGOS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
                               NumpyPolicy, PolicyReacher, evaluate_model, is_baseline, load_reacher,
                               paper_env_steps, reach_pairs)
-from .config import Config, parse_assignment
-from .envs import ENV_ID
-from .errors import HandreachError
-from .evaluation import random_pairs, reaches_path, read_pairs, write_outputs
-from .files import atomic_savez, atomic_write_bytes, atomic_write_text
-from .runs import BASELINE_FILE, LEARNING_FILE
+from ..config import Config, parse_assignment
+from . import ENV_ID
+from ..errors import HandreachError
+from ..analysis.evaluation import random_pairs, read_pairs
+from ..learning.evaluation_files import reaches_path, write_outputs
+from ..runtime.files import atomic_savez, atomic_write_bytes, atomic_write_text
+from ..learning.runs import BASELINE_FILE, LEARNING_FILE
 
 BASELINE_FILES = (MODEL_FILE, WEIGHTS_FILE, BASELINE_FILE, "config.toml", LEARNING_FILE)
 
@@ -179,8 +180,8 @@ def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None 
     import gymnasium
     from stable_baselines3.common.env_util import make_vec_env
 
-    from . import envs
-    envs.register_envs()
+    from . import register_envs
+    register_envs()
     limit = config.max_steps
 
     def make(**kwargs):

@@ -24,21 +24,11 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..errors import HandreachError
+from ...errors import HandreachError
 
 FIGURE_DIR = "figures"
 
-WIDTHS = {"single": 3.5, "double": 7.2}   # in: a journal's single column and full page width
-WIDTH_RANGE = (1.0, 20.0)                 # in, for a width given as a number
-DPI_RANGE = (50, 1200)
-DEFAULT_DPI = 110
-_PAPER_STYLE = {"font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "xtick.labelsize": 7,
-                "ytick.labelsize": 7, "legend.fontsize": 6.5, "figure.titlesize": 8, "lines.linewidth": 1.0,
-                "lines.markersize": 3.5, "axes.linewidth": 0.6, "xtick.major.width": 0.6,
-                "ytick.major.width": 0.6, "legend.frameon": False}
-# matplotlib rc settings of each style; TrueType (42) fonts so the PDF's text stays text.
-STYLES = {"default": {"legend.fontsize": "small", "pdf.fonttype": 42},
-          "paper": {**_PAPER_STYLE, "pdf.fonttype": 42}}
+from .style import DEFAULT_DPI, DPI_RANGE, STYLES, WIDTH_RANGE, WIDTHS, trials_label  # noqa: F401
 
 # name -> (file name, caption)
 FIGURES = {
@@ -52,13 +42,6 @@ FIGURES = {
     "animation": ("animation.gif", "Animation: arm and sensor image during a few reaches"),
 }
 
-
-def trials_label(trials) -> str:
-    """300000 -> '300k', 1000000 -> '1M', 2500 -> '2.5k': short tick labels of a trials axis."""
-    for size, suffix in ((1_000_000, "M"), (1_000, "k")):
-        if abs(trials) >= size:
-            return f"{trials / size:g}{suffix}"
-    return f"{trials:g}"
 
 
 def parse_names(text: str | None) -> list[str]:
@@ -131,7 +114,7 @@ def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_row
     {name: {"paths": [Path, ...], "data": the figure's data}}; a figure the run
     cannot have (Fig. 6 without a value function) is {"skipped": why}.
     """
-    from ..reachers import has_value, load_any
+    from ...reachers import has_value, load_any
     from . import data as fd
 
     names = list(FIGURES) if names is None else parse_names(",".join(names))

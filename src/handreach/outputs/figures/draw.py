@@ -22,9 +22,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-from ..core import sensor as sensor_core  # noqa: E402
-from ..files import atomic_write_bytes  # noqa: E402
-from . import DEFAULT_DPI, STYLES, trials_label  # noqa: E402
+from ...core import sensor as sensor_core  # noqa: E402
+from ...runtime.files import atomic_write_bytes  # noqa: E402
+from .style import DEFAULT_DPI, STYLES, trials_label  # noqa: E402
 
 COLORS = ("tab:blue", "tab:orange", "tab:green")
 ANIMATION_SIZE = (8.0, 3.9)   # in; at ANIMATION_DPI the GIF is 800 x 390 px, readable at its natural size

@@ -1,4 +1,4 @@
-"""Compiled movement metrics (numba): the one implementation behind ``handreach.metrics``.
+"""Compiled movement metrics (numba): the one implementation behind ``handreach.analysis.metrics``.
 
 ``movement_kernel`` measures one sampled movement; ``reach_pairs`` reaches many
 start/target pairs with the core's greedy rollout and measures each, so that
@@ -15,10 +15,10 @@ from collections import namedtuple
 
 import numpy as np
 
-from .core import arm as arm_core
-from .core.compile import compiled
-from .core import rollout as rollout_core
-from .core import task as task_core
+from . import arm as arm_core
+from .compile import compiled
+from . import rollout as rollout_core
+from . import task as task_core
 
 # Every continuous metric of one movement, in the order of the per-reach CSV (all floats;
 # n_peaks is a count held as a float so that the record is one homogeneous tuple).

@@ -12,10 +12,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core import arm as arm_core
-from ..core import sensor as sensor_core
-from ..core import task as task_core
-from ..core.compile import compiled
+from . import arm as arm_core
+from . import sensor as sensor_core
+from . import task as task_core
+from .compile import compiled
 
 INPUTS, RAW = 0, 1          # observation modes
 RAW_SIZE = 8                # theta1, theta2, dtheta1, dtheta2, hand_x, hand_y, target_x, target_y

@@ -1,6 +1,6 @@
 """A Stable-Baselines3 baseline's folder read back as a reacher, and any policy in memory
 evaluated like the paper's learner. Needs neither Stable-Baselines3 nor torch
-(training them is ``handreach.baselines``) and loads no pickle.
+(training them is ``handreach.rl.baselines``) and loads no pickle.
 
 DIR/ (written by ``handreach baseline``, ``baselines.run_baseline``)
   baseline.json    algorithm, settings, steps, seconds, versions (written last: marks a complete baseline)
@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
-from .core import mlp as mlp_core
-from .core import task as task_core
-from .core.sensor import N_INPUTS
-from .core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
-from .errors import HandreachError
-from .policy import Reach, Reacher
-from .runs import BASELINE_FILE, is_baseline, load_config
+from ..config import Config
+from ..core import mlp as mlp_core
+from ..core import task as task_core
+from ..core.sensor import N_INPUTS
+from ..core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
+from ..errors import HandreachError
+from ..analysis.reach import Reach, Reacher
+from ..learning.runs import BASELINE_FILE, is_baseline, load_config
 
 __all__ = ["ALGOS", "BASELINE_FILE", "BaselineReacher", "NumpyPolicy", "PolicyReacher", "evaluate_model",
            "is_baseline", "load_reacher", "paper_env_steps", "reach_pairs"]
@@ -52,7 +52,7 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps
     checked here (``pairs.check_pairs`` is the caller's). Reaches are without motor noise
     (a noisy config's baseline is evaluated on the noise-free plant), so that a pair's reach
     is the same alone or in a batch."""
-    from .envs.vector import HandReachVectorEnv
+    from .vector import HandReachVectorEnv
     pairs = np.asarray(pairs, dtype=float)
     n = len(pairs)
     if max_steps is None:
@@ -112,7 +112,7 @@ class PolicyReacher(Reacher):
 
     def evaluate_rows(self, pairs, dt=None, progress: bool = False):
         """``Reacher.evaluate_rows``, ``CHUNK`` pairs reached at once: the rows of reaching them one by one."""
-        from .evaluation import evaluate_policy
+        from ..analysis.evaluation import evaluate_policy
         dt = self._dt(dt)
         pairs = np.asarray(pairs, dtype=float).reshape(-1, 4)
         batch, asked = [], [0]

@@ -10,9 +10,9 @@ e.g. ``Config.arm_params()`` or ``make_arm_params(...)``); the default is Table 
 """
 import numpy as np
 
-from .core import arm as _core
-from .core.arm import ARM_PARAMS, ArmParams, make_arm_params  # noqa: F401  (re-exported)
-from .errors import HandreachError
+from ..core import arm as _core
+from ..core.arm import ARM_PARAMS, ArmParams, make_arm_params  # noqa: F401  (re-exported)
+from ..errors import HandreachError
 
 
 def _params(params):
@@ -58,3 +58,15 @@ def hand_kinematics(states, params=None):
 def joint_angles(x, y, params=None):
     """Inverse kinematics: (theta1, theta2) with theta2 in [0, pi]; NaNs out of reach."""
     return _core.joint_angles(float(x), float(y), _params(params))
+
+
+def elbow_position(th1: float, p: ArmParams):
+    """Elbow (x, y) [m]: the core's forward kinematics of an arm whose link 2 has length 0."""
+    return _core.hand_position(th1, 0.0, p._replace(l2=0.0))
+
+
+def arm_pose(state, p=None):
+    """(base, elbow, hand) points [m] of the arm at a state."""
+    p = _params(p)
+    return np.array([(p.base_x, p.base_y), elbow_position(state[0], p),
+                     _core.hand_position(state[0], state[1], p)])

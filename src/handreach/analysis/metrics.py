@@ -3,7 +3,7 @@
 Every function takes plain arrays (times [s], hand positions [m], tangential
 speeds [m/s]) so that it measures a learned reach, a human-model trajectory or a
 synthetic curve alike. ``movement_metrics`` returns all of them at once. The
-computations are compiled (``handreach.metrics_kernels``); the thresholds and the
+computations are compiled (``handreach.core.metrics``); the thresholds and the
 parameters live here. Definitions, formulas, sources and thresholds: docs/metrics.md.
 """
 from __future__ import annotations
@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from . import metrics_kernels as kernels
-from .errors import HandreachError
+from ..core import metrics as kernels
+from ..errors import HandreachError
 
 SMOOTHING_WINDOW_S = 0.05    # moving-average window applied to the speed before counting peaks
 PEAK_PROMINENCE = 0.10       # a peak must stand this fraction of the curve's maximum above its surroundings

@@ -13,8 +13,8 @@ from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
 from ..errors import HandreachError
-from ..pairs import check_start_target
-from . import _kernels
+from ..model.pairs import check_start_target
+from ..core import env_step as _kernels
 
 OBS_MODES = ("inputs", "raw")
 

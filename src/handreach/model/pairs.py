@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from .core import sensor as sensor_core
-from .core import task as task_core
-from .errors import HandreachError
+from ..core import sensor as sensor_core
+from ..core import task as task_core
+from ..errors import HandreachError
 
 PAIR_COLUMNS = ("hand_x", "hand_y", "target_x", "target_y")
 FIG3_POINTS = ((0.06, 0.06), (0.24, 0.06), (0.06, 0.24), (0.24, 0.24))   # m, sensor frame

@@ -1,9 +1,9 @@
 """The visual sensor and input coding, friendly API over ``handreach.core.sensor``."""
 import numpy as np
 
-from .core import sensor as _core
-from .errors import HandreachError
-from .core.sensor import GAUSSIAN, N_CELLS, N_INPUTS, TRIANGLE  # noqa: F401  (re-exported)
+from ..core import sensor as _core
+from ..errors import HandreachError
+from ..core.sensor import GAUSSIAN, N_CELLS, N_INPUTS, TRIANGLE  # noqa: F401  (re-exported)
 
 _SHAPES = {"triangle": _core.TRIANGLE, "gaussian": _core.GAUSSIAN}
 
@@ -33,7 +33,7 @@ def network_inputs(state, target_xy, params=None, shape="triangle"):
     from .arm import _params
     p = _params(params)
     state = np.asarray(state, dtype=float)
-    from .core import arm as arm_core
+    from ..core import arm as arm_core
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     sp = _core.SENSOR_PARAMS._replace(localization=_SHAPES[shape])
     out = np.empty(int(_core.n_inputs(sp)))

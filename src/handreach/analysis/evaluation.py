@@ -12,30 +12,27 @@ and ``write_outputs`` keep evaluate's files from replacing anything else: the su
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
-import json
 import math
 import numbers
-import os
+import struct
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import metrics, metrics_kernels
-from .config import MAX_PAIRS, Config, check_setting, pairs_limit, pairs_memory, said
-from .core import rng as rng_core
-from .core import task as task_core
-from .core.task import OUTCOME_NAMES
-from .errors import HandreachError
-from .files import atomic_write_text, write_error
-from .pairs import PAIR_COLUMNS, check_pair, check_pairs
-from .policy import noise_stream, noisy_evaluation
-from .progress import Progress, Waiting
-
-# How evaluate_run's errors name its arguments: as the CLI's flags, or as the Python API's
-# keywords (``handreach.evaluate``), so that an error names what its caller wrote.
-CLI_NAMES = dict(n="--n", dt="--dt", json="--json", pairs="--pairs")
-API_NAMES = dict(n="n", dt="dt", json="json_out", pairs="pairs")
+from . import metrics
+from ..core import metrics as metrics_kernels
+from ..config import MAX_PAIRS, Config, pairs_limit, pairs_memory, said
+from ..core import rng as rng_core
+from ..core import task as task_core
+from ..core.task import OUTCOME_NAMES
+from ..errors import HandreachError
+from ..runtime.files import atomic_write_text
+from ..model.pairs import PAIR_COLUMNS, check_pair
+from ..runtime.progress import Progress, Waiting
+from .table import Table
 
 # The largest pairs file read: a file of MAX_PAIRS rows of a per-reach CSV (about 360
 # bytes a row; a plain four-column file is under 100) fits. The read stops here, so a
@@ -163,6 +160,25 @@ def evaluate_policy(reach_fn, pairs: np.ndarray, dt: float, progress: bool = Fal
 
 # Pairs reached per compiled call: small enough for a live progress bar, large enough that
 # the call's overhead does not count.
+def noisy_evaluation(config: Config) -> bool:
+    """Whether evaluation's reaches carry motor noise ([noise] in_evaluation, with noise on)."""
+    nz = config.noise
+    return nz.in_evaluation and (nz.signal_dependent > 0.0 or nz.constant > 0.0)
+
+
+def noise_stream(config: Config, start, target):
+    """The random stream of a noisy evaluation reach ([noise] in_evaluation), or None.
+
+    Seeded by evaluation.seed and the pair's four coordinates, so that a pair gets
+    the same noisy reach wherever it is reached (evaluate, figures, compare) and
+    in whatever order."""
+    if not noisy_evaluation(config):
+        return None
+    key = struct.pack("<Q4d", config.evaluation.seed, float(start[0]), float(start[1]),
+                      float(target[0]), float(target[1]))
+    return rng_core.seed_state(int.from_bytes(hashlib.blake2b(key, digest_size=8).digest(), "little"))
+
+
 CHUNK = 500
 
 
@@ -273,134 +289,34 @@ def _csv_cell(value):
     return str(value)
 
 
-# The first columns of every per-reach CSV, and the keys of every summary JSON, that
-# evaluate has written (this version and the earlier ones): how an existing file is
-# told apart from one that evaluate may not replace.
-_ROWS_HEADER_START = "index,hand_x,hand_y,target_x,target_y,outcome,"
-_SUMMARY_KEYS = ("n", "dt", "success_rate", "penalty_rate", "timeout_rate", "pairs")
-
-
-def _is_evaluation_output(path: Path) -> bool:
-    """True if ``path`` holds a summary JSON or per-reach CSV that evaluate wrote."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            if path.suffix == ".csv":
-                return f.readline().startswith(_ROWS_HEADER_START)
-            data = json.load(f)
-    except (OSError, UnicodeDecodeError, ValueError):
-        return False
-    return isinstance(data, dict) and all(k in data for k in _SUMMARY_KEYS)
-
-
-def reaches_path(json_path) -> Path:
-    """The per-reach CSV written beside the summary ``X.json``: ``X.reaches.csv``. A name of
-    its own, so that it is never a pairs file ``X.csv`` given to the same evaluation."""
-    json_path = Path(json_path)
-    return json_path.with_name(json_path.stem + ".reaches.csv")
-
-
-def output_paths(run_dir, json_out=None, name: str = "--json") -> tuple[Path, Path]:
-    """The summary JSON (default RUN/evaluation.json) and the per-reach CSV beside it
-    (``reaches_path``: X.json -> X.reaches.csv), checked before any reach is made.
-
-    Refused, in one line that starts with the argument ``name`` (``--json``, or the API's
-    ``json_out``): a JSON path that does not end in .json, a folder, a missing or
-    read-only folder, a run's own file names (``runs.RUN_FILES``), and any existing file
-    that evaluate did not write (so a run's config, checkpoint, learning curve or a user's
-    file is never replaced).
-    """
-    from .runs import RUN_FILES
-    json_path = Path(json_out) if json_out else Path(run_dir) / "evaluation.json"
-    culprit = said(name, json_path)
-    if json_path.is_dir():
-        raise HandreachError(f"{culprit}: is a folder; give a file path ending in .json")
-    if json_path.suffix != ".json":
-        raise HandreachError(f"{culprit}: must end in .json (the per-reach CSV goes beside it, "
-                             f"as {reaches_path(json_path.with_suffix('.json')).name})")
-    csv_path = reaches_path(json_path)
-    folder = json_path.parent
-    if not folder.is_dir():
-        raise HandreachError(f"{culprit}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise HandreachError(f"{culprit}: folder {folder} is not writable")
-    for path in (json_path, csv_path):
-        if path.name in RUN_FILES:
-            raise HandreachError(f"{culprit}: would write {path}, a run's own file name "
-                                 f"({', '.join(RUN_FILES)})")
-        if path.is_dir():
-            raise HandreachError(f"{culprit}: would write {path}, which is a folder")
-        if (path.exists() or path.is_symlink()) and not _is_evaluation_output(path):
-            raise HandreachError(f"{culprit}: would replace {path}, which evaluate did not write; "
-                                 f"choose another name")
-    return json_path, csv_path
-
-
-def write_outputs(json_path: Path, csv_path: Path, summary: dict, rows: list):
-    """Write the CSV, then the JSON, each atomically; if the JSON fails the new CSV is removed,
-    so that no half of an evaluation is left. A failed write (read-only folder, full disk)
-    is a one-line HandreachError naming the file."""
-    try:
-        atomic_write_text(csv_path, rows_csv_text(rows))
-    except OSError as exc:
-        raise write_error(csv_path, exc) from None
-    try:
-        atomic_write_text(json_path, json.dumps(summary, indent=2) + "\n")
-    except (OSError, HandreachError) as exc:
-        try:
-            csv_path.unlink()
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise write_error(json_path, exc) from None
-        raise
-
-
 def check_dt(dt, name: str = "--dt"):
     """An evaluation's step must be a number in 0.0001..0.1 s; a one-line HandreachError naming ``name``."""
     if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not (0.0001 <= dt <= 0.1):
         raise HandreachError(f"{said(name, dt)}: allowed 0.0001..0.1 s")
 
 
-def evaluate_run(run_dir, pairs_path=None, n=None, dt=None, json_out=None, progress=False, names=CLI_NAMES):
-    """``handreach evaluate``: reach the pairs with the run's policy and write the summary
-    JSON (default RUN/evaluation.json) and the per-reach CSV beside it (``output_paths``:
-    RUN/evaluation.reaches.csv). ``pairs_path``: a pairs CSV, or an (n, 4) array of pairs
-    (``pairs.check_pairs``), or None for random pairs; ``progress``: what it is doing and how
-    far, on stderr. ``names``: how errors name the arguments (``CLI_NAMES``, or ``API_NAMES``
-    from Python).
+@dataclass
+class Evaluation:
+    """The result of [`evaluate`][handreach.api.evaluate].
 
-    Returns (summary, rows, json path, csv path).
+    Attributes
+    ----------
+    summary : dict
+        The summary JSON: success, penalty and time-out rates, mean time [s],
+        and each movement metric's mean, median and 90th percentile.
+    rows : Table
+        One row per reach: the pair, its outcome, time [s] and movement metrics.
+    json_path : pathlib.Path
+        Where the summary was written.
+    csv_path : pathlib.Path
+        Where the per-reach rows were written.
     """
-    from .reachers import load_any
-    if n is not None:
-        n = check_setting("evaluation", "n", n, names["n"])   # the range of [evaluation] n, and its memory
-    if dt is not None:
-        check_dt(dt, names["dt"])
-    # the paper's network, or a baseline's policy; its config check compiles on a fresh machine
-    with Waiting("evaluate: loading the run and checking its config", "compiled once; numba caches it",
-                 enabled=progress, after_s=NOTICE_AFTER_S):
-        policy = load_any(run_dir)
-    config = policy.config
-    dt = config.task.eval_dt if dt is None else float(dt)
-    json_path, csv_path = output_paths(run_dir, json_out, names["json"])
-    if pairs_path is not None and not isinstance(pairs_path, (str, os.PathLike)):
-        if len(np.shape(pairs_path)) == 2 and np.shape(pairs_path)[0] > MAX_PAIRS:
-            raise HandreachError(f"{names['pairs']}: {pairs_memory(np.shape(pairs_path)[0])}")
-        pairs = check_pairs(pairs_path, config.arm_params(), names["pairs"] + " array")
-        source = f"array of {len(pairs)} pairs"
-    elif pairs_path:
-        for path in (json_path, csv_path):
-            if path.exists() and Path(pairs_path).exists() and os.path.samefile(path, pairs_path):
-                raise HandreachError(f"{said(names['pairs'], pairs_path)}: is {path}, which this evaluation "
-                                     f"would replace with its output; copy it or choose another {names['json']}")
-        pairs = read_pairs(pairs_path, config)
-        source = str(pairs_path)
-    else:
-        n = n or config.evaluation.n
-        with Waiting(f"evaluate: drawing {n:,} random pairs", enabled=progress, after_s=NOTICE_AFTER_S):
-            pairs = random_pairs(config, n, config.evaluation.seed)
-        source = f"random (seed {config.evaluation.seed})"
-    summary, rows = policy.evaluate_rows(pairs, dt, progress)
-    summary["pairs"] = source
-    write_outputs(json_path, csv_path, summary, rows)
-    return summary, rows, json_path, csv_path
+    summary: dict
+    rows: Table
+    json_path: Path
+    csv_path: Path
+
+    def __repr__(self):
+        s = self.summary
+        return (f"Evaluation({s.get('n')} reaches at dt {s.get('dt')} s, success "
+                f"{100 * s.get('success_rate', float('nan')):.1f}%; {str(self.json_path)!r})")

@@ -17,14 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
-from ..core import arm as arm_core
-from ..core import sensor as sensor_core
-from ..core import task as task_core
-from ..errors import HandreachError
-from ..evaluation import random_pairs, reach_row
-from ..pairs import FIG3_POINTS, fig3_pairs
-from ..runs import LEARNING_COLUMNS, LEARNING_FILE, is_baseline
+from ...analysis import metrics
+from ...core import arm as arm_core
+from ...core import sensor as sensor_core
+from ...core import task as task_core
+from ...errors import HandreachError
+from ...analysis.evaluation import random_pairs, reach_row
+from ...model.arm import arm_pose, elbow_position
+from ...model.pairs import FIG3_POINTS, fig3_pairs
+from ...learning.runs import LEARNING_COLUMNS, LEARNING_FILE, is_baseline
 
 SENSOR_SIZE = sensor_core.FIELD_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
 FIG5_PAIR = ((0.06, 0.06), (0.24, 0.24))                    # paper: Fig. 3 (3) 2
@@ -47,10 +48,6 @@ def _task(policy):
 def _pair(row):
     return (float(row[0]), float(row[1])), (float(row[2]), float(row[3]))
 
-
-def elbow_position(th1: float, p: arm_core.ArmParams):
-    """Elbow (x, y) [m]: the core's forward kinematics of an arm whose link 2 has length 0."""
-    return arm_core.hand_position(th1, 0.0, p._replace(l2=0.0))
 
 
 def fig3_data(policy) -> dict:
@@ -167,11 +164,6 @@ def fig7_data(policy, candidates=FIG7_CANDIDATES) -> dict:
                 metrics=metrics.movement_metrics(chosen.t, chosen.hand, chosen.speed),
                 speed_limit=policy.config.reward_speed_limit, touch_size=hp.touch_size, arm=arm_pose(chosen.states[0], p))
 
-
-def arm_pose(state, p):
-    """(base, elbow, hand) points [m] of the arm at a state."""
-    return np.array([(p.base_x, p.base_y), elbow_position(state[0], p),
-                     arm_core.hand_position(state[0], state[1], p)])
 
 
 def pick_fig8(rows: list) -> dict | None:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import interrupts
-from .errors import HandreachError
+from ..errors import HandreachError
 
 TMP_SUFFIX = ".tmp"
 

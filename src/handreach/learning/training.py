@@ -7,7 +7,7 @@ core carries between trials (weights, learner state, random state, the
 statistics of the block in progress) is in the checkpoint, so where a run is
 split does not change a single number.
 
-What a run folder guarantees (``handreach.runs`` lists its files):
+What a run folder guarantees (``handreach.learning.runs`` lists its files):
 - one writer: ``train`` holds the folder's lock (``files.FolderLock``) from
   before its first write to its end; a second writer is refused, naming it;
 - always resumable: the trial-0 checkpoint is written right after the config
@@ -31,14 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, interrupts
-from .config import Config
-from .core import learner as learner_core
-from .core import network as network_core
-from .core import rng as rng_core
-from .errors import HandreachError
-from .progress import Progress, Waiting
-from .files import FolderLock, atomic_write_text, checked_path, remove_stale_temporaries, write_error
+from .._version import __version__
+from ..runtime import interrupts
+from ..config import Config
+from ..core import learner as learner_core
+from ..core import network as network_core
+from ..core import rng as rng_core
+from ..errors import HandreachError
+from ..runtime.progress import Progress, Waiting
+from ..runtime.files import FolderLock, atomic_write_text, checked_path, remove_stale_temporaries, write_error
 from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
                    load_checkpoint, load_config, save_checkpoint, save_config)
 

@@ -7,7 +7,7 @@ RUN/
   train.json       trials, steps, wall seconds, microseconds per learning step, versions
   .lock            held (flock) by the one process that writes the run
 
-Every file but learning.csv is replaced atomically (``handreach.files``);
+Every file but learning.csv is replaced atomically (``handreach.runtime.files``);
 learning.csv is appended block by block and cut back to the checkpoint when a
 write fails or a run resumes. A folder with config.toml but no checkpoint is a
 run at trial 0: its checkpoint is drawn again from the config's seed.
@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
-from .core import learner as learner_core
-from .errors import HandreachError
-from .files import atomic_savez, atomic_write_text
+from ..config import Config
+from ..core import learner as learner_core
+from ..errors import HandreachError
+from ..runtime.files import atomic_savez, atomic_write_text
 
 CONFIG_FILE = "config.toml"
 CHECKPOINT_FILE = "checkpoint.npz"
