@@ -113,14 +113,15 @@ def test_missing_pairs_file(tiny_run, tmp_path, capsys):
     fails(capsys, ["evaluate", str(tiny_run), "--pairs", str(tmp_path / "none.csv")], "none.csv", "cannot read")
 
 
-@pytest.mark.parametrize("index, value, words", [(0, 0.0, ["N_max", ">= 1"]), (2, 0.0, ["start radius", "touch_size"])])
-def test_a_hand_edited_checkpoint_that_would_hang_is_refused(tiny_run, tmp_path, capsys, index, value, words):
+@pytest.mark.parametrize("slot, value, words", [("n_max", 0.0, ["N_max", ">= 1"]),
+                                               ("radius", 0.0, ["start radius", "touch_size"])])
+def test_a_hand_edited_checkpoint_that_would_hang_is_refused(tiny_run, tmp_path, capsys, slot, value, words):
     """A start radius of 0 made the start sampler spin forever; N_max 0 divides by zero."""
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
     path = run / "checkpoint.npz"
     arrays = dict(np.load(path))
-    arrays["learner_state"][index] = value
+    arrays[f"learner.{slot}"] = np.array(value)
     np.savez(path, **arrays)
     fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "corrupt checkpoint", *words)
 

@@ -40,7 +40,7 @@ def _state(run):
     if not (run / "checkpoint.npz").exists():
         return "config only"
     with np.load(run / "checkpoint.npz") as data:
-        done = int(data["learner_state"][10])
+        done = int(data["learner.trials"])
     return "trial 0" if done == 0 else ("finished" if done >= TRIALS else "mid-run")
 
 

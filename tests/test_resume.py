@@ -62,7 +62,7 @@ def test_ctrl_c_saves_a_whole_checkpoint_and_resume_equals_uninterrupted(tmp_pat
     assert "--resume" in err
     cut = Config.load(tmp_path / "cut" / "config.toml")
     with np.load(tmp_path / "cut" / "checkpoint.npz") as data:
-        done = int(data["learner_state"][10])
+        done = int(data["learner.trials"])
     assert 0 < done < total, "the run should have been cut before its end"
     assert cut.training.trials == total
     resumed = subprocess.run(cmd[:4] + ["--out", str(tmp_path / "cut"), "--resume", "--quiet"],

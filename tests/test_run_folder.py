@@ -82,7 +82,7 @@ def test_sigint_during_the_compile_leaves_a_true_message_and_a_resumable_run(tmp
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "at trial 0" in err and "checkpoint saved" in err and "--resume" in err
-    assert int(_arrays(out)["learner_state"][10]) == 0
+    assert int(_arrays(out)["learner.trials"]) == 0
     assert subprocess.run(CMD + ["--out", str(out), "--resume", "--quiet"], env=ENV).returncode == 0
     assert subprocess.run(CMD + ["--out", str(tmp_path / "whole"), "--trials", "600", "--seed", "3", "--quiet"],
                           env=ENV).returncode == 0
@@ -111,7 +111,7 @@ def test_a_signal_during_the_compile_raises_nothing_inside_it_and_stops_after_it
     assert stopped.value.signum == signal.SIGINT and stopped.value.trials == 0
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # pytest's own, put back
     monkeypatch.setattr(training.learner_core, "run_trials", real)
-    assert int(_arrays(tmp_path / "cut")["learner_state"][10]) == 0
+    assert int(_arrays(tmp_path / "cut")["learner.trials"]) == 0
     train(tmp_path / "cut", resume=True, progress=False)
     train(tmp_path / "whole", _config(600), progress=False)
     assert_same_run(tmp_path / "whole", tmp_path / "cut")
@@ -128,7 +128,7 @@ def test_sigterm_saves_a_checkpoint_and_exits_143(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     assert "SIGTERM" in err and "checkpoint saved" in err
-    done = int(_arrays(out)["learner_state"][10])
+    done = int(_arrays(out)["learner.trials"])
     assert 0 < done < 60000
     assert not json.loads((out / "train.json").read_text())["finished"]
 
@@ -310,13 +310,11 @@ def test_a_config_replaced_by_another_whole_one_is_refused_by_the_checkpoint(tmp
     fails(capsys, ["train", "--out", str(out), "--resume"], "checkpoint.npz", "config.toml", "other settings")
 
 
-@pytest.mark.parametrize("index, value", [(10, -100.0), (10, 2500.5), (11, 3.5)])
-def test_a_checkpoint_with_an_impossible_counter_is_refused(tmp_path, capsys, index, value):
-    from handreach.core import learner as learner_core
-    assert (learner_core.TRIALS, learner_core.STEPS) == (10, 11)
+@pytest.mark.parametrize("slot, value", [("trials", -100.0), ("trials", 2500.5), ("steps", 3.5)])
+def test_a_checkpoint_with_an_impossible_counter_is_refused(tmp_path, capsys, slot, value):
     out = _small_run(tmp_path)
     arrays = _arrays(out)
-    arrays["learner_state"][index] = value
+    arrays[f"learner.{slot}"] = np.array(value)
     np.savez(out / "checkpoint.npz", **arrays)
     learning = (out / "learning.csv").read_text()
     fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "checkpoint.npz", repr(value),
@@ -332,3 +330,53 @@ def test_a_path_part_longer_than_the_file_system_allows_is_one_line(tmp_path, ca
     long = str(tmp_path / ("x" * 300) / "run")
     err = fails(capsys, [a.format(long=long, plan=plan) for a in command], "x" * 30)
     assert "Traceback" not in err
+
+
+# ---- the checkpoint saves the learner's state by name -------------------------------------
+
+def test_the_checkpoint_holds_the_learner_state_and_block_statistics_by_name(tmp_path):
+    from handreach.core import learner as learner_core
+    from handreach.learning.runs import load_checkpoint, load_config
+    out = _small_run(tmp_path)
+    arrays = _arrays(out)
+    assert int(arrays["format"]) == 2 and "learner_state" not in arrays and "block_stats" not in arrays
+    assert {f"learner.{n}" for n in learner_core.LEARNER_STATE_NAMES} <= set(arrays)
+    assert {f"block.{n}" for n in learner_core.STATS_NAMES} <= set(arrays)
+    ckpt = load_checkpoint(out, load_config(out))
+    assert ckpt.learner["trials"] == 1000 == ckpt.trials and ckpt.learner["steps"] == ckpt.steps
+    assert ckpt.learner["n_max"] == float(arrays["learner.n_max"])
+    assert list(ckpt.learner_state) == [float(arrays[f"learner.{n}"]) for n in learner_core.LEARNER_STATE_NAMES]
+
+
+def test_a_checkpoint_of_the_older_positional_format_is_read_and_resumes_the_same(tmp_path):
+    """Format 1 saved the two records as arrays in the core's slot order."""
+    from handreach.core import learner as learner_core
+    out = _small_run(tmp_path)
+    arrays = _arrays(out)
+    old = {k: v for k, v in arrays.items() if not k.startswith(("learner.", "block."))}
+    old["format"] = np.array(1)
+    old["learner_state"] = np.array([arrays[f"learner.{n}"] for n in learner_core.LEARNER_STATE_NAMES])
+    old["block_stats"] = np.array([arrays[f"block.{n}"] for n in learner_core.STATS_NAMES])
+    legacy = tmp_path / "legacy"
+    import shutil
+    shutil.copytree(out, legacy)
+    np.savez(legacy / "checkpoint.npz", **old)
+    train(out, _config(2000).replace("learner", zeta=2.0).replace("training", seed=9), resume=True, progress=False)
+    train(legacy, _config(2000).replace("learner", zeta=2.0).replace("training", seed=9), resume=True,
+          progress=False)
+    assert (legacy / "learning.csv").read_bytes() == (out / "learning.csv").read_bytes()
+    assert int(_arrays(legacy)["format"]) == 2   # rewritten in the current format
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda a: a.update(format=np.array(7)), ["checkpoint format 7", "allowed: 1, 2"]),
+    (lambda a: a.pop("learner.gain"), ["corrupt checkpoint", "no 'learner.gain' value"]),
+    (lambda a: a.update({"block.reached": np.array([1.0, 2.0])}), ["'block.reached'", "expected one float"]),
+    (lambda a: a.update({"learner.gain": np.array(np.nan)}), ["'learner.gain'", "NaN or infinity"]),
+])
+def test_a_checkpoint_of_an_unknown_format_or_missing_a_named_slot_is_refused(tmp_path, capsys, edit, words):
+    out = _small_run(tmp_path)
+    arrays = _arrays(out)
+    edit(arrays)
+    np.savez(out / "checkpoint.npz", **arrays)
+    fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "checkpoint.npz", *words)

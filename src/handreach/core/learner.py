@@ -7,7 +7,8 @@ Settings come as one ``Params`` record of named groups (``Config.params``):
 ``curriculum`` (``CurriculumParams``); each group mirrors its config section,
 field for field, so a new setting is a config field plus a record field.
 
-Learner state ``ls`` (float64 array, indices below) holds everything besides
+Learner state ``ls`` (float64 array; its slots named by ``LEARNER_STATE_NAMES``, indexed by
+the constants below) holds everything besides
 the weights and the random state that a resumed run needs:
   N_MAX        N_max of eq. (4), in steps
   GAIN         running mean of the relative gain dV / dV_ideal
@@ -17,7 +18,7 @@ the weights and the random state that a resumed run needs:
   CUR_TRIALS, CUR_SUCCESS                fresh trials and successes toward the next curriculum decision
   TRIALS, STEPS                          totals so far
 
-Block statistics ``stats`` (float64, reset by the caller per block of trials):
+Block statistics ``stats`` (float64, named by ``STATS_NAMES``, reset by the caller per block of trials):
   S_TRIALS, S_REACHED, S_PENALTY, S_TIMEOUT, S_STEPS, S_REACH_STEPS, S_AMPLITUDE
 """
 from typing import NamedTuple
@@ -34,12 +35,17 @@ from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, ActuatorParams, EffortPa
                    StoppingParams, TaskParams, motion_to_torque, plant_step, sample_start,
                    sample_target, start_reach)
 
+# The names of the learner state's slots, in order: the checkpoint saves each by its name.
+LEARNER_STATE_NAMES = ("n_max", "gain", "radius", "retry", "start_x", "start_y", "target_x", "target_y",
+                       "block_trials", "block_successes", "trials", "steps")
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,
- CUR_TRIALS, CUR_SUCCESS, TRIALS, STEPS) = range(12)
-N_LEARNER_STATE = 12
+ CUR_TRIALS, CUR_SUCCESS, TRIALS, STEPS) = range(len(LEARNER_STATE_NAMES))
+N_LEARNER_STATE = len(LEARNER_STATE_NAMES)
 
-(S_TRIALS, S_REACHED, S_PENALTY, S_TIMEOUT, S_STEPS, S_REACH_STEPS, S_AMPLITUDE) = range(7)
-N_STATS = 7
+# The names of the block statistics, in order (saved by name as the learner state is).
+STATS_NAMES = ("trials", "reached", "penalty", "timeout", "steps", "reach_steps", "amplitude")
+(S_TRIALS, S_REACHED, S_PENALTY, S_TIMEOUT, S_STEPS, S_REACH_STEPS, S_AMPLITUDE) = range(len(STATS_NAMES))
+N_STATS = len(STATS_NAMES)
 
 # Indices into LearnerBuffers.flags.
 HAS_PREV, N_ACTIVE_PREV = 0, 1

@@ -36,7 +36,12 @@ LOCK_FILE = ".lock"
 LEARNING_COLUMNS = ("trial_end", "trials", "success", "penalty", "timeout", "mean_steps",
                     "mean_steps_success", "n_max", "amplitude", "start_radius")   # learning.csv, in order
 RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, LEARNING_FILE, TRAIN_FILE, LOCK_FILE)  # a run's own files
-CHECKPOINT_FORMAT = 1
+# Format 2 saves the learner state and the block statistics slot by slot, under their names
+# (``learner.n_max``, ``block.trials``, ...); format 1 saved them as two arrays in the core's
+# slot order, which it still reads.
+CHECKPOINT_FORMAT = 2
+CHECKPOINT_FORMATS = (1, 2)
+LEARNER_PREFIX, BLOCK_PREFIX = "learner.", "block."
 BASELINE_FILE = "baseline.json"   # what marks a folder of 'handreach baseline' (``is_baseline``)
 
 
@@ -45,17 +50,27 @@ class Checkpoint:
     """Everything a resumed run needs, besides the config."""
     w_in: np.ndarray           # (n_inputs + 1, hidden)
     w_out: np.ndarray          # (hidden + 1, 3)
-    learner_state: np.ndarray  # core.learner indices N_MAX ... STEPS
+    learner_state: np.ndarray  # the core's slots, named by core.learner.LEARNER_STATE_NAMES
     rng_state: np.ndarray      # 4 x uint64, xoshiro256**
-    block_stats: np.ndarray    # statistics of the block of trials in progress
+    block_stats: np.ndarray    # statistics of the block of trials in progress (core.learner.STATS_NAMES)
+
+    @property
+    def learner(self) -> dict:
+        """The learner state by name (``n_max``, ``gain``, ``radius``, ..., ``trials``, ``steps``)."""
+        return dict(zip(learner_core.LEARNER_STATE_NAMES, self.learner_state.tolist()))
+
+    @property
+    def block(self) -> dict:
+        """The block statistics by name (``trials``, ``reached``, ..., ``amplitude``)."""
+        return dict(zip(learner_core.STATS_NAMES, self.block_stats.tolist()))
 
     @property
     def trials(self) -> int:
-        return int(self.learner_state[learner_core.TRIALS])
+        return int(self.learner["trials"])
 
     @property
     def steps(self) -> int:
-        return int(self.learner_state[learner_core.STEPS])
+        return int(self.learner["steps"])
 
 
 def config_fingerprint(config: Config) -> str:
@@ -67,10 +82,28 @@ def config_fingerprint(config: Config) -> str:
 
 
 def save_checkpoint(run_dir, ckpt: Checkpoint, config: Config):
+    named = {LEARNER_PREFIX + k: np.array(v) for k, v in ckpt.learner.items()}
+    named.update({BLOCK_PREFIX + k: np.array(v) for k, v in ckpt.block.items()})
     atomic_savez(Path(run_dir) / CHECKPOINT_FILE, format=np.array(CHECKPOINT_FORMAT),
                  config=np.array(config_fingerprint(config)),
-                 w_in=ckpt.w_in, w_out=ckpt.w_out, learner_state=ckpt.learner_state,
-                 rng_state=ckpt.rng_state, block_stats=ckpt.block_stats)
+                 w_in=ckpt.w_in, w_out=ckpt.w_out, rng_state=ckpt.rng_state, **named)
+
+
+def _slots(arrays: dict, prefix: str, names: tuple, path) -> np.ndarray:
+    """The named scalars ``prefix + name`` of a checkpoint as one array in the core's order."""
+    values = []
+    for name in names:
+        key = prefix + name
+        if key not in arrays:
+            raise HandreachError(f"{path}: corrupt checkpoint (no '{key}' value)")
+        value = arrays[key]
+        if value.shape != () or not np.issubdtype(value.dtype, np.floating):
+            raise HandreachError(f"{path}: corrupt checkpoint ('{key}' is {value.dtype}{list(value.shape)}, "
+                                 f"expected one float)")
+        if not np.isfinite(value):
+            raise HandreachError(f"{path}: corrupt checkpoint ('{key}' holds NaN or infinity)")
+        values.append(float(value))
+    return np.array(values)
 
 
 def load_checkpoint(run_dir, config: Config) -> Checkpoint:
@@ -80,17 +113,26 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
         raise HandreachError(f"{path}: no checkpoint here (is {run_dir} a folder written by 'handreach train'?)")
     hidden = config.learner.hidden
     expected = {
-        "format": ((), np.integer),
         "w_in": ((config.n_inputs + 1, hidden), np.floating),
         "w_out": ((hidden + 1, 3), np.floating),
-        "learner_state": ((learner_core.N_LEARNER_STATE,), np.floating),
         "rng_state": ((4,), np.unsignedinteger),
+    }
+    positional = {   # format 1: the two records as arrays in the core's slot order
+        "learner_state": ((learner_core.N_LEARNER_STATE,), np.floating),
         "block_stats": ((learner_core.N_STATS,), np.floating),
     }
     try:
         with np.load(path, allow_pickle=False) as data:
+            if "format" not in data.files:
+                raise HandreachError(f"{path}: corrupt checkpoint (no 'format' array)")
+            fmt = data["format"]
+            if fmt.shape != () or not np.issubdtype(fmt.dtype, np.integer) or int(fmt) not in CHECKPOINT_FORMATS:
+                raise HandreachError(f"{path}: checkpoint format {fmt.tolist()!r} is not one this version reads "
+                                     f"(allowed: {', '.join(map(str, CHECKPOINT_FORMATS))}); a newer handreach "
+                                     f"wrote it, or it is not a checkpoint")
+            fmt = int(fmt)
             arrays = {}
-            for key, (shape, kind) in expected.items():
+            for key, (shape, kind) in (expected | positional if fmt == 1 else expected).items():
                 if key not in data.files:
                     raise HandreachError(f"{path}: corrupt checkpoint (no '{key}' array)")
                 value = data[key]
@@ -98,30 +140,33 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
                     raise HandreachError(f"{path}: corrupt checkpoint ('{key}' is {value.dtype}{list(value.shape)}, "
                                          f"expected shape {list(shape)} for hidden = {hidden})")
                 arrays[key] = value.copy()
+            if fmt != 1:
+                named = {k: data[k] for k in data.files if k.startswith((LEARNER_PREFIX, BLOCK_PREFIX))}
+                arrays["learner_state"] = _slots(named, LEARNER_PREFIX, learner_core.LEARNER_STATE_NAMES, path)
+                arrays["block_stats"] = _slots(named, BLOCK_PREFIX, learner_core.STATS_NAMES, path)
             fingerprint = str(data["config"]) if "config" in data.files else None   # older checkpoints have none
     except HandreachError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
         raise HandreachError(f"{path}: corrupt checkpoint ({type(exc).__name__}: {exc})") from None
-    if int(arrays.pop("format")) != CHECKPOINT_FORMAT:
-        raise HandreachError(f"{path}: checkpoint format is not {CHECKPOINT_FORMAT}")
     for key in ("w_in", "w_out", "learner_state", "block_stats"):
         if not np.all(np.isfinite(arrays[key])):
             raise HandreachError(f"{path}: corrupt checkpoint ('{key}' holds NaN or infinity)")
     if fingerprint is not None and fingerprint != config_fingerprint(config):
         raise HandreachError(f"{path}: written for other settings than {Path(run_dir) / CONFIG_FILE} holds "
                              f"(was config.toml edited or replaced?); restore the run's config.toml")
-    ls = arrays["learner_state"]
-    for name, value, low in (("trial counter", ls[learner_core.TRIALS], 0.0),
-                             ("step counter", ls[learner_core.STEPS], ls[learner_core.TRIALS]),
-                             ("trials of the block in progress", arrays["block_stats"][learner_core.S_TRIALS], 0.0)):
+    learner = dict(zip(learner_core.LEARNER_STATE_NAMES, arrays["learner_state"].tolist()))
+    block = dict(zip(learner_core.STATS_NAMES, arrays["block_stats"].tolist()))
+    for name, value, low in (("trial counter", learner["trials"], 0.0),
+                             ("step counter", learner["steps"], learner["trials"]),
+                             ("trials of the block in progress", block["trials"], 0.0)):
         if not (value >= low and value == np.floor(value)):
             raise HandreachError(f"{path}: corrupt checkpoint ({name} = {value!r}; allowed: a whole number "
                                  f">= {low:g})")
-    if not ls[learner_core.N_MAX] >= 1.0:
-        raise HandreachError(f"{path}: corrupt checkpoint (N_max = {ls[learner_core.N_MAX]!r} steps; allowed: >= 1)")
-    if not ls[learner_core.RADIUS] > config.task.touch_size:
-        raise HandreachError(f"{path}: corrupt checkpoint (start radius = {ls[learner_core.RADIUS]!r} m; allowed: "
+    if not learner["n_max"] >= 1.0:
+        raise HandreachError(f"{path}: corrupt checkpoint (N_max = {learner['n_max']!r} steps; allowed: >= 1)")
+    if not learner["radius"] > config.task.touch_size:
+        raise HandreachError(f"{path}: corrupt checkpoint (start radius = {learner['radius']!r} m; allowed: "
                              f"above task.touch_size, {config.task.touch_size} m)")
     ckpt = Checkpoint(w_in=arrays["w_in"].astype(np.float64), w_out=arrays["w_out"].astype(np.float64),
                       learner_state=arrays["learner_state"].astype(np.float64),

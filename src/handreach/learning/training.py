@@ -73,18 +73,17 @@ def fresh_checkpoint(config: Config) -> Checkpoint:
                       block_stats=np.zeros(learner_core.N_STATS))
 
 
-def learning_row(trial_end: int, stats: np.ndarray, ls: np.ndarray) -> dict:
-    n = stats[learner_core.S_TRIALS]
-    reached = stats[learner_core.S_REACHED]
-    steps = stats[learner_core.S_STEPS]
+def learning_row(trial_end: int, block: dict, learner: dict) -> dict:
+    """One row of learning.csv from the block statistics and the learner state, by name
+    (``Checkpoint.block``, ``Checkpoint.learner``)."""
+    n, reached, steps = block["trials"], block["reached"], block["steps"]
     return dict(
         trial_end=trial_end, trials=int(n),
-        success=stats[learner_core.S_REACHED] / n, penalty=stats[learner_core.S_PENALTY] / n,
-        timeout=stats[learner_core.S_TIMEOUT] / n, mean_steps=steps / n,
-        mean_steps_success=stats[learner_core.S_REACH_STEPS] / reached if reached else float("nan"),
-        n_max=float(ls[learner_core.N_MAX]),
-        amplitude=stats[learner_core.S_AMPLITUDE] / steps if steps else float("nan"),
-        start_radius=float(ls[learner_core.RADIUS]))
+        success=reached / n, penalty=block["penalty"] / n, timeout=block["timeout"] / n, mean_steps=steps / n,
+        mean_steps_success=block["reach_steps"] / reached if reached else float("nan"),
+        n_max=float(learner["n_max"]),
+        amplitude=block["amplitude"] / steps if steps else float("nan"),
+        start_radius=float(learner["radius"]))
 
 
 def _format_row(row: dict) -> str:
@@ -352,12 +351,11 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
                                          f"sensor {config.n_inputs}")
                 if status != learner_core.RUN_OK:
                     raise HandreachError(f"no valid start could be drawn near target "
-                                         f"({ckpt.learner_state[learner_core.TARGET_X]:.3f}, "
-                                         f"{ckpt.learner_state[learner_core.TARGET_Y]:.3f}); "
+                                         f"({ckpt.learner['target_x']:.3f}, {ckpt.learner['target_y']:.3f}); "
                                          f"check the task's start range and the arm's reach")
                 done = ckpt.trials
                 if done % block == 0:
-                    row = learning_row(done, ckpt.block_stats, ckpt.learner_state)
+                    row = learning_row(done, ckpt.block, ckpt.learner)
                     log.add(row)
                     recent = row["success"]
                     ckpt.block_stats[:] = 0.0
@@ -365,13 +363,13 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
                         or interrupts.pending() is not None):
                     checkpoint()
                     last_checkpoint = time.perf_counter()
-                success = recent if not math.isnan(recent) else _success_so_far(ckpt.block_stats)
+                success = recent if not math.isnan(recent) else _success_so_far(ckpt.block)
                 bar.update(done, "" if math.isnan(success) else f"recent success {100 * success:.1f}%")
         finally:
             bar.close()
-        if done >= target and ckpt.block_stats[learner_core.S_TRIALS] > 0:
+        if done >= target and ckpt.block["trials"] > 0:
             # The last, partial block: reported now, dropped and recomputed if the run is resumed.
-            log.add(learning_row(done, ckpt.block_stats, ckpt.learner_state))
+            log.add(learning_row(done, ckpt.block, ckpt.learner))
         checkpoint()
         summary = _summary(config, ckpt, done, target, previous, t_start, core_seconds,
                            compile_seconds, ckpt.steps - steps_before)
@@ -382,10 +380,9 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
     return summary
 
 
-def _success_so_far(block_stats) -> float:
+def _success_so_far(block: dict) -> float:
     """Success over the block in progress (NaN before its first trial)."""
-    n = block_stats[learner_core.S_TRIALS]
-    return block_stats[learner_core.S_REACHED] / n if n else float("nan")
+    return block["reached"] / block["trials"] if block["trials"] else float("nan")
 
 
 def _stop_if_signalled(done: int, out: Path):
