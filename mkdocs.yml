@@ -19,6 +19,7 @@ theme:
 nav:
   - Home: index.md
   - Readings of the paper: readings.md
+  - Architecture: architecture.md
   - Tuning: tuning.md
   - Movement metrics: metrics.md
   - Human reaching models: human-models.md

@@ -230,7 +230,7 @@ def test_paper_env_steps_from_learning_csv():
     rows = len(steps)
     # mean_steps is written with 4 decimals: at most 0.5 steps of rounding per block of 10,000 trials.
     assert abs(steps[-1] - json.loads((run / "train.json").read_text())["steps"]) <= 0.5 * rows
-    with pytest.raises(HandreachError, match="trials and mean_steps"):
+    with pytest.raises(HandreachError, match="trials, mean_steps"):
         baselines.paper_env_steps(run / "train.json")
     common = learning_curve(run)
     np.testing.assert_array_equal(common["env_steps"], steps)

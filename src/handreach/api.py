@@ -17,11 +17,10 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from .analysis.evaluation import Evaluation
 from .analysis.table import Table
-from .config import Config
+from .config import Config, as_config
 from .errors import HandreachError
 from .learning.policy import Policy
 from .learning.runs import LEARNING_FILE, TRAIN_FILE, load_config, refuse_baseline
@@ -145,10 +144,8 @@ def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
         On Ctrl-C (SIGINT) or SIGTERM, after a whole checkpoint is saved
         (continue with ``resume=True``).
     """
-    from .rl.hand_reach import as_config  # the one reading of config=, shared with the env
-    from .learning.training import train as train_run
-    if trials is not None and (isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1):
-        raise HandreachError(f"trials = {trials!r}: must be a whole number of at least 1")
+    from .learning.training import check_request, train as train_run
+    check_request(out, resume, trials)
     config = None if config is None else as_config(config)  # None: the defaults, or with resume the run's own
     train_run(out, config, resume=resume, trials=None if trials is None else int(trials),
               progress=progress)

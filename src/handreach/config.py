@@ -647,3 +647,18 @@ def _check_value(culprit, f, value):
         raise HandreachError(f"{said(culprit, value)} is out of range; allowed: {m['low']}..{m['high']} "
                              f"[{m['unit']}]{over}")
     return value
+
+
+def as_config(config) -> Config:
+    """A Config from a Config, a dict ({section: {key: value}}, as rl_zoo-style
+    hyperparameter files give), a TOML path (str or Path), or None (the paper's settings)."""
+    if config is None:
+        return Config()
+    if isinstance(config, Config):
+        return config
+    if isinstance(config, dict):
+        return Config.from_dict(config, source="config")
+    if isinstance(config, (str, Path)):
+        return Config.load(config)
+    raise HandreachError(f"config: expected a handreach.config.Config, a dict {{section: {{key: value}}}} "
+                         f"or a TOML path, got {type(config).__name__}")

@@ -15,7 +15,6 @@ This module needs neither Stable-Baselines3 nor torch.
 """
 from __future__ import annotations
 
-import csv
 import os
 from pathlib import Path
 
@@ -30,7 +29,7 @@ from .rl.baseline_folder import load_reacher, paper_env_steps
 from .runtime.progress import Waiting
 from .errors import HandreachError
 from .learning.policy import Policy
-from .learning.runs import LEARNING_FILE, is_baseline
+from .learning.runs import is_baseline, read_learning
 
 
 def load_any(run_dir) -> Reacher:
@@ -56,18 +55,9 @@ def learning_curve(run_dir) -> dict:
     env_steps from ``baseline_folder.paper_env_steps``; a baseline's train_success and
     train_mean_steps (NaN where no episode ended), against its env_steps.
     """
-    path = Path(run_dir) / LEARNING_FILE
     baseline = is_baseline(run_dir)
     columns = ("env_steps", "train_success", "train_mean_steps") if baseline else ("trials", "success", "mean_steps")
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
-        table = {c: np.array([float(r[c]) for r in rows]) for c in columns}
-    except OSError as exc:
-        raise HandreachError(f"{path}: cannot read the learning curve ({exc.strerror or exc})") from None
-    except (KeyError, TypeError, ValueError, UnicodeDecodeError) as exc:
-        raise HandreachError(f"{path}: not a learning curve with columns {', '.join(columns)} "
-                             f"({type(exc).__name__}: {exc})") from None
+    table = read_learning(run_dir, columns)
     if baseline:
         return dict(env_steps=table["env_steps"], success=table["train_success"],
                     mean_steps=table["train_mean_steps"])

@@ -54,13 +54,13 @@ def build_plan(args):
     import shlex
 
     from ..config import Config
+    from ..learning.training import check_trials
     from ..experiment.plan import one_factor_plan, plan_from_dict
     seeds = parse_seeds(args.seeds)
     for name, value in (("--jobs", args.jobs), ("--n-eval", args.n_eval)):
         if value < 1:
             raise HandreachError(f"{name} {value}: must be at least 1")
-    if args.trials is not None and args.trials < 1:
-        raise HandreachError(f"--trials {args.trials}: must be at least 1")
+    check_trials(args.trials, "--trials")
     base = (Config.load(args.config) if args.config else Config()).with_overrides(args.set)
     trials = args.trials or base.training.trials
     base_dict = base.to_dict()

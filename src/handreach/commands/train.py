@@ -3,10 +3,8 @@ from __future__ import annotations
 
 import signal
 import sys
-from pathlib import Path
 
 from ..config import Config
-from ..errors import HandreachError
 
 
 def add_parser(sub):
@@ -50,11 +48,8 @@ def config_from_args(args) -> Config | None:
 def run(args) -> int:
     from .. import api
     from ..runtime import interrupts
-    from ..learning.training import TrainingInterrupted, interrupted_line, not_started_line
-    if args.trials is not None and args.trials < 1:
-        raise HandreachError(f"--trials {args.trials}: must be at least 1")
-    if args.resume and not Path(args.out).is_dir():
-        raise HandreachError(f"--resume: {args.out} does not exist; start a new run without --resume")
+    from ..learning.training import TrainingInterrupted, check_request, interrupted_line, not_started_line
+    check_request(args.out, args.resume, args.trials, {"trials": "--trials", "resume": "--resume"})
     with interrupts.exit_at_once(not_started_line):
         config = config_from_args(args)   # its checks compile: Ctrl-C exits at once, one line
     try:

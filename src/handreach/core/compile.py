@@ -25,7 +25,7 @@ import numba.core.cpu
 from numba import njit
 
 PACKAGE = Path(__file__).resolve().parent.parent
-KERNEL_MODULES = ("core/*.py", "metrics_kernels.py", "envs/_kernels.py", "human/trajectory.py")
+KERNEL_MODULES = ("core/*.py", "human/trajectory.py")
 
 
 def source_digest(package: Path = PACKAGE, patterns=KERNEL_MODULES) -> str:

@@ -4,7 +4,7 @@ end of a trial, and the choice of start and target.
 ``plant_step`` is the one step from a commanded torque to the next state and
 outcome: effort cost, motor noise, actuator, RK4, joint-speed clip, the stop.
 The learner (``core.learner.learning_step``), the greedy rollout
-(``core.rollout.rollout``) and the Gymnasium environments (``envs._kernels``)
+(``core.rollout.rollout``) and the Gymnasium environments (``core.env_step``)
 all call it, so every variant runs alike in each of them.
 
 ``TaskParams`` carries the task's settings the compiled code needs (config

@@ -37,7 +37,7 @@ from ..analysis import metrics
 from ..config import Config
 from ..errors import HandreachError
 from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text
-from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE, LEARNING_FILE, load_config
+from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE, last_logged_trial, load_config, read_learning
 from ..learning.training import TrainingInterrupted
 from .plan import MAX_NAME_BYTES, Plan, evaluation_pairs
 
@@ -298,13 +298,7 @@ def trials_on_disk(spec: dict) -> int:
     budget = spec["points"][-1]
     if _job_done(spec):
         return budget
-    try:
-        with open(Path(spec["run_dir"]) / LEARNING_FILE, "rb") as f:
-            f.seek(max(0, f.seek(0, os.SEEK_END) - 4096))
-            last = f.read().rstrip(b"\n").rsplit(b"\n", 1)[-1]
-        return min(int(last.split(b",", 1)[0]), budget - 1)
-    except (OSError, ValueError):
-        return 0
+    return min(last_logged_trial(spec["run_dir"]), budget - 1)
 
 
 def duration_text(seconds: float) -> str:
@@ -577,13 +571,6 @@ def _with_late_flags(summary: dict, rows_csv: Path) -> dict:
 
 def _number(value) -> float:
     return math.nan if value is None else float(value)
-
-
-def read_learning(run_dir: Path) -> dict:
-    import numpy as np
-    with open(Path(run_dir) / LEARNING_FILE, encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
 
 
 def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:

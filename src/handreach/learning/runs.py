@@ -14,8 +14,10 @@ run at trial 0: its checkpoint is drawn again from the config's seed.
 """
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
+import os
 import tomllib
 import zipfile
 from dataclasses import dataclass
@@ -215,3 +217,45 @@ def refuse_baseline(run_dir, loader: str):
                              f"'handreach train', so {loader} cannot load it; load any folder with "
                              f"handreach.reachers.load_any({str(run_dir)!r}) (reach, evaluate), "
                              f"or evaluate it with handreach.evaluate")
+
+
+def read_learning(source, columns=None) -> dict:
+    """The columns of a learning file as float arrays, one value per row: the one reader of
+    ``learning.csv``, a run's (``LEARNING_COLUMNS``) or a baseline's alike.
+
+    ``source``: a folder (its learning.csv is read) or the path of the file itself.
+    ``columns``: the columns wanted (a missing one is named in the error), or None for all.
+    An unreadable file, a missing column or a cell that is not a number is a one-line
+    HandreachError naming the file; a file with a header and no rows gives empty arrays.
+    """
+    path = Path(source)
+    path = path / LEARNING_FILE if path.is_dir() else path
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise HandreachError(f"{path}: cannot read the learning log ({getattr(exc, 'strerror', None) or exc})") \
+            from None
+    reader = csv.DictReader(text.splitlines())
+    header = reader.fieldnames or []
+    wanted = tuple(header) if columns is None else tuple(columns)
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise HandreachError(f"{path}: not a learning log with column(s) {', '.join(wanted)} "
+                             f"(missing: {', '.join(missing)})")
+    records = list(reader)
+    try:
+        return {c: np.array([float(r[c]) for r in records]) for c in wanted}
+    except (TypeError, ValueError) as exc:
+        raise HandreachError(f"{path}: not a number in the learning log ({exc})") from None
+
+
+def last_logged_trial(run_dir) -> int:
+    """The trial_end of the last row of a run's learning.csv (0 where there is none), read
+    from the file's end only: how far a run in progress is, for a plan's progress line."""
+    try:
+        with open(Path(run_dir) / LEARNING_FILE, "rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - 4096))
+            last = f.read().rstrip(b"\n").rsplit(b"\n", 1)[-1]
+        return int(last.split(b",", 1)[0])
+    except (OSError, ValueError):
+        return 0

@@ -253,6 +253,24 @@ def _make_folder(out: Path):
         raise write_error(out, exc, "create the run folder") from None
 
 
+def check_trials(trials, name: str = "trials"):
+    """A trial budget is a whole number of at least 1 (or None: the config's); ``name`` is how
+    the caller spelled it (``--trials``, ``trials =``)."""
+    if trials is not None and (isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) or trials < 1):
+        raise HandreachError(f"{name} {trials!r}: must be a whole number of at least 1")
+
+
+def check_request(out, resume: bool, trials, names: dict | None = None):
+    """What can be refused of a train request before any config is read or compiled: the
+    trial budget, and a resume of a folder that is not there. ``names``: how the caller
+    spells ``trials`` and ``resume`` (the CLI's flags, or the API's keywords by default)."""
+    names = names or {"trials": "trials =", "resume": "resume = True"}
+    check_trials(trials, names["trials"])
+    if resume and not Path(out).is_dir():
+        raise HandreachError(f"{names['resume']}: {out} does not exist; there is no run to resume "
+                             f"(start a new run without it)")
+
+
 def train(out, config: Config | None = None, resume: bool = False, trials: int | None = None,
           progress: bool = True) -> dict:
     """Train (or resume) the run in folder ``out``; returns the train.json summary.
@@ -262,10 +280,7 @@ def train(out, config: Config | None = None, resume: bool = False, trials: int |
     the config or the disk, leaving the folder resumable.
     """
     out = checked_path(out, "run folder")
-    if trials is not None and trials < 1:
-        raise HandreachError(f"trials {trials}: must be at least 1")
-    if resume and not out.is_dir():
-        raise HandreachError(f"{out} does not exist; there is no run to resume")
+    check_request(out, resume, trials)
     created = not out.exists()
     lock = None
 

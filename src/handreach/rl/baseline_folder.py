@@ -33,7 +33,7 @@ from ..core.sensor import N_INPUTS
 from ..core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
 from ..errors import HandreachError
 from ..analysis.reach import Reach, Reacher
-from ..learning.runs import BASELINE_FILE, is_baseline, load_config
+from ..learning.runs import BASELINE_FILE, is_baseline, load_config, read_learning
 
 __all__ = ["ALGOS", "BASELINE_FILE", "BaselineReacher", "NumpyPolicy", "PolicyReacher", "evaluate_model",
            "is_baseline", "load_reacher", "paper_env_steps", "reach_pairs"]
@@ -267,14 +267,7 @@ def paper_env_steps(learning) -> np.ndarray:
     path of a learning.csv. This is the one place the two axes are converted.
     """
     if isinstance(learning, (str, Path)):
-        import csv
-        path = Path(learning)
-        try:
-            rows = list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
-            learning = {c: np.array([float(r[c]) for r in rows]) for c in ("trials", "mean_steps")}
-        except (OSError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise HandreachError(f"{path}: not a learning.csv with trials and mean_steps columns "
-                                 f"({type(exc).__name__}: {exc})") from None
+        learning = read_learning(learning, ("trials", "mean_steps"))
     trials = np.asarray(learning["trials"], dtype=float)
     mean_steps = np.asarray(learning["mean_steps"], dtype=float)
     return np.cumsum(trials * mean_steps)

@@ -2,39 +2,23 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..config import Config
+from ..config import Config, as_config
 from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
 from ..errors import HandreachError
 from ..model.pairs import check_start_target
-from ..core import env_step as _kernels
+from ..core import env_step
 
 OBS_MODES = ("inputs", "raw")
 
 
 RENDER_MODES = ("rgb_array", "human")
-
-
-def as_config(config) -> Config:
-    """A Config from a Config, a dict ({section: {key: value}}, as rl_zoo-style
-    hyperparameter files give), a TOML path (str or Path), or None (the paper's settings)."""
-    if config is None:
-        return Config()
-    if isinstance(config, Config):
-        return config
-    if isinstance(config, dict):
-        return Config.from_dict(config, source="config")
-    if isinstance(config, (str, Path)):
-        return Config.load(config)
-    raise HandreachError(f"config: expected a handreach.config.Config, a dict {{section: {{key: value}}}} "
-                         f"or a TOML path, got {type(config).__name__}")
 
 
 def check_render_mode(render_mode, allowed):
@@ -65,7 +49,7 @@ def resolve_settings(config, obs_mode, start_radius, dt):
             or not touch < radius <= 1.0:
         raise HandreachError(f"start_radius = {start_radius!r} is out of range; allowed: above task.touch_size "
                              f"({touch}) up to 1.0 m (default curriculum.radius_max = {config.curriculum.radius_max})")
-    mode = _kernels.INPUTS if obs_mode == "inputs" else _kernels.RAW
+    mode = env_step.INPUTS if obs_mode == "inputs" else env_step.RAW
     return config, mode, float(radius)
 
 
@@ -88,7 +72,7 @@ def check_motor_noise(motor_noise) -> bool:
 
 
 def observation_space(config: Config, mode: int) -> spaces.Box:
-    if mode == _kernels.INPUTS:
+    if mode == env_step.INPUTS:
         return spaces.Box(0.0, 1.0, shape=(config.n_inputs,), dtype=np.float32)
     # Angles can leave [0, pi] by one step before the penalty ends the episode,
     # so the raw box is wide enough for that last observation. Joint speeds are
@@ -282,7 +266,7 @@ class HandReachEnv(gym.Env):
         self._p = self.config.arm_params()
         self.observation_space = observation_space(self.config, self._mode)
         self.action_space = action_space()
-        self._arms = _kernels.make_arms(1, self.observation_space.shape[0], self.config.n_inputs)
+        self._arms = env_step.make_arms(1, self.observation_space.shape[0], self.config.n_inputs)
         self._stepping = np.zeros(1, np.bool_)     # step_arms' autoreset mask: never set here
         self._ended = "before"                     # None inside an episode
 
@@ -327,8 +311,8 @@ class HandReachEnv(gym.Env):
         arms.rngs[0] = seed_stream(self.np_random)
         tp = self._params.task
         if pair is not None:
-            _kernels.place_arm(arms, 0, *pair, self._mode, tp.sensor, self._p)
-        elif not _kernels.reset_arm(arms, 0, self.start_radius, self._mode, tp, self._p):
+            env_step.place_arm(arms, 0, *pair, self._mode, tp.sensor, self._p)
+        elif not env_step.reset_arm(arms, 0, self.start_radius, self._mode, tp, self._p):
             raise HandreachError(NO_START.format(radius=self.start_radius))
         self._ended = None
         if self.render_mode == "human":
@@ -343,7 +327,7 @@ class HandReachEnv(gym.Env):
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise HandreachError(f"action {action!r}: expected 2 finite values in [-1, 1]")
         arms = self._arms
-        _kernels.step_arms(a.reshape(1, 2), self._stepping, arms, self.start_radius, self.dt,
+        env_step.step_arms(a.reshape(1, 2), self._stepping, arms, self.start_radius, self.dt,
                            self.max_episode_steps, self._mode, self._params, self._p, self.motor_noise)
         terminated, truncated = bool(arms.terminated[0]), bool(arms.truncated[0])
         outcome = int(arms.outcomes[0])

@@ -1,5 +1,5 @@
 """``HandReach-v0`` for many arms at once: a ``gymnasium.vector.VectorEnv`` that
-steps every arm in one compiled call (``_kernels.step_arms``)."""
+steps every arm in one compiled call (``env_step.step_arms``)."""
 from __future__ import annotations
 
 import gymnasium as gym
@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 from ..config import Config
 from ..core import task as task_core
 from ..errors import HandreachError
-from ..core import env_step as _kernels
+from ..core import env_step
 from .hand_reach import (NO_START, action_space, check_motor_noise, check_render_mode, episode_limit, given_pair,
                          observation_space, resolve_settings, seed_stream)
 
@@ -70,7 +70,7 @@ class HandReachVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         n = self.num_envs
         self.np_random_arms = [None] * n
-        self._arms = _kernels.make_arms(n, self.single_observation_space.shape[0], self.config.n_inputs)
+        self._arms = env_step.make_arms(n, self.single_observation_space.shape[0], self.config.n_inputs)
         self._autoreset = np.zeros(n, np.bool_)
 
     @property
@@ -134,8 +134,8 @@ class HandReachVectorEnv(VectorEnv):
         tp = self._params.task
         if pairs is not None:
             for i, pair in pairs.items():
-                _kernels.place_arm(self._arms, i, *pair, self._mode, tp.sensor, self._p)
-        elif not _kernels.reset_arms(mask, self._arms, self.start_radius, self._mode, tp, self._p):
+                env_step.place_arm(self._arms, i, *pair, self._mode, tp.sensor, self._p)
+        elif not env_step.reset_arms(mask, self._arms, self.start_radius, self._mode, tp, self._p):
             raise HandreachError(NO_START.format(radius=self.start_radius))
         self._arms.terminated[mask] = False
         self._arms.truncated[mask] = False
@@ -153,7 +153,7 @@ class HandReachVectorEnv(VectorEnv):
                                  f"({a[i, j]}); expected finite values in [-1, 1]")
         arms = self._arms
         self._draw_rngs(self._autoreset)
-        if not _kernels.step_arms(a, self._autoreset, arms, self.start_radius, self.dt, self.max_steps, self._mode,
+        if not env_step.step_arms(a, self._autoreset, arms, self.start_radius, self.dt, self.max_steps, self._mode,
                                   self._params, self._p, self.motor_noise):
             raise HandreachError(NO_START.format(radius=self.start_radius))
         infos = {}
@@ -179,7 +179,7 @@ class HandReachVectorEnv(VectorEnv):
         """The single env's reset info of the arms in ``mask``, batched as ``SyncVectorEnv`` does."""
         if mask.any():
             starts = np.empty((self.num_envs, 2))
-            _kernels.hand_positions(self._arms.states, mask, self._p, starts)
+            env_step.hand_positions(self._arms.states, mask, self._p, starts)
             infos["start"], infos["_start"] = starts, mask.copy()
             infos["target"], infos["_target"] = np.where(mask[:, None], self._arms.targets, 0.0), mask.copy()
         return infos

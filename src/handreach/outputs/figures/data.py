@@ -11,7 +11,6 @@ The arm and task parameters always come from the run's config.
 """
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from ...errors import HandreachError
 from ...analysis.evaluation import random_pairs, reach_row
 from ...model.arm import arm_pose, elbow_position
 from ...model.pairs import FIG3_POINTS, fig3_pairs
-from ...learning.runs import LEARNING_COLUMNS, LEARNING_FILE, is_baseline
+from ...learning.runs import LEARNING_COLUMNS, LEARNING_FILE, is_baseline, read_learning
 
 SENSOR_SIZE = sensor_core.FIELD_SIZE   # m, the visual field is [0, SENSOR_SIZE]^2
 FIG5_PAIR = ((0.06, 0.06), (0.24, 0.24))                    # paper: Fig. 3 (3) 2
@@ -211,25 +210,10 @@ def learning_data(run_dir) -> dict:
     """Columns of RUN/learning.csv as float arrays, and "kind": "paper" (the paper
     learner's log, one value per block of trials, LEARNING_COLUMNS) or "baseline" (a
     baseline's curve, one value per evaluation, BASELINE_LEARNING_COLUMNS)."""
-    path = Path(run_dir) / LEARNING_FILE
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise HandreachError(f"{path}: cannot read the learning log ({getattr(exc, 'strerror', None) or exc})") \
-            from None
-    reader = csv.DictReader(text.splitlines())
-    header = reader.fieldnames or []
     kind, columns = ("baseline", BASELINE_LEARNING_COLUMNS) if is_baseline(run_dir) else ("paper", LEARNING_COLUMNS)
-    missing = [c for c in columns if c not in header]
-    if missing:
-        raise HandreachError(f"{path}: missing column(s) {', '.join(missing)}")
-    records = list(reader)
-    if not records:
-        raise HandreachError(f"{path}: no rows (has the run done a block of trials?)")
-    try:
-        data = {c: np.array([float(r[c]) for r in records]) for c in columns}
-    except (TypeError, ValueError) as exc:
-        raise HandreachError(f"{path}: not a number ({exc})") from None
+    data = read_learning(run_dir, columns)
+    if not len(data[columns[0]]):
+        raise HandreachError(f"{Path(run_dir) / LEARNING_FILE}: no rows (has the run done a block of trials?)")
     return dict(data, kind=kind)
 
 
