@@ -7,7 +7,7 @@ of the previous step, exploration, torque, RK4, outcome (and terminal training).
 The compiled figure is ``core.learner.run_trials`` over whole trials, so it
 includes choosing starts and targets and the curriculum, amortised per step.
 
-Speed reference (issue 8): a ~150-line numba loop of the same step (dense
+Speed reference: a ~150-line numba loop of the same step (dense
 network, fastmath) kept outside the project; its path is ``--reference``
 (default: the team's shared copy beside the repository). Both loops learn from
 fresh weights for the same number of trials, in alternating rounds, timed by

@@ -122,7 +122,7 @@ def test_human_mode_without_a_display_is_made_and_warns_once_when_a_frame_is_sho
 
 
 def test_sb3_make_vec_env_one_liner_works():
-    """SB3 passes render_mode='rgb_array' (issue 11); the frames come through its VecEnv."""
+    """SB3 passes render_mode='rgb_array'; the frames come through its VecEnv."""
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_util import make_vec_env
     envs = make_vec_env("HandReach-v0", n_envs=2, seed=0)

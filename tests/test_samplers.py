@@ -1,4 +1,4 @@
-"""Every rejection sampler is bounded (issue 8 item 3): settings that leave no
+"""Every rejection sampler is bounded: settings that leave no
 valid start give a failure flag or a one-line error, never a hang.
 
 A valid start (core.task.valid_start) is inside the start range, reachable with

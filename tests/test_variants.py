@@ -1,4 +1,4 @@
-"""Issue 10's variants of the paper's learner, each on a hand-computed case.
+"""The variants of the paper's learner, each on a hand-computed case.
 
 Every variant is off by default (the paper's run is unchanged: the 30,000-trial
 seed-0 run is checked byte for byte outside the suite). Training signals are

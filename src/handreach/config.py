@@ -124,7 +124,7 @@ class CurriculumConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Issue 10 variant: the sensor's resolution, or exact coordinates in place of the image."""
+    """A variant: the sensor's resolution, or exact coordinates in place of the image."""
     cells: int = setting(5, "cells", 1, 30, "cells per side of the visual field (the paper: 5)")
     field_size: float = setting(sensor_core.FIELD_SIZE, "m", 0.06, 1.0, "side of the square visual field; the hand "
                                 "and target squares keep their 0.06 m")
@@ -134,7 +134,7 @@ class SensorConfig:
 
 @dataclass(frozen=True)
 class CriticConfig:
-    """Issue 10 variant: the critic. Defaults are the paper's (Temporal Smoothing, Adaptive Slope)."""
+    """A variant: the critic. Defaults are the paper's (Temporal Smoothing, Adaptive Slope)."""
     rule: str = setting("ts", "-", doc="'ts': Temporal Smoothing, eq. (5); 'td0': TD(0), target gamma V(t) - cost "
                         "(docs/readings.md)", choices=("ts", "td0"))
     gamma: float = setting(0.98, "1/step", 0.0, 1.0, "TD(0) discount per step (critic.rule = 'td0' only)")
@@ -144,14 +144,14 @@ class CriticConfig:
 
 @dataclass(frozen=True)
 class EffortConfig:
-    """Issue 10 variant: an effort cost per step of commanded torque (0: none, the paper)."""
+    """A variant: an effort cost per step of commanded torque (0: none, the paper)."""
     weight: float = setting(0.0, "value/s", 0.0, 100.0, "cost w sum_i (tau_i / tau_max_i)^2 dt per step, "
                             "subtracted from the value's rise (docs/readings.md)")
 
 
 @dataclass(frozen=True)
 class ActuatorConfig:
-    """Issue 10 variant: first-order actuator dynamics (0: the torque is the command, the paper)."""
+    """A variant: first-order actuator dynamics (0: the torque is the command, the paper)."""
     time_constant: float = setting(0.0, "s", 0.0, 1.0, "low-pass from command to joint torque, exact per step; "
                                    "reset to 0 at each trial start")
     seen: bool = setting(False, "-", doc="the network also sees the torque the actuator applies: each joint's "
@@ -161,7 +161,7 @@ class ActuatorConfig:
 
 @dataclass(frozen=True)
 class NoiseConfig:
-    """Issue 10 variant: motor noise while learning, optionally in evaluation (both 0: none, the paper)."""
+    """A variant: motor noise while learning, optionally in evaluation (both 0: none, the paper)."""
     signal_dependent: float = setting(0.0, "-", 0.0, 2.0, "torque noise SD per unit of |commanded torque|")
     constant: float = setting(0.0, "-", 0.0, 1.0, "constant torque noise SD as a fraction of the joint's tau_max")
     in_evaluation: bool = setting(False, "-", doc="the same noise in evaluation's reaches too, drawn from a stream "
@@ -171,7 +171,7 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class StoppingConfig:
-    """Issue 10 variant: the reward needs the hand at rest on the target (dwell 0: the paper's rule)."""
+    """A variant: the reward needs the hand at rest on the target (dwell 0: the paper's rule)."""
     dwell: float = setting(0.0, "s", 0.0, 2.0, "time the hand must stay touching the target below stopping.speed "
                            "before the reward; 0: off (touch below task.speed_limit)")
     speed: float = setting(0.05, "m/s", 0.0, 10.0, "hand speed under which a touching step counts toward the dwell")
@@ -507,7 +507,7 @@ class Config:
         self._check_geometry(source)
 
     def _check_geometry(self, source):
-        """Refuse an arm and ranges with which no trial can be set up or won (issue 8):
+        """Refuse an arm and ranges with which no trial can be set up or won:
         every target on a grid over the closed target range must be reachable, and
         around each, the start squares of half-width curriculum.radius_start (the
         first trials) and radius_max (the last, and evaluation) must hold enough

@@ -550,7 +550,7 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
     dt = t[1] - t[0] if n > 1 else 0.0
     path_ratio = path_length_ratio(hand)
     deviation = max_deviation(hand)
-    if deviation == deviation:
+    if not math.isnan(deviation):
         deviation /= math.hypot(hand[n - 1, 0] - hand[0, 0], hand[n - 1, 1] - hand[0, 1])
     n_peaks = float(speed_peak_indices(speed, width, prominence_fraction).size) if dt > 0.0 else 0.0
     k_peak = int(np.argmax(speed))
@@ -569,7 +569,7 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
     smoothness = sparc(speed, dt, padlevel, fc, amplitude_threshold) if dt > 0.0 else NAN
     endpoint_error = NAN
     direction_error = NAN
-    if target_x == target_x and target_y == target_y:
+    if not (math.isnan(target_x) or math.isnan(target_y)):
         endpoint_error = math.hypot(hand[n - 1, 0] - target_x, hand[n - 1, 1] - target_y)
         direction_error = direction_error_deg(hand, k_peak, target_x, target_y)
     m = movement_measures(t, speed, onset_fraction, bell_start)
