@@ -2,9 +2,9 @@
 (``handreach train``) or a Stable-Baselines3 baseline (``handreach baseline``);
 and either folder's learning curve on one axis of environment steps.
 
-Every reacher is a ``policy.Reacher``: ``config``, ``task_params``, ``arm_params``,
+Every reacher is a ``analysis.reach.Reacher``: ``config``, ``task_params``, ``arm_params``,
 ``run_dir``, ``kind``, ``description``, ``reach(start, target, dt=None, max_time=None)
--> policy.Reach``, ``evaluate_rows``/``evaluate`` and ``has_value``: True when
+-> analysis.reach.Reach``, ``evaluate_rows``/``evaluate`` and ``has_value``: True when
 ``Reach.values`` holds a critic's V (the paper's network; its ``outputs(state,
 target)`` gives (V, m1, m2)), False for a baseline (values are NaN and there is no
 ``outputs``), so value-function figures are skipped there.

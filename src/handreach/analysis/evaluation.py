@@ -141,7 +141,7 @@ def _row(index, pair, outcome, m: dict) -> dict:
 
 def reach_row(index: int, reach) -> dict:
     """The per-reach CSV row (``ROW_KEYS``): pair, outcome and every movement metric
-    (docs/metrics.md) of one ``policy.Reach``."""
+    (docs/metrics.md) of one ``analysis.reach.Reach``."""
     m = metrics.movement_metrics(reach.t, reach.hand, reach.speed, target=reach.target)
     return _row(index, (*reach.start, *reach.target), reach.outcome, m)
 
@@ -184,7 +184,7 @@ CHUNK = 500
 
 def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = False):
     """``evaluate_policy(policy.reach, pairs, dt)`` for a ``policy.Policy``, with the reach and
-    every metric in compiled code (``metrics_kernels.reach_pairs``): the same rows (the same
+    every metric in compiled code (``core.metrics.reach_pairs``): the same rows (the same
     core functions in the same order; tests/test_evaluate.py compares them), over ten times
     faster per pair (benchmarks/evaluate_speed.py)."""
     pairs = np.ascontiguousarray(pairs, dtype=np.float64).reshape(-1, 4)

@@ -190,7 +190,7 @@ def movement_window(t: np.ndarray, speed: np.ndarray) -> dict:
 
 
 def kernel_settings(dt: float) -> tuple:
-    """The parameters ``metrics_kernels.movement_kernel`` takes after the target, for step ``dt``."""
+    """The parameters ``core.metrics.movement_kernel`` takes after the target, for step ``dt``."""
     width = smoothing_width(dt) if dt > 0 else 1
     return (width, PEAK_PROMINENCE, BELL_GRID, BELL_FIT_XATOL, SPARC_PADLEVEL, SPARC_FC, SPARC_AMPLITUDE_THRESHOLD,
             MOVEMENT_ONSET_FRACTION, BELL_WINDOW_START)

@@ -587,7 +587,7 @@ def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_
     (``core.rollout.rollout``, as ``Policy.reach``) and measure it: fills
     ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes.
     ``params``: what ``Policy.reach`` hands the rollout (``Config.rollout_params(dt)``);
-    ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``policy.noise_stream``), or None."""
+    ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``analysis.evaluation.noise_stream``), or None."""
     states = np.zeros((max_steps + 1, 4))
     torques = np.zeros((max_steps, 2))
     values = np.zeros(max_steps)

@@ -88,7 +88,7 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps
 
 
 class PolicyReacher(Reacher):
-    """Any policy ``predict(obs (n, 65)) -> actions (n, 2)`` in [-1, 1] as a ``policy.Reacher``,
+    """Any policy ``predict(obs (n, 65)) -> actions (n, 2)`` in [-1, 1] as a ``analysis.reach.Reacher``,
     reaching through the environment (``reach_pairs``); no value function."""
     has_value = False
     kind = "baseline"
@@ -182,7 +182,7 @@ class NumpyPolicy:
 
 
 class BaselineReacher(PolicyReacher):
-    """A baseline's saved policy (``NumpyPolicy``) as a ``policy.Reacher``; ``has_value`` is False."""
+    """A baseline's saved policy (``NumpyPolicy``) as a ``analysis.reach.Reacher``; ``has_value`` is False."""
 
     def __init__(self, config: Config, policy: NumpyPolicy, algo: str, run_dir=None):
         super().__init__(config, policy, f"Stable-Baselines3 {algo.upper()} baseline", run_dir)
