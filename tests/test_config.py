@@ -131,3 +131,27 @@ def test_config_with_non_utf8_bytes_is_a_one_line_error(tmp_path):
         Config.load(path)
     message = str(err.value)
     assert "\n" not in message and str(path) in message and "UTF-8" in message and "0xe9" in message
+
+
+def test_the_cores_records_are_the_sections_own_fields():
+    """Each section reaches the kernels as a record of its own fields, in its order, under
+    its names; a choice of strings as its index in the choices, which the core's codes
+    follow; [stopping] adds its dwell in steps. A record's defaults are the section's."""
+    import dataclasses
+
+    from handreach import config as config_module
+    from handreach.core import learner as learner_core
+    params = Config().replace("learner", actor_rule="td").replace("critic", rule="td0") \
+        .replace("stopping", dwell=0.1).params()
+    for group in ("learner", "curriculum", "critic", "effort", "actuator", "noise", "stopping"):
+        section = config_module.SECTIONS[group]
+        names = tuple(f.name for f in dataclasses.fields(section))
+        record = getattr(params, group)
+        assert record._fields == names + (("dwell_steps",) if group == "stopping" else ()), group
+        assert all(type(v) in (float, int, bool) for v in record), group
+        assert type(record)() == getattr(Config().params(), group), group
+    assert (params.learner.actor_rule, params.critic.rule) == (learner_core.TD_ERROR, learner_core.TD0)
+    assert (Config().params().learner.actor_rule, Config().params().critic.rule) == (learner_core.PRINTED,
+                                                                                     learner_core.TS)
+    assert (params.stopping.dwell_steps, params.stopping.from_trial) == (5, 0.0)
+    assert type(params.curriculum.block) is int and type(params.stopping.ramp_trials) is float

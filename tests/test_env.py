@@ -439,3 +439,21 @@ def test_sb3_ppo_trains_and_is_evaluated_on_a_variant(tmp_path, variant):
     saved = Config.load(out / "config.toml")
     assert saved.actuator.time_constant == 0.04 if "--config" in variant else saved.stopping.dwell == 0.1
     assert json.loads((out / "evaluation.json").read_text())["n"] == 8
+
+
+def test_the_env_refuses_exactly_the_settings_it_does_not_simulate(monkeypatch):
+    """Every setting is simulated today; one marked otherwise (``setting``'s env=False) is
+    refused off its default, by both environments, in one line naming it and its default."""
+    import dataclasses
+
+    from handreach.config import SECTIONS
+    fields = {f"{name}.{f.name}": f for name, cls in SECTIONS.items() for f in dataclasses.fields(cls)}
+    assert [key for key, f in fields.items() if not f.metadata["env"]] == []
+    f = fields["actuator.time_constant"]
+    monkeypatch.setattr(f, "metadata", {**f.metadata, "env": False})
+    HandReachEnv(Config().replace("noise", constant=0.1))
+    lagged = Config().replace("actuator", time_constant=0.04)
+    for make in (lambda: HandReachEnv(lagged), lambda: HandReachVectorEnv(2, lagged)):
+        with pytest.raises(HandreachError, match=r"^HandReach-v0 does not simulate actuator.time_constant = 0.04; "
+                                                 r"allowed: only the default \(actuator.time_constant = 0.0\)$"):
+            make()

@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from handreach.config import Config  # noqa: E402
+from handreach.config import ActuatorParams, Config  # noqa: E402
 from handreach.core import task as task_core  # noqa: E402
 from handreach.errors import HandreachError  # noqa: E402
 from handreach.human import minimum_time, symbolic  # noqa: E402
@@ -34,7 +34,7 @@ def test_the_lagged_interval_is_the_core_actuator_step():
     for substeps in (1, 3):
         for time_constant in (0.02, 0.04):
             step = ca.Function("step", [x, u, h], [symbolic.lagged_interval(f, x, u, h, substeps, time_constant)])
-            ap = task_core.ActuatorParams(time_constant)
+            ap = ActuatorParams(time_constant=time_constant)
             for _ in range(20):
                 state = np.r_[rng.uniform(0.3, 2.8, 2), rng.uniform(-3, 3, 2)]
                 applied = rng.uniform(-1, 1, 2) * TAU_MAX
@@ -54,7 +54,7 @@ def test_without_a_lag_the_core_step_replays_the_bare_arm():
     commands = np.ascontiguousarray(rng.uniform(-1, 1, (50, 2)) * TAU_MAX)
     state0 = np.array([1.2, 2.0, 0.0, 0.0])
     states, applied = simulate_commands(state0, commands, 1e-3, HP._replace(velocity_limit=math.inf),
-                                        task_core.ActuatorParams(0.0), P)
+                                        ActuatorParams(time_constant=0.0), P)
     assert np.array_equal(states, simulate_torques(state0, commands, 1e-3, P))
     assert not applied.any()
 
@@ -63,7 +63,7 @@ def test_a_first_order_lag_from_zero_under_a_held_command():
     """The core's lag, replayed: from 0 under a held command c, tau(t) = c (1 - exp(-t / tau_m))."""
     commands = np.tile(TAU_MAX * [0.5, -0.25], (40, 1))
     _, applied = simulate_commands(np.array([1.2, 2.0, 0.0, 0.0]), commands, 0.005,
-                                   HP._replace(velocity_limit=math.inf), task_core.ActuatorParams(0.04), P)
+                                   HP._replace(velocity_limit=math.inf), ActuatorParams(time_constant=0.04), P)
     t = np.arange(41) * 0.005
     np.testing.assert_allclose(applied, np.outer(1 - np.exp(-t / 0.04), TAU_MAX * [0.5, -0.25]), atol=1e-12)
 

@@ -332,3 +332,21 @@ def test_a_path_part_longer_than_the_file_system_allows_is_one_line(tmp_path, ca
     long = str(tmp_path / ("x" * 300) / "run")
     err = fails(capsys, [a.format(long=long, plan=plan) for a in command], "x" * 30)
     assert "Traceback" not in err
+
+
+def test_settings_added_later_keep_the_runs_saved_before_them(tmp_path, monkeypatch):
+    """A setting marked ``added`` may be absent from a run's config.toml (it is then its
+    default) and is left out of the fingerprint at its default: the checkpoints saved so
+    far keep their fingerprints (the default run's and configs/human-like.toml's)."""
+    import dataclasses
+
+    from handreach.config import ActuatorConfig
+    from handreach.runs import config_fingerprint, load_config
+    assert config_fingerprint(Config()) == "b9dd88b46021ecae"
+    assert config_fingerprint(Config.load("configs/human-like.toml")) == "fd805f1cba621901"
+    seen = next(f for f in dataclasses.fields(ActuatorConfig) if f.name == "seen")
+    monkeypatch.setattr(seen, "metadata", {**seen.metadata, "added": True})
+    text = Config().replace("learner", zeta=2.0).to_toml()
+    (tmp_path / "config.toml").write_text("".join(line + "\n" for line in text.splitlines()
+                                                  if not line.startswith("seen ")))
+    assert load_config(tmp_path) == Config().replace("learner", zeta=2.0)

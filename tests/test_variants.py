@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from handreach import arm, sensor
-from handreach.config import Config
+from handreach.config import Config, EffortParams, NoiseParams
 from handreach.policy import Policy
 from handreach.core import arm as arm_core
 from handreach.core import learner, rollout, task
@@ -83,7 +83,7 @@ def test_fixed_n_max_ignores_eq4():
 
 def test_effort_cost_size():
     """c = w ((tau1 / 8)^2 + (tau2 / 4)^2) dt: w = 2, tau = (4, -2), dt = 0.02 -> 2 * 0.5 * 0.02 = 0.02."""
-    ef = learner.EffortParams(weight=2.0)
+    ef = EffortParams(weight=2.0)
     assert learner.effort_cost(4.0, -2.0, 0.02, ef, P) == pytest.approx(0.02, rel=1e-15)
 
 
@@ -144,7 +144,7 @@ def test_filtered_torque_moves_the_arm_less_at_first():
 
 def test_noise_sd_follows_the_formula():
     """sd = sqrt((k tau)^2 + (c tau_max)^2): k = 0.2, c = 0.05, tau = 5, tau_max = 8 -> sqrt(1.16)."""
-    nz = task.NoiseParams(signal_dependent=0.2, constant=0.05)
+    nz = NoiseParams(signal_dependent=0.2, constant=0.05)
     rng = rng_core.seed_state(7)
     n = 200_000
     draws = np.array([task.noisy_torque(5.0, 8.0, nz, rng) for _ in range(n)])
@@ -156,7 +156,7 @@ def test_noise_sd_follows_the_formula():
 
 
 def test_zero_torque_keeps_the_constant_floor():
-    nz = task.NoiseParams(signal_dependent=0.5, constant=0.1)
+    nz = NoiseParams(signal_dependent=0.5, constant=0.1)
     rng = rng_core.seed_state(8)
     draws = np.array([task.noisy_torque(0.0, 4.0, nz, rng) for _ in range(50_000)])
     ci = stats.chi2.ppf([0.0005, 0.9995], len(draws) - 1) / (len(draws) - 1) * 0.4 ** 2

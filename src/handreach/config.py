@@ -9,6 +9,7 @@ the numba core takes (one per section, field names as in the config, see
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import numbers
@@ -24,10 +25,22 @@ from .core import task as task_core
 from .errors import HandreachError
 
 
-def setting(default, unit, low=None, high=None, doc="", choices=None, over=None):
-    """A config field with its unit, inclusive bounds (or choices) and doc; ``over(value)``:
-    why a value above ``high`` is refused, said in the error (e.g. the memory it would take)."""
-    return field(default=default, metadata=dict(unit=unit, low=low, high=high, doc=doc, choices=choices, over=over))
+def setting(default, unit, low=None, high=None, doc="", choices=None, over=None, env=True, added=False):
+    """A config field with its unit, inclusive bounds (or choices) and doc.
+
+    ``over(value)``: why a value above ``high`` is refused, said in the error (e.g. the
+    memory it would take). ``env``: the Gymnasium environment simulates the setting
+    (or it does not concern it); false: an environment refuses a config that moves it
+    off its default (``Config.refuse_in_env``). ``added``: the setting came after runs
+    were saved: a run's config.toml without it holds its default, the behaviour from
+    before it existed, and the checkpoint's fingerprint leaves it out while it is at
+    its default, so those runs still load and resume.
+
+    The compiled core reads a section as a record of the same fields
+    (``core_record``): a new setting reaches every kernel without another edit.
+    """
+    return field(default=default, metadata=dict(unit=unit, low=low, high=high, doc=doc, choices=choices, over=over,
+                                                env=env, added=added))
 
 
 # Memory one evaluated pair takes until evaluate returns (its row, the per-reach CSV's
@@ -208,6 +221,61 @@ MIN_START_FRACTION = 0.02
 SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
                 curriculum=CurriculumConfig, sensor=SensorConfig, critic=CriticConfig, effort=EffortConfig, actuator=ActuatorConfig,
                 noise=NoiseConfig, stopping=StoppingConfig, training=TrainingConfig, evaluation=EvaluationConfig)
+
+_KINDS = {"float": float, "int": int, "bool": bool, "str": str}
+
+
+def _kind(f) -> type:
+    """A section field's Python type (annotations are strings here)."""
+    return f.type if isinstance(f.type, type) else _KINDS[f.type]
+
+
+def _coded(f, value, kind):
+    """A setting's value as the core reads it: a choice of strings as its index in
+    ``choices`` (the core's codes, e.g. ``core.learner.PRINTED``, follow that order),
+    anything else converted to the record field's ``kind``."""
+    if _kind(f) is str:
+        return f.metadata["choices"].index(value)
+    return kind(value)
+
+
+def core_record(name: str, section_cls, types=None, extra=None):
+    """The record (a NamedTuple of floats, ints and bools) the compiled core reads for a
+    config section: the section's fields in its order, a choice of strings coded as an
+    int (``_coded``), each defaulting to the section's default.
+
+    ``types``: {field: type} for a field the core reads as another type (a count as a
+    float for float arithmetic); ``extra``: {field: (type, default)} for fields derived
+    from the section that ``Config`` fills (a duration in steps). One source of truth:
+    a field added to the section is a field of its record."""
+    types, extra = types or {}, extra or {}
+    kinds, defaults = {}, []
+    for f in dataclasses.fields(section_cls):
+        kind = types.get(f.name, _kind(f))
+        kinds[f.name] = int if kind is str else kind
+        defaults.append(_coded(f, f.default, kinds[f.name]))
+    for key, (kind, default) in extra.items():
+        kinds[key] = kind
+        defaults.append(default)
+    record = collections.namedtuple(name, list(kinds), defaults=defaults, module=__name__)
+    record.__annotations__ = kinds
+    record.__doc__ = f"Config section [{_section_name(section_cls)}] as the compiled core reads it (``core_record``)."
+    return record
+
+
+def _section_name(section_cls) -> str:
+    return next(key for key, cls in SECTIONS.items() if cls is section_cls)
+
+
+# The core's records of the sections that map onto it field for field (``Config.params``).
+LearnerParams = core_record("LearnerParams", LearnerConfig)
+CurriculumParams = core_record("CurriculumParams", CurriculumConfig)
+CriticParams = core_record("CriticParams", CriticConfig)
+EffortParams = core_record("EffortParams", EffortConfig)
+ActuatorParams = core_record("ActuatorParams", ActuatorConfig)
+NoiseParams = core_record("NoiseParams", NoiseConfig)
+StoppingParams = core_record("StoppingParams", StoppingConfig, types=dict(from_trial=float, ramp_trials=float),
+                             extra=dict(dwell_steps=(int, 0)))   # stopping.dwell in steps of dt; 0 = off
 
 
 @dataclass(frozen=True)
@@ -413,6 +481,17 @@ class Config:
             lines.append("")
         return "\n".join(lines)
 
+    def refuse_in_env(self, what: str):
+        """A one-line HandreachError, naming them, if settings that the Gymnasium
+        environment does not simulate (``setting``'s ``env`` false) are off their
+        defaults; ``what`` names the environment in the message."""
+        off = [(f"{name}.{f.name}", getattr(getattr(self, name), f.name), f.default)
+               for name, section_cls in SECTIONS.items() for f in dataclasses.fields(section_cls)
+               if not f.metadata["env"] and getattr(getattr(self, name), f.name) != f.default]
+        if off:
+            raise HandreachError(f"{what} does not simulate " + ", ".join(f"{k} = {v!r}" for k, v, _ in off)
+                                 + "; allowed: only the default (" + ", ".join(f"{k} = {d!r}" for k, _, d in off) + ")")
+
     # ---- to the core ----------------------------------------------------
     @property
     def max_steps(self) -> int:
@@ -455,24 +534,21 @@ class Config:
 
     def params(self) -> learner_core.Params:
         """Every group the learning loop reads (``core.learner.Params``)."""
-        lr = self.learner
         return learner_core.Params(
             task=self.task_params(),
-            learner=_record(learner_core.LearnerParams, lr,
-                            actor_rule=learner_core.PRINTED if lr.actor_rule == "printed" else learner_core.TD_ERROR),
-            curriculum=_record(learner_core.CurriculumParams, self.curriculum),
-            critic=_record(learner_core.CriticParams, self.critic,
-                           rule=learner_core.TS if self.critic.rule == "ts" else learner_core.TD0),
-            effort=_record(learner_core.EffortParams, self.effort),
-            actuator=_record(task_core.ActuatorParams, self.actuator),
-            noise=_record(task_core.NoiseParams, self.noise),
+            learner=_record(LearnerParams, self.learner),
+            curriculum=_record(CurriculumParams, self.curriculum),
+            critic=_record(CriticParams, self.critic),
+            effort=_record(EffortParams, self.effort),
+            actuator=_record(ActuatorParams, self.actuator),
+            noise=_record(NoiseParams, self.noise),
             stopping=self.stopping_params(self.task.dt))
 
-    def stopping_params(self, dt: float, final: bool = False) -> task_core.StoppingParams:
+    def stopping_params(self, dt: float, final: bool = False) -> StoppingParams:
         """[stopping] at step ``dt`` (the dwell in whole steps; 0 = off); ``final``:
         the rule at the curriculum's end (no schedule), as evaluation uses it."""
         s = self.stopping
-        return _record(task_core.StoppingParams, s,
+        return _record(StoppingParams, s,
                        dwell_steps=task_core.step_count(s.dwell, dt) if s.dwell > 0.0 else 0,
                        from_trial=0.0 if final else float(s.from_trial),
                        ramp_trials=0.0 if final else float(s.ramp_trials))
@@ -533,10 +609,21 @@ class Config:
                     f"{100 * MIN_START_FRACTION:.0f} % are needed: widen the start range or move it within reach")
 
 
+def added_settings() -> dict:
+    """{(section, key): default} of the settings marked ``added`` (``setting``): a run's
+    config.toml written before one existed lacks it and means its default."""
+    return {(name, f.name): f.default for name, cls in SECTIONS.items() for f in dataclasses.fields(cls)
+            if f.metadata["added"]}
+
+
 def _record(record_cls, section, **derived):
     """A core record filled from a config section: each field from the section's
-    key of the same name, unless given in ``derived`` (renamed, computed or coded)."""
-    return record_cls(**{name: derived[name] if name in derived else getattr(section, name)
+    key of the same name, coded as the core reads it (``_coded``), unless given in
+    ``derived`` (renamed, computed or coded)."""
+    fields = {f.name: f for f in dataclasses.fields(section)}
+    kinds = record_cls.__annotations__
+    return record_cls(**{name: derived[name] if name in derived else
+                         _coded(fields[name], getattr(section, name), kinds[name])
                          for name in record_cls._fields})
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Config
+from .config import Config, added_settings
 from .core import learner as learner_core
 from .errors import HandreachError
 from .files import atomic_savez, atomic_write_text
@@ -59,9 +59,13 @@ class Checkpoint:
 
 
 def config_fingerprint(config: Config) -> str:
-    """A digest of every setting but the trial budget (which a resumed run may raise):
-    the checkpoint carries it, so that a config.toml edited or replaced under it is noticed."""
-    settings = config.to_dict()
+    """A digest of every setting but the trial budget (which a resumed run may raise) and
+    the settings added later while at their defaults (``config.added_settings``: the
+    digest of a run saved before one existed stays its own): the checkpoint carries it,
+    so that a config.toml edited or replaced under it is noticed."""
+    added = added_settings()
+    settings = {section: {k: v for k, v in keys.items() if not ((section, k) in added and added[section, k] == v)}
+                for section, keys in config.to_dict().items()}
     settings["training"] = {k: v for k, v in settings["training"].items() if k != "trials"}
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -147,8 +151,9 @@ def load_config(run_dir) -> Config:
 
 def _missing_settings(data: dict) -> list[str]:
     """The section.key names of the full config that ``data`` (a parsed TOML) lacks."""
+    added = added_settings()
     return [f"{section}.{key}" for section, keys in Config().to_dict().items() for key in keys
-            if not isinstance(data.get(section), dict) or key not in data[section]]
+            if (section, key) not in added and (not isinstance(data.get(section), dict) or key not in data[section])]
 
 
 def save_config(run_dir, config: Config):

@@ -25,7 +25,8 @@ import numba.core.cpu
 from numba import njit
 
 PACKAGE = Path(__file__).resolve().parent.parent
-KERNEL_MODULES = ("core/*.py", "metrics_kernels.py", "envs/_kernels.py", "human/trajectory.py")
+# config.py makes the records the kernels read (``config.core_record``): their layout is compiled in.
+KERNEL_MODULES = ("core/*.py", "config.py", "metrics_kernels.py", "envs/_kernels.py", "human/trajectory.py")
 
 
 def source_digest(package: Path = PACKAGE, patterns=KERNEL_MODULES) -> str:

@@ -3,9 +3,10 @@
 curriculum of start ranges.
 
 Settings come as one ``Params`` record of named groups (``Config.params``):
-``task`` (``core.task.TaskParams``), ``learner`` (``LearnerParams``) and
-``curriculum`` (``CurriculumParams``); each group mirrors its config section,
-field for field, so a new setting is a config field plus a record field.
+``task`` (``core.task.TaskParams``), ``learner``, ``curriculum`` and the
+variants' groups, each the record of its config section made from the section
+itself (``handreach.config.core_record``), field for field and under the
+config's names: a new setting is a config field, read here as ``lp.name``.
 
 Learner state ``ls`` (float64 array, indices below) holds everything besides
 the weights and the random state that a resumed run needs:
@@ -29,10 +30,9 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-# EffortParams and effort_cost live with the task's step; ``Params`` groups them with the rest.
-from .task import (CONTINUE, PENALTY, REACHED, TIMEOUT, ActuatorParams, EffortParams, NoiseParams,
-                   StoppingParams, TaskParams, effort_cost, motion_to_torque, plant_step, sample_start,
-                   sample_target, start_reach)
+# effort_cost lives with the task's step; ``Params`` groups [effort] with the rest.
+from .task import (CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, effort_cost, motion_to_torque,
+                   plant_step, sample_start, sample_target, start_reach)
 
 (N_MAX, GAIN, RADIUS, RETRY, START_X, START_Y, TARGET_X, TARGET_Y,
  CUR_TRIALS, CUR_SUCCESS, TRIALS, STEPS) = range(12)
@@ -47,50 +47,22 @@ HAS_PREV, N_ACTIVE_PREV = 0, 1
 # run_trials status codes.
 RUN_OK, RUN_NO_START, RUN_WRONG_INPUTS = 0, 1, 2
 
+# Codes of a choice of strings: its index in the config's choices (learner.actor_rule, critic.rule).
 PRINTED, TD_ERROR = 0, 1   # actor rules: m_s = m + zeta rnd dV  |  m + zeta rnd (dV - dV_ideal)
 TS, TD0 = 0, 1             # critics: Temporal Smoothing (the paper) | TD(0) with discount gamma
 
 
-class LearnerParams(NamedTuple):
-    """Config section [learner] as the compiled core reads it."""
-    learning_rate: float         # back-propagation rate
-    eta: float                   # critic training constant (eq. 5)
-    zeta: float                  # actor training constant (eq. 6)
-    beta: float                  # N_max attenuation (eq. 4)
-    actor_rule: int              # PRINTED or TD_ERROR
-    clip_value_signal: bool      # keep the critic's training signal inside [value_min, value_max]
-    amplitude_max: float         # exploration amplitude when the relative gain is <= 0
-    amplitude_min: float         # exploration amplitude floor
-    gain_rate: float             # rate of the running mean of dV / dV_ideal
-
-
-class CurriculumParams(NamedTuple):
-    """Config section [curriculum] as the compiled core reads it."""
-    radius_start: float          # m, first start-range half-width around the target
-    radius_max: float            # m, half-width at which the start range is the full range
-    radius_growth: float         # factor applied to the half-width on each widening
-    block: int                   # fresh trials per curriculum decision
-    threshold: float             # success fraction that widens the start range
-    target_pull: float           # fraction of the way the target moves toward the hand after a timeout
-
-
-class CriticParams(NamedTuple):
-    """Config section [critic]: which critic, and whether N_max adapts (eq. 4)."""
-    rule: int                    # TS or TD0
-    gamma: float                 # TD(0) discount per step
-    adaptive_slope: bool         # eq. (4) after each success; False: N_max stays learner.n_max_start
-
-
 class Params(NamedTuple):
-    """Every setting of a learning run, by group."""
+    """Every setting of a learning run, by group: the [task] record, and the records
+    ``handreach.config`` makes from its sections (``LearnerParams``, ...)."""
     task: TaskParams
-    learner: LearnerParams
-    curriculum: CurriculumParams
-    critic: CriticParams
-    effort: EffortParams
-    actuator: ActuatorParams
-    noise: NoiseParams
-    stopping: StoppingParams
+    learner: tuple               # [learner]: learning_rate, eta, zeta, beta, actor_rule (PRINTED or TD_ERROR), ...
+    curriculum: tuple            # [curriculum]
+    critic: tuple                # [critic]: rule (TS or TD0), gamma, adaptive_slope
+    effort: tuple                # [effort]
+    actuator: tuple              # [actuator]
+    noise: tuple                 # [noise]
+    stopping: tuple              # [stopping], and dwell_steps: stopping.dwell in steps of dt (0 = off)
 
 
 class LearnerBuffers(NamedTuple):
@@ -112,7 +84,7 @@ class LearnerBuffers(NamedTuple):
     flags: np.ndarray            # int64: [HAS_PREV, N_ACTIVE_PREV]
     hand: np.ndarray             # (theta1, theta2, hand x, hand y) of the last state integrated, so
                                  # the next step does not compute the same hand position again
-    applied: np.ndarray          # the actuator's torques on the joints [N m] (arm state; 0 at a trial start)
+    applied: np.ndarray          # the actuator's state, its torques on the joints [N m] first (0 at a trial start)
     cost_prev: np.ndarray        # (1,) effort cost of the previous step's command
     dwell: np.ndarray            # (1,) int64, steps touching at rest so far ([stopping])
 
@@ -133,7 +105,7 @@ def make_buffers(n_inputs, n_hidden):
                           np.zeros(network.N_OUTPUTS),
                           np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
                           np.zeros(4), np.zeros(2, np.int64), np.full(4, np.nan),
-                          np.zeros(2), np.zeros(1), np.zeros(1, np.int64))
+                          np.zeros(N_APPLIED), np.zeros(1), np.zeros(1, np.int64))
 
 
 @compiled

@@ -8,8 +8,8 @@ The learner (``core.learner.learning_step``), the greedy rollout
 all call it, so every variant runs alike in each of them.
 
 ``TaskParams`` carries the task's settings the compiled code needs (config
-section [task]); ``handreach.config`` builds it from the typed, validated config.
-The learner's own records are in ``core.learner``.
+section [task]); ``handreach.config`` builds it from the typed, validated config,
+and the records of the other sections from the sections themselves.
 """
 import math
 from typing import NamedTuple
@@ -41,42 +41,12 @@ class TaskParams(NamedTuple):
     sensor: SensorParams         # what the network sees (``core.sensor``)
 
 
-class ActuatorParams(NamedTuple):
-    """Config section [actuator]: a first-order low-pass from the commanded torque
-    to the torque on the joints, d tau / dt = (command - tau) / time_constant,
-    solved exactly over each step (the command is held for the step). The
-    filtered torque is arm state (``applied``), reset to 0 at each trial start;
-    the network does not see it. time_constant = 0: no filter (the paper)."""
-    time_constant: float         # s
+# The records of the variant sections ([actuator], [noise], [stopping], [effort]) are
+# made from the config's sections, field for field (``handreach.config.core_record``):
+# a kernel reads ``ap.time_constant`` as the config names it.
 
-
-class NoiseParams(NamedTuple):
-    """Config section [noise]: motor noise on the commanded torque while learning,
-    tau_i + sd_i xi_i with xi_i ~ N(0, 1) from the run's xoshiro stream and
-    sd_i = sqrt((signal_dependent tau_i)^2 + (constant tau_max_i)^2): SD
-    proportional to |tau| plus a constant floor. Both 0: no noise, no draws."""
-    signal_dependent: float      # -, SD per unit of |tau|
-    constant: float              # -, SD as a fraction of tau_max
-
-
-class StoppingParams(NamedTuple):
-    """Config section [stopping]: with dwell_steps > 0 the reward needs the hand
-    touching the target at below ``speed`` for dwell_steps consecutive steps
-    (the reach ends at rest); 0: the paper's rule (touch below task.speed_limit).
-
-    A curriculum: before trial ``from_trial`` the paper's rule holds; from it the
-    dwell's speed falls linearly from task.speed_limit to ``speed`` over
-    ``ramp_trials`` trials (0: at once)."""
-    speed: float                 # m/s
-    dwell_steps: int             # steps, step_count(stopping.dwell, dt); 0 = off
-    from_trial: float            # trials
-    ramp_trials: float           # trials
-
-
-class EffortParams(NamedTuple):
-    """Config section [effort]: a cost c = weight sum_i (tau_i / tau_max_i)^2 dt per
-    step of commanded torque, in value units (docs/readings.md: how it enters)."""
-    weight: float                # value units per second
+# Floats of actuator state per arm (``applied``): the torques on the two joints.
+N_APPLIED = 2
 
 
 @compiled
@@ -95,7 +65,8 @@ def action_torque(a, tau_max):
 
 @compiled
 def effort_cost(tau1, tau2, dt, ef, p):
-    """c = w ((tau1 / tau_max1)^2 + (tau2 / tau_max2)^2) dt (``EffortParams``)."""
+    """c = w ((tau1 / tau_max1)^2 + (tau2 / tau_max2)^2) dt, ``ef`` the [effort] record: a
+    cost per step of commanded torque in value units (docs/readings.md: how it enters)."""
     r1 = tau1 / p.tau_max1
     r2 = tau2 / p.tau_max2
     return ef.weight * (r1 * r1 + r2 * r2) * dt
@@ -165,7 +136,13 @@ def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limi
 
 @compiled
 def dwell_speed(hp, sp, trials_done):
-    """The dwell's speed limit [m/s] after ``trials_done`` trials; -1 while the paper's rule holds."""
+    """The dwell's speed limit [m/s] after ``trials_done`` trials; -1 while the paper's rule holds.
+
+    ``sp`` the [stopping] record: with dwell_steps > 0 the reward needs the hand
+    touching the target below the speed for dwell_steps consecutive steps (0: the
+    paper's rule). A curriculum: before trial ``from_trial`` the paper's rule
+    holds; from it the speed falls linearly from task.speed_limit to ``speed``
+    over ``ramp_trials`` trials (0: at once)."""
     if sp.dwell_steps <= 0 or trials_done < sp.from_trial:
         return -1.0
     if sp.ramp_trials > 0.0:
@@ -203,7 +180,9 @@ def standard_normal(rng):
 
 @kernel
 def noisy_torque(tau, tau_max, nz, rng):
-    """tau + sd xi, sd = sqrt((signal_dependent tau)^2 + (constant tau_max)^2) (``NoiseParams``)."""
+    """tau + sd xi, sd = sqrt((signal_dependent tau)^2 + (constant tau_max)^2), ``nz`` the
+    [noise] record, xi ~ N(0, 1) from the run's xoshiro stream: an SD proportional to
+    |tau| plus a constant floor. Both 0: no noise, no draws (``act``)."""
     a = nz.signal_dependent * tau
     b = nz.constant * tau_max
     return tau + math.sqrt(a * a + b * b) * standard_normal(rng)
@@ -212,8 +191,13 @@ def noisy_torque(tau, tau_max, nz, rng):
 @compiled_inline
 def actuate(state, command1, command2, dt, hp, ap, p, applied, scratch):
     """One physical step from a torque command: through the actuator filter if
-    ``ap.time_constant`` > 0 (``applied`` holds its torque and is updated), then
-    RK4 and the velocity clip (``advance``)."""
+    ``ap.time_constant`` > 0, then RK4 and the velocity clip (``advance``).
+
+    ``ap`` the [actuator] record: a first-order low-pass from the commanded torque to
+    the torque on the joints, d tau / dt = (command - tau) / time_constant, solved
+    exactly over the step (the command is held for it). ``applied`` (N_APPLIED floats)
+    is the actuator's state, its torques first: arm state, reset to 0 at each trial
+    start (``start_reach``) and updated here. time_constant = 0: no filter (the paper)."""
     if ap.time_constant <= 0.0:
         advance(state, command1, command2, dt, hp.velocity_limit, p, scratch)
         return
@@ -269,14 +253,14 @@ def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dw
 @compiled
 def start_reach(applied, dwell):
     """The plant at the start of a reach: the actuator at rest (``applied`` = 0), no dwell."""
-    applied[0] = 0.0
-    applied[1] = 0.0
+    for k in range(applied.shape[0]):
+        applied[k] = 0.0
     dwell[0] = 0
 
 
 @compiled
 def curriculum_end(sp):
-    """A trial count at which the stopping curriculum is over (``StoppingParams``): a reach
+    """A trial count at which the stopping curriculum is over (``sp``, [stopping]): a reach
     after learning (the greedy rollout, the environment) runs the rule it ends with."""
     return sp.from_trial + sp.ramp_trials
 

@@ -25,7 +25,7 @@ class Arms(NamedTuple):
     """Every array of the environments' arms, one row per arm (the single env has one)."""
     states: np.ndarray       # (n, 4) theta1, theta2 [rad], dtheta1, dtheta2 [rad/s]
     targets: np.ndarray      # (n, 2) [m]
-    applied: np.ndarray      # (n, 2) the actuator's torques on the joints [N m] (0 at a reset)
+    applied: np.ndarray      # (n, N_APPLIED) the actuator's state, its torques on the joints [N m] first (0 at a reset)
     dwell: np.ndarray        # (n, 1) int64, steps touching at rest so far ([stopping])
     rngs: np.ndarray         # (n, 4) uint64 xoshiro state of each arm's episode: its reset's draws, then its noise
     steps: np.ndarray        # (n,) int64, steps since the arm's reset
@@ -41,7 +41,7 @@ class Arms(NamedTuple):
 
 def make_arms(n: int, obs_size: int, n_inputs: int) -> Arms:
     """Zeroed ``Arms`` for ``n`` arms."""
-    return Arms(np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 1), np.int64),
+    return Arms(np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, task_core.N_APPLIED)), np.zeros((n, 1), np.int64),
                 np.zeros((n, 4), np.uint64), np.zeros(n, np.int64), np.zeros((n, 2)),
                 np.zeros((n, obs_size), np.float32), np.zeros(n), np.zeros(n, np.bool_), np.zeros(n, np.bool_),
                 np.zeros(n, np.int64), np.zeros(n_inputs), np.zeros(4))

@@ -52,9 +52,11 @@ def resolve_settings(config, obs_mode, start_radius, dt):
     """Validated (config, obs mode code, start radius) shared by the single and the vector env.
 
     ``dt`` goes through the config so that its range check is the config's own. Every
-    setting of the config is simulated (``core.task.plant_step``): none is refused.
+    setting marked simulated (``config.setting``'s ``env``, ``core.task.plant_step``) is;
+    one not marked is refused off its default.
     """
     config = as_config(config)
+    config.refuse_in_env("HandReach-v0")
     if obs_mode not in OBS_MODES:
         raise HandreachError(f"obs_mode = {obs_mode!r} is not allowed; allowed: {', '.join(OBS_MODES)}")
     if dt is not None:
@@ -304,7 +306,7 @@ class HandReachEnv(gym.Env):
     @property
     def applied_torque(self) -> np.ndarray:
         """The actuator's torques on the joints [N m], a copy: the command itself without [actuator]."""
-        return self._arms.applied[0].copy()
+        return self._arms.applied[0, :2].copy()
 
     @property
     def noise_state(self) -> np.ndarray:

@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from ..config import ActuatorParams
 from ..core import arm as arm_core
 from ..core import task as task_core
 from . import symbolic
@@ -149,7 +150,7 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     commands = np.ascontiguousarray(np.repeat(us, k, axis=0))
     unclipped = hp._replace(velocity_limit=math.inf)
     states, applied = simulate_commands(np.r_[th_start, 0.0, 0.0], commands, dt, unclipped,
-                                        task_core.ActuatorParams(float(time_constant)), p)
+                                        ActuatorParams(time_constant=float(time_constant)), p)
     t = np.arange(n * k + 1) * dt
     traj = from_states(model, t, states, applied if lag else np.vstack([commands, commands[-1:]]), p)
     end_error = float(np.hypot(*(traj.hand[-1] - np.asarray(target, float))))

@@ -119,14 +119,14 @@ def simulate_commands(state0, commands, dt, hp, ap, p):
     states = np.empty((n + 1, 4))
     applied_hist = np.empty((n + 1, 2))
     state = state0.copy()
-    applied = np.zeros(2)
+    applied = np.zeros(task_core.N_APPLIED)
     scratch = np.empty(4)
     states[0, :] = state
-    applied_hist[0, :] = applied
+    applied_hist[0, :] = applied[:2]
     for k in range(n):
         task_core.actuate(state, commands[k, 0], commands[k, 1], dt, hp, ap, p, applied, scratch)
         states[k + 1, :] = state
-        applied_hist[k + 1, :] = applied
+        applied_hist[k + 1, :] = applied[:2]
     return states, applied_hist
 
 
