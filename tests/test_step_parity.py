@@ -1,11 +1,11 @@
 """One plant/task step for every consumer: for each variant of the task (the paper's,
-actuator lag, the lag seen, motor noise, no joint-speed clip, the stop at rest, the
-effort cost, the human-like config), the same torques give the same states, to the
-last bit, in the learner's step, the greedy rollout, HandReachEnv and
-HandReachVectorEnv; the same outcome at the same step, the env's reward is the
-learner's (reward or penalty minus the command's effort cost) and its observation is
-the learner's input. Motor noise is one fixed sequence: each consumer draws it from
-the same xoshiro state, the env's episode stream."""
+actuator lag, the lag seen, the second-order actuator, motor noise, no joint-speed
+clip, the stop at rest, the effort cost, the human-like config), the same torques
+give the same states, to the last bit, in the learner's step, the greedy rollout,
+HandReachEnv and HandReachVectorEnv; the same outcome at the same step, the env's
+reward is the learner's (reward or penalty minus the command's effort cost) and its
+observation is the learner's input. Motor noise is one fixed sequence: each consumer
+draws it from the same xoshiro state, the env's episode stream."""
 import math
 
 import numpy as np
@@ -22,6 +22,7 @@ VARIANTS = {
     "paper": Config(),
     "actuator lag": Config().replace("actuator", time_constant=0.04),
     "actuator seen": Config().replace("actuator", time_constant=0.04, seen=True),
+    "second-order actuator": Config().replace("actuator", activation_time_constant=0.035, time_constant=0.04),
     "motor noise": Config().replace("noise", signal_dependent=0.2, constant=0.05),
     "no velocity clip": Config().replace("task", velocity_clip=False),
     "stop at rest": Config().replace("stopping", dwell=0.1, speed=0.1),
@@ -194,7 +195,7 @@ def test_the_variants_change_the_reaches(runs):
     def far_states(name):
         return runs[name][0]["learned"][0]
     paper = far_states("paper")
-    for name in ("actuator lag", "motor noise", "human-like"):
+    for name in ("actuator lag", "second-order actuator", "motor noise", "human-like"):
         n = min(len(paper), len(far_states(name)))
         assert not np.array_equal(far_states(name)[:n], paper[:n]), name
     assert np.abs(far_states("no velocity clip")[:, 2:]).max() > math.pi >= np.abs(paper[:, 2:]).max()

@@ -140,6 +140,97 @@ def test_filtered_torque_moves_the_arm_less_at_first():
     assert 0.0 < a[2] < b[2]
 
 
+def second_order(tau_a, tau_m):
+    return BASE.replace("actuator", activation_time_constant=tau_a, time_constant=tau_m).params()
+
+
+def cascade_step_response(t, tau_a, tau_m):
+    """Torque of the cascade of two first-order lags from rest under a unit step, the
+    textbook form: 1 - (tau_a e^{-t/tau_a} - tau_m e^{-t/tau_m}) / (tau_a - tau_m), and
+    1 - (1 + t / tau) e^{-t/tau} for equal constants."""
+    if tau_a == tau_m:
+        return 1.0 - (1.0 + t / tau_m) * math.exp(-t / tau_m)
+    return 1.0 - (tau_a * math.exp(-t / tau_a) - tau_m * math.exp(-t / tau_m)) / (tau_a - tau_m)
+
+
+@pytest.mark.parametrize("tau_a, tau_m", [(0.035, 0.04), (0.04, 0.02), (0.04, 0.04)])
+def test_second_order_step_response_is_the_cascades_closed_form(tau_a, tau_m):
+    """From rest, commands (6, -3) N m held over 30 steps: the torque follows the cascade's
+    step response and the activation 1 - e^{-t/tau_a}, step after step (the state carried
+    across steps is the closed form's own); at dt / 2 the same curve."""
+    params = second_order(tau_a, tau_m)
+    for dt, steps in ((0.01, 30), (0.005, 60)):
+        state, applied = at_rest(0.15, 0.15), np.zeros(task.N_APPLIED)
+        for n in range(1, steps + 1):
+            task.actuate(state, 6.0, -3.0, dt, params.task, params.actuator, P, applied, np.zeros(4))
+            torque, activation = cascade_step_response(n * dt, tau_a, tau_m), 1.0 - math.exp(-n * dt / tau_a)
+            np.testing.assert_allclose(applied, [6.0 * torque, -3.0 * torque, 6.0 * activation, -3.0 * activation],
+                                       rtol=1e-12, atol=1e-13)
+
+
+def test_second_order_from_any_state_and_close_constants():
+    """From torque 2 and activation -1 under a command 3 (tau_a 0.03, tau_m 0.04, s = 0.05):
+    tau = 3 - e^{-s/tau_m} - 4 tau_a / (tau_a - tau_m) (e^{-s/tau_a} - e^{-s/tau_m}); and
+    constants 1e-9 apart give the equal-constant curve to 1e-9 (no digits lost)."""
+    s, ta, tm = 0.05, 0.03, 0.04
+    want = 3.0 - math.exp(-s / tm) - 4.0 * ta / (ta - tm) * (math.exp(-s / ta) - math.exp(-s / tm))
+    torque, activation = task.lag_cascade(2.0, -1.0, 3.0, s, ta, tm)
+    assert torque == pytest.approx(want, rel=1e-14) and activation == pytest.approx(3.0 - 4.0 * math.exp(-s / ta),
+                                                                                    rel=1e-14)
+    near = task.lag_cascade(0.0, 0.0, 1.0, 0.02, 0.04 * (1 + 1e-9), 0.04)[0]
+    assert near == pytest.approx(cascade_step_response(0.02, 0.04, 0.04), rel=1e-9)
+
+
+def test_second_order_limits_are_the_first_order_lag():
+    """tau_a -> 0: the first-order lag in tau_m (to tau_a / tau_m); tau_m -> 0: the first-order
+    lag in tau_a; tau_m = 0 exactly: the first-order step in tau_a, to the last bit (states
+    and torques after 20 steps of 0.01 s)."""
+    dt = 0.01
+    runs = {}
+    for key, (tau_a, tau_m) in dict(first=(0.0, 0.04), act_tiny=(1e-12, 0.04), act=(0.04, 0.0),
+                                    force_tiny=(0.04, 1e-12)).items():
+        params = second_order(tau_a, tau_m)
+        state, applied = at_rest(0.15, 0.15), np.zeros(task.N_APPLIED)
+        for _ in range(20):
+            task.actuate(state, 6.0, -3.0, dt, params.task, params.actuator, P, applied, np.zeros(4))
+        runs[key] = state, applied[:2]
+    np.testing.assert_allclose(runs["act_tiny"][1], runs["first"][1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(runs["act_tiny"][0], runs["first"][0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(runs["force_tiny"][1], runs["act"][1], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(runs["act"][0], runs["first"][0])      # both lags of 0.04 s, one of them alone
+    np.testing.assert_array_equal(runs["act"][1], runs["first"][1])
+
+
+def test_second_order_torque_is_continuous_and_within_the_limits():
+    """Commands switching every step between random values within +-tau_max: each step starts
+    from the torque the last one ended with (two half steps = one step), the torque and the
+    activation never leave +-tau_max (the cascade's torque is a convex mix of the command
+    and its state), the effort cost is the command's and the joint speeds stay clipped."""
+    params = second_order(0.035, 0.04)
+    plain = BASE.params()
+    commands = np.random.default_rng(4).uniform(-1.0, 1.0, (200, 2)) * [P.tau_max1, P.tau_max2]
+    applied, halves = np.zeros(task.N_APPLIED), np.zeros(task.N_APPLIED)
+    state, halved = at_rest(0.15, 0.15), at_rest(0.15, 0.15)
+    scratch = np.zeros(4)
+    for c1, c2 in commands:
+        task.actuate(state, c1, c2, 0.02, params.task, params.actuator, P, applied, scratch)
+        for _ in range(2):
+            task.actuate(halved, c1, c2, 0.01, params.task, params.actuator, P, halves, scratch)
+        np.testing.assert_allclose(halves, applied, rtol=0, atol=1e-12)
+        assert np.all(np.abs(applied) <= [P.tau_max1, P.tau_max2, P.tau_max1, P.tau_max2])
+        assert np.all(np.abs(state[2:]) <= np.pi)
+    for params_ in (params, plain):
+        ef = params_._replace(effort=EffortParams(weight=2.0))
+        cost = task.plant_step(at_rest(0.15, 0.15), 6.0, -3.0, 0.02, 0.25, 0.25, ef, P, np.zeros(task.N_APPLIED),
+                               np.zeros(1, np.int64), scratch, NO_RNG.copy(), False, 0.0)[1]
+        assert cost == 2.0 * ((6.0 / 8.0) ** 2 + (3.0 / 4.0) ** 2) * 0.02
+
+
+def test_second_order_is_off_by_default_and_may_be_seen():
+    assert Config().actuator.activation_time_constant == 0.0
+    assert Config().replace("actuator", activation_time_constant=0.035, seen=True).n_inputs == 85
+
+
 # ---- 5. motor noise --------------------------------------------------------
 
 def test_noise_sd_follows_the_formula():

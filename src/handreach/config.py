@@ -164,12 +164,18 @@ class EffortConfig:
 
 @dataclass(frozen=True)
 class ActuatorConfig:
-    """Issue 10 variant: first-order actuator dynamics (0: the torque is the command, the paper)."""
+    """Issue 10 variant: actuator dynamics, first or second order (0: the torque is the command, the paper)."""
     time_constant: float = setting(0.0, "s", 0.0, 1.0, "low-pass from command to joint torque, exact per step; "
                                    "reset to 0 at each trial start")
+    activation_time_constant: float = setting(0.0, "s", 0.0, 1.0, "second-order actuator: the command first "
+                                              "drives an activation through a low-pass of this time constant "
+                                              "(e.g. 0.03-0.04), which drives the torque through "
+                                              "actuator.time_constant (activation, then force); exact per step, "
+                                              "equal constants included; 0: off", added=True)
     seen: bool = setting(False, "-", doc="the network also sees the torque the actuator applies: each joint's "
                          "localised over +-its tau_max after the joint speeds (20 more inputs); needs "
-                         "actuator.time_constant > 0; false: not seen (the state is then partly hidden)")
+                         "actuator.time_constant or activation_time_constant > 0; false: not seen (the state is "
+                         "then partly hidden)")
 
 
 @dataclass(frozen=True)
@@ -560,9 +566,11 @@ class Config:
 
     def _check_relations(self, source):
         t, c = self.task, self.curriculum
-        if self.actuator.seen and self.actuator.time_constant <= 0.0:
-            raise HandreachError(f"{source}: actuator.seen = true needs actuator.time_constant > 0 "
-                                 "(without the filter the torque is the network's own command)")
+        a = self.actuator
+        if a.seen and a.time_constant <= 0.0 and a.activation_time_constant <= 0.0:
+            raise HandreachError(f"{source}: actuator.seen = true needs actuator.time_constant > 0 or "
+                                 "actuator.activation_time_constant > 0 (without the filter the torque is the "
+                                 "network's own command)")
         if not t.target_low < t.target_high:
             raise HandreachError(f"{source}: task.target_low must be below task.target_high")
         if not t.start_low < t.start_high:

@@ -45,8 +45,9 @@ class TaskParams(NamedTuple):
 # made from the config's sections, field for field (``handreach.config.core_record``):
 # a kernel reads ``ap.time_constant`` as the config names it.
 
-# Floats of actuator state per arm (``applied``): the torques on the two joints.
-N_APPLIED = 2
+# Floats of actuator state per arm (``applied``): the torques on the two joints, then
+# the two activations of the second-order actuator.
+N_APPLIED = 4
 
 
 @compiled
@@ -188,18 +189,61 @@ def noisy_torque(tau, tau_max, nz, rng):
     return tau + math.sqrt(a * a + b * b) * standard_normal(rng)
 
 
+@compiled
+def lag_cascade(torque, activation, command, s, ta, tm):
+    """(torque, activation) a time ``s`` [s] after (torque, activation) under a command
+    held since: activation, then force, as in muscle models, da/ds = (c - a) / ta and
+    d tau / ds = (a - tau) / tm, solved exactly. With e = a0 - c and f = tau0 - c:
+      a(s) = c + e exp(-s / ta),
+      tau(s) = c + f exp(-s / tm) + e g(s),  g(s) = ta / (ta - tm) (exp(-s / ta) - exp(-s / tm)),
+    g written as ta / |ta - tm| exp(-s / max(ta, tm)) (1 - exp(-s |ta - tm| / (ta tm))) so
+    that close time constants lose no digits, and as its limit (s / tm) exp(-s / tm) for
+    equal ones. ta > 0; tm = 0: the torque is the activation (the first-order lag in ta)."""
+    e = activation - command
+    e_act = math.exp(-s / ta)
+    if tm <= 0.0:
+        a = command + e * e_act
+        return a, a
+    e_force = math.exp(-s / tm)
+    if ta == tm:
+        g = s / tm * e_force
+    else:
+        g = ta / abs(ta - tm) * (e_act if ta > tm else e_force) * -math.expm1(-s * abs(ta - tm) / (ta * tm))
+    return command + (torque - command) * e_force + e * g, command + e * e_act
+
+
+@kernel
+def actuate_cascade(state, command1, command2, dt, velocity_limit, ta, tm, p, applied, scratch):
+    """``actuate`` through the second-order actuator: the cascade's exact response
+    (``lag_cascade``) sampled at the RK4 stage times 0, dt / 2 and dt, as the
+    first-order lag is. Apart from ``actuate`` so that the learner's inlined step
+    carries one call of it, not its body."""
+    mid1, _ = lag_cascade(applied[0], applied[2], command1, 0.5 * dt, ta, tm)
+    mid2, _ = lag_cascade(applied[1], applied[3], command2, 0.5 * dt, ta, tm)
+    end1, act1 = lag_cascade(applied[0], applied[2], command1, dt, ta, tm)
+    end2, act2 = lag_cascade(applied[1], applied[3], command2, dt, ta, tm)
+    arm_core.rk4_step_varying(state, applied[0], applied[1], mid1, mid2, end1, end2, dt, p, scratch)
+    applied[0], applied[1], applied[2], applied[3] = end1, end2, act1, act2
+    clip_velocities(state, scratch, velocity_limit)
+
+
 @compiled_inline
 def actuate(state, command1, command2, dt, hp, ap, p, applied, scratch):
-    """One physical step from a torque command: through the actuator filter if
-    ``ap.time_constant`` > 0, then RK4 and the velocity clip (``advance``).
+    """One physical step from a torque command: through the actuator, then RK4 and the
+    velocity clip (``advance``).
 
     ``ap`` the [actuator] record: a first-order low-pass from the commanded torque to
     the torque on the joints, d tau / dt = (command - tau) / time_constant, solved
-    exactly over the step (the command is held for it). ``applied`` (N_APPLIED floats)
-    is the actuator's state, its torques first: arm state, reset to 0 at each trial
-    start (``start_reach``) and updated here. time_constant = 0: no filter (the paper)."""
-    if ap.time_constant <= 0.0:
+    exactly over the step (the command is held for it); with activation_time_constant
+    > 0 an activation lag before it (``actuate_cascade``). ``applied`` (N_APPLIED floats)
+    is the actuator's state, the torques, then the activations: arm state, reset to 0
+    at each trial start (``start_reach``) and updated here. Both 0: no filter (the paper)."""
+    if ap.time_constant <= 0.0 and ap.activation_time_constant <= 0.0:
         advance(state, command1, command2, dt, hp.velocity_limit, p, scratch)
+        return
+    if ap.activation_time_constant > 0.0:
+        actuate_cascade(state, command1, command2, dt, hp.velocity_limit, ap.activation_time_constant,
+                        ap.time_constant, p, applied, scratch)
         return
     # Exact first-order response to a held command: tau(s) = c + (tau0 - c) exp(-s / tau_m),
     # sampled at the RK4 stage times 0, dt / 2 and dt.
