@@ -28,9 +28,10 @@ VARIANTS = {
     "stop at rest": Config().replace("stopping", dwell=0.1, speed=0.1),
     "stopping curriculum": Config().replace("stopping", dwell=0.1, speed=0.1, from_trial=5000, ramp_trials=1000),
     "effort": Config().replace("effort", weight=2.0),
+    "torque-change cost": Config().replace("effort", change_weight=0.01),
     "human-like": HUMAN_LIKE,
     "all at once": HUMAN_LIKE.replace("noise", signal_dependent=0.2, constant=0.05)
-                             .replace("effort", weight=2.0).replace("actuator", seen=True),
+                             .replace("effort", weight=2.0, change_weight=0.01).replace("actuator", seen=True),
 }
 
 # (start, target, exploring): a far pair with the learner's exploration (large torques,
@@ -97,16 +98,18 @@ def env_reach(env, start, target, actions, seed):
     return np.array(states), observations, rewards, outcome, noise
 
 
-def final_reward(config, outcome, action):
+def final_reward(config, outcome, actions):
     """What the learner's value is trained toward at a trial's end: reward or penalty minus
-    the effort cost of the last command (``core.task.effort_cost``, 0 without [effort])."""
+    the cost of the last command (``core.task.effort_cost`` and ``torque_change_cost`` from
+    the command before it; 0 without [effort])."""
     final = config.task.reward if outcome == task.REACHED else config.task.penalty
-    p = config.arm_params()
-    if config.effort.weight == 0.0:
-        return final
-    cost = task.effort_cost(task.action_torque(action[0], p.tau_max1), task.action_torque(action[1], p.tau_max2),
-                            config.task.dt, config.params().effort, p)
-    return final - cost
+    p, ef, dt = config.arm_params(), config.params().effort, config.task.dt
+    torques = [(task.action_torque(a[0], p.tau_max1), task.action_torque(a[1], p.tau_max2)) for a in actions[-2:]]
+    previous = torques[0] if len(torques) == 2 else (0.0, 0.0)
+    cost = task.effort_cost(*torques[-1], dt, ef, p) if ef.weight > 0.0 else 0.0
+    if ef.change_weight > 0.0:
+        cost += task.torque_change_cost(*torques[-1], *previous, dt, ef, p)
+    return final - cost if cost else final
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +141,7 @@ def test_the_env_steps_as_the_learner(runs, name):
         # what the learner's value is trained toward.
         assert rewards[:-1] == [-c for c in costs[:len(rewards) - 1]]
         if l_outcome != task.TIMEOUT:
-            assert rewards[-1] == final_reward(config, l_outcome, actions[-1])
+            assert rewards[-1] == final_reward(config, l_outcome, actions)
         # The env's observation after each step is the learner's input at the next.
         for k, x in enumerate(inputs):
             np.testing.assert_array_equal(observations[k], x.astype(np.float32))

@@ -164,7 +164,7 @@ def test_second_order_step_response_is_the_cascades_closed_form(tau_a, tau_m):
         for n in range(1, steps + 1):
             task.actuate(state, 6.0, -3.0, dt, params.task, params.actuator, P, applied, np.zeros(4))
             torque, activation = cascade_step_response(n * dt, tau_a, tau_m), 1.0 - math.exp(-n * dt / tau_a)
-            np.testing.assert_allclose(applied, [6.0 * torque, -3.0 * torque, 6.0 * activation, -3.0 * activation],
+            np.testing.assert_allclose(applied[:4], [6.0 * torque, -3.0 * torque, 6.0 * activation, -3.0 * activation],
                                        rtol=1e-12, atol=1e-13)
 
 
@@ -217,7 +217,7 @@ def test_second_order_torque_is_continuous_and_within_the_limits():
         for _ in range(2):
             task.actuate(halved, c1, c2, 0.01, params.task, params.actuator, P, halves, scratch)
         np.testing.assert_allclose(halves, applied, rtol=0, atol=1e-12)
-        assert np.all(np.abs(applied) <= [P.tau_max1, P.tau_max2, P.tau_max1, P.tau_max2])
+        assert np.all(np.abs(applied[:4]) <= [P.tau_max1, P.tau_max2, P.tau_max1, P.tau_max2])
         assert np.all(np.abs(state[2:]) <= np.pi)
     for params_ in (params, plain):
         ef = params_._replace(effort=EffortParams(weight=2.0))
@@ -500,3 +500,118 @@ def test_no_velocity_clip():
         s = state.copy()
         task.advance(s, 8.0, 4.0, 0.02, tp.velocity_limit, P, np.zeros(4))
         assert s[2] == want
+
+
+# ---- the torque-change cost ([effort] change_weight) -----------------------------------
+
+def test_torque_change_cost_by_hand():
+    """w_c ((d tau1 / 8)^2 + (d tau2 / 4)^2) / dt: w_c = 2, d tau = (4, -2), dt = 0.02 -> 2 * 0.5 / 0.02 = 50."""
+    ef = EffortParams(change_weight=2.0)
+    assert task.torque_change_cost(4.0, -2.0, 0.0, 0.0, 0.02, ef, P) == pytest.approx(50.0, rel=1e-15)
+    assert task.torque_change_cost(4.0, -2.0, 4.0, -2.0, 0.02, ef, P) == 0.0
+
+
+def test_the_plant_step_pays_the_change_of_the_command_and_remembers_it():
+    """From rest the previous command is 0; a held command costs nothing more after its first step."""
+    params = BASE.replace("effort", change_weight=2.0).params()
+    state, applied, dwell = at_rest(0.1, 0.1), np.zeros(task.N_APPLIED), np.zeros(1, np.int64)
+    task.start_reach(applied, dwell)
+    costs = [task.plant_step(state, 4.0, -2.0, 0.02, 0.25, 0.25, params, P, applied, dwell, np.zeros(4),
+                             NO_RNG, False, 0.0)[1] for _ in range(3)]
+    assert costs[0] == pytest.approx(50.0, rel=1e-15) and costs[1:] == [0.0, 0.0]
+    assert list(applied[task.PREVIOUS_COMMAND:]) == [4.0, -2.0]
+    both = BASE.replace("effort", weight=5.0, change_weight=2.0).params()
+    task.start_reach(applied, dwell)
+    cost = task.plant_step(at_rest(0.1, 0.1), 4.0, -2.0, 0.02, 0.25, 0.25, both, P, applied, dwell, np.zeros(4),
+                           NO_RNG, False, 0.0)[1]
+    assert cost == pytest.approx(50.0 + 5.0 * 0.5 * 0.02, rel=1e-15)   # both costs add
+
+
+def test_the_torque_change_cost_lowers_the_learners_signals_as_the_effort_cost_does():
+    w_c = 0.01
+    o0, o1, rnd0, tau0, got = two_steps(BASE.replace("effort", change_weight=w_c).params())
+    c = w_c * ((tau0[0] / 8.0) ** 2 + (tau0[1] / 4.0) ** 2) / 0.02   # from a command of 0 at the start
+    assert c > 0.0
+    signal = (o1[0] - o0[0]) - c
+    want = [o0[0] - 0.7 * (0.8 / 50.0 - signal), o0[1] + 2.0 * signal * rnd0[0], o0[2] + 2.0 * signal * rnd0[1]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+
+
+# ---- exploration from a schedule (learner.fixed_amplitude_from) ------------------------
+
+@pytest.mark.parametrize("trials, gain, want", [(99, 0.4, 0.6), (100, 0.4, 0.05), (5000, -3.0, 0.05),
+                                                (5000, 0.99, 0.05)])
+def test_from_the_schedules_trial_the_amplitude_is_the_floor_whatever_the_gain(trials, gain, want):
+    params = BASE.replace("learner", fixed_amplitude_from=100).params()
+    w_in, w_out = net(0, 0.5)
+    ls = learner.initial_learner_state(50.0, 0.1)
+    ls[GAIN], ls[learner.TRIALS] = gain, trials
+    buf = learner.make_buffers(N_IN, N_HID)
+    _, amplitude = learner.learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out, ls, params, P,
+                                         buf, NO_RNG)
+    assert amplitude == pytest.approx(want, rel=1e-15)
+
+
+def test_without_the_schedule_the_amplitude_follows_the_gain():
+    w_in, w_out = net(0, 0.5)
+    ls = learner.initial_learner_state(50.0, 0.1)
+    ls[GAIN], ls[learner.TRIALS] = 0.4, 10**6
+    _, amplitude = learner.learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out, ls, BASE.params(), P,
+                                         learner.make_buffers(N_IN, N_HID), NO_RNG)
+    assert amplitude == pytest.approx(0.6, rel=1e-15)
+
+
+# ---- learning on hold steps (stopping.hold_learning) -----------------------------------
+
+HOLD = BASE.replace("stopping", dwell=1.0, speed=10.0)   # a long dwell; every touching step counts toward it
+
+
+def _hold_step(config, dwell):
+    """Two learning steps at rest on the target (touching, so the dwell counts): the second
+    trains the first with ``dwell`` hold steps counted before it. Returns (w_out change of
+    the second step, gain change, the recovered targets, o0, o1)."""
+    params = config.params()
+    w_in, w_out = net(0, 0.5)
+    ls = learner.initial_learner_state(50.0, 0.1)
+    ls[GAIN] = 0.4
+    buf = learner.make_buffers(N_IN, N_HID)
+    target = (0.15, 0.15)
+    state = at_rest(*target)
+    o0 = outputs(state, target, w_in, w_out)
+    learner.learning_step(state, *target, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    buf.dwell[0] = dwell
+    before, gain = w_out.copy(), ls[GAIN]
+    o1 = outputs(state, target, w_in, w_out)
+    learner.learning_step(state, *target, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    delta = w_out[N_HID] - before[N_HID]
+    got = o0 + delta / (params.learner.learning_rate * (0.25 - o0 * o0))
+    return delta, ls[GAIN] - gain, got, o0, o1
+
+
+def test_the_hold_learning_codes_follow_the_choices():
+    assert Config().replace("stopping", hold_learning="none").params().stopping.hold_learning == learner.HOLD_NONE
+    assert Config().replace("stopping", hold_learning="td0").params().stopping.hold_learning == learner.HOLD_TD0
+    assert Config().params().stopping.hold_learning == learner.HOLD_TS
+
+
+def test_no_update_from_one_hold_state_to_the_next():
+    delta, gain_change, *_ = _hold_step(HOLD.replace("stopping", hold_learning="none"), dwell=2)
+    assert not delta.any() and gain_change == 0.0
+
+
+def test_the_step_into_the_hold_is_still_trained():
+    """With one hold state counted (this one), the step trained is the arrival: trained as every step."""
+    _, _, got, _, _ = _hold_step(HOLD.replace("stopping", hold_learning="none"), dwell=1)
+    _, _, want, _, _ = _hold_step(HOLD, dwell=1)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_td0_from_one_hold_state_to_the_next():
+    """V(t-1) -> V_p + eta (gamma V - V_p) with critic.gamma, on the hold step only; TS before it."""
+    config = HOLD.replace("stopping", hold_learning="td0").replace("critic", gamma=0.9)
+    _, _, got, o0, o1 = _hold_step(config, dwell=2)
+    delta = 0.9 * o1[0] - o0[0]
+    assert got[0] == pytest.approx(o0[0] + 0.7 * delta, abs=1e-10)
+    _, _, ts, _, _ = _hold_step(HOLD.replace("critic", gamma=0.9), dwell=2)
+    dv = o1[0] - o0[0]
+    assert ts[0] == pytest.approx(o0[0] - 0.7 * (0.8 / 50.0 - dv), abs=1e-10)

@@ -122,6 +122,10 @@ class LearnerConfig:
     amplitude_max: float = setting(1.0, "-", 0.0, 10.0, "exploration amplitude A while the relative gain is <= 0")
     amplitude_min: float = setting(0.05, "-", 0.0, 10.0, "floor of A; A = clip(A_max (1 - gain), A_min, A_max)")
     gain_rate: float = setting(0.01, "1/step", 0.0, 1.0, "rate of the running mean of dV / dV_ideal")
+    fixed_amplitude_from: int = setting(0, "trials", 0, 1_000_000_000, "from this trial on, the exploration "
+                                        "amplitude stays at learner.amplitude_min instead of following the relative "
+                                        "gain (a schedule, e.g. from stopping.from_trial, once a stop is taught); "
+                                        "0: off, the gain rule throughout (the paper)", added=True)
 
 
 @dataclass(frozen=True)
@@ -157,9 +161,13 @@ class CriticConfig:
 
 @dataclass(frozen=True)
 class EffortConfig:
-    """A variant: an effort cost per step of commanded torque (0: none, the paper)."""
+    """A variant: an effort cost per step of commanded torque and of its change (0: none, the paper)."""
     weight: float = setting(0.0, "value/s", 0.0, 100.0, "cost w sum_i (tau_i / tau_max_i)^2 dt per step, "
                             "subtracted from the value's rise (docs/readings.md)")
+    change_weight: float = setting(0.0, "value s", 0.0, 100.0, "torque-change cost w_c sum_i (d tau_i / "
+                                   "tau_max_i)^2 / dt per step, d tau the change of the commanded torque since "
+                                   "the previous step (from 0 at a start), paid as the effort cost is; 0: off",
+                                   added=True)
 
 
 @dataclass(frozen=True)
@@ -198,6 +206,12 @@ class StoppingConfig:
                               "and the dwell from it on (a stopping curriculum); evaluation always uses the dwell")
     ramp_trials: int = setting(0, "trials", 0, 1_000_000_000, "from stopping.from_trial, the dwell's speed falls "
                                "linearly from task.speed_limit to stopping.speed over this many trials; 0: at once")
+    hold_learning: str = setting("ts", "-", doc="how the learner trains a step from one hold state to the next "
+                                 "(both touching below the dwell's speed, the dwell counting): 'ts' as every step "
+                                 "(the critic asks the value to rise by dV_ideal); 'none': no critic, actor or gain "
+                                 "update on those steps; 'td0': the TD(0) target gamma V(t) - cost with "
+                                 "critic.gamma there (docs/readings.md)", choices=("ts", "none", "td0"),
+                                 added=True)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ RUN_OK, RUN_NO_START, RUN_WRONG_INPUTS = 0, 1, 2
 # Codes of a choice of strings: its index in the config's choices (learner.actor_rule, critic.rule).
 PRINTED, TD_ERROR = 0, 1   # actor rules: m_s = m + zeta rnd dV  |  m + zeta rnd (dV - dV_ideal)
 TS, TD0 = 0, 1             # critics: Temporal Smoothing (the paper) | TD(0) with discount gamma
+HOLD_TS, HOLD_NONE, HOLD_TD0 = 0, 1, 2   # stopping.hold_learning: as every step | no update | TD(0)
 
 
 class Params(NamedTuple):
@@ -151,11 +152,14 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
                    (minus dV_ideal with actor_rule 'td');
       TD(0):       V_p + eta delta, delta = gamma V - c_p - V_p (eta = 1: the TD
                    target gamma V - c_p);                        actor signal delta.
+    From a hold state to the next ([stopping] dwell), stopping.hold_learning may skip
+    the update ('none') or use TD(0) ('td0'). From trial learner.fixed_amplitude_from on,
+    the exploration amplitude is learner.amplitude_min.
     At the end of a trial (c = this step's cost): target final - c, actor signal
     final - c - V (TS 'td': minus dV_ideal). Critic targets are clipped to
     [V_min, V_max] with clip_value_signal.
     """
-    tp, lp, cr, ef = params.task, params.learner, params.critic, params.effort
+    tp, lp, cr, ef, sp = params.task, params.learner, params.critic, params.effort, params.stopping
     x, active, out, out_p, target, flags = buf.x, buf.active, buf.out, buf.out_prev, buf.target, buf.flags
     hand = buf.hand
     if state[0] == hand[0] and state[1] == hand[1]:
@@ -165,13 +169,22 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active, buf.applied)
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
-    with_cost = ef.weight > 0.0
+    with_cost = ef.weight > 0.0 or ef.change_weight > 0.0
 
-    if flags[HAS_PREV]:
+    # A step from one hold state to the next ([stopping] dwell counting at both; the dwell
+    # count includes this state): trained as every step, not at all, or by TD(0).
+    rule = cr.rule
+    learn = flags[HAS_PREV] != 0
+    if learn and sp.hold_learning != HOLD_TS and buf.dwell[0] >= 2:
+        if sp.hold_learning == HOLD_NONE:
+            learn = False
+        else:
+            rule = TD0
+    if learn:
         dv = out[0] - out_p[0]
         if with_cost:
             dv -= buf.cost_prev[0]
-        if cr.rule == TS:
+        if rule == TS:
             target[0] = out_p[0] - lp.eta * (dv_ideal - dv)
             a = lp.zeta * _actor_signal(dv, dv_ideal, lp.actor_rule)
         else:
@@ -191,7 +204,10 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
                          lp.learning_rate, w_in, w_out, buf.delta_hidden)
         ls[GAIN] += lp.gain_rate * (dv / dv_ideal - ls[GAIN])
 
-    amplitude = exploration_amplitude(ls[GAIN], lp)
+    if lp.fixed_amplitude_from > 0 and ls[TRIALS] >= lp.fixed_amplitude_from:
+        amplitude = lp.amplitude_min   # the schedule: exploration no longer follows the gain
+    else:
+        amplitude = exploration_amplitude(ls[GAIN], lp)
     rnd = buf.rnd
     c1 = 2.0 * u1 - 1.0
     c2 = 2.0 * u2 - 1.0

@@ -45,9 +45,11 @@ class TaskParams(NamedTuple):
 # made from the config's sections, field for field (``handreach.config.core_record``):
 # a kernel reads ``ap.time_constant`` as the config names it.
 
-# Floats of actuator state per arm (``applied``): the torques on the two joints, then
-# the two activations of the second-order actuator.
-N_APPLIED = 4
+# Floats of plant state per arm besides the arm's (``applied``): the torques on the two
+# joints, the two activations of the second-order actuator, then the two torques last
+# commanded (the torque-change cost's previous command; 0 at a start, from rest).
+N_APPLIED = 6
+PREVIOUS_COMMAND = 4   # index of the first of the last commanded torques in ``applied``
 
 
 @compiled
@@ -171,6 +173,17 @@ def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, 
     return outcome
 
 
+@compiled
+def torque_change_cost(tau1, tau2, previous1, previous2, dt, ef, p):
+    """c = w_c ((d tau1 / tau_max1)^2 + (d tau2 / tau_max2)^2) / dt, d tau the change of the
+    commanded torque since the previous step: the sum over steps of the discrete
+    integral of (d tau / dt)^2 dt, the minimum torque change model's cost, in value units
+    (``ef.change_weight`` [value s]; docs/readings.md)."""
+    r1 = (tau1 - previous1) / p.tau_max1
+    r2 = (tau2 - previous2) / p.tau_max2
+    return ef.change_weight * (r1 * r1 + r2 * r2) / dt
+
+
 @kernel
 def standard_normal(rng):
     """One N(0, 1) draw from the xoshiro stream (Box-Muller, two uniforms, cosine branch)."""
@@ -274,7 +287,7 @@ def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dw
                trials_done):
     """The one plant/task step: the commanded torques (tau1, tau2) [N m] held for ``dt`` [s].
 
-    Effort cost of the command ([effort]), motor noise (``noisy`` and [noise] on,
+    Effort cost of the command and of its change since the previous step ([effort]), motor noise (``noisy`` and [noise] on,
     drawn from the xoshiro stream ``rng``), the actuator ([actuator]; ``applied``
     its torques), RK4 and the joint-speed clip, then the outcome under the
     stopping rule after ``trials_done`` trials ([stopping]; ``dwell`` its count).
@@ -287,6 +300,9 @@ def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dw
     """
     ef = params.effort
     cost = effort_cost(tau1, tau2, dt, ef, p) if ef.weight > 0.0 else 0.0
+    if ef.change_weight > 0.0:
+        cost += torque_change_cost(tau1, tau2, applied[PREVIOUS_COMMAND], applied[PREVIOUS_COMMAND + 1], dt, ef, p)
+        applied[PREVIOUS_COMMAND], applied[PREVIOUS_COMMAND + 1] = tau1, tau2
     act(state, tau1, tau2, dt, params.task, params.actuator, params.noise, p, applied, scratch, rng, noisy)
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, params.task, params.stopping, p, dwell,
