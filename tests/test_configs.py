@@ -25,3 +25,16 @@ def test_the_human_like_config_changes_only_the_levers_it_names():
     assert changed == {("actuator", "time_constant"), ("task", "velocity_clip"), ("stopping", "dwell"),
                        ("stopping", "speed"), ("stopping", "from_trial"), ("stopping", "ramp_trials"),
                        ("training", "trials")}
+
+
+def test_every_committed_plan_loads_and_e10_controls_with_the_human_like_config():
+    """A plan left for a later session to run must load as it is; E10's control is the
+    human-like config (its base), so its screen is read against E8's numbers."""
+    plans = sorted((ROOT / "experiments").glob("*.toml"))
+    assert len(plans) >= 10
+    for path in plans:
+        assert load_plan(path).runs, path.name
+    e10 = load_plan(ROOT / "experiments" / "e10_learnable_stop.toml")
+    control = next(r for r in e10.runs if r.condition == "human_like" and r.seed == 0)
+    shipped = Config.load(ROOT / "configs" / "human-like.toml")
+    assert control.config == shipped.replace("training", seed=0)
