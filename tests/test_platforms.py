@@ -11,7 +11,7 @@ PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["
 
 def test_the_metadata_names_the_systems_the_run_folder_lock_works_on():
     # the lock of a run folder (handreach.runtime.files) is fcntl.flock: POSIX systems, not Windows
-    assert "import fcntl" in (ROOT / "src" / "handreach" / "files.py").read_text(encoding="utf-8")
+    assert "import fcntl" in (ROOT / "src" / "handreach" / "runtime" / "files.py").read_text(encoding="utf-8")
     systems = [c for c in PROJECT["classifiers"] if c.startswith("Operating System ::")]
     assert systems == ["Operating System :: POSIX :: Linux", "Operating System :: MacOS"]
 
