@@ -203,7 +203,7 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
             for k, pair in enumerate(pairs[lo:hi]):
                 noise_rngs[k] = noise_stream(policy.config, pair[:2], pair[2:])
         metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out, params,
-                                    policy.arm_params, *settings, values[lo:hi], outcomes[lo:hi], noise_rngs)
+                                    policy.arm_params, settings, values[lo:hi], outcomes[lo:hi], noise_rngs)
 
     # No pair yet: compiles the kernel on a fresh machine (tens of seconds; then numba's cache
     # loads it), said as such, and the bar's rate and time left count only the reaches.

@@ -189,11 +189,11 @@ def movement_window(t: np.ndarray, speed: np.ndarray) -> dict:
     return dict(first=int(first), last=int(last), onset=float(onset), offset=float(offset))
 
 
-def kernel_settings(dt: float) -> tuple:
-    """The parameters ``core.metrics.movement_kernel`` takes after the target, for step ``dt``."""
+def kernel_settings(dt: float) -> kernels.MetricSettings:
+    """The settings ``core.metrics.movement_kernel`` takes after the target, for step ``dt``."""
     width = smoothing_width(dt) if dt > 0 else 1
-    return (width, PEAK_PROMINENCE, BELL_GRID, BELL_FIT_XATOL, SPARC_PADLEVEL, SPARC_FC, SPARC_AMPLITUDE_THRESHOLD,
-            MOVEMENT_ONSET_FRACTION, BELL_WINDOW_START)
+    return kernels.MetricSettings(width, PEAK_PROMINENCE, BELL_GRID, BELL_FIT_XATOL, SPARC_PADLEVEL, SPARC_FC,
+                                  SPARC_AMPLITUDE_THRESHOLD, MOVEMENT_ONSET_FRACTION, BELL_WINDOW_START)
 
 
 # The metrics each flag of ``classify`` reads.
@@ -303,5 +303,5 @@ def movement_metrics(t: np.ndarray, hand: np.ndarray, speed: np.ndarray, target=
     t = _floats(t)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     tx, ty = (float("nan"), float("nan")) if target is None else (float(target[0]), float(target[1]))
-    values = kernels.movement_kernel(t, _floats(hand), _floats(speed), tx, ty, *kernel_settings(dt))
+    values = kernels.movement_kernel(t, _floats(hand), _floats(speed), tx, ty, kernel_settings(dt))
     return metrics_dict(values)

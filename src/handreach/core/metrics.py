@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,6 +32,19 @@ MovementMetrics = namedtuple("MovementMetrics", (
     "movement_onset_s", "movement_time_s", "movement_end_speed_ratio", "movement_time_to_peak_ratio",
     "movement_time_to_peak_accel_ratio", "movement_peak_to_mean_speed_ratio", "movement_bell_rmse"))
 N_METRICS = len(MovementMetrics._fields)
+
+
+class MetricSettings(NamedTuple):
+    """The settings of the metrics at one step (``analysis.metrics.kernel_settings``; docs/metrics.md)."""
+    width: int                   # samples of the moving average before peaks are counted
+    prominence_fraction: float   # a speed peak's prominence, as a fraction of the curve's maximum
+    grid: np.ndarray             # bell durations first tried, as multiples of the movement time
+    xatol: float                 # tolerance of the bell fit's bounded search
+    padlevel: int                # SPARC's zero padding
+    fc: float                    # Hz, SPARC's highest frequency
+    amplitude_threshold: float   # SPARC's spectrum cut
+    onset_fraction: float        # the movement's onset and offset, as a fraction of peak speed
+    bell_start: float            # where the fixed bell template's window starts
 
 # A plateau of constant acceleration (bang-bang) peaks where it starts: values within this
 # relative distance of the maximum count as the maximum, so that a rounding error inside
@@ -541,10 +555,13 @@ def direction_error_deg(hand, k, target_x, target_y):
 
 
 @compiled
-def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fraction, grid, xatol,
-                    padlevel, fc, amplitude_threshold, onset_fraction, bell_start):
+def movement_kernel(t, hand, speed, target_x, target_y, ms):
     """Every metric of one movement sampled at uniform times ``t`` [s] (docs/metrics.md):
-    hand (n, 2) [m], speed (n,) [m/s], target [m] (NaN: no target, its two metrics NaN)."""
+    hand (n, 2) [m], speed (n,) [m/s], target [m] (NaN: no target, its two metrics NaN);
+    ``ms`` the ``MetricSettings`` of its step (``analysis.metrics.kernel_settings``)."""
+    width, prominence_fraction, grid, xatol = ms.width, ms.prominence_fraction, ms.grid, ms.xatol
+    padlevel, fc, amplitude_threshold = ms.padlevel, ms.fc, ms.amplitude_threshold
+    onset_fraction, bell_start = ms.onset_fraction, ms.bell_start
     n = t.size
     duration = t[n - 1] - t[0]
     dt = t[1] - t[0] if n > 1 else 0.0
@@ -580,14 +597,12 @@ def movement_kernel(t, hand, speed, target_x, target_y, width, prominence_fracti
 
 
 @compiled
-def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_fraction, grid, xatol,
-                padlevel, fc, amplitude_threshold, onset_fraction, bell_start, metrics_out, outcomes_out,
-                noise_rngs=None):
+def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, ms, metrics_out, outcomes_out, noise_rngs=None):
     """Reach every (hand_x, hand_y, target_x, target_y) row of ``pairs`` greedily
     (``core.rollout.rollout``, as ``Policy.reach``) and measure it: fills
     ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes.
     ``params``: what ``Policy.reach`` hands the rollout (``Config.rollout_params(dt)``);
-    ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``analysis.evaluation.noise_stream``), or None."""
+    ``ms`` the ``MetricSettings`` of ``dt``; ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``analysis.evaluation.noise_stream``), or None."""
     states = np.zeros((max_steps + 1, 4))
     torques = np.zeros((max_steps, 2))
     values = np.zeros(max_steps)
@@ -607,9 +622,7 @@ def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, width, prominence_
             speed[k] = math.hypot(vx, vy)
             t[k] = k * dt
         k = task_core.movement_samples(outcome, n, params.stopping.dwell_steps)
-        m = movement_kernel(t[:k], hand[:k], speed[:k], pairs[i, 2], pairs[i, 3], width,
-                            prominence_fraction, grid, xatol, padlevel, fc, amplitude_threshold, onset_fraction,
-                            bell_start)
+        m = movement_kernel(t[:k], hand[:k], speed[:k], pairs[i, 2], pairs[i, 3], ms)
         for j in range(N_METRICS):
             metrics_out[i, j] = m[j]
         outcomes_out[i] = outcome
