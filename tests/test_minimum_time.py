@@ -6,10 +6,11 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from handreach.config import Config  # noqa: E402
+from handreach.config import ActuatorParams, Config  # noqa: E402
 from handreach.core import arm as arm_core  # noqa: E402
 from handreach.core import task as task_core  # noqa: E402
-from handreach.human import minimum_time  # noqa: E402
+from handreach.errors import HandreachError  # noqa: E402
+from handreach.human import minimum_time, symbolic  # noqa: E402
 from handreach.model.pairs import fig3_pairs  # noqa: E402
 from handreach.learning.policy import Policy  # noqa: E402
 
@@ -83,3 +84,87 @@ def test_failures_are_reported_per_pair_not_raised():
     hopeless = minimum_time.solve((0.06, 0.06), (0.24, 0.24), weak, HP, end="rest", intervals=20,
                                   max_duration=0.3)
     assert hopeless.status.startswith("infeasible") and hopeless.t.size == 0
+
+
+def _arm(ca):
+    def f(xx, uu):
+        a1, a2 = symbolic.accelerations(xx[1], xx[2], xx[3], uu[0], uu[1], P)
+        return ca.vertcat(xx[2], xx[3], a1, a2)
+    return f
+
+
+def test_the_cascade_interval_is_the_core_second_order_actuator_step():
+    """The solver's plant through activation and force is the core's ``actuate`` (without its
+    clip), step for step: distinct, equal and close constants, and no force lag (tm = 0)."""
+    ca = symbolic.casadi()
+    x, u, h = ca.SX.sym("x", 8), ca.SX.sym("u", 2), ca.SX.sym("h")
+    f = _arm(ca)
+    rng = np.random.default_rng(11)
+    unclipped = HP._replace(velocity_limit=math.inf)
+    for substeps in (1, 3):
+        for ta, tm in ((0.03, 0.04), (0.05, 0.02), (0.04, 0.04), (0.04, 0.04 * (1 + 1e-9)), (0.03, 0.0)):
+            step = ca.Function("step", [x, u, h], [symbolic.cascade_interval(f, x, u, h, substeps, ta, tm)])
+            ap = ActuatorParams(time_constant=tm, activation_time_constant=ta)
+            for _ in range(10):
+                state = np.r_[rng.uniform(0.3, 2.8, 2), rng.uniform(-3, 3, 2)]
+                applied = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)] * np.r_[TAU_MAX, TAU_MAX]
+                command = rng.uniform(-1, 1, 2) * TAU_MAX
+                interval = rng.uniform(1e-3, 2e-2)
+                got = np.array(step(np.r_[state, applied], command, interval)).ravel()
+                core_state, core_applied = state.copy(), applied.copy()
+                for _ in range(substeps):
+                    task_core.actuate(core_state, command[0], command[1], interval / substeps, unclipped, ap, P,
+                                      core_applied, np.empty(4))
+                np.testing.assert_allclose(got, np.r_[core_state, core_applied], rtol=0, atol=1e-12)
+
+
+def test_a_vanishing_stage_of_the_cascade_is_the_first_order_lag():
+    """Either stage of the cascade at a vanishing time constant leaves the first-order lag of the
+    other: tm -> 0 gives the lag in ta, ta -> 0 the lag in tm (the torque and the arm alike)."""
+    ca = symbolic.casadi()
+    x, u, h = ca.SX.sym("x", 8), ca.SX.sym("u", 2), ca.SX.sym("h")
+    f = _arm(ca)
+    x6 = ca.SX.sym("x6", 6)
+    rng = np.random.default_rng(5)
+    for ta, tm, first_order in ((0.04, 1e-12, 0.04), (0.04, 0.0, 0.04), (1e-12, 0.04, 0.04)):
+        cascade = ca.Function("c", [x, u, h], [symbolic.cascade_interval(f, x, u, h, 2, ta, tm)])
+        lagged = ca.Function("l", [x6, u, h], [symbolic.lagged_interval(f, x6, u, h, 2, first_order)])
+        for _ in range(10):
+            state = np.r_[rng.uniform(0.3, 2.8, 2), rng.uniform(-3, 3, 2)]
+            torque = rng.uniform(-1, 1, 2) * TAU_MAX
+            command = rng.uniform(-1, 1, 2) * TAU_MAX
+            interval = rng.uniform(1e-3, 2e-2)
+            # The stage that vanishes holds what drives the other: the activation is the torque
+            # when the force lag vanishes, and the command already when the activation lag does.
+            activation = torque if tm < ta else command
+            got = np.array(cascade(np.r_[state, torque, activation], command, interval)).ravel()[:6]
+            want = np.array(lagged(np.r_[state, torque], command, interval)).ravel()
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("end", ["touch", "rest"])
+def test_the_reach_through_the_second_order_actuator_ends_where_the_solver_says(end):
+    ta, tm = 0.03, 0.04
+    row = fig3_pairs()[0]
+    traj = minimum_time.solve(row[:2], row[2:], P, HP, end=end, intervals=30, substeps=4,
+                              time_constant=tm, activation_time_constant=ta)
+    assert traj.ok, traj.status
+    assert traj.model == ("minimum_time" if end == "touch" else "minimum_time_rest") + "_lag2"
+    assert traj.info["node_error"] < 1e-6          # solver nodes (arm, torque, activation) == the core's steps
+    assert np.all(np.abs(traj.torques) <= TAU_MAX)
+    # From rest under a held command |c| <= tau_max the torque starts with zero slope:
+    # tau'' = (a' - tau') / tm <= c / (ta tm), so |tau(s)| <= tau_max s^2 / (2 ta tm).
+    s = traj.t[1]
+    assert np.all(traj.torques[0] == 0.0)
+    assert np.all(np.abs(traj.torques[1]) <= TAU_MAX * s * s / (2 * ta * tm) * (1 + 1e-9))
+    if end == "touch":
+        assert task_core.trial_outcome(traj.states[-1], row[2], row[3], HP, P) == task_core.REACHED
+    else:
+        assert np.hypot(*(traj.hand[-1] - row[2:])) < 1e-4
+        assert np.max(np.abs(traj.states[-1, 2:])) < 1e-3 and np.max(np.abs(traj.torques[-1])) < 1e-3
+
+
+def test_bad_activation_time_constants_are_one_line_errors():
+    for bad in (-0.01, float("nan"), float("inf")):
+        with pytest.raises(HandreachError, match=r"^activation_time_constant = .* s; allowed: a finite number >= 0"):
+            minimum_time.solve((0.06, 0.06), (0.24, 0.24), P, HP, activation_time_constant=bad)

@@ -177,3 +177,35 @@ def test_the_objectives_table_counts_solved_pairs_and_reads_both_rules():
     assert s["movement_time_to_peak_accel_ratio"] == 0.0 and s["T_s"] == 0.2        # medians of the three
     assert s["pass: peak accel at 0.08-0.3"] == pytest.approx(1 / 3) and s["pass: single peak"] == 1.0
     assert all(t["solved"] == 0 for t in script["summarize"](rows)[1:])
+
+
+def test_only_some_objectives_merge_into_the_table_keeping_the_other_lines():
+    """experiments/objectives.py --only: the rows of the objectives not solved again stay as
+    they were, character for character, and the new ones take their place in the order of
+    OBJECTIVES."""
+    import runpy
+    from pathlib import Path
+    script = runpy.run_path(str(Path(__file__).resolve().parents[1] / "experiments" / "objectives.py"),
+                            run_name="not_main")
+    objectives = script["OBJECTIVES"]
+    first, second = objectives[0], objectives[1]
+    row = dict(n_peaks=1, movement_time_to_peak_ratio=0.5, movement_time_to_peak_accel_ratio=0.17,
+               movement_peak_to_mean_speed_ratio=1.66, movement_bell_rmse=0.0, path_length_ratio=1.0,
+               movement_time_s=0.4, T_s=0.45, human_like=1, human_like_t0=1, status="ok")
+    both = script["summarize"]([dict(row, objective=first[0]), dict(row, objective=second[0])],
+                               objectives[:2])
+    old = script["markdown"](both, "old header")
+    # An old line with digits the new formatting would not make: kept as it is.
+    old = old.replace("| " + first[1] + " | 1/1 |", "| " + first[1] + " | 7/9 |")
+    header, kept = script["table_lines"](old)
+    assert header == "old header" and set(kept[0]) == set(kept[1]) == {first[1], second[1]}
+    again = script["summarize"]([dict(row, objective=second[0], human_like=0)], objectives[1:2])
+    merged = script["markdown"](again, header + "\n\nnew note", kept)
+    lines = merged.splitlines()
+    assert lines[:3] == ["old header", "", "new note"]
+    assert "| " + first[1] + " | 7/9 |" in merged                     # the line not solved again, unchanged
+    assert "| " + second[1] + " | 1/1 | 0.0 % | 100.0 % |" in merged  # the line solved again, new
+    assert merged.index(first[1]) < merged.index(second[1])
+    assert sum(line.startswith("| " + second[1]) for line in lines) == 2   # once in each table
+    with pytest.raises(HandreachError, match="--only 'nothing' matches no objective; names: time_touch"):
+        script["select"]("nothing")

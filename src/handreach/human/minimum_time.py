@@ -19,12 +19,16 @@ torque on the joints; with one, the joints receive the command through the core'
 first-order actuator (``core.task.actuate``): the state carries the applied torque
 tau_a, d tau_a / dt = (u - tau_a) / time_constant, tau_a(0) = 0 as at a trial's start,
 and 'rest' also asks tau_a(T) = 0 (so that the arm stays at rest with the command off).
+With ``activation_time_constant`` = ta > 0 the command passes the core's second-order
+actuator instead (``core.task.actuate_cascade``: activation a, da/dt = (u - a) / ta,
+then torque, d tau_a / dt = (a - tau_a) / time_constant): the state carries both,
+from 0, and 'rest' asks both to be 0 at T.
 
 Torques are held constant over each of N equal intervals of length T/N (the
 natural parameterisation of a bang-bang-like control, and the learned
 policy's own), so the effort integral is h sum |u_k|^2 exactly; direct multiple
 shooting with RK4 in ``substeps`` steps per interval (through the lag: its exact
-exponential at the RK4 stage times, as the core steps it); IPOPT through CasADi
+response at the RK4 stage times, as the core steps it); IPOPT through CasADi
 with T a variable. The state and terminal constraints hold at the nodes; the
 re-simulation reports what happens between.
 
@@ -54,21 +58,22 @@ ENDS = ("touch", "rest")
 MARGIN = 1e-3   # terminal bounds tightened by this fraction, so the strict inequalities of the task hold
 
 
-def model_name(end="touch", effort=0.0, time_constant=0.0) -> str:
-    """'minimum_time' or 'time_effort' (effort > 0), then '_rest' for the 'rest' end and
-    '_lag' with an actuator lag."""
-    return ((MODEL if effort == 0 else EFFORT_MODEL) + ("_rest" if end == "rest" else "")
-            + ("_lag" if time_constant > 0 else ""))
+def model_name(end="touch", effort=0.0, time_constant=0.0, activation_time_constant=0.0) -> str:
+    """'minimum_time' or 'time_effort' (effort > 0), then '_rest' for the 'rest' end,
+    '_lag' with a first-order actuator lag and '_lag2' with the second-order actuator."""
+    lag = "_lag2" if activation_time_constant > 0 else "_lag" if time_constant > 0 else ""
+    return (MODEL if effort == 0 else EFFORT_MODEL) + ("_rest" if end == "rest" else "") + lag
 
 
 def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8, max_iter=1000,
           resim_dt=1e-4, end_tol=1e-4, rest_tol=1e-3, duration_guess=0.5, max_duration=5.0,
-          effort=0.0, time_constant=0.0):
+          effort=0.0, time_constant=0.0, activation_time_constant=0.0):
     """The optimal reach from rest at ``start`` [m] to ``target`` [m] for the arm
     ``p`` and task ``hp`` (``core.task.TaskParams``: touch_size, speed_limit,
     velocity_limit): minimum time, plus ``effort`` [1/(N^2 m^2)] times the integral of
     the squared torque command, through an actuator lag of ``time_constant`` [s]
-    (0: none). Returns a ``Trajectory`` (re-simulated by the core; its torques are
+    (0: none), after an activation lag of ``activation_time_constant`` [s] (0: none;
+    > 0: the core's second-order actuator, equal constants included). Returns a ``Trajectory`` (re-simulated by the core; its torques are
     those on the joints); info holds T, the effort, the cost, the solver's return
     status and the checks."""
     ca = symbolic.casadi()
@@ -78,8 +83,12 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
         raise HandreachError(f"effort = {effort!r}; allowed: a finite number >= 0")
     if not (time_constant >= 0 and math.isfinite(time_constant)):
         raise HandreachError(f"time_constant = {time_constant!r} s; allowed: a finite number >= 0 (0: no lag)")
-    model = model_name(end, effort, time_constant)
-    lag = time_constant > 0
+    if not (activation_time_constant >= 0 and math.isfinite(activation_time_constant)):
+        raise HandreachError(f"activation_time_constant = {activation_time_constant!r} s; allowed: a finite "
+                             f"number >= 0 (0: no activation lag)")
+    model = model_name(end, effort, time_constant, activation_time_constant)
+    cascade = activation_time_constant > 0
+    lag = cascade or time_constant > 0
     th_start = np.array(arm_core.joint_angles(float(start[0]), float(start[1]), p))
     th_target = np.array(arm_core.joint_angles(float(target[0]), float(target[1]), p))
     if np.isnan(th_start).any() or np.isnan(th_target).any():
@@ -88,7 +97,7 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     pv = type(p)(*(float(v) for v in p))   # plain floats for CasADi, same fields
     tau_max = np.array([p.tau_max1, p.tau_max2])
     vlim = float(hp.velocity_limit)
-    nx = 6 if lag else 4
+    nx = 4 + task_core.N_APPLIED if cascade else 6 if lag else 4
 
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", 2)
@@ -98,7 +107,10 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
         a1, a2 = symbolic.accelerations(xx[1], xx[2], xx[3], uu[0], uu[1], pv)
         return ca.vertcat(xx[2], xx[3], a1, a2)
 
-    if lag:
+    if cascade:
+        interval = symbolic.cascade_interval(f, x, u, h_sym, substeps, float(activation_time_constant),
+                                             float(time_constant))
+    elif lag:
         interval = symbolic.lagged_interval(f, x, u, h_sym, substeps, float(time_constant))
     else:
         interval = symbolic.rk4_interval(f, x, u, h_sym, substeps)
@@ -149,17 +161,21 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     dt = h / k
     commands = np.ascontiguousarray(np.repeat(us, k, axis=0))
     unclipped = hp._replace(velocity_limit=math.inf)
-    states, applied = simulate_commands(np.r_[th_start, 0.0, 0.0], commands, dt, unclipped,
-                                        ActuatorParams(time_constant=float(time_constant)), p)
+    actuator = ActuatorParams(time_constant=float(time_constant),
+                              activation_time_constant=float(activation_time_constant))
+    states, actuator_states = simulate_commands(np.r_[th_start, 0.0, 0.0], commands, dt, unclipped, actuator, p,
+                                                full=True)
+    applied = actuator_states[:, :2]
     t = np.arange(n * k + 1) * dt
     traj = from_states(model, t, states, applied if lag else np.vstack([commands, commands[-1:]]), p)
     end_error = float(np.hypot(*(traj.hand[-1] - np.asarray(target, float))))
     outcome = task_core.trial_outcome(states[-1], float(target[0]), float(target[1]), hp, p)
     left_limits = bool(np.any(states[:, :2] < 0.0) or np.any(states[:, :2] > math.pi))
-    node_states = np.column_stack([states, applied])[::k, :nx]
+    node_states = np.column_stack([states, actuator_states])[::k, :nx]
     effort_integral = float(h * np.sum(us * us))
     traj.info = dict(
         time_s=duration, end=end, effort_weight=float(effort), time_constant=float(time_constant),
+        activation_time_constant=float(activation_time_constant),
         effort=effort_integral, cost=duration + float(effort) * effort_integral,
         return_status=stats.get("return_status"), iterations=stats.get("iter_count"),
         solve_s=solve_s, intervals=n, substeps=substeps, tol=tol, resim_dt=dt,
@@ -171,7 +187,7 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
         joint_range=[float(np.min(states[:, :2])), float(np.max(states[:, :2]))])
     end_rest = float(np.max(np.abs(states[-1, 2:])))
     if lag:
-        end_rest = max(end_rest, float(np.max(np.abs(applied[-1]))))
+        end_rest = max(end_rest, float(np.max(np.abs(actuator_states[-1, :nx - 4]))))
     if left_limits:
         traj.status = "failed: re-simulated path leaves the joint limits 0..pi"
     elif end == "touch" and outcome != task_core.REACHED:

@@ -93,3 +93,42 @@ def lagged_interval(f, x, command, h, substeps, time_constant):
         arm = rk4_step_varying(f, arm, applied, command + d * e_mid, command + d * e_end, dt)
         applied = command + d * e_end
     return ca.vertcat(arm, applied)
+
+
+def lag_cascade(torque, activation, command, s, ta, tm):
+    """(torque, activation) a time ``s`` after (torque, activation) under a held command,
+    as ``core.task.lag_cascade`` (the second-order actuator: activation in ``ta``, then
+    force in ``tm``), in the same form: close constants lose no digits, equal ones take
+    the limit, tm = 0 makes the torque the activation. ta and tm are numbers, s may be
+    symbolic, so the branches are taken once, when the expression is built."""
+    ca = casadi()
+    e = activation - command
+    e_act = ca.exp(-s / ta)
+    if tm <= 0.0:
+        a = command + e * e_act
+        return a, a
+    e_force = ca.exp(-s / tm)
+    if ta == tm:
+        g = s / tm * e_force
+    else:
+        g = ta / abs(ta - tm) * (e_act if ta > tm else e_force) * -ca.expm1(-s * abs(ta - tm) / (ta * tm))
+    return command + (torque - command) * e_force + e * g, command + e * e_act
+
+
+def cascade_interval(f, x, command, h, substeps, activation_time_constant, time_constant):
+    """The arm through the second-order actuator over one interval of length h, the
+    command held, in ``substeps`` steps of ``core.task.actuate_cascade`` (without its
+    velocity clip): x is the arm state (x[0:4]), then the actuator's state as the core
+    keeps it, torques (x[4:6]) then activations (x[6:8]); the torque follows the
+    cascade's exact response (``lag_cascade``) sampled at the RK4 stage times, and the
+    arm takes an RK4 step under it. ``f(arm_state, torque)`` is the arm's."""
+    ca = casadi()
+    ta, tm = float(activation_time_constant), float(time_constant)
+    dt = h / substeps
+    arm, torque, activation = x[:4], x[4:6], x[6:8]
+    for _ in range(substeps):
+        mid, _ = lag_cascade(torque, activation, command, 0.5 * dt, ta, tm)
+        end, activation = lag_cascade(torque, activation, command, dt, ta, tm)
+        arm = rk4_step_varying(f, arm, torque, mid, end, dt)
+        torque = end
+    return ca.vertcat(arm, torque, activation)

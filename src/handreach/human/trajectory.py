@@ -108,25 +108,27 @@ def simulate_torques(state0, torques, dt, p):
 
 
 @compiled
-def simulate_commands(state0, commands, dt, hp, ap, p):
+def simulate_commands(state0, commands, dt, hp, ap, p, full=False):
     """States (n+1, 4) and applied torques (n+1, 2) of the arm driven by the task's own
     physical step (``core.task.actuate``: the actuator lag ``ap`` when its time constant
     is > 0, then RK4 and the velocity clip at ``hp.velocity_limit``) under torque
     commands (n, 2), each held for one step ``dt`` [s], from rest with no applied torque
     (as a trial starts). Without a lag the command acts directly and the applied
-    torques returned stay 0."""
+    torques returned stay 0. ``full``: the whole actuator state (n+1, N_APPLIED),
+    torques then activations, instead of the torques."""
     n = commands.shape[0]
     states = np.empty((n + 1, 4))
-    applied_hist = np.empty((n + 1, 2))
+    width = task_core.N_APPLIED if full else 2
+    applied_hist = np.empty((n + 1, width))
     state = state0.copy()
     applied = np.zeros(task_core.N_APPLIED)
     scratch = np.empty(4)
     states[0, :] = state
-    applied_hist[0, :] = applied[:2]
+    applied_hist[0, :] = applied[:width]
     for k in range(n):
         task_core.actuate(state, commands[k, 0], commands[k, 1], dt, hp, ap, p, applied, scratch)
         states[k + 1, :] = state
-        applied_hist[k + 1, :] = applied[:2]
+        applied_hist[k + 1, :] = applied[:width]
     return states, applied_hist
 
 
