@@ -93,30 +93,46 @@ def _arm(ca):
     return f
 
 
+def _assert_interval_is_the_core_step(ca, step, ap, n_applied, rng, substeps, draws):
+    """The symbolic interval ``step`` equals ``substeps`` steps of the core's ``actuate``
+    (without its clip) under the actuator ``ap``, to 1e-12, on random states and commands."""
+    unclipped = HP._replace(velocity_limit=math.inf)
+    for _ in range(draws):
+        state = np.r_[rng.uniform(0.3, 2.8, 2), rng.uniform(-3, 3, 2)]
+        applied = rng.uniform(-1, 1, n_applied) * np.resize(TAU_MAX, n_applied)
+        command = rng.uniform(-1, 1, 2) * TAU_MAX
+        interval = rng.uniform(1e-3, 2e-2)
+        got = np.array(step(np.r_[state, applied], command, interval)).ravel()
+        core_state, core_applied = state.copy(), np.r_[applied, np.zeros(task_core.N_APPLIED - n_applied)]
+        for _ in range(substeps):
+            task_core.actuate(core_state, command[0], command[1], interval / substeps, unclipped, ap, P,
+                              core_applied, np.empty(4))
+        np.testing.assert_allclose(got, np.r_[core_state, core_applied[:n_applied]], rtol=0, atol=1e-12)
+
+
+def test_the_lagged_interval_is_the_core_actuator_step():
+    """The solver's plant through the first-order lag is the core's ``actuate``, step for step."""
+    ca = symbolic.casadi()
+    x, u, h = ca.SX.sym("x", 6), ca.SX.sym("u", 2), ca.SX.sym("h")
+    f, rng = _arm(ca), np.random.default_rng(7)
+    for substeps in (1, 3):
+        for time_constant in (0.02, 0.04):
+            step = ca.Function("step", [x, u, h], [symbolic.lagged_interval(f, x, u, h, substeps, time_constant)])
+            _assert_interval_is_the_core_step(ca, step, ActuatorParams(time_constant=time_constant), 2, rng,
+                                              substeps, 20)
+
+
 def test_the_cascade_interval_is_the_core_second_order_actuator_step():
     """The solver's plant through activation and force is the core's ``actuate`` (without its
     clip), step for step: distinct, equal and close constants, and no force lag (tm = 0)."""
     ca = symbolic.casadi()
     x, u, h = ca.SX.sym("x", 8), ca.SX.sym("u", 2), ca.SX.sym("h")
-    f = _arm(ca)
-    rng = np.random.default_rng(11)
-    unclipped = HP._replace(velocity_limit=math.inf)
+    f, rng = _arm(ca), np.random.default_rng(11)
     for substeps in (1, 3):
         for ta, tm in ((0.03, 0.04), (0.05, 0.02), (0.04, 0.04), (0.04, 0.04 * (1 + 1e-9)), (0.03, 0.0)):
             step = ca.Function("step", [x, u, h], [symbolic.cascade_interval(f, x, u, h, substeps, ta, tm)])
-            ap = ActuatorParams(time_constant=tm, activation_time_constant=ta)
-            for _ in range(10):
-                state = np.r_[rng.uniform(0.3, 2.8, 2), rng.uniform(-3, 3, 2)]
-                applied = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)] * np.r_[TAU_MAX, TAU_MAX]
-                command = rng.uniform(-1, 1, 2) * TAU_MAX
-                interval = rng.uniform(1e-3, 2e-2)
-                got = np.array(step(np.r_[state, applied], command, interval)).ravel()
-                core_state, core_applied = state.copy(), applied.copy()
-                for _ in range(substeps):
-                    task_core.actuate(core_state, command[0], command[1], interval / substeps, unclipped, ap, P,
-                                      core_applied, np.empty(4))
-                np.testing.assert_allclose(got, np.r_[core_state, core_applied], rtol=0, atol=1e-12)
-
+            _assert_interval_is_the_core_step(ca, step, ActuatorParams(time_constant=tm, activation_time_constant=ta),
+                                              4, rng, substeps, 10)
 
 def test_a_vanishing_stage_of_the_cascade_is_the_first_order_lag():
     """Either stage of the cascade at a vanishing time constant leaves the first-order lag of the

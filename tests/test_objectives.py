@@ -9,7 +9,7 @@ pytest.importorskip("casadi")
 from handreach.config import ActuatorParams, Config  # noqa: E402
 from handreach.core import task as task_core  # noqa: E402
 from handreach.errors import HandreachError  # noqa: E402
-from handreach.human import minimum_time, symbolic  # noqa: E402
+from handreach.human import minimum_time  # noqa: E402
 from handreach.human.trajectory import (Trajectory, resample, simulate_commands,  # noqa: E402
                                         simulate_torques)
 
@@ -18,34 +18,6 @@ P, HP = CONFIG.arm_params(), CONFIG.task_params()
 TAU_MAX = np.array([P.tau_max1, P.tau_max2])
 START, TARGET = (0.06, 0.06), (0.24, 0.24)
 N = 30   # intervals: coarse, so that each solve takes about a second
-
-
-def test_the_lagged_interval_is_the_core_actuator_step():
-    """The solver's plant through the lag is the core's ``actuate`` (without its clip), step for step."""
-    ca = symbolic.casadi()
-    x, u, h = ca.SX.sym("x", 6), ca.SX.sym("u", 2), ca.SX.sym("h")
-
-    def f(xx, uu):
-        a1, a2 = symbolic.accelerations(xx[1], xx[2], xx[3], uu[0], uu[1], P)
-        return ca.vertcat(xx[2], xx[3], a1, a2)
-
-    rng = np.random.default_rng(7)
-    unclipped = HP._replace(velocity_limit=math.inf)
-    for substeps in (1, 3):
-        for time_constant in (0.02, 0.04):
-            step = ca.Function("step", [x, u, h], [symbolic.lagged_interval(f, x, u, h, substeps, time_constant)])
-            ap = ActuatorParams(time_constant=time_constant)
-            for _ in range(20):
-                state = np.r_[rng.uniform(0.3, 2.8, 2), rng.uniform(-3, 3, 2)]
-                applied = rng.uniform(-1, 1, 2) * TAU_MAX
-                command = rng.uniform(-1, 1, 2) * TAU_MAX
-                interval = rng.uniform(1e-3, 2e-2)
-                got = np.array(step(np.r_[state, applied], command, interval)).ravel()
-                core_state, core_applied = state.copy(), applied.copy()
-                for _ in range(substeps):
-                    task_core.actuate(core_state, command[0], command[1], interval / substeps, unclipped, ap, P,
-                                      core_applied, np.empty(4))
-                np.testing.assert_allclose(got, np.r_[core_state, core_applied], rtol=0, atol=1e-12)
 
 
 def test_without_a_lag_the_core_step_replays_the_bare_arm():

@@ -48,8 +48,9 @@ class TaskParams(NamedTuple):
 # Floats of plant state per arm besides the arm's (``applied``): the torques on the two
 # joints, the two activations of the second-order actuator, then the two torques last
 # commanded (the torque-change cost's previous command; 0 at a start, from rest).
-N_APPLIED = 6
-PREVIOUS_COMMAND = 4   # index of the first of the last commanded torques in ``applied``
+N_ACTUATOR = 4                    # the actuator's own floats: torques, then activations
+PREVIOUS_COMMAND = N_ACTUATOR     # index of the first of the last commanded torques in ``applied``
+N_APPLIED = N_ACTUATOR + 2
 
 
 @compiled

@@ -97,7 +97,7 @@ def solve(start, target, p, hp, end="touch", intervals=60, substeps=2, tol=1e-8,
     pv = type(p)(*(float(v) for v in p))   # plain floats for CasADi, same fields
     tau_max = np.array([p.tau_max1, p.tau_max2])
     vlim = float(hp.velocity_limit)
-    nx = 4 + task_core.N_APPLIED if cascade else 6 if lag else 4
+    nx = 4 + task_core.N_ACTUATOR if cascade else 6 if lag else 4
 
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", 2)

@@ -114,11 +114,11 @@ def simulate_commands(state0, commands, dt, hp, ap, p, full=False):
     is > 0, then RK4 and the velocity clip at ``hp.velocity_limit``) under torque
     commands (n, 2), each held for one step ``dt`` [s], from rest with no applied torque
     (as a trial starts). Without a lag the command acts directly and the applied
-    torques returned stay 0. ``full``: the whole actuator state (n+1, N_APPLIED),
+    torques returned stay 0. ``full``: the whole actuator state (n+1, N_ACTUATOR),
     torques then activations, instead of the torques."""
     n = commands.shape[0]
     states = np.empty((n + 1, 4))
-    width = task_core.N_APPLIED if full else 2
+    width = task_core.N_ACTUATOR if full else 2
     applied_hist = np.empty((n + 1, width))
     state = state0.copy()
     applied = np.zeros(task_core.N_APPLIED)
