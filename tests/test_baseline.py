@@ -313,3 +313,23 @@ def test_evaluate_model_applies_vec_normalize_as_sb3_does():
     assert normalised.rows["time_s"].tolist() != raw.rows["time_s"].tolist()   # other reaches
     with pytest.raises(HandreachError, match="vec_normalize: expected SB3's VecNormalize"):
         evaluate_model(model, config, pairs, vec_normalize=object())
+
+
+@pytest.mark.parametrize("extra", [[], ["--set", "stopping.dwell=0.1", "--set", "stopping.speed=0.05",
+                                        "--set", "stopping.from_trial=0", "--set", "effort.weight=0.5"]])
+def test_ppo_trains_on_the_human_like_config_and_its_folder_is_evaluated_as_a_run_is(tmp_path, capsys, extra):
+    """The headline config (40 ms lag, no joint-speed clip) and, with the at-rest end and an
+    effort cost, the objective the study asks of every learner: PPO trains on it, and
+    'handreach evaluate' reads its folder with the code that evaluates the paper's learner."""
+    out = tmp_path / "ppo"
+    config = REPO / "configs" / "human-like.toml"
+    assert main(["baseline", "--algo", "ppo", "--steps", "300", "--out", str(out), "--config", str(config),
+                 *SMALL, *extra]) == 0
+    reacher = load_any(out)
+    want = Config.load(config)
+    for setting in extra[1::2]:
+        want = want.with_overrides([setting])
+    assert reacher.config == want and reacher.kind == "baseline"
+    assert main(["evaluate", str(out), "--n", "4", "--json", str(tmp_path / "again.json"), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "again.json").read_text())
+    assert summary["n"] == 4 and "human_like_fraction" in summary and "human_like_t0_fraction" in summary
