@@ -49,6 +49,7 @@ nav:
       - "E9 torque seen: summary": results/e9/summary.md
       - "E9 torque seen: comparisons": results/e9/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
+      - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
