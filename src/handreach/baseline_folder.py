@@ -39,6 +39,7 @@ __all__ = ["ALGOS", "BASELINE_FILE", "BaselineReacher", "NumpyPolicy", "PolicyRe
            "is_baseline", "load_reacher", "paper_env_steps", "reach_pairs"]
 
 ALGOS = ("ppo", "sac")
+READ_ALGOS = ALGOS + ("gradient",)   # 'gradient': a controller trained through the arm (handreach.gradient)
 MODEL_FILE = "model.zip"
 WEIGHTS_FILE = "policy.npz"
 EVALUATION_FILE = "evaluation.json"
@@ -133,25 +134,29 @@ class NumpyPolicy:
 
     PPO: tanh hidden layers (``mlp_extractor/policy_net``), then ``action_net``; the
     action is the Gaussian's mean clipped to [-1, 1] (SB3's ``predict``). SAC: ReLU
-    hidden layers (``actor/latent_pi``), then ``actor/mu``, squashed by tanh.
+    hidden layers (``actor/latent_pi``), then ``actor/mu``, squashed by tanh. 'gradient' (a
+    controller trained through the arm, ``handreach.gradient``): tanh hidden layers
+    (``policy/<i>``), then ``action``, squashed by tanh. ``n_inputs``: the observation's
+    width (``Config.n_inputs``: 85 with [actuator] seen).
 
     Each layer is float32 in and out, as torch computes it, its product in compiled code
     one row at a time (``core.mlp.dense``): a BLAS product may round a row differently
     with the batch it is in, and this keeps one observation's action the same in any batch.
     """
     LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", "tanh"),
-              "sac": ("actor/latent_pi/", "actor/mu/", "relu")}
+              "sac": ("actor/latent_pi/", "actor/mu/", "relu"),
+              "gradient": ("policy/", "action/", "tanh")}
 
-    def __init__(self, algo: str, weights: dict, source: str = WEIGHTS_FILE):
+    def __init__(self, algo: str, weights: dict, source: str = WEIGHTS_FILE, n_inputs: int = N_INPUTS):
         if algo not in self.LAYOUT:
-            raise HandreachError(f"{source}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
+            raise HandreachError(f"{source}: algo {algo!r} is not allowed; allowed: {', '.join(READ_ALGOS)}")
         hidden_prefix, head_prefix, activation = self.LAYOUT[algo]
-        self.squash = algo == "sac"
+        self.squash = algo != "ppo"
         indices = sorted(int(k[len(hidden_prefix):].split("/")[0]) for k in weights
                          if k.startswith(hidden_prefix) and k.endswith("/weight"))
         names = [f"{hidden_prefix}{i}/" for i in indices] + [head_prefix]
         self.layers = []
-        width = N_INPUTS
+        width = n_inputs
         for name in names:
             for part in ("weight", "bias"):
                 if name + part not in weights:
@@ -185,7 +190,9 @@ class BaselineReacher(PolicyReacher):
     """A baseline's saved policy (``NumpyPolicy``) as a ``policy.Reacher``; ``has_value`` is False."""
 
     def __init__(self, config: Config, policy: NumpyPolicy, algo: str, run_dir=None):
-        super().__init__(config, policy, f"Stable-Baselines3 {algo.upper()} baseline", run_dir)
+        what = "controller trained by gradient through the arm" if algo == "gradient" else \
+            f"Stable-Baselines3 {algo.upper()} baseline"
+        super().__init__(config, policy, what, run_dir)
         self.policy = policy
         self.algo = algo
 
@@ -208,8 +215,8 @@ def load_reacher(run_dir) -> BaselineReacher:
     except (UnicodeDecodeError, ValueError) as exc:
         raise HandreachError(f"{record_path}: not valid JSON ({exc})") from None
     algo = record.get("algo") if isinstance(record, dict) else None
-    if algo not in ALGOS:
-        raise HandreachError(f"{record_path}: algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
+    if algo not in READ_ALGOS:
+        raise HandreachError(f"{record_path}: algo {algo!r} is not allowed; allowed: {', '.join(READ_ALGOS)}")
     config = load_config(run_dir)
     weights_path = run_dir / WEIGHTS_FILE
     if not weights_path.is_file():
@@ -219,7 +226,7 @@ def load_reacher(run_dir) -> BaselineReacher:
             weights = {k: data[k] for k in data.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise HandreachError(f"{weights_path}: corrupt weights ({type(exc).__name__}: {exc})") from None
-    return BaselineReacher(config, NumpyPolicy(algo, weights, str(weights_path)), algo, run_dir)
+    return BaselineReacher(config, NumpyPolicy(algo, weights, str(weights_path), config.n_inputs), algo, run_dir)
 
 
 def evaluate_model(model, config: Config, pairs=None, dt: float | None = None, *, vec_normalize=None,

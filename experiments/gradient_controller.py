@@ -1,0 +1,50 @@
+"""Train a controller by gradient through the arm and write it as a baseline folder.
+
+    python experiments/gradient_controller.py --config configs/human-like.toml --seed 0 --out runs/gradient-0
+        [--steps N] [--set name=value ...] [--n-eval N] [--quiet]
+
+The folder (algo 'gradient') is read by 'handreach evaluate RUN', 'handreach figures RUN'
+and 'handreach compare RUN' like a Stable-Baselines3 baseline's; its reaches are run by
+the project's own arm and task code. Settings: handreach.gradient.controller.Settings.
+Needs torch (pip install 'handreach[sb3]').
+"""
+import argparse
+import sys
+import time
+
+
+def main(argv=None) -> int:
+    from handreach.errors import HandreachError
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", metavar="TOML", help="config file (default: the paper's settings)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the weights and the training pairs")
+    p.add_argument("--out", required=True, metavar="DIR", help="new or empty folder")
+    p.add_argument("--steps", type=int, help="gradient steps (batches)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a trainer setting")
+    p.add_argument("--n-eval", type=int, metavar="N", help="evaluation pairs (default: evaluation.n; 0: none)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    args = p.parse_args(argv)
+    try:
+        try:
+            from handreach.gradient import controller
+        except ImportError as exc:
+            raise HandreachError(f"the gradient controller needs torch ({exc}); pip install 'handreach[sb3]'") \
+                from None
+        from handreach.config import Config
+        config = Config.load(args.config) if args.config else Config()
+        settings = controller.settings_from(args.set, steps=args.steps)
+        t0 = time.perf_counter()
+        record, summary = controller.run_gradient(args.out, config, args.seed, settings, args.n_eval,
+                                                  log=not args.quiet)
+    except HandreachError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    line = f"gradient: trained {settings.steps} steps in {record['train_seconds']:.1f} s"
+    if summary is not None:
+        line += f"; success {100 * summary['success_rate']:.1f}% on {summary['n']} pairs"
+    print(f"{line}; {time.perf_counter() - t0:.0f} s in all -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,135 @@
+"""The controller trained through the arm: deterministic training, its folder read back as a
+baseline (algo 'gradient') and evaluated by the core, and bad input."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from handreach.baseline_folder import BaselineReacher, NumpyPolicy  # noqa: E402
+from handreach.config import Config  # noqa: E402
+from handreach.errors import HandreachError  # noqa: E402
+from handreach.gradient import controller  # noqa: E402
+from handreach.reachers import load_any  # noqa: E402
+
+TINY = dict(steps=3, batch=4, hidden="8,8", horizon=0.1, hold=0.05, curve_rows=1, curve_pairs=2)
+
+
+def tiny_settings(**changes):
+    return controller.settings_from(**{**TINY, **changes})
+
+
+def test_training_twice_gives_the_same_bits():
+    config = Config()
+    a, rows_a, _ = controller.train(config, 5, tiny_settings())
+    b, rows_b, _ = controller.train(config, 5, tiny_settings())
+    wa, wb = a.weights(), b.weights()
+    assert wa.keys() == wb.keys()
+    assert all(np.array_equal(wa[k], wb[k]) for k in wa)
+    assert rows_a[-1]["loss"] == rows_b[-1]["loss"]
+    c, _, _ = controller.train(config, 6, tiny_settings())
+    assert not np.array_equal(c.weights()["action/weight"], wa["action/weight"])
+
+
+def test_training_lowers_the_loss_terms_it_weights():
+    """Gradient steps on one fixed batch lower its loss (the gradient points downhill)."""
+    config = Config()
+    s = tiny_settings(horizon=0.3, hold=0.1)
+    torch.manual_seed(0)
+    plant = controller.TorchPlant(config, 0.01)
+    policy = controller.Controller(plant.n_inputs, s.widths())
+    pairs = np.array([[0.05, 0.2, 0.2, 0.1], [0.2, 0.05, 0.1, 0.25]])
+    target = torch.tensor(pairs[:, 2:])
+    optimiser = torch.optim.Adam(policy.parameters(), lr=1e-2)
+    losses = []
+    for _ in range(5):
+        terms = controller.loss_terms(plant, s, *controller.simulate(plant, policy, pairs, config, 30), target)
+        loss = terms["position"] + 1e-3 * terms["effort"]
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        losses.append(loss.item())
+    assert losses[-1] < losses[0]
+
+
+def test_folder_round_trip_and_core_evaluation(tmp_path):
+    config = Config().replace("actuator", time_constant=0.04)
+    out = tmp_path / "g"
+    record, summary = controller.run_gradient(out, config, 3, tiny_settings(), n_eval=2)
+    assert {p.name for p in out.iterdir()} >= {"policy.npz", "config.toml", "learning.csv", "baseline.json",
+                                               "evaluation.json", "evaluation.reaches.csv"}
+    assert json.loads((out / "baseline.json").read_text())["algo"] == "gradient" == record["algo"]
+    reacher = load_any(out)
+    assert isinstance(reacher, BaselineReacher) and reacher.algo == "gradient" and not reacher.has_value
+    assert reacher.config.actuator.time_constant == 0.04
+    # The saved float32 policy acts as the trained float64 one, to float32 rounding.
+    policy, _, _ = controller.train(config, 3, tiny_settings())
+    obs = np.random.default_rng(0).uniform(0, 1, (5, config.n_inputs))
+    with torch.no_grad():
+        want = policy(torch.tensor(obs)).numpy()
+    np.testing.assert_allclose(reacher.policy(obs), want, atol=1e-5)
+    again = reacher.evaluate(n=2)
+    assert again.summary["success_rate"] == summary["success_rate"]
+    assert again.summary["n"] == 2
+
+
+def test_seen_actuator_is_read_with_its_85_inputs(tmp_path):
+    config = Config().replace("actuator", time_constant=0.04, seen=True)
+    out = tmp_path / "seen"
+    controller.run_gradient(out, config, 0, tiny_settings(steps=1), n_eval=0)
+    reacher = load_any(out)
+    assert reacher.policy.layers[0][0].shape[0] == 85
+    assert reacher.reach((0.05, 0.2), (0.2, 0.1)).outcome in ("reached", "penalty", "timeout")
+
+
+def test_missing_or_corrupt_policy_is_a_one_line_error(tmp_path):
+    out = tmp_path / "g"
+    controller.run_gradient(out, Config(), 0, tiny_settings(steps=1), n_eval=0)
+    (out / "policy.npz").write_bytes(b"not a zip")
+    with pytest.raises(HandreachError, match="policy.npz: corrupt weights") as info:
+        load_any(out)
+    assert "\n" not in str(info.value)
+    weights = {k: v for k, v in controller.Controller(65, [8]).weights().items() if k != "action/bias"}
+    np.savez(out / "policy.npz", **weights)
+    with pytest.raises(HandreachError, match="no 'action/bias' array") as info:
+        load_any(out)
+    assert "\n" not in str(info.value)
+    (out / "policy.npz").unlink()
+    with pytest.raises(HandreachError, match="policy.npz: missing") as info:
+        load_any(out)
+    assert "\n" not in str(info.value)
+
+
+def test_numpy_policy_refuses_a_wrong_width():
+    weights = controller.Controller(65, [8]).weights()
+    with pytest.raises(HandreachError, match=r"expected \[\*, 85\]"):
+        NumpyPolicy("gradient", weights, n_inputs=85)
+
+
+@pytest.mark.parametrize("assignment, message", [
+    ("steps=0", "steps 0: allowed: a whole number from 1"),
+    ("hidden=64,x", "hidden '64,x': expected comma-separated widths"),
+    ("lr=abc", "'abc' is not a float"),
+    ("colour=red", "expected name=value with name one of steps"),
+    ("hold=5", "hold 5.0: must not exceed horizon"),
+])
+def test_bad_settings_are_one_line_errors(assignment, message):
+    with pytest.raises(HandreachError, match=message) as info:
+        controller.settings_from([assignment])
+    assert "\n" not in str(info.value)
+
+
+def test_out_must_be_new_or_empty(tmp_path, capsys):
+    import importlib.util
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("x")
+    with pytest.raises(HandreachError, match="is not empty"):
+        controller.run_gradient(tmp_path / "full", Config(), 0, tiny_settings(steps=1), n_eval=0)
+    spec = importlib.util.spec_from_file_location("gc", Path(__file__).parents[1] / "experiments" / "gradient_controller.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(["--out", str(tmp_path / "full"), "--steps", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not empty" in err
