@@ -49,7 +49,9 @@ nav:
       - "E9 torque seen: summary": results/e9/summary.md
       - "E9 torque seen: comparisons": results/e9/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
+      - "Gradient-trained controller: screen": results/gradient/summary.md
   - Baselines (Stable-Baselines3): baselines.md
+  - "Gradient through the arm": gradient.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
       - Learned reaches and human models: results/seed0/compare/compare.md
