@@ -51,7 +51,9 @@ nav:
       - "E9 torque seen: comparisons": results/e9/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
+      - "Gradient-trained controller: screen": results/gradient/summary.md
   - Baselines (Stable-Baselines3): baselines.md
+  - "Gradient through the arm": gradient.md
   - "Results: seed 0":
       - Report: results/seed0/report.md
       - Learned reaches and human models: results/seed0/compare/compare.md
