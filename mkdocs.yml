@@ -49,6 +49,8 @@ nav:
       - "Human-like config vs human models": results/human-like/compare/compare.md
       - "E9 torque seen: summary": results/e9/summary.md
       - "E9 torque seen: comparisons": results/e9/comparisons.md
+      - "E10 a learnable stop (screen): summary": results/e10/summary.md
+      - "E10 a learnable stop (screen): comparisons": results/e10/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
