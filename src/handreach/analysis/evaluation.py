@@ -50,15 +50,20 @@ def random_pairs(config: Config, n: int, seed: int) -> np.ndarray:
     More than ``config.MAX_PAIRS`` is refused, naming the memory it would take."""
     if n > MAX_PAIRS:
         raise HandreachError(f"evaluation pairs: {pairs_memory(n)}")
-    hp = config.task_params()
-    p = config.arm_params()
-    rng = rng_core.seed_state(seed)
+    return draw_pairs(config, n, rng_core.seed_state(seed), "evaluation pairs")
+
+
+def draw_pairs(config: Config, n: int, rng, name: str) -> np.ndarray:
+    """(n, 4) pairs from the xoshiro stream ``rng`` (advanced in place) as the learner draws them
+    at the end of its curriculum: a target, then a start within curriculum.radius_max of it.
+    ``name`` says whose pairs they are in the one-line error where no valid start is found."""
+    hp, p = config.task_params(), config.arm_params()
     pairs = np.empty((n, 4))
     for i in range(n):
         tx, ty = task_core.sample_target(rng, hp)
         sx, sy, found = task_core.sample_start(tx, ty, config.curriculum.radius_max, rng, hp, p)
         if not found:
-            raise HandreachError(f"evaluation pairs: no valid start within curriculum.radius_max = {config.curriculum.radius_max} m "
+            raise HandreachError(f"{name}: no valid start within curriculum.radius_max = {config.curriculum.radius_max} m "
                                  f"of the target ({tx:.3f}, {ty:.3f}) in the start range; check the config's ranges")
         pairs[i] = (sx, sy, tx, ty)
     return pairs

@@ -28,7 +28,6 @@ and its reaches are simulated by the core, not by this copy.
 """
 from __future__ import annotations
 
-import json
 import math
 import platform
 import sys
@@ -40,15 +39,15 @@ import numpy as np
 import torch
 
 from .._version import __version__
-from ..rl.baseline_folder import EVALUATION_FILE, WEIGHTS_FILE, BaselineReacher, NumpyPolicy, reach_pairs
+from ..rl.baseline_folder import (EVALUATION_FILE, WEIGHTS_FILE, BaselineReacher, NumpyPolicy, check_out,
+                                 curve_csv_text, reach_pairs, write_folder)
 from ..config import Config
 from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
 from ..errors import HandreachError
-from ..analysis.evaluation import random_pairs
-from ..learning.evaluation_files import reaches_path, write_outputs
-from ..runtime.files import atomic_savez, atomic_write_text
+from ..analysis.evaluation import draw_pairs, random_pairs
+from ..runtime.files import atomic_savez
 from ..learning.runs import BASELINE_FILE, LEARNING_FILE
 from .arm import DTYPE, TorchPlant
 
@@ -165,18 +164,9 @@ class Controller(torch.nn.Module):
 
 # ---- training --------------------------------------------------------------------
 def sample_pairs(config: Config, n: int, rng) -> np.ndarray:
-    """(n, 4) pairs from the xoshiro stream ``rng`` (advanced in place), as the learner draws
-    them at the end of its curriculum: target, then a start within curriculum.radius_max."""
-    hp, p = config.task_params(), config.arm_params()
-    pairs = np.empty((n, 4))
-    for i in range(n):
-        tx, ty = task_core.sample_target(rng, hp)
-        sx, sy, found = task_core.sample_start(tx, ty, config.curriculum.radius_max, rng, hp, p)
-        if not found:
-            raise HandreachError(f"training pairs: no valid start within curriculum.radius_max = "
-                                 f"{config.curriculum.radius_max} m of the target ({tx:.3f}, {ty:.3f})")
-        pairs[i] = (sx, sy, tx, ty)
-    return pairs
+    """(n, 4) training pairs from the xoshiro stream ``rng`` (advanced in place), as the learner
+    draws them at the end of its curriculum (``analysis.evaluation.draw_pairs``)."""
+    return draw_pairs(config, n, rng, "training pairs")
 
 
 def start_states(config: Config, pairs: np.ndarray) -> np.ndarray:
@@ -306,20 +296,6 @@ def _train(config: Config, seed: int, settings: Settings, say):
 
 
 # ---- the folder ----------------------------------------------------------------
-def curve_csv_text(rows: list) -> str:
-    lines = [",".join(CURVE_COLUMNS)]
-    lines += [",".join(repr(float(r[c])) if isinstance(r[c], float) else str(r[c]) for c in CURVE_COLUMNS)
-              for r in rows]
-    return "\n".join(lines) + "\n"
-
-
-def check_out(out: Path):
-    if out.exists() and not out.is_dir():
-        raise HandreachError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        raise HandreachError(f"--out {out}: is not empty; choose a new or empty folder")
-
-
 def run_gradient(out, config: Config | None = None, seed: int = 0, settings: Settings | None = None,
                  n_eval: int | None = None, log: bool = False):
     """Train a controller, then write ``out`` as a baseline folder with algo 'gradient':
@@ -353,32 +329,8 @@ def run_gradient(out, config: Config | None = None, seed: int = 0, settings: Set
                   eval_seconds=eval_seconds, success_rate=None if summary is None else summary["success_rate"],
                   torch=torch.__version__, machine=f"{platform.machine()} {platform.processor() or ''}".strip(),
                   python=platform.python_version())
-    created = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_savez(out / WEIGHTS_FILE, **weights)
-        atomic_write_text(out / "config.toml", config.to_toml())
-        atomic_write_text(out / LEARNING_FILE, curve_csv_text(rows))
-        if summary is not None:
-            write_outputs(out / EVALUATION_FILE, reaches_path(out / EVALUATION_FILE), summary, evaluation_rows)
-        atomic_write_text(out / BASELINE_FILE, json.dumps(record, indent=2) + "\n")   # last: marks it complete
-    except OSError as exc:
-        _remove_outputs(out, created)
-        raise HandreachError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
-    except BaseException:
-        _remove_outputs(out, created)
-        raise
+    write_folder(out, config, record, curve_csv_text(rows, CURVE_COLUMNS), summary, evaluation_rows,
+                 lambda folder: atomic_savez(folder / WEIGHTS_FILE, **weights), (WEIGHTS_FILE,))
     return record, summary
 
 
-def _remove_outputs(out: Path, created: bool):
-    for name in FOLDER_FILES + (reaches_path(EVALUATION_FILE).name,):
-        try:
-            (out / name).unlink()
-        except OSError:
-            pass
-    if created:
-        try:
-            out.rmdir()
-        except OSError:
-            pass

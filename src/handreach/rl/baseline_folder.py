@@ -33,7 +33,9 @@ from ..core.sensor import N_INPUTS
 from ..core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
 from ..errors import HandreachError
 from ..analysis.reach import Reach, Reacher
-from ..learning.runs import BASELINE_FILE, is_baseline, load_config, read_learning
+from ..learning.evaluation_files import reaches_path, write_outputs
+from ..learning.runs import BASELINE_FILE, LEARNING_FILE, is_baseline, load_config, read_learning
+from ..runtime.files import atomic_write_text
 
 __all__ = ["ALGOS", "BASELINE_FILE", "BaselineReacher", "NumpyPolicy", "PolicyReacher", "evaluate_model",
            "is_baseline", "load_reacher", "paper_env_steps", "reach_pairs"]
@@ -278,3 +280,61 @@ def paper_env_steps(learning) -> np.ndarray:
     trials = np.asarray(learning["trials"], dtype=float)
     mean_steps = np.asarray(learning["mean_steps"], dtype=float)
     return np.cumsum(trials * mean_steps)
+
+
+# ---- writing a folder ------------------------------------------------------------
+def curve_csv_text(rows: list, columns: tuple) -> str:
+    """learning.csv of a baseline's folder: ``columns``, one line per row (floats by repr)."""
+    lines = [",".join(columns)]
+    lines += [",".join(repr(float(r[c])) if isinstance(r[c], float) else str(r[c]) for c in columns) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def check_out(out: Path):
+    """A new or empty folder for a baseline; anything else is a one-line HandreachError."""
+    if out.exists() and not out.is_dir():
+        raise HandreachError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if (out / BASELINE_FILE).is_file():
+            raise HandreachError(f"--out {out}: already holds a baseline ({BASELINE_FILE}); "
+                                 f"choose a new or empty folder")
+        raise HandreachError(f"--out {out}: is not empty; choose a new or empty folder")
+
+
+def write_folder(out: Path, config: Config, record: dict, curve_text: str, summary, rows, write_policy,
+                 policy_files: tuple):
+    """Write a baseline's folder: the policy (``write_policy(out)``, which writes
+    ``policy_files``), config.toml, learning.csv, the evaluation if ``summary`` is not None,
+    and baseline.json last, which marks it complete. Each file is replaced atomically; on
+    any failure what was written is removed (and ``out`` if this made it), so no half of a
+    folder is left; a failed write is a one-line HandreachError."""
+    created = not out.exists()
+    written = policy_files + ("config.toml", LEARNING_FILE, EVALUATION_FILE, reaches_path(EVALUATION_FILE).name,
+                              BASELINE_FILE)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_policy(out)
+        atomic_write_text(out / "config.toml", config.to_toml())
+        atomic_write_text(out / LEARNING_FILE, curve_text)
+        if summary is not None:
+            write_outputs(out / EVALUATION_FILE, reaches_path(out / EVALUATION_FILE), summary, rows)
+        atomic_write_text(out / BASELINE_FILE, json.dumps(record, indent=2) + "\n")
+    except OSError as exc:
+        _remove(out, created, written)
+        raise HandreachError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
+    except BaseException:
+        _remove(out, created, written)
+        raise
+
+
+def _remove(out: Path, created: bool, names: tuple):
+    for name in names:
+        try:
+            (out / name).unlink()
+        except OSError:
+            pass
+    if created:
+        try:
+            out.rmdir()
+        except OSError:
+            pass

@@ -23,7 +23,6 @@ one axis.
 from __future__ import annotations
 
 import inspect
-import json
 import math
 import platform
 import sys
@@ -35,13 +34,12 @@ import numpy as np
 from .._version import __version__
 from .baseline_folder import (ALGOS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
                               NumpyPolicy, PolicyReacher, evaluate_model, is_baseline, load_reacher,
-                              paper_env_steps, reach_pairs)
+                              paper_env_steps, reach_pairs, check_out, curve_csv_text, write_folder)
 from ..config import Config, parse_assignment
 from . import ENV_ID
 from ..errors import HandreachError
 from ..analysis.evaluation import random_pairs, read_pairs
-from ..learning.evaluation_files import reaches_path, write_outputs
-from ..runtime.files import atomic_savez, atomic_write_bytes, atomic_write_text
+from ..runtime.files import atomic_savez, atomic_write_bytes
 from ..learning.runs import BASELINE_FILE, LEARNING_FILE
 
 BASELINE_FILES = (MODEL_FILE, WEIGHTS_FILE, BASELINE_FILE, "config.toml", LEARNING_FILE)
@@ -261,13 +259,6 @@ def _curve_callback(evaluate, every: int, say=None):
     return LearningCurve()
 
 
-def curve_csv_text(rows: list) -> str:
-    lines = [",".join(CURVE_COLUMNS)]
-    lines += [",".join(repr(float(r[c])) if isinstance(r[c], float) else str(r[c]) for c in CURVE_COLUMNS)
-              for r in rows]
-    return "\n".join(lines) + "\n"
-
-
 # ---- handreach baseline ------------------------------------------------------------
 def save_model(model, out: Path):
     """The SB3 zip (SB3's own format) and the policy's weights as a plain npz (no pickle)."""
@@ -276,16 +267,6 @@ def save_model(model, out: Path):
     model.save(buffer)
     atomic_write_bytes(out / MODEL_FILE, buffer.getvalue())
     atomic_savez(out / WEIGHTS_FILE, **_state_dict(model))
-
-
-def check_out(out: Path):
-    if out.exists() and not out.is_dir():
-        raise HandreachError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        if (out / BASELINE_FILE).is_file():
-            raise HandreachError(f"--out {out}: already holds a baseline ({BASELINE_FILE}); "
-                                 f"choose a new or empty folder")
-        raise HandreachError(f"--out {out}: is not empty; choose a new or empty folder")
 
 
 def _whole(name, value, low=1):
@@ -366,20 +347,8 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
         stable_baselines3=sb3.__version__, torch=torch.__version__,
         machine=f"{platform.machine()} {platform.processor() or ''}".strip(), python=platform.python_version(),
     )
-    created = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        save_model(model, out)
-        atomic_write_text(out / "config.toml", config.to_toml())
-        atomic_write_text(out / LEARNING_FILE, curve_csv_text(curve.rows))
-        write_outputs(out / EVALUATION_FILE, reaches_path(out / EVALUATION_FILE), summary, rows)
-        atomic_write_text(out / BASELINE_FILE, json.dumps(record, indent=2) + "\n")   # last: marks it complete
-    except OSError as exc:
-        _remove_outputs(out, created)
-        raise HandreachError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
-    except BaseException:
-        _remove_outputs(out, created)
-        raise
+    write_folder(out, config, record, curve_csv_text(curve.rows, CURVE_COLUMNS), summary, rows,
+                 lambda folder: save_model(model, folder), (MODEL_FILE, WEIGHTS_FILE))
     return record, summary
 
 
@@ -399,20 +368,6 @@ class _TrainingLines:
             print(f"baseline: {row['env_steps']:,}/{self.total:,} environment steps ({10 * tenth}%), "
                   f"{time.perf_counter() - self.t0:.0f} s; success {100 * row['success']:.1f}% "
                   f"on {self.curve_pairs} pairs without exploration", file=sys.stderr, flush=True)
-
-
-def _remove_outputs(out: Path, created: bool):
-    """No half of a baseline is left behind: remove what run_baseline wrote (and ``out`` if it made it)."""
-    for name in BASELINE_FILES + (EVALUATION_FILE, reaches_path(EVALUATION_FILE).name):
-        try:
-            (out / name).unlink()
-        except OSError:
-            pass
-    if created:
-        try:
-            out.rmdir()
-        except OSError:
-            pass
 
 
 def _state_dict(model) -> dict:
