@@ -51,6 +51,8 @@ nav:
       - "E9 torque seen: comparisons": results/e9/comparisons.md
       - "E10 a learnable stop (screen): summary": results/e10/summary.md
       - "E10 a learnable stop (screen): comparisons": results/e10/comparisons.md
+      - "E11 torque-change weights (screen): summary": results/e11/summary.md
+      - "E11 torque-change weights (screen): comparisons": results/e11/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
