@@ -31,7 +31,7 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, motion_to_torque,
+from .task import (CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, motion_to_torque, pays_cost,
                    plant_step, sample_start, sample_target, start_reach)
 
 # The names of the learner state's slots, in order: the checkpoint saves each by its name.
@@ -169,7 +169,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active, buf.applied)
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
-    with_cost = ef.weight > 0.0 or ef.change_weight > 0.0
+    with_cost = pays_cost(ef)
 
     # A step from one hold state to the next ([stopping] dwell counting at both; the dwell
     # count includes this state): trained as every step, not at all, or by TD(0).

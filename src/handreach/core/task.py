@@ -174,6 +174,13 @@ def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, 
     return outcome
 
 
+@compiled_inline
+def pays_cost(ef):
+    """Whether a step's command costs anything under the [effort] record ``ef``: the one list of
+    the cost terms ``plant_step`` adds, read by the learner to skip the cost where there is none."""
+    return ef.weight > 0.0 or ef.change_weight > 0.0
+
+
 @compiled
 def torque_change_cost(tau1, tau2, previous1, previous2, dt, ef, p):
     """c = w_c ((d tau1 / tau_max1)^2 + (d tau2 / tau_max2)^2) / dt, d tau the change of the
