@@ -442,13 +442,16 @@ def test_sb3_ppo_trains_and_is_evaluated_on_a_variant(tmp_path, variant):
 
 
 def test_the_env_refuses_exactly_the_settings_it_does_not_simulate(monkeypatch):
-    """Every setting is simulated today; one marked otherwise (``setting``'s env=False) is
+    """Every setting but the learner's own effort.charged_on is simulated; one marked otherwise (``setting``'s env=False) is
     refused off its default, by both environments, in one line naming it and its default."""
     import dataclasses
 
     from handreach.config import SECTIONS
     fields = {f"{name}.{f.name}": f for name, cls in SECTIONS.items() for f in dataclasses.fields(cls)}
-    assert [key for key, f in fields.items() if not f.metadata["env"]] == []
+    assert [key for key, f in fields.items() if not f.metadata["env"]] == ["effort.charged_on"]
+    with pytest.raises(HandreachError, match=r"^HandReach-v0 does not simulate effort.charged_on = 'mean'; "
+                                             r"allowed: only the default \(effort.charged_on = 'command'\)$"):
+        HandReachEnv(Config().replace("effort", change_weight=0.01, charged_on="mean"))
     f = fields["actuator.time_constant"]
     monkeypatch.setattr(f, "metadata", {**f.metadata, "env": False})
     HandReachEnv(Config().replace("noise", constant=0.1))

@@ -222,7 +222,7 @@ def test_second_order_torque_is_continuous_and_within_the_limits():
     for params_ in (params, plain):
         ef = params_._replace(effort=EffortParams(weight=2.0))
         cost = task.plant_step(at_rest(0.15, 0.15), 6.0, -3.0, 0.02, 0.25, 0.25, ef, P, np.zeros(task.N_APPLIED),
-                               np.zeros(1, np.int64), scratch, NO_RNG.copy(), False, 0.0)[1]
+                               np.zeros(1, np.int64), scratch, NO_RNG.copy(), False, 0.0, 6.0, -3.0)[1]
         assert cost == 2.0 * ((6.0 / 8.0) ** 2 + (3.0 / 4.0) ** 2) * 0.02
 
 
@@ -517,14 +517,36 @@ def test_the_plant_step_pays_the_change_of_the_command_and_remembers_it():
     state, applied, dwell = at_rest(0.1, 0.1), np.zeros(task.N_APPLIED), np.zeros(1, np.int64)
     task.start_reach(applied, dwell)
     costs = [task.plant_step(state, 4.0, -2.0, 0.02, 0.25, 0.25, params, P, applied, dwell, np.zeros(4),
-                             NO_RNG, False, 0.0)[1] for _ in range(3)]
+                             NO_RNG, False, 0.0, 4.0, -2.0)[1] for _ in range(3)]
     assert costs[0] == pytest.approx(50.0, rel=1e-15) and costs[1:] == [0.0, 0.0]
     assert list(applied[task.PREVIOUS_COMMAND:]) == [4.0, -2.0]
     both = BASE.replace("effort", weight=5.0, change_weight=2.0).params()
     task.start_reach(applied, dwell)
     cost = task.plant_step(at_rest(0.1, 0.1), 4.0, -2.0, 0.02, 0.25, 0.25, both, P, applied, dwell, np.zeros(4),
-                           NO_RNG, False, 0.0)[1]
+                           NO_RNG, False, 0.0, 4.0, -2.0)[1]
     assert cost == pytest.approx(50.0 + 5.0 * 0.5 * 0.02, rel=1e-15)   # both costs add
+
+
+def test_charged_on_the_mean_the_costs_read_the_mean_command_and_the_plant_the_noisy_one():
+    """Command (4, -2) sent, mean (2, -1) charged: effort 5 * ((2/8)^2 + (1/4)^2) * 0.02 = 0.0125 and
+    change 2 * 0.125 / 0.02 = 12.5; the arm moves as under the command alone, the mean is remembered."""
+    mean = BASE.replace("effort", weight=5.0, change_weight=2.0, charged_on="mean").params()
+    sent = BASE.replace("effort", weight=5.0, change_weight=2.0).params()
+    runs = {}
+    for name, params in (("mean", mean), ("sent", sent)):
+        state, applied, dwell = at_rest(0.1, 0.1), np.zeros(task.N_APPLIED), np.zeros(1, np.int64)
+        cost = task.plant_step(state, 4.0, -2.0, 0.02, 0.25, 0.25, params, P, applied, dwell, np.zeros(4),
+                               NO_RNG, False, 0.0, 2.0, -1.0)[1]
+        runs[name] = state, applied, cost
+    assert runs["mean"][2] == pytest.approx(0.0125 + 12.5, rel=1e-15)
+    assert runs["sent"][2] == pytest.approx(5.0 * 0.5 * 0.02 + 50.0, rel=1e-15)   # the mean is ignored
+    np.testing.assert_array_equal(runs["mean"][0], runs["sent"][0])
+    assert list(runs["mean"][1][task.PREVIOUS_COMMAND:]) == [2.0, -1.0]
+
+
+def test_the_charged_on_codes_follow_the_choices():
+    assert Config().params().effort.charged_on == task.CHARGED_COMMAND
+    assert Config().replace("effort", charged_on="mean").params().effort.charged_on == task.CHARGED_MEAN
 
 
 def test_the_torque_change_cost_lowers_the_learners_signals_as_the_effort_cost_does():
@@ -532,6 +554,18 @@ def test_the_torque_change_cost_lowers_the_learners_signals_as_the_effort_cost_d
     o0, o1, rnd0, tau0, got = two_steps(BASE.replace("effort", change_weight=w_c).params())
     c = w_c * ((tau0[0] / 8.0) ** 2 + (tau0[1] / 4.0) ** 2) / 0.02   # from a command of 0 at the start
     assert c > 0.0
+    signal = (o1[0] - o0[0]) - c
+    want = [o0[0] - 0.7 * (0.8 / 50.0 - signal), o0[1] + 2.0 * signal * rnd0[0], o0[2] + 2.0 * signal * rnd0[1]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+
+
+def test_charged_on_the_mean_the_learner_pays_for_its_command_without_the_exploration_noise():
+    """The same two steps: the cost is the change from 0 to the mean torque 2 tau_max (m - 1/2 clipped)."""
+    w_c = 0.01
+    o0, o1, rnd0, tau0, got = two_steps(BASE.replace("effort", change_weight=w_c, charged_on="mean").params())
+    mean0 = np.array([8.0, 4.0]) * 2.0 * np.clip(o0[1:], -0.5, 0.5)
+    assert not np.allclose(mean0, tau0)       # the noise moved the command: the two costs differ
+    c = w_c * ((mean0[0] / 8.0) ** 2 + (mean0[1] / 4.0) ** 2) / 0.02
     signal = (o1[0] - o0[0]) - c
     want = [o0[0] - 0.7 * (0.8 / 50.0 - signal), o0[1] + 2.0 * signal * rnd0[0], o0[2] + 2.0 * signal * rnd0[1]]
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)

@@ -168,6 +168,13 @@ class EffortConfig:
                                    "tau_max_i)^2 / dt per step, d tau the change of the commanded torque since "
                                    "the previous step (from 0 at a start), paid as the effort cost is; 0: off",
                                    added=True)
+    charged_on: str = setting("command", "-", doc="the torque both costs are charged on: 'command', the "
+                              "command the plant is sent, the learner's exploration noise included; 'mean', "
+                              "the network's command without that noise, so that the cost prices the "
+                              "policy's movement, not its exploration (docs/readings.md). Evaluation acts "
+                              "without that noise, so there the two are the same; the Gymnasium environment "
+                              "cannot tell an agent's noise from its action and charges the action it is sent",
+                              choices=("command", "mean"), env=False, added=True)
 
 
 @dataclass(frozen=True)

@@ -124,7 +124,7 @@ def step_arm(arms, i, a1, a2, dt, max_steps, mode, params, p, noisy):
     tx, ty = arms.targets[i, 0], arms.targets[i, 1]
     outcome, cost, _, _ = task_core.plant_step(arms.states[i], tau1, tau2, dt, tx, ty, params, p, arms.applied[i],
                                                arms.dwell[i], arms.scratch, arms.rngs[i], noisy,
-                                               task_core.curriculum_end(params.stopping))
+                                               task_core.curriculum_end(params.stopping), tau1, tau2)
     arms.steps[i] += 1
     arms.rewards[i] = reward_of(outcome, cost, params.task)
     arms.terminated[i] = outcome != task_core.CONTINUE

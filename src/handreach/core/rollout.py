@@ -56,7 +56,7 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
         values[n] = buf.out[0]
         # A greedy reach runs the stopping rule as at the end of its curriculum.
         outcome, _, _, _ = plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, buf.applied, buf.dwell,
-                                      buf.scratch, rng, noisy, end)
+                                      buf.scratch, rng, noisy, end, tau1, tau2)
         states[n + 1, :] = state
         if outcome != CONTINUE:
             return outcome, n + 1

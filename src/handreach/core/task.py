@@ -51,6 +51,7 @@ class TaskParams(NamedTuple):
 N_ACTUATOR = 4                    # the actuator's own floats: torques, then activations
 PREVIOUS_COMMAND = N_ACTUATOR     # index of the first of the last commanded torques in ``applied``
 N_APPLIED = N_ACTUATOR + 2
+CHARGED_COMMAND, CHARGED_MEAN = 0, 1   # effort.charged_on: the noisy command | the network's mean command
 
 
 @compiled
@@ -292,10 +293,12 @@ def act(state, tau1, tau2, dt, tp, ap, nz, p, applied, scratch, rng, noisy):
 
 @compiled_inline
 def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dwell, scratch, rng, noisy,
-               trials_done):
+               trials_done, mean1, mean2):
     """The one plant/task step: the commanded torques (tau1, tau2) [N m] held for ``dt`` [s].
 
-    Effort cost of the command and of its change since the previous step ([effort]), motor noise (``noisy`` and [noise] on,
+    Effort cost of the command and of its change since the previous step ([effort]; charged
+    on (mean1, mean2), the command without the learner's exploration noise, where
+    effort.charged_on is 'mean': callers without that noise pass tau1, tau2), motor noise (``noisy`` and [noise] on,
     drawn from the xoshiro stream ``rng``), the actuator ([actuator]; ``applied``
     its torques), RK4 and the joint-speed clip, then the outcome under the
     stopping rule after ``trials_done`` trials ([stopping]; ``dwell`` its count).
@@ -307,10 +310,11 @@ def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dw
     command in value units (0 without [effort]) and the hand [m] at the new state.
     """
     ef = params.effort
-    cost = effort_cost(tau1, tau2, dt, ef, p) if ef.weight > 0.0 else 0.0
+    c1, c2 = (mean1, mean2) if ef.charged_on == CHARGED_MEAN else (tau1, tau2)
+    cost = effort_cost(c1, c2, dt, ef, p) if ef.weight > 0.0 else 0.0
     if ef.change_weight > 0.0:
-        cost += torque_change_cost(tau1, tau2, applied[PREVIOUS_COMMAND], applied[PREVIOUS_COMMAND + 1], dt, ef, p)
-        applied[PREVIOUS_COMMAND], applied[PREVIOUS_COMMAND + 1] = tau1, tau2
+        cost += torque_change_cost(c1, c2, applied[PREVIOUS_COMMAND], applied[PREVIOUS_COMMAND + 1], dt, ef, p)
+        applied[PREVIOUS_COMMAND], applied[PREVIOUS_COMMAND + 1] = c1, c2
     act(state, tau1, tau2, dt, params.task, params.actuator, params.noise, p, applied, scratch, rng, noisy)
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     outcome = outcome_with_stopping(state, hx, hy, target_x, target_y, params.task, params.stopping, p, dwell,
