@@ -139,3 +139,9 @@ def test_a_plant_the_torch_copy_does_not_step_is_refused():
     from handreach.errors import HandreachError
     with pytest.raises(HandreachError, match="activation_time_constant = 0.03.*allowed: 0"):
         TorchPlant(Config().replace("actuator", activation_time_constant=0.03, time_constant=0.04), 0.01)
+
+
+def test_a_config_whose_inputs_the_torch_copy_cannot_feed_is_refused():
+    from handreach.errors import HandreachError
+    with pytest.raises(HandreachError, match=r"^stopping.seen = true: .*allowed: false$"):
+        TorchPlant(Config().replace("stopping", dwell=0.1, seen=True), 0.01)

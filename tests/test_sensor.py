@@ -123,6 +123,6 @@ def test_the_sparse_encoder_lists_exactly_the_non_zero_inputs(shape):
         core.encode_inputs(np.array(state), *hand, *target, sp, dense)
         sparse = np.full(core.N_INPUTS, 7.0)          # stale values must not matter
         active = np.zeros(core.N_INPUTS, np.int64)
-        n = core.encode_active(np.array(state), *hand, *target, sp, sparse, active, np.zeros(2))
+        n = core.encode_active(np.array(state), *hand, *target, sp, sparse, active, np.zeros(2), 0.0)
         np.testing.assert_array_equal(active[:n], np.flatnonzero(dense))
         np.testing.assert_array_equal(sparse[active[:n]], dense[active[:n]])

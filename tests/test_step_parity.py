@@ -27,6 +27,7 @@ VARIANTS = {
     "no velocity clip": Config().replace("task", velocity_clip=False),
     "stop at rest": Config().replace("stopping", dwell=0.1, speed=0.1),
     "stopping curriculum": Config().replace("stopping", dwell=0.1, speed=0.1, from_trial=5000, ramp_trials=1000),
+    "time held seen": Config().replace("stopping", dwell=0.1, speed=0.1, seen=True),
     "effort": Config().replace("effort", weight=2.0),
     "torque-change cost": Config().replace("effort", change_weight=0.01),
     "human-like": HUMAN_LIKE,

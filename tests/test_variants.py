@@ -478,6 +478,54 @@ def test_learning_and_reaching_run_with_the_torque_seen():
     assert not np.array_equal(states[:3], states2[:3])
 
 
+# ---- the time held as an input (stopping.seen) -------------------------------------
+
+HELD = Config().replace("stopping", dwell=0.1, speed=0.1, seen=True)     # 5 steps of the learning dt 0.02
+
+
+def test_the_time_held_as_input():
+    """stopping.seen: 10 more inputs after the joint speeds (and after the torques where those are
+    seen). Held 0.4 of the dwell sits 3.6 spacings (1/9) from 0: fields 3 and 4 carry 0.4 and 0.6."""
+    from handreach.core import sensor as core
+    want = np.zeros(10)
+    want[3], want[4] = 0.4, 0.6
+    state = np.array([1.0, 1.0, 0.0, 0.0])
+    for config, n, first in ((HELD, 75, 65), (HELD.replace("actuator", time_constant=0.04, seen=True), 95, 85)):
+        assert config.n_inputs == n
+        x = np.empty(n)
+        core.encode_inputs(state, 0.1, 0.1, 0.2, 0.2, config.sensor_params(), x, np.zeros(2), 0.4)
+        np.testing.assert_allclose(x[first:first + 10], want, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(x[25:65], sensor.network_inputs(state, (0.2, 0.2))[25:])   # joints as before
+    x = np.empty(75)
+    core.encode_inputs(state, 0.1, 0.1, 0.2, 0.2, HELD.sensor_params(), x)     # none held: the first field
+    np.testing.assert_array_equal(x[65:75], [1.0] + [0.0] * 9)
+
+
+def test_the_time_held_is_the_dwell_count_over_the_dwells_steps():
+    sp = HELD.params().stopping
+    assert sp.dwell_steps == 5
+    assert task.held_fraction(np.array([3], np.int64), sp) == 0.6
+    assert task.held_fraction(np.array([0], np.int64), Config().params().stopping) == 0.0   # no dwell
+
+
+def test_the_time_held_is_seen_only_with_a_dwell():
+    from handreach.errors import HandreachError
+    with pytest.raises(HandreachError, match="stopping.seen = true needs stopping.dwell > 0"):
+        Config.from_dict({"stopping": {"seen": True}}, "test")
+
+
+def test_the_learner_sees_the_time_held_before_its_step():
+    """On the target at rest with 2 of 5 hold steps counted, the learner's inputs carry 0.4."""
+    params = HELD.params()
+    g = np.random.default_rng(0)
+    w_in, w_out = g.uniform(-1.0, 1.0, (75 + 1, N_HID)), g.uniform(-0.5, 0.5, (N_HID + 1, 3))
+    ls = learner.initial_learner_state(50.0, 0.1)
+    buf = learner.make_buffers(75, N_HID)
+    buf.dwell[0] = 2
+    learner.learning_step(at_rest(0.15, 0.15), 0.15, 0.15, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    np.testing.assert_allclose(buf.x[65:75], [0, 0, 0, 0.4, 0.6, 0, 0, 0, 0, 0], rtol=0, atol=1e-12)
+
+
 # ---- 6. joint-speed limit ------------------------------------------------------
 
 def test_velocity_coding_follows_the_limit():

@@ -219,6 +219,10 @@ class StoppingConfig:
                                  "update on those steps; 'td0': the TD(0) target gamma V(t) - cost with "
                                  "critic.gamma there (docs/readings.md)", choices=("ts", "none", "td0"),
                                  added=True)
+    seen: bool = setting(False, "-", doc="the network also sees the time held so far: the dwell's count as a "
+                         "fraction of stopping.dwell, localised over [0, 1] after the joint speeds and any "
+                         "torques (10 more inputs), so that the hold's states differ; needs stopping.dwell > 0; "
+                         "false: not seen (the paper's inputs)", added=True)
 
 
 @dataclass(frozen=True)
@@ -546,7 +550,7 @@ class Config:
             input_mode=sensor_core.VISUAL if s.input == "visual" else sensor_core.ORACLE,
             localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
             velocity_range=t.velocity_limit, torque_input=self.actuator.seen,
-            torque_range1=self.arm.tau_max1, torque_range2=self.arm.tau_max2)
+            torque_range1=self.arm.tau_max1, torque_range2=self.arm.tau_max2, held_input=self.stopping.seen)
 
     @property
     def reward_speed_limit(self) -> float:
@@ -592,6 +596,9 @@ class Config:
             raise HandreachError(f"{source}: actuator.seen = true needs actuator.time_constant > 0 or "
                                  "actuator.activation_time_constant > 0 (without the filter the torque is the "
                                  "network's own command)")
+        if self.stopping.seen and self.stopping.dwell <= 0.0:
+            raise HandreachError(f"{source}: stopping.seen = true needs stopping.dwell > 0 (without a dwell "
+                                 "there is no time held to see)")
         if not t.target_low < t.target_high:
             raise HandreachError(f"{source}: task.target_low must be below task.target_high")
         if not t.start_low < t.start_high:

@@ -31,8 +31,8 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CHARGED_MEAN, CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, motion_to_torque, pays_cost,
-                   plant_step, sample_start, sample_target, start_reach)
+from .task import (CHARGED_MEAN, CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, held_fraction,
+                   motion_to_torque, pays_cost, plant_step, sample_start, sample_target, start_reach)
 
 # The names of the learner state's slots, in order: the checkpoint saves each by its name.
 LEARNER_STATE_NAMES = ("n_max", "gain", "radius", "retry", "start_x", "start_y", "target_x", "target_y",
@@ -166,7 +166,8 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
         hx, hy = hand[2], hand[3]
     else:
         hx, hy = arm_core.hand_position(state[0], state[1], p)
-    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active, buf.applied)
+    n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active, buf.applied,
+                                    held_fraction(buf.dwell, sp))
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
     with_cost = pays_cost(ef)

@@ -18,6 +18,9 @@ Network input vector (``n_inputs(sensor)``; 65 by default, ``N_INPUTS``):
   then      dtheta2 localised over [-v, v]
   then      (only with ``torque_input``, [actuator] seen) the actuator's torque on
             joint 1 localised over [-tau_max1, tau_max1], then joint 2's (20 more)
+  then      (only with ``held_input``, [stopping] seen) the time held on the target so
+            far as a fraction of the dwell (``task.held_fraction``) localised over [0, 1]
+            (10 more)
 """
 import math
 from typing import NamedTuple
@@ -59,6 +62,7 @@ class SensorParams(NamedTuple):
     torque_input: bool           # the actuator's torques are inputs too ([actuator] seen)
     torque_range1: float         # N m, joint 1's torque is coded over [-this, this] (tau_max1)
     torque_range2: float         # N m, joint 2's
+    held_input: bool = False     # the time held on the target is an input too ([stopping] seen)
 
 
 # The paper's sensor (its torque ranges, the paper's tau_max, are unused while torque_input is off).
@@ -70,7 +74,7 @@ SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL
 def n_inputs(sp):
     """The number of network inputs for ``SensorParams`` ``sp`` (65 for the paper's sensor)."""
     first = sp.n_cells * sp.n_cells if sp.input_mode == VISUAL else 4 * N_LOCAL
-    return first + (6 if sp.torque_input else 4) * N_LOCAL
+    return first + (4 + (2 if sp.torque_input else 0) + (1 if sp.held_input else 0)) * N_LOCAL
 
 
 @compiled
@@ -164,12 +168,13 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
 
 
 @compiled_inline
-def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, applied):
+def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, applied, held):
     """The network inputs for a state, sparsely: writes the non-zero inputs into
     ``out`` (other entries are left as they were) and their indices, ascending,
     into ``active``. Returns their count. The learner's path: the network reads
     only the listed inputs. ``sp``: ``SensorParams``; ``applied``: the actuator's
-    two torques [N m], read only with ``sp.torque_input``."""
+    two torques [N m], read only with ``sp.torque_input``; ``held``: the time held
+    as a fraction of the dwell, read only with ``sp.held_input``."""
     shape = sp.localization
     if sp.input_mode == VISUAL:
         n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, True, sp)
@@ -189,14 +194,19 @@ def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, ap
         r1, r2 = sp.torque_range1, sp.torque_range2
         n = _localize_active(applied[0], -r1, r1, N_LOCAL, shape, out, first + 4 * N_LOCAL, active, n)
         n = _localize_active(applied[1], -r2, r2, N_LOCAL, shape, out, first + 5 * N_LOCAL, active, n)
+        first += 2 * N_LOCAL
+    if sp.held_input:
+        n = _localize_active(held, 0.0, 1.0, N_LOCAL, shape, out, first + 4 * N_LOCAL, active, n)
     return n
 
 
 @compiled
-def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out, applied=None):
+def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out, applied=None, held=0.0):
     """Fill the ``n_inputs(sp)`` network inputs for a state (layout in the module docstring);
-    ``applied``: the actuator's torques [N m] (default: at rest, 0)."""
+    ``applied``: the actuator's torques [N m] (default: at rest, 0); ``held``: the time held
+    as a fraction of the dwell (default: none)."""
     for i in range(n_inputs(sp)):
         out[i] = 0.0
     torques = np.zeros(2) if applied is None else applied
-    encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, np.empty(n_inputs(sp), np.int64), torques)
+    encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, np.empty(n_inputs(sp), np.int64), torques,
+                  held)

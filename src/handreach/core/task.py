@@ -175,6 +175,13 @@ def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, 
     return outcome
 
 
+@compiled
+def held_fraction(dwell, sp):
+    """The time held on the target so far as a fraction of the dwell ([stopping] ``sp``;
+    ``dwell`` its count): what the network sees with stopping.seen. 0 without a dwell."""
+    return dwell[0] / sp.dwell_steps if sp.dwell_steps > 0 else 0.0
+
+
 @compiled_inline
 def pays_cost(ef):
     """Whether a step's command costs anything under the [effort] record ``ef``: the one list of

@@ -39,6 +39,10 @@ class TorchPlant:
             raise HandreachError(f"actuator.activation_time_constant = {config.actuator.activation_time_constant!r}: "
                                  f"the gradient controller's differentiable arm has no second-order actuator; "
                                  f"allowed: 0 (a first-order actuator.time_constant is simulated)")
+        if config.stopping.seen:
+            # its reaches run open-ended, with no dwell counted: there is no time held to feed it
+            raise HandreachError("stopping.seen = true: the gradient controller's reaches count no dwell, so "
+                                 "they cannot feed the time held; allowed: false")
         self.tau_max = torch.tensor([self.p.tau_max1, self.p.tau_max2], dtype=DTYPE)
         self.n_inputs = sensor_core.n_inputs(self.sp)
 

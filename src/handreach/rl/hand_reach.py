@@ -139,8 +139,9 @@ class HandReachEnv(gym.Env):
     ## Observation Space
 
     ``obs_mode="inputs"`` (default): ``Box(0, 1, (65,), float32)``, the paper's
-    network inputs (``core.sensor``; another size with the config's [sensor] or
-    ``actuator.seen``, which adds the actuator's torques, ``Config.n_inputs``):
+    network inputs (``core.sensor``; another size with the config's [sensor],
+    ``actuator.seen``, which adds the actuator's torques, or ``stopping.seen``, which
+    adds the time held on the target as a fraction of the dwell, ``Config.n_inputs``):
 
     | index | meaning                                                                 | range |
     |-------|-------------------------------------------------------------------------|-------|
