@@ -9,7 +9,7 @@ reaches of the movement rule's measures and the path-length ratio, and the share
 end at rest (``movement_end_speed_ratio`` < 0.05: the hand slower than 5 % of its peak speed when the
 trial ended, docs/metrics.md). Per condition, the seed as the unit: the mean and its 95 % BCa bootstrap
 CI (``handreach.experiment.stats.describe``), and each condition against the first (difference of
-means, its CI, Welch's p; ``stats.compare``). Prints markdown.
+means, its CI, Welch's and Mann-Whitney's p; ``stats.compare``). Prints markdown.
 
     python experiments/learner_screen.py ppo=runs/screen/ppo-s* sac=runs/screen/sac-s*
 """
@@ -118,7 +118,7 @@ def main(argv=None) -> None:
     names = list(groups)
     if len(names) > 1:
         control = names[0]
-        print(f"\nAgainst {control}: difference of means [95 % bootstrap CI], Welch p:\n")
+        print(f"\nAgainst {control}: difference of means [95 % bootstrap CI], Welch p, Mann-Whitney p (MW):\n")
         print("| condition | " + " | ".join(headings) + " |")
         print("|---|" + "---:|" * len(headings))
         for name in names[1:]:
@@ -135,6 +135,8 @@ def main(argv=None) -> None:
                     cell += f" [{scale * d['ci_low']:+.{digits}f}, {scale * d['ci_high']:+.{digits}f}]"
                 if math.isfinite(d["welch_p"]):
                     cell += f", p = {d['welch_p']:.2g}"
+                if math.isfinite(d["mwu_p"]):
+                    cell += f", MW p = {d['mwu_p']:.2g}"
                 cells.append(cell)
             print(f"| {name} | " + " | ".join(cells) + " |")
 
