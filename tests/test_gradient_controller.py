@@ -54,6 +54,44 @@ def test_training_lowers_the_loss_terms_it_weights():
     assert losses[-1] < losses[0]
 
 
+def test_hand_jerk_is_the_third_backward_difference_from_rest():
+    """x = 0, 1, 1, 1 mm at dt 0.1 s, the hand at rest at 0 before: third differences 1, -2, 1 mm,
+    over dt^3 = 1e-3 s^3: jerks 1, -2, 1 m/s^3; y moves twice as far."""
+    x = torch.tensor([0.0, 1e-3, 1e-3, 1e-3], dtype=torch.float64)
+    hands = torch.stack([x, 2 * x], -1)[:, None, :]
+    jerk = controller.hand_jerk(hands, 0.1)
+    assert jerk.shape == (3, 1, 2)
+    np.testing.assert_allclose(jerk[:, 0, 0].numpy(), [1.0, -2.0, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(jerk[:, 0, 1].numpy(), [2.0, -4.0, 2.0], rtol=1e-12)
+
+
+def test_hand_jerk_term_is_the_mean_squared_jerk_and_off_by_default():
+    """The same hand: |jerk|^2 = 5, 20, 5 (m/s^3)^2, mean 10; the default loss has no such term."""
+    plant = controller.TorchPlant(Config(), 0.1)
+    x = torch.tensor([0.0, 1e-3, 1e-3, 1e-3], dtype=torch.float64)
+    hands = torch.stack([x, 2 * x], -1)[:, None, :]
+    states = torch.full((4, 1, 4), 1.0, dtype=torch.float64)
+    actions = torch.zeros(3, 1, 2, dtype=torch.float64)
+    target = torch.zeros(1, 2, dtype=torch.float64)
+    assert "hand_jerk" not in controller.loss_terms(plant, controller.Settings(), states, actions, hands, target)
+    terms = controller.loss_terms(plant, controller.Settings(hand_jerk=1.0), states, actions, hands, target)
+    assert terms["hand_jerk"].item() == pytest.approx(10.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [100, 500])
+def test_hand_jerk_of_a_minimum_jerk_reach_is_flash_and_hogans_integral(n):
+    """A minimum-jerk reach of D m in T s, then rest for T s: the mean over the 2T horizon
+    estimates 720 D^2 / T^5 / (2T) (Flash & Hogan 1985), its error shrinking as dt (the jerk
+    steps at both ends)."""
+    d, t_move = 0.2, 0.5
+    dt = t_move / n
+    s = np.clip(np.arange(2 * n + 1) * dt / t_move, 0.0, 1.0)
+    x = d * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    hands = torch.tensor(np.stack([x, np.zeros_like(x)], -1)[:, None, :])
+    mean = (controller.hand_jerk(hands, dt) ** 2).sum(-1).mean().item()
+    assert mean == pytest.approx(720 * d**2 / t_move**5 / (2 * t_move), rel=3.0 / n)
+
+
 def test_folder_round_trip_and_core_evaluation(tmp_path):
     config = Config().replace("actuator", time_constant=0.04)
     out = tmp_path / "g"
@@ -114,6 +152,7 @@ def test_numpy_policy_refuses_a_wrong_width():
     ("lr=abc", "'abc' is not a float"),
     ("colour=red", "expected name=value with name one of steps"),
     ("hold=5", "hold 5.0: must not exceed horizon"),
+    ("hand_jerk=-1", "hand_jerk -1.0: allowed: a number from 0"),
 ])
 def test_bad_settings_are_one_line_errors(assignment, message):
     with pytest.raises(HandreachError, match=message) as info:

@@ -15,8 +15,17 @@ MotorNet's kind (Codol et al. 2024):
       + effort    * mean_{t,b} sum_i a_i^2                    (a = tau / tau_max, the command)
       + torque_change * mean_{t,b} sum_i ((a_i,t - a_i,t-1) * 0.01 s / dt)^2   (a_i,-1 = 0)
       + joint_limit * mean_{t,b} sum_i (relu(-theta_i) + relu(theta_i - pi))^2
+      + hand_jerk * mean_{t,b} |d^3 hand_t / dt^3|^2            (hand_-1 = hand_-2 = hand_0: from rest)
 
-(the torque-change term is per 10 ms, so that its weight does not depend on dt).
+(the torque-change term is per 10 ms, so that its weight does not depend on dt). The
+hand-jerk term is the minimum-jerk objective of Flash & Hogan (1985): the hand's third
+backward difference (hand_t - 3 hand_t-1 + 3 hand_t-2 - hand_t-3) / dt^3 in m/s^3, the
+hand at rest at its start before the reach, so a mean over the steps estimates
+(1 / horizon) * integral |jerk|^2 dt whatever dt is (a minimum-jerk reach of D m in
+T s inside the horizon scores 720 D^2 / (T^5 horizon)). Off by default (weight 0). With
+``position`` 0 the loss fixes the time of the reach (it must be at the target by
+``horizon - hold``) and the hand-jerk or torque-change term shapes it, the fixed-time
+problem of minimum jerk or minimum torque change (Uno, Kawato & Suzuki 1989).
 One seed fixes a run bit for bit: torch.manual_seed, deterministic algorithms and
 one thread.
 
@@ -75,13 +84,14 @@ class Settings:
     effort: float = 1e-3           # per sum_i a_i^2
     torque_change: float = 30.0    # per sum_i (change of a_i per 10 ms)^2
     joint_limit: float = 100.0     # per rad^2 beyond [0, pi]
+    hand_jerk: float = 0.0         # per (m/s^3)^2 of the hand's jerk (0: off)
     curve_rows: int = 10           # learning-curve rows (core reaches of curve_pairs pairs)
     curve_pairs: int = 100
 
     LIMITS = {"steps": (1, 10**7), "batch": (1, 4096), "lr": (0.0, 1.0), "lr_final": (0.0, 1.0),
               "grad_clip": (0.0, 1e6), "horizon": (0.01, 60.0), "dt": (0.0, 0.1), "hold": (0.0, 60.0),
               "hold_position": (0.0, 1e6), "position": (0.0, 1e6), "effort": (0.0, 1e6),
-              "torque_change": (0.0, 1e6), "joint_limit": (0.0, 1e6), "curve_rows": (0, 1000),
+              "torque_change": (0.0, 1e6), "joint_limit": (0.0, 1e6), "hand_jerk": (0.0, 1e6), "curve_rows": (0, 1000),
               "curve_pairs": (1, 10**5)}
 
     def widths(self) -> list[int]:
@@ -206,8 +216,19 @@ def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -
     change = torch.diff(actions, dim=0, prepend=torch.zeros_like(actions[:1])) * (0.01 / plant.dt)
     th = states[1:, :, :2]
     beyond = torch.relu(-th) + torch.relu(th - math.pi)
-    return dict(position=(w[:, None] * distance).mean(), effort=(actions ** 2).sum(-1).mean(),
-                torque_change=(change ** 2).sum(-1).mean(), joint_limit=(beyond ** 2).sum(-1).mean())
+    terms = dict(position=(w[:, None] * distance).mean(), effort=(actions ** 2).sum(-1).mean(),
+                 torque_change=(change ** 2).sum(-1).mean(), joint_limit=(beyond ** 2).sum(-1).mean())
+    if s.hand_jerk > 0:   # off: not computed, so that the screen's runs are step for step what they were
+        terms["hand_jerk"] = (hand_jerk(hands, plant.dt) ** 2).sum(-1).mean()
+    return terms
+
+
+def hand_jerk(hands, dt: float):
+    """(T, B, 2) the hand's jerk [m/s^3] at steps 1..T of hands (T + 1, B, 2): the third backward
+    difference over dt^3, the hand at rest at hands[0] before the reach."""
+    rest = hands[:1].expand(2, *hands.shape[1:])
+    h = torch.cat([rest, hands])
+    return (h[3:] - 3.0 * h[2:-1] + 3.0 * h[1:-2] - h[:-3]) / dt ** 3
 
 
 def batch_outcomes(plant: TorchPlant, config: Config, states, hands, target) -> tuple[float, float]:
@@ -249,7 +270,7 @@ def _train(config: Config, seed: int, settings: Settings, say):
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, decay)
     rng = rng_core.seed_state(seed)
     weights = dict(position=1.0, effort=settings.effort, torque_change=settings.torque_change,
-                   joint_limit=settings.joint_limit)
+                   joint_limit=settings.joint_limit, hand_jerk=settings.hand_jerk)
     curve_at = random_pairs(config, settings.curve_pairs, config.evaluation.seed) if settings.curve_rows else None
     every = max(1, -(-settings.steps // settings.curve_rows)) if settings.curve_rows else 0
     rows, seconds, episodes = [], 0.0, 0
