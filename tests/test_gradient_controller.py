@@ -78,6 +78,21 @@ def test_hand_jerk_term_is_the_mean_squared_jerk_and_off_by_default():
     assert terms["hand_jerk"].item() == pytest.approx(10.0, rel=1e-12)
 
 
+def test_hold_speed_term_is_the_mean_squared_hand_speed_over_the_hold():
+    """Hand x = 0, 1, 3, 6 mm at dt 0.1 s: speeds 0.01, 0.02, 0.03 m/s over the three steps; a
+    0.2 s hold is the last two, mean of 0.02^2 and 0.03^2 = 6.5e-4 (m/s)^2; off by default."""
+    plant = controller.TorchPlant(Config(), 0.1)
+    x = torch.tensor([0.0, 1e-3, 3e-3, 6e-3], dtype=torch.float64)
+    hands = torch.stack([x, torch.zeros_like(x)], -1)[:, None, :]
+    states = torch.full((4, 1, 4), 1.0, dtype=torch.float64)
+    actions = torch.zeros(3, 1, 2, dtype=torch.float64)
+    target = torch.zeros(1, 2, dtype=torch.float64)
+    base = dict(horizon=0.3, hold=0.2)
+    assert "hold_speed" not in controller.loss_terms(plant, controller.Settings(**base), states, actions, hands, target)
+    terms = controller.loss_terms(plant, controller.Settings(hold_speed=1.0, **base), states, actions, hands, target)
+    assert terms["hold_speed"].item() == pytest.approx(6.5e-4, rel=1e-12)
+
+
 @pytest.mark.parametrize("n", [100, 500])
 def test_hand_jerk_of_a_minimum_jerk_reach_is_flash_and_hogans_integral(n):
     """A minimum-jerk reach of D m in T s, then rest for T s: the mean over the 2T horizon
@@ -153,6 +168,7 @@ def test_numpy_policy_refuses_a_wrong_width():
     ("colour=red", "expected name=value with name one of steps"),
     ("hold=5", "hold 5.0: must not exceed horizon"),
     ("hand_jerk=-1", "hand_jerk -1.0: allowed: a number from 0"),
+    ("hold_speed=-1", "hold_speed -1.0: allowed: a number from 0"),
 ])
 def test_bad_settings_are_one_line_errors(assignment, message):
     with pytest.raises(HandreachError, match=message) as info:

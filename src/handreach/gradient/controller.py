@@ -16,6 +16,7 @@ MotorNet's kind (Codol et al. 2024):
       + torque_change * mean_{t,b} sum_i ((a_i,t - a_i,t-1) * 0.01 s / dt)^2   (a_i,-1 = 0)
       + joint_limit * mean_{t,b} sum_i (relu(-theta_i) + relu(theta_i - pi))^2
       + hand_jerk * mean_{t,b} |d^3 hand_t / dt^3|^2            (hand_-1 = hand_-2 = hand_0: from rest)
+      + hold_speed * mean_{t in the hold, b} |(hand_t - hand_t-1) / dt|^2
 
 (the torque-change term is per 10 ms, so that its weight does not depend on dt). The
 hand-jerk term is the minimum-jerk objective of Flash & Hogan (1985): the hand's third
@@ -85,13 +86,15 @@ class Settings:
     torque_change: float = 30.0    # per sum_i (change of a_i per 10 ms)^2
     joint_limit: float = 100.0     # per rad^2 beyond [0, pi]
     hand_jerk: float = 0.0         # per (m/s^3)^2 of the hand's jerk (0: off)
+    hold_speed: float = 0.0        # per (m/s)^2 of the hand's speed in the hold (0: off)
     curve_rows: int = 10           # learning-curve rows (core reaches of curve_pairs pairs)
     curve_pairs: int = 100
 
     LIMITS = {"steps": (1, 10**7), "batch": (1, 4096), "lr": (0.0, 1.0), "lr_final": (0.0, 1.0),
               "grad_clip": (0.0, 1e6), "horizon": (0.01, 60.0), "dt": (0.0, 0.1), "hold": (0.0, 60.0),
               "hold_position": (0.0, 1e6), "position": (0.0, 1e6), "effort": (0.0, 1e6),
-              "torque_change": (0.0, 1e6), "joint_limit": (0.0, 1e6), "hand_jerk": (0.0, 1e6), "curve_rows": (0, 1000),
+              "torque_change": (0.0, 1e6), "joint_limit": (0.0, 1e6), "hand_jerk": (0.0, 1e6), "hold_speed": (0.0, 1e6),
+              "curve_rows": (0, 1000),
               "curve_pairs": (1, 10**5)}
 
     def widths(self) -> list[int]:
@@ -220,6 +223,9 @@ def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -
                  torque_change=(change ** 2).sum(-1).mean(), joint_limit=(beyond ** 2).sum(-1).mean())
     if s.hand_jerk > 0:   # off: not computed, so that the screen's runs are step for step what they were
         terms["hand_jerk"] = (hand_jerk(hands, plant.dt) ** 2).sum(-1).mean()
+    if s.hold_speed > 0 and hold_steps > 0:   # a stop where the hand lands, not a creep toward the centre
+        velocity = torch.diff(hands, dim=0)[n_steps - min(hold_steps, n_steps):] / plant.dt
+        terms["hold_speed"] = (velocity ** 2).sum(-1).mean()
     return terms
 
 
@@ -270,7 +276,8 @@ def _train(config: Config, seed: int, settings: Settings, say):
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, decay)
     rng = rng_core.seed_state(seed)
     weights = dict(position=1.0, effort=settings.effort, torque_change=settings.torque_change,
-                   joint_limit=settings.joint_limit, hand_jerk=settings.hand_jerk)
+                   joint_limit=settings.joint_limit, hand_jerk=settings.hand_jerk,
+                   hold_speed=settings.hold_speed)
     curve_at = random_pairs(config, settings.curve_pairs, config.evaluation.seed) if settings.curve_rows else None
     every = max(1, -(-settings.steps // settings.curve_rows)) if settings.curve_rows else 0
     rows, seconds, episodes = [], 0.0, 0
