@@ -74,6 +74,27 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     np.testing.assert_array_equal(common["success"], [float(r["train_success"]) for r in curve])
 
 
+def test_ppo_trained_twice_with_one_seed_gives_the_same_weights_and_evaluation(tmp_path):
+    """One seed fixes a baseline run on one machine (a study's seeds are repeatable)."""
+    folders = []
+    for name in ("first", "second"):
+        out = tmp_path / name
+        assert main(["baseline", "--algo", "ppo", "--steps", "300", "--seed", "3", "--out", str(out),
+                     "--no-progress", *SMALL]) == 0
+        folders.append(out)
+    with np.load(folders[0] / "policy.npz", allow_pickle=False) as a, \
+            np.load(folders[1] / "policy.npz", allow_pickle=False) as b:
+        assert a.files == b.files
+        for key in a.files:
+            np.testing.assert_array_equal(a[key], b[key])
+    for name in ("evaluation.reaches.csv", "learning.csv"):
+        first, second = ((f / name).read_text() for f in folders)
+        if name == "learning.csv":   # the wall-clock column differs
+            first, second = ([{k: v for k, v in r.items() if "second" not in k} for r in csv.DictReader(t.splitlines())]
+                             for t in (first, second))
+        assert first == second
+
+
 def test_refuses_a_folder_holding_another_baseline(tmp_path, capsys):
     out = tmp_path / "b"
     assert main(["baseline", "--algo", "sac", "--steps", "50", "--out", str(out), "--n-eval", "2",

@@ -192,5 +192,5 @@ def test_out_must_be_new_or_empty(tmp_path, capsys):
 
 def test_the_torque_seen_variant_is_the_human_like_config_with_the_torque_seen():
     root = Path(__file__).resolve().parents[1]
-    seen = Config.load(root / "docs" / "results" / "gradient" / "human-like-seen.toml")
+    seen = Config.load(root / "configs" / "gradient-torque-seen.toml")
     assert seen == Config.load(root / "configs" / "human-like.toml").replace("actuator", seen=True)
