@@ -46,6 +46,9 @@ nav:
       - "E7 gentle stop screen: comparisons": results/e7/comparisons.md
       - "E8 human-like config: summary": results/e8/summary.md
       - "E8 human-like config: comparisons": results/e8/comparisons.md
+      - "E8 under the movement rule": results/e8/new_rule.md
+      - "E8 under the movement rule: summary": results/e8/new_rule/summary.md
+      - "E8 under the movement rule: comparisons": results/e8/new_rule/comparisons.md
       - "Human-like config vs human models": results/human-like/compare/compare.md
       - "E9 torque seen: summary": results/e9/summary.md
       - "E9 torque seen: comparisons": results/e9/comparisons.md
@@ -53,8 +56,13 @@ nav:
       - "E10 a learnable stop (screen): comparisons": results/e10/comparisons.md
       - "E11 torque-change weights (screen): summary": results/e11/summary.md
       - "E11 torque-change weights (screen): comparisons": results/e11/comparisons.md
+      - "E12 torque change on the mean command (screen): summary": results/e12/summary.md
+      - "E12 torque change on the mean command (screen): comparisons": results/e12/comparisons.md
+      - "E13 the time held seen (screen): summary": results/e13/summary.md
+      - "E13 the time held seen (screen): comparisons": results/e13/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
+      - "PPO against the paper's learner: 10 seeds": results/learners/ppo_confirmation.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
