@@ -87,12 +87,11 @@ def test_ppo_trained_twice_with_one_seed_gives_the_same_weights_and_evaluation(t
         assert a.files == b.files
         for key in a.files:
             np.testing.assert_array_equal(a[key], b[key])
-    for name in ("evaluation.reaches.csv", "learning.csv"):
-        first, second = ((f / name).read_text() for f in folders)
-        if name == "learning.csv":   # the wall-clock column differs
-            first, second = ([{k: v for k, v in r.items() if "second" not in k} for r in csv.DictReader(t.splitlines())]
-                             for t in (first, second))
-        assert first == second
+    first, second = folders
+    assert (first / "evaluation.reaches.csv").read_text() == (second / "evaluation.reaches.csv").read_text()
+    without_clock = [[{k: v for k, v in r.items() if k != "train_seconds"} for r in read_curve(f / "learning.csv")]
+                     for f in folders]
+    assert without_clock[0] == without_clock[1]
 
 
 def test_refuses_a_folder_holding_another_baseline(tmp_path, capsys):

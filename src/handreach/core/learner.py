@@ -31,7 +31,7 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CHARGED_MEAN, CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, held_fraction,
+from .task import (CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, held_fraction,
                    motion_to_torque, pays_cost, plant_step, sample_start, sample_target, start_reach)
 
 # The names of the learner state's slots, in order: the checkpoint saves each by its name.
@@ -216,10 +216,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     rnd[1] = amplitude * c2 * c2 * c2
     tau1 = motion_to_torque(out[1], rnd[0], p.tau_max1)
     tau2 = motion_to_torque(out[2], rnd[1], p.tau_max2)
-    if ef.charged_on == CHARGED_MEAN:
-        mean1, mean2 = motion_to_torque(out[1], 0.0, p.tau_max1), motion_to_torque(out[2], 0.0, p.tau_max2)
-    else:
-        mean1, mean2 = tau1, tau2
+    mean1, mean2 = motion_to_torque(out[1], 0.0, p.tau_max1), motion_to_torque(out[2], 0.0, p.tau_max2)
     outcome, cost, hx, hy = plant_step(state, tau1, tau2, tp.dt, target_x, target_y, params, p, buf.applied,
                                        buf.dwell, buf.scratch, rng, True, ls[TRIALS], mean1, mean2)
     hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy

@@ -213,9 +213,10 @@ def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -
     n_steps = actions.shape[0]
     distance = torch.sqrt(((hands[1:] - target) ** 2).sum(-1) + 1e-12)           # (T, B)
     hold_steps = int(round(s.hold / plant.dt))
+    hold_from = n_steps - min(hold_steps, n_steps)
     w = torch.full((n_steps,), s.position, dtype=DTYPE)
     if hold_steps > 0:
-        w[n_steps - min(hold_steps, n_steps):] += s.hold_position
+        w[hold_from:] += s.hold_position
     change = torch.diff(actions, dim=0, prepend=torch.zeros_like(actions[:1])) * (0.01 / plant.dt)
     th = states[1:, :, :2]
     beyond = torch.relu(-th) + torch.relu(th - math.pi)
@@ -224,7 +225,7 @@ def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -
     if s.hand_jerk > 0:   # off: not computed, so that the screen's runs are step for step what they were
         terms["hand_jerk"] = (hand_jerk(hands, plant.dt) ** 2).sum(-1).mean()
     if s.hold_speed > 0 and hold_steps > 0:   # a stop where the hand lands, not a creep toward the centre
-        velocity = torch.diff(hands, dim=0)[n_steps - min(hold_steps, n_steps):] / plant.dt
+        velocity = torch.diff(hands, dim=0)[hold_from:] / plant.dt
         terms["hold_speed"] = (velocity ** 2).sum(-1).mean()
     return terms
 
