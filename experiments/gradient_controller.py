@@ -1,7 +1,12 @@
-"""Train a controller by gradient through the arm and write it as a baseline folder.
+"""Train a controller by gradient through the arm and write it as a baseline folder: a thin
+alias of ``handreach train`` with ``training.learner = "gradient"``, kept for the commands of
+earlier results (``--set name=value`` names a [gradient] setting without its section).
 
     python experiments/gradient_controller.py --config configs/human-like.toml --seed 0 --out runs/gradient-0
         [--steps N] [--set name=value ...] [--n-eval N] [--quiet]
+
+is ``handreach train --config configs/human-like.toml --set training.learner=gradient --seed 0
+--out runs/gradient-0 [--steps N] [--set gradient.name=value ...]``.
 
 The folder (algo 'gradient') is read by 'handreach evaluate RUN', 'handreach figures RUN'
 and 'handreach compare RUN' like a Stable-Baselines3 baseline's; its reaches are run by
@@ -39,10 +44,11 @@ def main(argv=None) -> int:
     except HandreachError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    line = f"gradient: trained {settings.steps} steps in {record['train_seconds']:.1f} s"
-    if summary is not None:
-        line += f"; success {100 * summary['success_rate']:.1f}% on {summary['n']} pairs"
-    print(f"{line}; {time.perf_counter() - t0:.0f} s in all -> {args.out}")
+    from handreach.learners import Trained, summary_line
+    from pathlib import Path
+    print(summary_line(Trained("gradient", record["gradient_steps"], "gradient step", record["train_seconds"],
+                               summary, Path(args.out)))
+          + f"; {time.perf_counter() - t0:.0f} s in all")
     return 0
 
 

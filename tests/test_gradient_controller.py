@@ -162,13 +162,15 @@ def test_numpy_policy_refuses_a_wrong_width():
 
 
 @pytest.mark.parametrize("assignment, message", [
-    ("steps=0", "steps 0: allowed: a whole number from 1"),
-    ("hidden=64,x", "hidden '64,x': expected comma-separated widths"),
-    ("lr=abc", "'abc' is not a float"),
-    ("colour=red", "expected name=value with name one of steps"),
-    ("hold=5", "hold 5.0: must not exceed horizon"),
-    ("hand_jerk=-1", "hand_jerk -1.0: allowed: a number from 0"),
-    ("hold_speed=-1", "hold_speed -1.0: allowed: a number from 0"),
+    ("steps=0", r"gradient.steps 0 is out of range; allowed: 1..10000000"),
+    ("hidden=64,x", "gradient.hidden 64,x is not allowed; allowed: 1 to 8 comma-separated widths"),
+    ("hidden=²", "gradient.hidden ² is not allowed; allowed: 1 to 8 comma-separated widths"),
+    ("lr=abc", "gradient.lr abc is not a number"),
+    ("colour=red", "unknown key gradient.colour; allowed in \\[gradient\\]: steps, batch"),
+    ("hold=5", r"gradient.hold \(5.0 s\) must not exceed gradient.horizon"),
+    ("hand_jerk=-1", r"gradient.hand_jerk -1.0 is out of range; allowed: 0.0..1000000.0"),
+    ("hold_speed=-1", r"gradient.hold_speed -1.0 is out of range"),
+    ("dt=1e-6", r"gradient.dt 1e-06 is out of range; allowed: 0 \(task.eval_dt\) or 0.001..0.1 s"),
 ])
 def test_bad_settings_are_one_line_errors(assignment, message):
     with pytest.raises(HandreachError, match=message) as info:
@@ -193,4 +195,6 @@ def test_out_must_be_new_or_empty(tmp_path, capsys):
 def test_the_torque_seen_variant_is_the_human_like_config_with_the_torque_seen():
     root = Path(__file__).resolve().parents[1]
     seen = Config.load(root / "configs" / "gradient-torque-seen.toml")
-    assert seen == Config.load(root / "configs" / "human-like.toml").replace("actuator", seen=True)
+    assert seen.training.learner == "gradient"
+    assert seen == Config.load(root / "configs" / "human-like.toml").replace("actuator", seen=True).replace(
+        "training", learner="gradient")

@@ -20,7 +20,7 @@ LAYERS = [
     ("handreach.learning", 5),
     ("handreach.rl", 6),
     ("handreach.gradient", 7),
-    ("handreach.reachers", 8),
+    ("handreach.reachers", 8), ("handreach.learners", 8.5),
     ("handreach.human", 9),
     ("handreach.outputs", 10),
     ("handreach.experiment", 11),

@@ -23,7 +23,7 @@ from .analysis.table import Table
 from .config import Config, as_config
 from .errors import HandreachError
 from .learning.policy import Policy
-from .learning.runs import LEARNING_FILE, TRAIN_FILE, load_config, refuse_baseline
+from .learning.runs import BASELINE_FILE, LEARNING_FILE, TRAIN_FILE, is_baseline, load_config
 
 __all__ = ["Config", "Evaluation", "Policy", "Run", "Table", "evaluate", "train"]
 
@@ -79,7 +79,10 @@ class Run:
             for a baseline's folder, one line naming ``handreach.reachers.load_any``.
         """
         path = Path(path)
-        refuse_baseline(path, "Run.load")
+        if is_baseline(path):   # a learner other than the paper's (training.learner): its record is baseline.json
+            config = load_config(path)
+            summary = _read_summary(path / BASELINE_FILE, path)
+            return cls(path=path, config=config, summary=summary, learning=Table.read_csv(path / LEARNING_FILE))
         config = load_config(path)
         summary_path = path / TRAIN_FILE
         try:
@@ -93,13 +96,30 @@ class Run:
             raise HandreachError(f"{summary_path}: expected a JSON object")
         return cls(path=path, config=config, summary=summary, learning=Table.read_csv(path / LEARNING_FILE))
 
-    def policy(self) -> Policy:
-        """The learned network, ready to reach ([`Policy`][handreach.learning.policy.Policy])."""
+    def policy(self):
+        """The learned policy, ready to reach: the paper's network
+        ([`Policy`][handreach.learning.policy.Policy]), or any other learner's reacher
+        (``handreach.reachers.load_any``)."""
+        if is_baseline(self.path):
+            from .reachers import load_any
+            return load_any(self.path)
         return Policy.load(self.path)
 
     def evaluate(self, pairs=None, *, n=None, dt=None, json_out=None, progress=True) -> "Evaluation":
         """Evaluate this run without exploration; see [`evaluate`][handreach.api.evaluate]."""
         return evaluate(self, pairs, n=n, dt=dt, json_out=json_out, progress=progress)
+
+
+def _read_summary(path: Path, folder: Path) -> dict:
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise HandreachError(f"{path}: missing (is {folder} a folder written by 'handreach train'?)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise HandreachError(f"{path}: not a readable JSON summary ({exc})") from None
+    if not isinstance(summary, dict):
+        raise HandreachError(f"{path}: expected a JSON object")
+    return summary
 
 
 # Settings a Run's repr lists, at most; the rest are counted.
@@ -113,8 +133,9 @@ def _changed_settings(config: Config) -> list:
             for key, value in keys.items() if value != defaults[section][key]]
 
 
-def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
-    """Train (or resume) the paper's learner into the run folder ``out``.
+def train(out, config=None, *, trials=None, steps=None, resume=False, progress=True, n_eval=0) -> Run:
+    """Train (or resume) the learner the config names (``training.learner``: 'paper', the default,
+    'ppo', 'sac' or 'gradient') into the run folder ``out``.
 
     Parameters
     ----------
@@ -124,11 +145,17 @@ def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
         The settings: a Config, a dict of any subset ({section: {key: value}})
         or a TOML path. Default: the paper's settings (with ``resume``: the run's own).
     trials : int, optional
-        Total trials of the run (overrides ``training.trials``).
+        The paper's learner: total trials of the run (overrides ``training.trials``).
+    steps : int, optional
+        The other learners' budget: environment steps ('ppo', 'sac') or gradient steps
+        ('gradient'), over ``ppo.steps``, ``sac.steps`` or ``gradient.steps``.
     resume : bool
         Continue the run in ``out`` from its checkpoint, bit for bit.
     progress : bool
         Show a progress bar on stderr.
+    n_eval : int
+        Random pairs to evaluate on after training (0, the default: none; evaluate with
+        [`evaluate`][handreach.api.evaluate]); ``None``: ``evaluation.n``.
 
     Returns
     -------
@@ -144,11 +171,19 @@ def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
         On Ctrl-C (SIGINT) or SIGTERM, after a whole checkpoint is saved
         (continue with ``resume=True``).
     """
-    from .learning.training import check_request, train as train_run
+    from . import learners
+    from .learning.training import check_request
     check_request(out, resume, trials)
+    check_request(out, resume, steps, {"trials": "steps =", "resume": "resume = True"})
     config = None if config is None else as_config(config)  # None: the defaults, or with resume the run's own
-    train_run(out, config, resume=resume, trials=None if trials is None else int(trials),
-              progress=progress)
+    learner, _ = learners.learner_of(out, config, resume)
+    budget = trials if learner == "paper" else steps
+    other = steps if learner == "paper" else trials
+    if other is not None:
+        raise HandreachError(f"{'steps' if learner == 'paper' else 'trials'} = {other!r}: not the {learner} "
+                             f"learner's budget; give {'trials' if learner == 'paper' else 'steps'} = N")
+    learners.train(out, config, resume=resume, budget_=None if budget is None else int(budget),
+                   n_eval=n_eval, progress=progress)
     return Run.load(out)
 
 

@@ -24,8 +24,13 @@ from .core import sensor as sensor_core
 from .core import task as task_core
 from .errors import HandreachError
 
+# Who learns (``training.learner``): the paper's actor-critic, Stable-Baselines3's PPO and SAC,
+# and a controller trained by gradient through the arm; each has its own section of settings.
+LEARNERS = ("paper", "ppo", "sac", "gradient")
 
-def setting(default, unit, low=None, high=None, doc="", choices=None, over=None, env=True, added=False):
+
+def setting(default, unit, low=None, high=None, doc="", choices=None, over=None, env=True, added=False,
+            check=None):
     """A config field with its unit, inclusive bounds (or choices) and doc.
 
     ``over(value)``: why a value above ``high`` is refused, said in the error (e.g. the
@@ -36,11 +41,15 @@ def setting(default, unit, low=None, high=None, doc="", choices=None, over=None,
     before it existed, and the checkpoint's fingerprint leaves it out while it is at
     its default, so those runs still load and resume.
 
+    ``check(value)``: a further rule the bounds cannot say (a text setting's form, a
+    number's excluded band); it returns None for a good value, else the allowed values
+    in words, which the error gives.
+
     The compiled core reads a section as a record of the same fields
     (``core_record``): a new setting reaches every kernel without another edit.
     """
     return field(default=default, metadata=dict(unit=unit, low=low, high=high, doc=doc, choices=choices, over=over,
-                                                env=env, added=added))
+                                                env=env, added=added, check=check))
 
 
 # Memory one evaluated pair takes until evaluate returns (its row, the per-reach CSV's
@@ -227,7 +236,11 @@ class StoppingConfig:
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    """The run: budget, seed, logging and checkpoints."""
+    """The run: which learner, its seed; the paper's learner's budget, logging and checkpoints."""
+    learner: str = setting("paper", "-", doc="who learns: 'paper', the paper's actor-critic ([learner], its budget "
+                           "training.trials); 'ppo' or 'sac', Stable-Baselines3 on HandReach-v0 ([ppo], [sac]); "
+                           "'gradient', a controller trained by gradient through a torch copy of the arm "
+                           "([gradient]); the last three need the sb3 extra", choices=LEARNERS, added=True)
     trials: int = setting(1_000_000, "trials", 1, 10**9, "learning budget (paper: 1,000,000)")
     seed: int = setting(0, "-", 0, 2**63 - 1, "seeds initial weights, targets, starts and exploration")
     log_block: int = setting(10_000, "trials", 1, 10**9, "trials per row of learning.csv")
@@ -242,6 +255,104 @@ class EvaluationConfig:
     seed: int = setting(12345, "-", 0, 2**63 - 1, "seed of the random evaluation pairs")
 
 
+def _hidden_widths(value) -> str | None:
+    """None for comma-separated widths of 1 to 4096 ('64,64'), else the allowed form."""
+    parts = str(value).split(",")
+    if all(p.strip().isascii() and p.strip().isdigit() and 1 <= int(p) <= 4096 for p in parts) and len(parts) <= 8:
+        return None
+    return "1 to 8 comma-separated widths, each a whole number from 1 to 4096, e.g. '64,64'"
+
+
+# The gradient trainer's step: 0 means task.eval_dt. Below 1 ms a 1.2 s reach is over 1,200
+# steps of a batch kept for backpropagation (memory grows as 1 / dt): 1 ms is the core's own floor.
+def _gradient_dt(value) -> str | None:
+    return None if value == 0.0 or value >= 0.001 else "0 (task.eval_dt) or 0.001..0.1 s (the core's smallest step)"
+
+
+@dataclass(frozen=True)
+class GradientConfig:
+    """training.learner = 'gradient': a controller trained by backpropagation through time through the
+    torch copy of the arm (``handreach.gradient.controller``, its loss in its docstring). The plant
+    and task are the config's other sections."""
+    steps: int = setting(300, "gradient steps", 1, 10**7, "training budget: batches of reaches", added=True)
+    batch: int = setting(64, "reaches", 1, 4096, "reaches per batch", added=True)
+    hidden: str = setting("64,64", "neurons", doc="widths of the tanh hidden layers, comma-separated",
+                          check=_hidden_widths, added=True)
+    lr: float = setting(5e-3, "-", 0.0, 1.0, "Adam's step size", added=True)
+    lr_final: float = setting(5e-4, "-", 0.0, 1.0, "the step size falls geometrically to this by the last step "
+                              "(at most gradient.lr)", added=True)
+    grad_clip: float = setting(1.0, "-", 0.0, 1e6, "largest gradient norm (0: no clip)", added=True)
+    horizon: float = setting(1.2, "s", 0.01, 60.0, "each training reach's length", added=True)
+    dt: float = setting(0.0, "s", 0.0, 0.1, "the training step; 0: task.eval_dt, the evaluation's step",
+                        check=_gradient_dt, added=True)
+    hold: float = setting(0.4, "s", 0.0, 60.0, "the end of the horizon, weighted more: the hand should stay "
+                          "(at most gradient.horizon)", added=True)
+    position: float = setting(1.0, "1/m", 0.0, 1e6, "weight of the hand-to-target distance over the whole horizon",
+                              added=True)
+    hold_position: float = setting(2.0, "1/m", 0.0, 1e6, "added to the distance's weight during the hold "
+                                   "(position 0: only the end counts)", added=True)
+    effort: float = setting(1e-3, "-", 0.0, 1e6, "weight of sum_i a_i^2, a = tau / tau_max", added=True)
+    torque_change: float = setting(30.0, "-", 0.0, 1e6, "weight of sum_i (change of a_i per 10 ms)^2", added=True)
+    joint_limit: float = setting(100.0, "1/rad^2", 0.0, 1e6, "weight of the squared angle beyond [0, pi]",
+                                 added=True)
+    hand_jerk: float = setting(0.0, "(s^3/m)^2", 0.0, 1e6, "weight of the hand's squared jerk (Flash & Hogan); "
+                               "0: off", added=True)
+    hold_speed: float = setting(0.0, "(s/m)^2", 0.0, 1e6, "weight of the hand's squared speed in the hold; 0: off",
+                                added=True)
+    curve_rows: int = setting(10, "rows", 0, 1000, "learning-curve rows (core reaches of curve_pairs pairs)",
+                              added=True)
+    curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
+    checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "wall time between checkpoints of the "
+                                        "training state (a kill loses at most this much work)", added=True)
+
+    def widths(self) -> list[int]:
+        return [int(w) for w in self.hidden.split(",")]
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """training.learner = 'ppo': Stable-Baselines3's PPO on HandReach-v0 (``handreach.rl.baselines``):
+    8 environments x 256 steps per update, otherwise SB3's defaults (docs/baselines.md)."""
+    steps: int = setting(1_000_000, "environment steps", 1, 10**10, "training budget", added=True)
+    n_envs: int = setting(8, "environments", 1, 1024, "environments stepped together", added=True)
+    n_steps: int = setting(256, "steps", 1, 10**7, "steps per environment per update", added=True)
+    batch_size: int = setting(256, "steps", 1, 10**7, "minibatch size", added=True)
+    n_epochs: int = setting(10, "epochs", 1, 1000, "passes over each rollout", added=True)
+    learning_rate: float = setting(3e-4, "-", 0.0, 1.0, "Adam's step size", added=True)
+    gamma: float = setting(0.99, "1/step", 0.0, 1.0, "discount per step", added=True)
+    gae_lambda: float = setting(0.95, "-", 0.0, 1.0, "GAE's lambda", added=True)
+    clip_range: float = setting(0.2, "-", 0.0, 10.0, "PPO's clip of the probability ratio", added=True)
+    ent_coef: float = setting(0.0, "-", 0.0, 10.0, "entropy bonus", added=True)
+    vf_coef: float = setting(0.5, "-", 0.0, 100.0, "value loss weight", added=True)
+    max_grad_norm: float = setting(0.5, "-", 0.0, 1e6, "largest gradient norm", added=True)
+    start_radius: float = setting(0.0, "m", 0.0, 1.0, "training starts within this half-width around the target; "
+                                  "0: curriculum.radius_max, the full range", added=True)
+    eval_every: int = setting(0, "environment steps", 0, 10**10, "steps between learning-curve rows; 0: a "
+                              "twentieth of the budget, at least one rollout", added=True)
+    curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """training.learner = 'sac': Stable-Baselines3's SAC on HandReach-v0 with SB3's defaults
+    (one gradient step per environment step)."""
+    steps: int = setting(20_000, "environment steps", 1, 10**10, "training budget", added=True)
+    n_envs: int = setting(1, "environments", 1, 1024, "environments stepped together", added=True)
+    buffer_size: int = setting(1_000_000, "transitions", 1, 10**8, "replay buffer size", added=True)
+    learning_starts: int = setting(1000, "steps", 0, 10**10, "steps before learning starts", added=True)
+    batch_size: int = setting(256, "transitions", 1, 10**7, "minibatch size", added=True)
+    learning_rate: float = setting(3e-4, "-", 0.0, 1.0, "Adam's step size", added=True)
+    gamma: float = setting(0.99, "1/step", 0.0, 1.0, "discount per step", added=True)
+    tau: float = setting(0.005, "-", 0.0, 1.0, "target network's soft-update rate", added=True)
+    train_freq: int = setting(1, "steps", 1, 10**7, "environment steps between updates", added=True)
+    gradient_steps: int = setting(1, "steps", 1, 10**5, "gradient steps per update", added=True)
+    start_radius: float = setting(0.0, "m", 0.0, 1.0, "training starts within this half-width around the target; "
+                                  "0: curriculum.radius_max, the full range", added=True)
+    eval_every: int = setting(0, "environment steps", 0, 10**10, "steps between learning-curve rows; 0: a "
+                              "twentieth of the budget", added=True)
+    curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
+
+
 # Load-time geometry check (``Config._check_geometry``): grid sizes and the
 # smallest acceptable share of valid starts in a start square.
 CHECK_TARGETS = 9            # targets per side of the grid over the target range
@@ -251,7 +362,8 @@ MIN_START_FRACTION = 0.02
 
 SECTIONS = dict(arm=ArmConfig, task=TaskConfig, learner=LearnerConfig,
                 curriculum=CurriculumConfig, sensor=SensorConfig, critic=CriticConfig, effort=EffortConfig, actuator=ActuatorConfig,
-                noise=NoiseConfig, stopping=StoppingConfig, training=TrainingConfig, evaluation=EvaluationConfig)
+                noise=NoiseConfig, stopping=StoppingConfig, training=TrainingConfig, evaluation=EvaluationConfig,
+                gradient=GradientConfig, ppo=PPOConfig, sac=SACConfig)
 
 _KINDS = {"float": float, "int": int, "bool": bool, "str": str}
 
@@ -345,6 +457,9 @@ class Config:
     stopping: StoppingConfig = field(default_factory=StoppingConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    gradient: GradientConfig = field(default_factory=GradientConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
 
     # ---- building -------------------------------------------------------
     @classmethod
@@ -616,6 +731,17 @@ class Config:
                                  f"dV_ideal = (reward - penalty) / N_max would be 0)")
         if self.learner.amplitude_min > self.learner.amplitude_max:
             raise HandreachError(f"{source}: learner.amplitude_min must not exceed learner.amplitude_max")
+        g = self.gradient
+        if g.hold > g.horizon:
+            raise HandreachError(f"{source}: gradient.hold ({g.hold} s) must not exceed gradient.horizon "
+                                 f"({g.horizon} s)")
+        if g.lr_final > g.lr:
+            raise HandreachError(f"{source}: gradient.lr_final ({g.lr_final}) must not exceed gradient.lr ({g.lr})")
+        for name in ("ppo", "sac"):
+            radius = getattr(self, name).start_radius
+            if radius and not t.touch_size < radius:
+                raise HandreachError(f"{source}: {name}.start_radius ({radius} m) must exceed task.touch_size "
+                                     f"({t.touch_size} m), or 0 for the full range")
         self._check_geometry(source)
 
     def _check_geometry(self, source):
@@ -683,6 +809,8 @@ def _describe(f) -> str:
         allowed = "true or false"
     elif m["choices"]:
         allowed = f"one of {', '.join(m['choices'])}"
+    elif m["check"] and m["low"] is None:
+        allowed = m["check"]("")
     else:
         allowed = f"{m['low']}..{m['high']}"
     return f"[{m['unit']}] {allowed}; {m['doc']}"
@@ -753,6 +881,11 @@ def _check_value(culprit, f, value):
             raise HandreachError(f"{said(culprit, value)} is not allowed; allowed: true, false")
         return value
     if kind is str:
+        if m["choices"] is None:   # free text of a form ``check`` states
+            allowed = m["check"](value) if isinstance(value, str) else m["check"]("")
+            if not isinstance(value, str) or allowed:
+                raise HandreachError(f"{said(culprit, value)} is not allowed; allowed: {allowed}")
+            return value
         if not isinstance(value, str) or value not in m["choices"]:
             raise HandreachError(f"{said(culprit, value)} is not allowed; allowed: {', '.join(m['choices'])}")
         return value
@@ -769,6 +902,9 @@ def _check_value(culprit, f, value):
         over = f"; {m['over'](value)}" if m["over"] and math.isfinite(value) and value > m["high"] else ""
         raise HandreachError(f"{said(culprit, value)} is out of range; allowed: {m['low']}..{m['high']} "
                              f"[{m['unit']}]{over}")
+    allowed = m["check"](value) if m["check"] else None
+    if allowed:
+        raise HandreachError(f"{said(culprit, value)} is out of range; allowed: {allowed}")
     return value
 
 

@@ -1,4 +1,5 @@
-"""handreach train --out RUN [--config FILE] [--set KEY=VALUE] [--trials N] [--seed S] [--resume]"""
+"""handreach train --out RUN [--config FILE] [--set KEY=VALUE] [--trials N | --steps N] [--seed S] [--n-eval N]
+[--resume]: any learner (``training.learner``), through ``handreach.learners``."""
 from __future__ import annotations
 
 import signal
@@ -8,12 +9,19 @@ from ..config import Config
 
 
 def add_parser(sub):
-    p = sub.add_parser("train", help="learn to reach (the paper's learner); writes a run folder",
-                       description="Train the paper's agent into the run folder RUN. Ctrl-C or SIGTERM saves "
-                                   "a checkpoint; --resume continues from it, bit for bit.")
+    p = sub.add_parser("train", help="learn to reach (any learner: training.learner); writes a run folder",
+                       description="Train the learner the config names (training.learner: paper, ppo, sac or "
+                                   "gradient; default the paper's) into the run folder RUN, then evaluate it on "
+                                   "evaluation.n random pairs. Ctrl-C or SIGTERM saves its state; --resume "
+                                   "continues from it, bit for bit.")
     p.add_argument("--out", required=True, metavar="RUN", help="run folder (new or empty; or existing with --resume)")
     p.add_argument("--config", metavar="FILE", help="TOML config (defaults: the paper's settings)")
-    p.add_argument("--trials", type=int, metavar="N", help="total trials of the run (overrides training.trials)")
+    p.add_argument("--trials", type=int, metavar="N", help="the paper's learner: total trials of the run "
+                                                             "(overrides training.trials)")
+    p.add_argument("--steps", type=int, metavar="N", help="ppo, sac: environment steps; gradient: gradient steps "
+                                                            "(overrides ppo.steps, sac.steps or gradient.steps)")
+    p.add_argument("--n-eval", type=int, metavar="N", help="random evaluation pairs after training (default: "
+                                                             "evaluation.n; 0: no evaluation)")
     p.add_argument("--seed", type=int, metavar="S", help="overrides training.seed")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one setting, e.g. --set learner.zeta=2 (repeatable)")
@@ -46,19 +54,33 @@ def config_from_args(args) -> Config | None:
 
 
 def run(args) -> int:
-    from .. import api
+    from .. import learners
     from ..runtime import interrupts
     from ..learning.training import TrainingInterrupted, check_request, interrupted_line, not_started_line
+    from ..rl.learner_folder import LearnerInterrupted, interrupted_line as learner_interrupted_line
+    from ..errors import HandreachError
     check_request(args.out, args.resume, args.trials, {"trials": "--trials", "resume": "--resume"})
+    check_request(args.out, args.resume, args.steps, {"trials": "--steps", "resume": "--resume"})
+    if args.n_eval is not None and not 0 <= args.n_eval <= 1_000_000:
+        raise HandreachError(f"--n-eval {args.n_eval}: allowed: a whole number from 0 (no evaluation) to 1,000,000")
     with interrupts.exit_at_once(not_started_line):
         config = config_from_args(args)   # its checks compile: Ctrl-C exits at once, one line
+    learner, _ = learners.learner_of(args.out, config, args.resume)
+    if learner == "paper" and args.steps is not None:
+        raise HandreachError("--steps is the budget of the ppo, sac and gradient learners; the paper's learner "
+                             "counts trials: --trials")
+    if learner != "paper" and args.trials is not None:
+        raise HandreachError(f"--trials is the paper's learner's budget; the {learner} learner's is --steps "
+                             f"({learner}.steps)")
     try:
-        summary = api.train(args.out, config, resume=args.resume, trials=args.trials,
-                            progress=not args.quiet).summary
+        trained = learners.train(args.out, config, resume=args.resume,
+                                 budget_=args.trials if learner == "paper" else args.steps,
+                                 n_eval=args.n_eval, progress=not args.quiet)
+    except LearnerInterrupted as stop:
+        print(learner_interrupted_line(stop), file=sys.stderr)
+        return stop.exit_code
     except TrainingInterrupted as stop:
         print(interrupted_line(signal.Signals(stop.signum).name, stop.trials, args.out), file=sys.stderr)
         return stop.exit_code
-    print(f"trained {summary['trials']:,} trials, {summary['steps']:,} steps in {summary['wall_seconds']:.1f} s "
-          f"({summary['us_per_step']:.2f} us per learning step) -> {args.out}" if summary["us_per_step"]
-          else f"run {args.out} already has {summary['trials']:,} trials")
+    print(learners.summary_line(trained))
     return 0

@@ -38,20 +38,21 @@ and its reaches are simulated by the core, not by this copy.
 """
 from __future__ import annotations
 
+import json
 import math
 import platform
 import sys
 import time
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from .._version import __version__
-from ..rl.baseline_folder import (EVALUATION_FILE, WEIGHTS_FILE, BaselineReacher, NumpyPolicy, check_out,
+from ..rl.baseline_folder import (EVALUATION_FILE, WEIGHTS_FILE, BaselineReacher, NumpyPolicy,
                                  curve_csv_text, reach_pairs, write_folder)
-from ..config import Config
+from ..config import Config, GradientConfig
 from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
@@ -68,82 +69,24 @@ CURVE_COLUMNS = ("env_steps", "success", "penalty", "timeout", "mean_steps", "tr
 FOLDER_FILES = (WEIGHTS_FILE, "config.toml", LEARNING_FILE, EVALUATION_FILE, BASELINE_FILE)
 
 
-@dataclass(frozen=True)
-class Settings:
-    """The trainer's settings (``--set name=value``); the plant and task are the config's."""
-    steps: int = 300               # gradient steps (batches)
-    batch: int = 64                # reaches per batch
-    hidden: str = "64,64"          # widths of the tanh hidden layers
-    lr: float = 5e-3               # Adam's step size
-    lr_final: float = 5e-4         # the step size falls geometrically to this by the last step
-    grad_clip: float = 1.0         # largest gradient norm
-    horizon: float = 1.2           # s, each training reach's length
-    dt: float = 0.0                # s, the training step; 0: task.eval_dt, the step of the evaluation
-    hold: float = 0.4              # s, the end of the horizon, weighted more: the hand should stay
-    position: float = 1.0          # per m of hand-to-target distance, over the whole horizon
-    hold_position: float = 2.0     # per m, added during the hold (position 0: only the end counts)
-    effort: float = 1e-3           # per sum_i a_i^2
-    torque_change: float = 30.0    # per sum_i (change of a_i per 10 ms)^2
-    joint_limit: float = 100.0     # per rad^2 beyond [0, pi]
-    hand_jerk: float = 0.0         # per (m/s^3)^2 of the hand's jerk (0: off)
-    hold_speed: float = 0.0        # per (m/s)^2 of the hand's speed in the hold (0: off)
-    curve_rows: int = 10           # learning-curve rows (core reaches of curve_pairs pairs)
-    curve_pairs: int = 100
-
-    LIMITS = {"steps": (1, 10**7), "batch": (1, 4096), "lr": (0.0, 1.0), "lr_final": (0.0, 1.0),
-              "grad_clip": (0.0, 1e6), "horizon": (0.01, 60.0), "dt": (0.0, 0.1), "hold": (0.0, 60.0),
-              "hold_position": (0.0, 1e6), "position": (0.0, 1e6), "effort": (0.0, 1e6),
-              "torque_change": (0.0, 1e6), "joint_limit": (0.0, 1e6), "hand_jerk": (0.0, 1e6), "hold_speed": (0.0, 1e6),
-              "curve_rows": (0, 1000),
-              "curve_pairs": (1, 10**5)}
-
-    def widths(self) -> list[int]:
-        return [int(w) for w in self.hidden.split(",")]
-
-
-def _names() -> list[str]:
-    return [f.name for f in fields(Settings)]
+# The trainer's settings are the config's [gradient] section (``config.GradientConfig``): one
+# source of truth for their units, ranges and docs, saved in every run's config.toml.
+Settings = GradientConfig
 
 
 def check_settings(s: Settings) -> Settings:
-    """``s``, or a one-line HandreachError naming the setting and its allowed values."""
-    for f in fields(Settings):
-        value = getattr(s, f.name)
-        if f.name == "hidden":
-            parts = str(value).split(",")
-            if not all(p.strip().isdigit() and 1 <= int(p) <= 4096 for p in parts):
-                raise HandreachError(f"hidden {value!r}: expected comma-separated widths from 1 to 4096, e.g. 64,64")
-            continue
-        lo, hi = Settings.LIMITS[f.name]
-        kind = int if f.type in (int, "int") else float
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                (kind is int and not float(value).is_integer()) or not (lo <= value <= hi):
-            raise HandreachError(f"{f.name} {value!r}: allowed: {'a whole number' if kind is int else 'a number'} "
-                                 f"from {lo:g} to {hi:g}")
-    if s.hold > s.horizon:
-        raise HandreachError(f"hold {s.hold!r}: must not exceed horizon ({s.horizon!r} s)")
-    if s.lr_final > s.lr:
-        raise HandreachError(f"lr_final {s.lr_final!r}: must not exceed lr ({s.lr!r})")
-    return s
+    """``s``, checked as a config file's [gradient] would be (a one-line HandreachError naming the
+    setting and its allowed values)."""
+    return Config().replace(gradient=asdict(s)).gradient
 
 
 def settings_from(assignments=(), **overrides) -> Settings:
-    """Settings from 'name=value' assignments and keyword overrides, checked."""
-    values = {}
-    for text in assignments:
-        name, sep, raw = str(text).partition("=")
-        name = name.strip()
-        if not sep or name not in _names():
-            raise HandreachError(f"--set {text!r}: expected name=value with name one of {', '.join(_names())}")
-        kind = {f.name: f.type for f in fields(Settings)}[name]
-        try:
-            values[name] = raw.strip() if kind in (str, "str") else \
-                (int(raw) if kind in (int, "int") else float(raw))
-        except ValueError:
-            raise HandreachError(f"--set {text!r}: {raw.strip()!r} is not a {kind if isinstance(kind, str) else kind.__name__}") \
-                from None
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    return check_settings(replace(Settings(), **values))
+    """Settings from 'name=value' assignments (``gradient.`` may be left out) and keyword overrides,
+    checked."""
+    values = {k: v for k, v in overrides.items() if v is not None}
+    config = Config().replace(gradient=values) if values else Config()
+    texts = [t if str(t).startswith("gradient.") else f"gradient.{t}" for t in assignments]
+    return config.with_overrides(texts).gradient
 
 
 # ---- the policy ------------------------------------------------------------------
@@ -253,95 +196,303 @@ def batch_outcomes(plant: TorchPlant, config: Config, states, hands, target) -> 
     return float(reached.double().mean()), float(first.double().mean())
 
 
-def train(config: Config, seed: int, settings: Settings, say=None):
-    """Train a controller; returns (Controller, learning-curve rows, train_seconds). Runs on one
-    thread with torch's deterministic algorithms (the caller's settings are restored after)."""
-    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
-    torch.set_num_threads(1)
-    torch.use_deterministic_algorithms(True)
-    try:
-        return _train(config, seed, settings, say)
-    finally:
-        torch.set_num_threads(threads)
-        torch.use_deterministic_algorithms(deterministic)
+STATE_FILE = "training-state.npz"   # the trainer's whole state between steps (``save_state``)
+STATE_FORMAT = 1
+COUNTERS = ("step", "episodes")
+TOTALS = ("seconds", "cpu_seconds", "since_success", "since_steps", "since_n", "loss")
 
 
-def _train(config: Config, seed: int, settings: Settings, say):
-    torch.manual_seed(seed)
-    dt = settings.dt or config.task.eval_dt
-    plant = TorchPlant(config, dt)
-    n_steps = task_core.step_count(settings.horizon, dt)
-    policy = Controller(plant.n_inputs, settings.widths())
-    optimiser = torch.optim.Adam(policy.parameters(), lr=settings.lr)
-    decay = (settings.lr_final / settings.lr) ** (1.0 / max(1, settings.steps - 1)) if settings.lr > 0 else 1.0
+@dataclass
+class Trainer:
+    """Everything a gradient training carries from one step to the next: the policy, Adam and
+    its step-size schedule, the xoshiro stream of training pairs, the step counter, the batch
+    outcomes since the last learning-curve row and the rows so far. Saved whole between two
+    steps (``save_state``), it resumes to the bits of a run never stopped."""
+    config: Config
+    plant: TorchPlant
+    policy: "Controller"
+    optimiser: torch.optim.Optimizer
+    schedule: torch.optim.lr_scheduler.LRScheduler
+    rng: np.ndarray
+    curve_at: np.ndarray | None
+    step: int = 0
+    episodes: int = 0
+    seconds: float = 0.0        # wall time of the gradient steps (learning-curve reaches excluded)
+    cpu_seconds: float = 0.0
+    since_success: float = 0.0
+    since_steps: float = 0.0
+    since_n: float = 0.0
+    loss: float = float("nan")
+    rows: list = field(default_factory=list)
+
+    @property
+    def settings(self) -> Settings:
+        return self.config.gradient
+
+    @property
+    def n_steps(self) -> int:
+        return task_core.step_count(self.settings.horizon, self.plant.dt)
+
+
+def deterministic(function):
+    """``function`` run on one thread with torch's deterministic algorithms (the caller's
+    settings restored after), so that one seed fixes a run bit for bit."""
+    def run(*args, **kwargs):
+        threads, was = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+        torch.set_num_threads(1)
+        torch.use_deterministic_algorithms(True)
+        try:
+            return function(*args, **kwargs)
+        finally:
+            torch.set_num_threads(threads)
+            torch.use_deterministic_algorithms(was)
+    return run
+
+
+def new_trainer(config: Config) -> Trainer:
+    """A trainer at step 0: weights from torch's stream seeded by training.seed, pairs from a
+    xoshiro stream of the same seed."""
+    s = config.gradient
+    torch.manual_seed(config.training.seed)
+    plant = TorchPlant(config, s.dt or config.task.eval_dt)
+    policy = Controller(plant.n_inputs, s.widths())
+    optimiser = torch.optim.Adam(policy.parameters(), lr=s.lr)
+    decay = (s.lr_final / s.lr) ** (1.0 / max(1, s.steps - 1)) if s.lr > 0 else 1.0
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, decay)
-    rng = rng_core.seed_state(seed)
-    weights = dict(position=1.0, effort=settings.effort, torque_change=settings.torque_change,
-                   joint_limit=settings.joint_limit, hand_jerk=settings.hand_jerk,
-                   hold_speed=settings.hold_speed)
-    curve_at = random_pairs(config, settings.curve_pairs, config.evaluation.seed) if settings.curve_rows else None
-    every = max(1, -(-settings.steps // settings.curve_rows)) if settings.curve_rows else 0
-    rows, seconds, episodes = [], 0.0, 0
-    since = dict(success=0.0, steps=0.0, n=0)
-    for step in range(1, settings.steps + 1):
-        t0 = time.perf_counter()
-        pairs = sample_pairs(config, settings.batch, rng)
+    rng = rng_core.seed_state(config.training.seed)
+    curve_at = random_pairs(config, s.curve_pairs, config.evaluation.seed) if s.curve_rows else None
+    return Trainer(config, plant, policy, optimiser, schedule, rng, curve_at)
+
+
+def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=None):
+    """Gradient steps until step ``until``, or until ``stop()`` is true between two steps;
+    ``tick(trainer)`` after each step (a progress bar, a checkpoint every so often)."""
+    t, s = trainer, trainer.settings
+    weights = dict(position=1.0, effort=s.effort, torque_change=s.torque_change, joint_limit=s.joint_limit,
+                   hand_jerk=s.hand_jerk, hold_speed=s.hold_speed)
+    every = max(1, -(-s.steps // s.curve_rows)) if s.curve_rows else 0
+    config, plant, n_steps = t.config, t.plant, t.n_steps
+    while t.step < until and not stop():
+        step = t.step + 1
+        t0, c0 = time.perf_counter(), time.process_time()
+        pairs = sample_pairs(config, s.batch, t.rng)
         target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
-        states, actions, hands = simulate(plant, policy, pairs, config, n_steps)
-        terms = loss_terms(plant, settings, states, actions, hands, target)
+        states, actions, hands = simulate(plant, t.policy, pairs, config, n_steps)
+        terms = loss_terms(plant, s, states, actions, hands, target)
         loss = sum(weights[k] * v for k, v in terms.items())
         if not torch.isfinite(loss):
-            raise HandreachError(f"training diverged at step {step} (loss {loss.item()}); try a smaller lr "
-                                 f"(now {settings.lr:g}) or dt")
-        optimiser.zero_grad()
+            raise HandreachError(f"training diverged at gradient step {step} (loss {loss.item()}); try a smaller "
+                                 f"gradient.lr (now {s.lr:g}) or gradient.dt")
+        t.optimiser.zero_grad()
         loss.backward()
-        if settings.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), settings.grad_clip)
-        optimiser.step()
-        schedule.step()
-        seconds += time.perf_counter() - t0
-        episodes += settings.batch
+        if s.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(t.policy.parameters(), s.grad_clip)
+        t.optimiser.step()
+        t.schedule.step()
+        t.seconds += time.perf_counter() - t0
+        t.cpu_seconds += time.process_time() - c0
+        t.episodes += s.batch
+        t.loss = loss.item()
         success, mean_steps = batch_outcomes(plant, config, states, hands, target)
-        since["success"] += success * settings.batch
-        since["steps"] += mean_steps * settings.batch
-        since["n"] += settings.batch
-        if every and (step % every == 0 or step == settings.steps):
-            reaches = reach_pairs(NumpyPolicy(ALGO, policy.weights(), n_inputs=config.n_inputs), config, curve_at, config.task.dt)
-            n = len(reaches)
-            row = dict(env_steps=step * settings.batch * n_steps,
-                       success=sum(r.outcome == "reached" for r in reaches) / n,
-                       penalty=sum(r.outcome == "penalty" for r in reaches) / n,
-                       timeout=sum(r.outcome == "timeout" for r in reaches) / n,
-                       mean_steps=float(np.mean([len(r.torques) for r in reaches])),
-                       train_episodes=episodes, train_success=since["success"] / since["n"],
-                       train_mean_steps=since["steps"] / since["n"], train_seconds=seconds, loss=loss.item())
-            since = dict(success=0.0, steps=0.0, n=0)
-            rows.append(row)
+        t.since_success += success * s.batch
+        t.since_steps += mean_steps * s.batch
+        t.since_n += s.batch
+        t.step = step
+        if every and (step % every == 0 or step == s.steps):
+            row = curve_row(t, step * s.batch * n_steps)
+            t.rows.append(row)
+            t.since_success = t.since_steps = t.since_n = 0.0
             if say:
-                say(f"gradient: step {step:,}/{settings.steps:,}, {seconds:.0f} s; loss {loss.item():.4f} "
+                say(f"gradient: step {step:,}/{s.steps:,}, {t.seconds:.0f} s; loss {t.loss:.4f} "
                     f"({', '.join(f'{k} {v.item():.4g}' for k, v in terms.items())}); success "
-                    f"{100 * row['success']:.0f}% on {n} pairs (core, dt {config.task.dt} s)")
-    return policy, rows, seconds
+                    f"{100 * row['success']:.0f}% on {len(t.curve_at)} pairs (core, dt {config.task.dt} s)")
+        if tick:
+            tick(t)
+    return t
+
+
+def curve_row(t: Trainer, env_steps: int) -> dict:
+    """A learning-curve row: the current weights reaching the curve's pairs in the core."""
+    config = t.config
+    reaches = reach_pairs(NumpyPolicy(ALGO, t.policy.weights(), n_inputs=config.n_inputs), config, t.curve_at,
+                          config.task.dt)
+    n = len(reaches)
+    return dict(env_steps=env_steps, success=sum(r.outcome == "reached" for r in reaches) / n,
+                penalty=sum(r.outcome == "penalty" for r in reaches) / n,
+                timeout=sum(r.outcome == "timeout" for r in reaches) / n,
+                mean_steps=float(np.mean([len(r.torques) for r in reaches])),
+                train_episodes=t.episodes, train_success=t.since_success / t.since_n,
+                train_mean_steps=t.since_steps / t.since_n, train_seconds=t.seconds, loss=t.loss)
+
+
+@deterministic
+def train(config: Config, seed: int, settings: Settings, say=None):
+    """Train a controller for ``settings.steps`` steps from seed ``seed``; returns (Controller,
+    learning-curve rows, train_seconds). One thread, torch's deterministic algorithms."""
+    config = config.replace(gradient=asdict(settings), training={"seed": int(seed)})
+    t = advance(new_trainer(config), settings.steps, say)
+    return t.policy, t.rows, t.seconds
+
+
+# ---- the trainer's state on disk: plain arrays by name, never a pickle ---------------
+def save_state(path, t: Trainer, fingerprint: str):
+    """The whole trainer (``Trainer``) as named arrays in ``path`` (atomically)."""
+    arrays = {f"policy/{k}": v.detach().numpy() for k, v in t.policy.state_dict().items()}
+    for i, state in t.optimiser.state_dict()["state"].items():
+        for key in ("step", "exp_avg", "exp_avg_sq"):
+            arrays[f"adam/{i}/{key}"] = torch.as_tensor(state[key]).detach().numpy()
+    arrays.update(format=np.array(STATE_FORMAT), config=np.array(fingerprint), rng=t.rng,
+                  torch_rng=torch.get_rng_state().numpy(), lr=np.array(t.optimiser.param_groups[0]["lr"]),
+                  last_epoch=np.array(t.schedule.last_epoch),
+                  counters=np.array([getattr(t, k) for k in COUNTERS], dtype=np.int64),
+                  totals=np.array([getattr(t, k) for k in TOTALS], dtype=np.float64),
+                  rows=np.array([[float(r[c]) for c in CURVE_COLUMNS] for r in t.rows], dtype=np.float64)
+                  .reshape(-1, len(CURVE_COLUMNS)))
+    atomic_savez(path, **arrays)
+
+
+def load_state(path, config: Config, fingerprint: str) -> Trainer:
+    """The trainer saved in ``path`` for ``config``; a missing, corrupt or foreign file is a
+    one-line HandreachError naming it."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise HandreachError(f"{path}: missing") from None
+    except Exception as exc:   # a truncated or foreign file: zipfile, numpy and OS errors alike
+        raise HandreachError(f"{path}: not a readable training state ({type(exc).__name__}: {exc})") from None
+    for key in ("format", "config", "rng", "torch_rng", "lr", "last_epoch", "counters", "totals", "rows"):
+        if key not in arrays:
+            raise HandreachError(f"{path}: no '{key}' array; the file is not a gradient training state")
+    if int(arrays["format"]) != STATE_FORMAT:
+        raise HandreachError(f"{path}: format {arrays['format']!r}; this handreach reads format {STATE_FORMAT}")
+    if str(arrays["config"]) != fingerprint:
+        raise HandreachError(f"{path}: saved for other settings than the folder's config.toml (was config.toml "
+                             f"edited or replaced?); restore it or train into another folder")
+    t = new_trainer(config)
+    try:
+        t.policy.load_state_dict({k[len("policy/"):]: torch.from_numpy(v.astype(np.float64))
+                                  for k, v in arrays.items() if k.startswith("policy/")})
+        saved = t.optimiser.state_dict()
+        n_params = len(saved["param_groups"][0]["params"])
+        if f"adam/0/step" in arrays:
+            saved["state"] = {i: {key: torch.from_numpy(np.array(arrays[f"adam/{i}/{key}"]))
+                                  for key in ("step", "exp_avg", "exp_avg_sq")} for i in range(n_params)}
+        saved["param_groups"][0]["lr"] = float(arrays["lr"])
+        t.optimiser.load_state_dict(saved)
+        torch.set_rng_state(torch.from_numpy(arrays["torch_rng"].astype(np.uint8)))
+    except (RuntimeError, KeyError, ValueError, TypeError) as exc:
+        raise HandreachError(f"{path}: its weights or Adam state do not fit gradient.hidden "
+                             f"{config.gradient.hidden!r} ({str(exc).splitlines()[0]})") from None
+    t.schedule.last_epoch = int(arrays["last_epoch"])
+    t.schedule._last_lr = [float(arrays["lr"])]
+    rng = arrays["rng"]
+    if rng.shape != t.rng.shape or rng.dtype != t.rng.dtype:
+        raise HandreachError(f"{path}: 'rng' has shape {rng.shape}, dtype {rng.dtype}; expected {t.rng.shape}, "
+                             f"{t.rng.dtype}")
+    t.rng = rng.copy()
+    counters, totals, rows = arrays["counters"], arrays["totals"], arrays["rows"]
+    if counters.shape != (len(COUNTERS),) or totals.shape != (len(TOTALS),) or \
+            rows.ndim != 2 or rows.shape[1] != len(CURVE_COLUMNS):
+        raise HandreachError(f"{path}: counters, totals or rows of the wrong shape")
+    for key, value in zip(COUNTERS, counters.tolist()):
+        if not 0 <= value <= config.gradient.steps * 10**6:
+            raise HandreachError(f"{path}: '{key}' is {value}, not a count of this run")
+        setattr(t, key, int(value))
+    for key, value in zip(TOTALS, totals.tolist()):
+        setattr(t, key, float(value))
+    whole = {"env_steps", "train_episodes"}
+    t.rows = [{c: int(v) if c in whole else float(v) for c, v in zip(CURVE_COLUMNS, r)} for r in rows.tolist()]
+    return t
 
 
 # ---- the folder ----------------------------------------------------------------
 def run_gradient(out, config: Config | None = None, seed: int = 0, settings: Settings | None = None,
                  n_eval: int | None = None, log: bool = False):
-    """Train a controller, then write ``out`` as a baseline folder with algo 'gradient':
-    policy.npz, config.toml, learning.csv, evaluation.json (+ .reaches.csv, ``n_eval`` pairs,
-    default evaluation.n; 0: none) and baseline.json last (it marks the folder complete).
-    Nothing is left in ``out`` if it fails. Returns (baseline.json dict, evaluation summary or None)."""
-    out = Path(out)
-    config = config or Config()
-    settings = check_settings(settings or Settings())
+    """``train_folder`` with the seed and the settings given apart from the config (the script
+    ``experiments/gradient_controller.py``); returns (baseline.json dict, evaluation summary or None)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
         raise HandreachError(f"--seed {seed!r}: allowed: a whole number from 0 to 2**63 - 1")
-    check_out(out)
-    say = (lambda line: print(line, file=sys.stderr, flush=True)) if log else None
-    cpu = time.process_time()
-    policy, rows, train_seconds = train(config, int(seed), settings, say)
-    cpu = time.process_time() - cpu
-    weights = policy.weights()
+    config = (config or Config()).replace(gradient=asdict(settings or Settings()),
+                                          training={"seed": int(seed), "learner": ALGO})
+    return train_folder(out, config, n_eval=n_eval, progress=log)
+
+
+def train_folder(out, config: Config | None = None, resume: bool = False, n_eval: int | None = None,
+                 progress: bool = True):
+    """Train (or resume) a controller into the run folder ``out`` (``rl.learner_folder``'s
+    contract), then evaluate it on ``n_eval`` random pairs (default evaluation.n; 0: none)
+    and write the baseline folder, baseline.json last. Returns (baseline.json dict,
+    evaluation summary or None).
+
+    Ctrl-C or SIGTERM: the state is saved and ``LearnerInterrupted`` raised (the command
+    line exits at once outside the steps, with the folder resumable)."""
+    from ..runtime import interrupts
+    from ..runtime.files import checked_path
+    from ..rl import learner_folder as folder
+    from ..learning.runs import config_fingerprint
+    from ..runtime.progress import Progress
+    out = checked_path(out, "run folder")
+    if n_eval is not None and (isinstance(n_eval, bool) or not isinstance(n_eval, (int, np.integer))
+                               or not 0 <= n_eval <= 1_000_000):
+        raise HandreachError(f"--n-eval {n_eval!r}: allowed: a whole number from 0 (no evaluation) to 1,000,000")
+    with interrupts.watching(), folder.locked(out) as release:
+        config, finished = folder.prepare(out, None if config is None else
+                                          config.replace("training", learner=ALGO), resume, ALGO)
+        if finished:
+            record = json.loads((out / BASELINE_FILE).read_text(encoding="utf-8"))
+            return record, _saved_summary(out)
+        folder.start(out, config)
+        state_path = out / folder.STATE_FILE
+        fingerprint = config_fingerprint(config)
+        s = config.gradient
+        say = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
+        with interrupts.exit_at_once(folder.saved_line(out, "before the first gradient step"), cleanup=release):
+            if say:
+                say(f"train: gradient learner, {s.steps:,} steps of {s.batch} reaches of {s.horizon} s; "
+                    f"building the torch plant and the policy")
+            trainer = _start_trainer(config, state_path, fingerprint)
+        _train_steps(trainer, out, state_path, fingerprint, progress, release)
+        with interrupts.exit_at_once(folder.saved_line(out, "after training, while evaluating"), cleanup=release):
+            return _finish(out, config, trainer, n_eval, progress)
+
+
+@deterministic
+def _start_trainer(config, state_path, fingerprint):
+    return load_state(state_path, config, fingerprint) if state_path.is_file() else new_trainer(config)
+
+
+@deterministic
+def _train_steps(trainer: Trainer, out, state_path, fingerprint, progress, release):
+    """The steps, a checkpoint every ``checkpoint_seconds`` and at a signal (which stops them)."""
+    from ..runtime import interrupts
+    from ..rl import learner_folder as folder
+    from ..runtime.progress import Progress
+    s = trainer.settings
+    last = [time.perf_counter()]
+
+    def tick(t):
+        bar.update(t.step, f"loss {t.loss:.4g}")
+        if time.perf_counter() - last[0] >= s.checkpoint_seconds:
+            save_state(state_path, t, fingerprint)
+            last[0] = time.perf_counter()
+
+    with interrupts.deferred():   # a signal only sets the flag: the state is saved whole
+        bar = Progress("train", s.steps, "gradient step", enabled=progress, done=trainer.step)
+        bar.start(trainer.step)
+        try:
+            advance(trainer, s.steps, stop=lambda: interrupts.pending() is not None, tick=tick)
+        finally:
+            bar.close()
+        save_state(state_path, trainer, fingerprint)
+        signum = interrupts.take()
+    if signum is not None and trainer.step < s.steps:
+        raise folder.LearnerInterrupted(signum, trainer.step, out, "gradient step")
+
+
+def _finish(out: Path, config: Config, t: Trainer, n_eval, progress):
+    weights = t.policy.weights()
     summary = evaluation_rows = None
     eval_seconds = 0.0
     n = config.evaluation.n if n_eval is None else n_eval
@@ -349,17 +500,25 @@ def run_gradient(out, config: Config | None = None, seed: int = 0, settings: Set
         t0 = time.perf_counter()
         reacher = BaselineReacher(config, NumpyPolicy(ALGO, weights, n_inputs=config.n_inputs), ALGO, out)
         pairs = random_pairs(config, n, config.evaluation.seed)
-        summary, evaluation_rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=log)
+        summary, evaluation_rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=progress)
         summary["pairs"] = f"random (seed {config.evaluation.seed})"
         eval_seconds = time.perf_counter() - t0
-    record = dict(handreach_version=__version__, algo=ALGO, obs_mode="inputs",
-                  steps=int(rows[-1]["env_steps"]) if rows else None, requested_steps=settings.steps,
-                  seed=int(seed), settings=asdict(settings), train_seconds=train_seconds, train_cpu_seconds=cpu,
-                  eval_seconds=eval_seconds, success_rate=None if summary is None else summary["success_rate"],
+    s = config.gradient
+    record = dict(handreach_version=__version__, algo=ALGO, learner=ALGO, obs_mode="inputs",
+                  steps=int(t.rows[-1]["env_steps"]) if t.rows else None, requested_steps=s.steps,
+                  gradient_steps=t.step, seed=int(config.training.seed), settings=asdict(s),
+                  train_seconds=t.seconds, train_cpu_seconds=t.cpu_seconds, eval_seconds=eval_seconds,
+                  success_rate=None if summary is None else summary["success_rate"],
+                  human_like_fraction=None if summary is None else summary.get("human_like_fraction"),
                   torch=torch.__version__, machine=f"{platform.machine()} {platform.processor() or ''}".strip(),
                   python=platform.python_version())
-    write_folder(out, config, record, curve_csv_text(rows, CURVE_COLUMNS), summary, evaluation_rows,
-                 lambda folder: atomic_savez(folder / WEIGHTS_FILE, **weights), (WEIGHTS_FILE,))
+    write_folder(out, config, record, curve_csv_text(t.rows, CURVE_COLUMNS), summary, evaluation_rows,
+                 lambda folder: atomic_savez(folder / WEIGHTS_FILE, **weights), (WEIGHTS_FILE,), keep_folder=True)
     return record, summary
 
 
+def _saved_summary(out: Path):
+    try:
+        return json.loads((out / EVALUATION_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None

@@ -302,19 +302,22 @@ def check_out(out: Path):
 
 
 def write_folder(out: Path, config: Config, record: dict, curve_text: str, summary, rows, write_policy,
-                 policy_files: tuple):
+                 policy_files: tuple, keep_folder: bool = False):
     """Write a baseline's folder: the policy (``write_policy(out)``, which writes
     ``policy_files``), config.toml, learning.csv, the evaluation if ``summary`` is not None,
     and baseline.json last, which marks it complete. Each file is replaced atomically; on
     any failure what was written is removed (and ``out`` if this made it), so no half of a
-    folder is left; a failed write is a one-line HandreachError."""
-    created = not out.exists()
-    written = policy_files + ("config.toml", LEARNING_FILE, EVALUATION_FILE, reaches_path(EVALUATION_FILE).name,
-                              BASELINE_FILE)
+    folder is left; a failed write is a one-line HandreachError. ``keep_folder``: the folder
+    is a run that resumes (``rl.learner_folder``): its config.toml is already there and stays,
+    and so does the folder."""
+    created = not out.exists() and not keep_folder
+    written = policy_files + (() if keep_folder else ("config.toml",)) + (
+        LEARNING_FILE, EVALUATION_FILE, reaches_path(EVALUATION_FILE).name, BASELINE_FILE)
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_policy(out)
-        atomic_write_text(out / "config.toml", config.to_toml())
+        if not keep_folder:
+            atomic_write_text(out / "config.toml", config.to_toml())
         atomic_write_text(out / LEARNING_FILE, curve_text)
         if summary is not None:
             write_outputs(out / EVALUATION_FILE, reaches_path(out / EVALUATION_FILE), summary, rows)

@@ -304,6 +304,61 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
     check_out(out)
     sb3, torch = import_sb3()
     chosen = settings_for(algo, settings)
+    return _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path, start_radius, progress,
+                            tensorboard, eval_every, curve_pairs, log)
+
+
+def config_settings(config: Config, algo: str) -> dict:
+    """The SB3 constructor's settings (and n_envs) of the config's [ppo] or [sac] section: every
+    key but the budget and the learning curve's."""
+    from dataclasses import asdict
+    section = asdict(getattr(config, algo))
+    return {k: v for k, v in section.items() if k not in ("steps", "start_radius", "eval_every", "curve_pairs")}
+
+
+def train_folder(out, config: Config, resume: bool = False, n_eval: int | None = None, progress: bool = True):
+    """``training.learner`` = 'ppo' or 'sac' into the run folder ``out`` (``rl.learner_folder``'s
+    contract), then its evaluation (``n_eval`` random pairs, default evaluation.n; 0: none) and
+    the baseline folder, baseline.json last. A resumed run that had not finished trains again
+    from step 0: with one seed that is the same run, bit for bit, on one machine."""
+    from ..runtime import interrupts
+    from ..runtime.files import checked_path
+    from . import learner_folder as folder
+    out = checked_path(out, "run folder")
+    if n_eval is not None:
+        _whole("--n-eval", n_eval, low=0)
+    learner = (config or Config()).training.learner
+    with interrupts.watching(), folder.locked(out) as release:
+        config, finished = folder.prepare(out, config, resume, learner)
+        algo = config.training.learner
+        if finished:
+            import json
+            record = json.loads((out / BASELINE_FILE).read_text(encoding="utf-8"))
+            try:
+                summary = json.loads((out / EVALUATION_FILE).read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                summary = None
+            return record, summary
+        folder.start(out, config)
+        s = getattr(config, algo)
+        # SB3's steps run Python code of its own (and torch's) that a signal must not unwind half-way:
+        # the command line exits at once, the folder resuming from config.toml.
+        with interrupts.exit_at_once(folder.saved_line(out, f"while training {algo.upper()}"), cleanup=release):
+            if progress:
+                print(f"train: {algo.upper()} learner, {s.steps:,} environment steps; importing "
+                      f"Stable-Baselines3 and torch", file=sys.stderr, flush=True)
+            sb3, torch = import_sb3()
+            chosen = settings_for(algo, ())
+            chosen.update(config_settings(config, algo))
+            return _train_and_write(out, algo, s.steps, config, config.training.seed, chosen,
+                                    config.evaluation.n if n_eval is None else n_eval, None,
+                                    s.start_radius or None, False, None, s.eval_every or None, s.curve_pairs,
+                                    progress, keep_folder=True)
+
+
+def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path, start_radius, progress,
+                     tensorboard, eval_every, curve_pairs, log, keep_folder=False):
+    sb3, torch = import_sb3()
     if eval_every is None:
         # A twentieth of the budget, and no closer than PPO's updates (its policy is fixed within a rollout).
         rollout = chosen["n_envs"] * chosen.get("n_steps", 1) if algo == "ppo" else 1
@@ -312,8 +367,11 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
         check_progress_bar()
     if tensorboard is not None:
         check_tensorboard(tensorboard)
-    pairs = read_pairs(pairs_path, config) if pairs_path else \
-        random_pairs(config, n_eval or config.evaluation.n, config.evaluation.seed)
+    if n_eval == 0:
+        pairs = None
+    else:
+        pairs = read_pairs(pairs_path, config) if pairs_path else \
+            random_pairs(config, n_eval or config.evaluation.n, config.evaluation.seed)
     curve_at = random_pairs(config, curve_pairs, config.evaluation.seed)
     model = make_model(algo, config, seed, start_radius, settings=chosen, tensorboard=tensorboard)
 
@@ -333,22 +391,30 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
 
     # The final evaluation runs the saved weights, as 'handreach evaluate DIR' does.
     t0 = time.perf_counter()
-    reacher = BaselineReacher(config, NumpyPolicy(algo, _state_dict(model)), algo, out)
-    summary, rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=progress or log)
+    summary = rows = None
+    if pairs is not None:
+        reacher = BaselineReacher(config, NumpyPolicy(algo, _state_dict(model)), algo, out)
+        summary, rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=progress or log)
+        summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
     eval_seconds = time.perf_counter() - t0
-    summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
     record = dict(
-        handreach_version=__version__, algo=algo, env=ENV_ID, obs_mode="inputs",
+        handreach_version=__version__, algo=algo, learner=algo, env=ENV_ID, obs_mode="inputs",
         steps=int(model.num_timesteps), requested_steps=steps, seed=seed,
         start_radius=start_radius if start_radius is not None else config.curriculum.radius_max,
         settings=chosen, train_seconds=train_seconds, eval_seconds=eval_seconds,
-        success_rate=summary["success_rate"], eval_every=eval_every, curve_pairs=curve_pairs,
+        success_rate=None if summary is None else summary["success_rate"],
+        human_like_fraction=None if summary is None else summary.get("human_like_fraction"),
+        eval_every=eval_every, curve_pairs=curve_pairs,
         tensorboard=None if tensorboard is None else str(tensorboard),
         stable_baselines3=sb3.__version__, torch=torch.__version__,
         machine=f"{platform.machine()} {platform.processor() or ''}".strip(), python=platform.python_version(),
     )
-    write_folder(out, config, record, curve_csv_text(curve.rows, CURVE_COLUMNS), summary, rows,
-                 lambda folder: save_model(model, folder), (MODEL_FILE, WEIGHTS_FILE))
+    from ..runtime import interrupts
+    # A signal waits for the folder to be written whole (or removed): the command line's exit at
+    # once would skip write_folder's own cleanup and leave half a folder that blocks a rerun.
+    with interrupts.deferred():
+        write_folder(out, config, record, curve_csv_text(curve.rows, CURVE_COLUMNS), summary, rows,
+                     lambda folder: save_model(model, folder), (MODEL_FILE, WEIGHTS_FILE), keep_folder=keep_folder)
     return record, summary
 
 
