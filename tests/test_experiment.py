@@ -634,3 +634,81 @@ def test_progress_on_a_terminal_rewrites_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err == ("\r 10 % of the trials (100 of 1,000), 0/1 runs complete, 0 s so far, about 4 s left\x1b[K"
                    "\r 30 % of the trials (300 of 1,000), 0/1 runs complete, 2 s so far, about 4 s left\x1b[K\n")
+
+
+# ---- every learner in one plan ------------------------------------------------------------
+
+LEARNER_PLAN = """
+[plan]
+seeds = [0, 1]
+trials = 1000
+control = "training.learner=paper"
+
+[base]
+training.log_block = 500
+gradient.steps = 2
+gradient.batch = 4
+gradient.hidden = "8"
+gradient.horizon = 0.1
+gradient.hold = 0.05
+gradient.curve_rows = 1
+gradient.curve_pairs = 2
+ppo.steps = 128
+ppo.n_envs = 2
+ppo.n_steps = 64
+ppo.batch_size = 64
+ppo.n_epochs = 1
+ppo.curve_pairs = 2
+
+[factors]
+"training.learner" = ["paper", "ppo", "gradient"]
+
+[evaluation]
+n = 4
+"""
+
+
+@pytest.fixture(scope="module")
+def learner_plan(tmp_path_factory):
+    pytest.importorskip("stable_baselines3")
+    tmp = tmp_path_factory.mktemp("learners")
+    path = tmp / "learners.toml"
+    path.write_text(LEARNER_PLAN)
+    out = tmp / "out"
+    assert main(["experiment", str(path), "--out", str(out), "--jobs", "2"]) == 0
+    return path, out
+
+
+def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_folder(learner_plan):
+    import csv
+    import json
+    _, out = learner_plan
+    rows = list(csv.DictReader((out / "runs.csv").read_text().splitlines()))
+    assert [(r["condition"], r["seed"]) for r in rows] == [
+        (f"training.learner={name}", str(seed)) for name in ("paper", "ppo", "gradient") for seed in (0, 1)]
+    assert all(r["trials"] == "1000" and r["success_rate"] != "" for r in rows)
+    for name, algo_file in (("ppo", "baseline.json"), ("gradient", "baseline.json"), ("paper", "train.json")):
+        folder = out / "runs" / f"training.learner={name}" / "seed0"
+        assert (folder / algo_file).is_file()
+        if name != "paper":
+            assert json.loads((folder / "baseline.json").read_text())["learner"] == name
+    assert (out / "report.html").is_file()
+
+
+def test_a_learner_plan_runs_on_ray_to_the_local_runs_csv_bit_for_bit(tmp_path, learner_plan, ray_cluster):
+    path, local = learner_plan
+    address, env = ray_cluster
+    out = tmp_path / "ray"
+    result = subprocess.run(CMD + [str(path), "--out", str(out), "--jobs", "2", "--engine", "ray",
+                                   "--address", address], env=env, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert _runs_csv(out) == _runs_csv(local)
+
+
+def test_a_learner_plan_with_evaluation_points_is_refused(tmp_path):
+    text = LEARNER_PLAN.replace("trials = 1000", "trials = 1000\nevaluate_at = [500]")
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    from handreach.errors import HandreachError
+    with pytest.raises(HandreachError, match="a learner other than the paper's is evaluated once"):
+        load_plan(path)

@@ -74,6 +74,9 @@ def run_job(spec: dict) -> dict:
     fig3 = fig3_pairs()
     dt = spec["dt"] or config.task.eval_dt
     t0 = time.perf_counter()
+    if config.training.learner != "paper":
+        _run_other_learner(run_dir, config, spec["points"][-1], pairs, fig3, dt)
+        return dict(run_dir=str(run_dir), seconds=time.perf_counter() - t0)
     for trials in spec["points"]:
         path = point_file(run_dir, trials)
         if path.is_file():
@@ -91,6 +94,35 @@ def run_job(spec: dict) -> dict:
         result["fig3"], _ = evaluate_learned(policy, fig3, dt)
         atomic_write_text(path, json.dumps(result, indent=1) + "\n")   # last: it marks the point done
     return dict(run_dir=str(run_dir), seconds=time.perf_counter() - t0)
+
+
+def _run_other_learner(run_dir: Path, config: Config, point: int, pairs, fig3, dt):
+    """A learner other than the paper's (``training.learner``): its whole budget, in its own
+    unit, then one evaluation, recorded at the plan's last point (``plan.trials``)."""
+    from .. import learners
+    from ..reachers import load_any
+    from ..runtime.files import FolderBusy
+    path = point_file(run_dir, point)
+    if path.is_file():
+        return
+    deadline = time.monotonic() + 120.0
+    while True:   # as _train_when_free: a worker of a killed driver may still hold the folder
+        try:
+            learners.train(run_dir, config, resume=(run_dir / CONFIG_FILE).exists(), n_eval=0, progress=False)
+            break
+        except FolderBusy:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+    reacher = load_any(run_dir)
+    result = dict(trials=point, learner=config.training.learner)
+    path.parent.mkdir(exist_ok=True)
+    if len(pairs):
+        from ..analysis.evaluation import write_rows_csv
+        result["pairs"], rows = reacher.evaluate_rows(pairs, dt)
+        write_rows_csv(path.with_suffix(".csv"), rows)
+    result["fig3"], _ = reacher.evaluate_rows(fig3, dt)
+    atomic_write_text(path, json.dumps(result, indent=1) + "\n")   # last: it marks the point done
 
 
 def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
@@ -582,7 +614,8 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
         if partial and not all(point_file(folder, t).is_file() for t in plan.points):
             continue
         curve = read_learning(folder)
-        curves[(run.condition, run.seed)] = curve
+        if run.config.training.learner == "paper":   # the others' curves count environment or gradient steps
+            curves[(run.condition, run.seed)] = curve
         for trials in plan.points:
             path = point_file(folder, trials)
             result = json.loads(path.read_text(encoding="utf-8"))

@@ -211,6 +211,11 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
         for seed in seeds:
             c = dataclasses.replace(config, training=dataclasses.replace(config.training, seed=seed, trials=trials))
             plan.runs.append(RunSpec(condition=name, seed=seed, config=c, folder=f"runs/{name}/seed{seed}"))
+    others = sorted({r.config.training.learner for r in plan.runs} - {"paper"})
+    if others and len(points) > 1:
+        raise HandreachError(f"{source}: plan.evaluate_at with training.learner {', '.join(others)}: a learner "
+                             f"other than the paper's is evaluated once, at the end of its own budget "
+                             f"({', '.join(o + '.steps' for o in others)}); drop plan.evaluate_at")
     if pairs_file is not None:
         from ..analysis.evaluation import read_pairs
         read_pairs(pairs_file, plan.runs[0].config)   # a malformed file fails now, not in a worker
