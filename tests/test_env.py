@@ -163,17 +163,19 @@ def steps_to_truncation(env, limit=2000):
     return n if truncated else None
 
 
-def test_episode_limit_follows_the_config():
-    """task.max_time / dt of the env's own config, in gymnasium.make too; max_episode_steps
-    to the class sets it; gymnasium.make's max_episode_steps (TimeLimit) ends episodes earlier."""
+def test_episode_limit():
+    """Made directly: task.max_time / dt of the env's own config, or max_episode_steps to the
+    class. gymnasium.make: its TimeLimit alone, after the registration's 200 or the caller's
+    max_episode_steps, not the config's (tests/test_env_conventions.py)."""
     assert Config().max_steps == 200                                 # 4 s / 0.02 s
     env = gymnasium.make("HandReach-v0")
-    assert env.spec.max_episode_steps is None and not isinstance(env, TimeLimit)
-    assert env.unwrapped.max_episode_steps == 200 and steps_to_truncation(env) == 200
-    assert steps_to_truncation(gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}})) == 100
-    assert steps_to_truncation(gymnasium.make("HandReach-v0", dt=0.01)) == 400
+    assert env.spec.max_episode_steps == 200 and isinstance(env, TimeLimit)
+    assert env.unwrapped.max_episode_steps is None and steps_to_truncation(env) == 200
+    assert steps_to_truncation(gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}},
+                                              max_episode_steps=100)) == 100
     assert steps_to_truncation(gymnasium.make("HandReach-v0", config=HUMAN_LIKE)) == 200
     assert steps_to_truncation(gymnasium.make("HandReach-v0", max_episode_steps=50)) == 50
+    assert steps_to_truncation(HandReachEnv(dt=0.01)) == 400
     assert steps_to_truncation(HandReachEnv(max_episode_steps=500)) == 500
     assert steps_to_truncation(HandReachEnv(config={"task": {"max_time": 10.0}})) == 500
     for bad in (0, 2.5, True):
@@ -303,7 +305,7 @@ def test_config_is_a_config_a_dict_or_a_toml_path(tmp_path):
     assert HandReachEnv(config=Config().replace("task", max_time=2.0)).max_episode_steps == 100
     env = gymnasium.make("HandReach-v0", config={"task": {"max_time": 2.0}, "arm": {"tau_max1": 6.0}})
     assert env.unwrapped.config.task.max_time == 2.0 and env.unwrapped.config.arm.tau_max1 == 6.0
-    assert env.unwrapped.max_episode_steps == 100
+    assert env.unwrapped.config.max_steps == 100
     path = tmp_path / "short.toml"
     path.write_text("[task]\nmax_time = 1.0\n")
     assert HandReachEnv(config=path).config.task.max_time == 1.0

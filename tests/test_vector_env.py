@@ -105,9 +105,11 @@ def test_truncations_agree():
 def test_make_vec_uses_the_compiled_vector_env():
     envs = gymnasium.make_vec("HandReach-v0", num_envs=5)
     assert isinstance(envs.unwrapped, HandReachVectorEnv) and envs.num_envs == 5
-    assert envs.unwrapped.max_steps == 200                     # task.max_time / task.dt
+    assert envs.unwrapped.max_steps == 200                     # the registration's max_episode_steps
     assert gymnasium.make_vec("HandReach-v0", num_envs=2, max_episode_steps=50).unwrapped.max_steps == 50
-    assert gymnasium.make_vec("HandReach-v0", num_envs=2, config={"task": {"max_time": 1.0}}).unwrapped.max_steps == 50
+    # make_vec: the registration's 200, as gymnasium.make's TimeLimit; made directly: the config's max_time / dt.
+    assert gymnasium.make_vec("HandReach-v0", num_envs=2, config={"task": {"max_time": 1.0}}).unwrapped.max_steps == 200
+    assert HandReachVectorEnv(2, config={"task": {"max_time": 1.0}}).max_steps == 50
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (5, 65) and obs.dtype == np.float32
     assert envs.observation_space.contains(obs)

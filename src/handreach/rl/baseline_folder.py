@@ -61,7 +61,8 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps
     if max_steps is None:
         max_steps = task_core.step_count(config.task.max_time, dt)
     env = HandReachVectorEnv(n, config, dt=dt, max_episode_steps=max_steps, motor_noise=False)
-    obs, _ = env.reset(options={"start": pairs[:, :2], "target": pairs[:, 2:]})
+    # A pairs file may start on the target itself (check_pair: the reach ends at once); the env's reset may not.
+    obs, _ = env._reset(None, {"start": pairs[:, :2], "target": pairs[:, 2:]}, equal=True)
     states = np.zeros((max_steps + 1, n, 4))
     torques = np.zeros((max_steps, n, 2))
     states[0] = env.states

@@ -90,10 +90,38 @@ def action_space() -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
-def given_pair(start, target, p, source="reset options") -> tuple[float, float, float, float]:
+RESET_OPTIONS = ("start", "target")
+
+# A step limit no episode reaches: the env's own truncation off (gymnasium.make's TimeLimit truncates).
+NO_LIMIT = np.iinfo(np.int64).max
+
+
+def reset_options(options, allowed=RESET_OPTIONS) -> dict:
+    """``reset``'s options as a dict (None: empty), checked: a misspelt key would otherwise
+    be ignored and give a random episode instead of the pair asked for."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise HandreachError(f"reset options = {options!r}: expected a dict with keys {', '.join(allowed)}, "
+                             f"or None")
+    for key in options:
+        if key not in allowed:
+            raise HandreachError(f"options key {key!r} is not allowed; allowed: {', '.join(allowed)}")
+    return options
+
+
+def given_pair(start, target, p, source="reset options", equal=False) -> tuple[float, float, float, float]:
     """(start_x, start_y, target_x, target_y) [m] from reset options, checked with the rule
-    every pair is held to (``pairs.check_start_target``): a one-line HandreachError otherwise."""
-    return check_start_target(start, target, p, source)
+    every pair is held to (``pairs.check_start_target``): a one-line HandreachError otherwise.
+
+    A start equal to the target is refused too, unless ``equal``: it is the same point given
+    twice, not a reach. A start that only touches the target stays allowed, as in a pairs
+    file (the reach ends at once): it is how the reward at rest is set up on purpose."""
+    hx, hy, tx, ty = check_start_target(start, target, p, source)
+    if not equal and (hx, hy) == (tx, ty):
+        raise HandreachError(f"{source}: start ({hx}, {hy}) equals target ({tx}, {ty}); allowed: "
+                             f"a start apart from the target")
+    return hx, hy, tx, ty
 
 
 def seed_stream(np_random) -> np.ndarray:
@@ -182,7 +210,10 @@ class HandReachEnv(gym.Env):
     with. ``reset(options={"start": (x, y), "target": (x, y)})`` [m] sets the
     pair instead, checked with the rule of a pairs file
     (``pairs.check_pair``: finite, the hand within reach with both joints
-    inside 0..pi, the target inside the visual field).
+    inside 0..pi, the target inside the visual field) and apart from the
+    target (a start touching it is allowed: the reach ends at once, reward
+    +0.4 at rest; one equal to it is refused). ``options`` is None or a dict
+    with both keys or neither; another key (a misspelt "Start") is refused.
 
     All randomness comes from ``self.np_random``: each reset draws one integer
     from it to seed the episode's xoshiro stream (``core.rng``), which draws the
@@ -197,16 +228,30 @@ class HandReachEnv(gym.Env):
     reach is rewarded only after the hand has stayed on the target below
     stopping.speed for stopping.dwell s, the rule the learner's stopping
     curriculum ends with (the environment has no trial count to schedule it by).
-    Truncated after ``max_episode_steps`` steps: by default task.max_time /
-    dt of the config (200 steps: 4 s at 0.02 s; 400 at dt = 0.01 s), also in
-    ``gymnasium.make``, whose registration sets no limit of its own.
-    ``gymnasium.make(..., max_episode_steps=N)`` adds Gymnasium's ``TimeLimit``
-    over that, which can only end episodes earlier; for a longer limit give
-    task.max_time in the config, or ``max_episode_steps`` to the class.
+    Truncated after the episode's step limit, which exactly one thing sets:
+
+    - ``gymnasium.make("HandReach-v0")``: Gymnasium's ``TimeLimit`` alone, after
+      the registration's ``max_episode_steps`` = 200 (the paper's task.max_time
+      / task.dt, 4 s at 0.02 s), or after N with ``gymnasium.make(...,
+      max_episode_steps=N)``, longer or shorter (-1: no ``TimeLimit``, no
+      limit). The env made there has no limit of its own
+      (``env.unwrapped.max_episode_steps`` is None), and the registration's 200
+      does not follow the config: a config with another task.max_time or dt
+      needs ``max_episode_steps=config.max_steps`` (as ``handreach baseline``
+      passes it).
+    - ``HandReachEnv(...)`` made directly: the env itself, after its
+      ``max_episode_steps``, by default task.max_time / dt of its own config
+      (200 steps; 400 at dt = 0.01 s). Wrapping it in a ``TimeLimit`` adds a
+      second limit: the shorter ends the episode.
+    - ``gymnasium.make_vec`` and ``HandReachVectorEnv``: the vector env itself
+      (Gymnasium has no vector ``TimeLimit``), as ``gymnasium.make`` does: the
+      registration's 200 or the given ``max_episode_steps``.
 
     ``step()`` before the first ``reset()`` or after the episode ended raises
     ``ResetNeeded`` (a ``HandreachError`` and Gymnasium's ``ResetNeeded``)
-    rather than moving an arm past its end.
+    rather than moving an arm past its end. A truncation by ``gymnasium.make``'s
+    ``TimeLimit`` is the wrapper's, which the env does not see: there, as for any
+    Gymnasium env, a step after it goes on and ``TimeLimit`` reports it truncated.
 
     ``info``: ``reset`` gives {"start": hand (x, y), "target": (x, y)} as float64
     arrays [m]; ``step`` gives {"is_success": True when this step reached the
@@ -231,7 +276,9 @@ class HandReachEnv(gym.Env):
     - ``obs_mode``: "inputs" (the network inputs) or "raw" (the 8 state values).
     - ``start_radius``: half-width of the start square around the target [m].
     - ``dt``: integration step [s] (overrides task.dt).
-    - ``max_episode_steps``: the step limit (default task.max_time / dt).
+    - ``max_episode_steps``: the env's own step limit, a whole number >= 1
+      (default task.max_time / dt); under ``gymnasium.make`` the ``TimeLimit``'s
+      instead, see Episode End.
     - ``motor_noise``: True (default) draws the config's [noise] in every step, as
       in learning; False steps without it (as evaluation without noise.in_evaluation).
     - ``render_mode``: None, "rgb_array" or "human".
@@ -239,12 +286,17 @@ class HandReachEnv(gym.Env):
     ```python
     import gymnasium, handreach
     env = gymnasium.make("HandReach-v0", config="configs/human-like.toml")   # 200-step episodes
+    env = gymnasium.make("HandReach-v0", max_episode_steps=500)              # 500-step episodes
     ```
 
     ## Version History
 
     - v0: the paper's task; ``info["is_success"]``; rendering; every variant of
-      the config simulated, the step limit from task.max_time / dt.
+      the config simulated; under ``gymnasium.make`` the registration's
+      ``max_episode_steps`` (200) and its ``TimeLimit`` the one step limit
+      (before: the env's own task.max_time / dt, which a longer ``TimeLimit``
+      could not lengthen); reset options with unknown keys or a start equal
+      to the target refused.
     """
 
     # render_fps: 1 / task.dt of the default config here; each instance has 1 / its own dt.
@@ -306,7 +358,7 @@ class HandReachEnv(gym.Env):
     # ---- Gymnasium API -------------------------------------------------
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        options = options or {}
+        options = reset_options(options)
         if ("start" in options) != ("target" in options):
             raise HandreachError("reset options: give both 'start' and 'target' (x, y) in m, or neither")
         pair = given_pair(options["start"], options["target"], self._p) if "start" in options else None
@@ -330,8 +382,9 @@ class HandReachEnv(gym.Env):
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise HandreachError(f"action {action!r}: expected 2 finite values in [-1, 1]")
         arms = self._arms
+        limit = NO_LIMIT if self.max_episode_steps is None else self.max_episode_steps
         env_step.step_arms(a.reshape(1, 2), self._stepping, arms, self.start_radius, self.dt,
-                           self.max_episode_steps, self._mode, self._params, self._p, self.motor_noise)
+                           limit, self._mode, self._params, self._p, self.motor_noise)
         terminated, truncated = bool(arms.terminated[0]), bool(arms.truncated[0])
         outcome = int(arms.outcomes[0])
         if terminated or truncated:
@@ -358,3 +411,19 @@ class HandReachEnv(gym.Env):
     def close(self):
         if self._window is not None:
             self._window.close()
+
+
+def registered_env(**kwargs) -> HandReachEnv:
+    """``HandReach-v0``'s entry point: ``HandReachEnv(**kwargs)`` without a step limit of its own.
+
+    ``gymnasium.make`` consumes its ``max_episode_steps`` (the registration's, or the
+    caller's) for the ``TimeLimit`` it wraps around the env and never passes it on, so
+    an own limit left in the env would end episodes at the shorter of the two.
+    """
+    env = HandReachEnv(**kwargs)
+    env.max_episode_steps = None
+    return env
+
+
+# gymnasium.make reads the entry point's render modes from it (its HumanRendering fallback).
+registered_env.metadata = HandReachEnv.metadata

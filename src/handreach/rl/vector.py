@@ -12,8 +12,10 @@ from ..config import Config
 from ..core import task as task_core
 from ..errors import HandreachError
 from ..core import env_step
-from .hand_reach import (NO_START, action_space, check_motor_noise, check_render_mode, episode_limit, given_pair,
-                         observation_space, resolve_settings, seed_stream)
+from .hand_reach import (NO_START, RESET_OPTIONS, action_space, check_motor_noise, check_render_mode, episode_limit,
+                         given_pair, observation_space, reset_options, resolve_settings, seed_stream)
+
+VECTOR_RESET_OPTIONS = ("reset_mask",) + RESET_OPTIONS
 
 
 class HandReachVectorEnv(VectorEnv):
@@ -26,13 +28,17 @@ class HandReachVectorEnv(VectorEnv):
     episode stream of targets, starts and motor noise; autoreset is Gymnasium's
     default next-step mode (``metadata["autoreset_mode"]``): the step after an
     arm terminates or truncates resets it, ignores its action, and returns its
-    first observation with reward 0 and both flags false. Arms are truncated
-    after ``max_episode_steps`` steps (default: task.max_time / dt of the config).
+    first observation with reward 0 and both flags false. Arms are truncated by
+    this env itself (Gymnasium has no vector ``TimeLimit``) after
+    ``max_episode_steps`` steps: made directly, by default task.max_time / dt of
+    the config; made by ``gymnasium.make_vec``, the registration's 200 unless
+    given, as ``gymnasium.make``'s ``TimeLimit``.
 
     ``reset(seed=s)`` seeds arm i with s + i (a list gives one seed per arm);
     ``options`` may hold ``"reset_mask"`` (bool array, (num_envs,)) to reset only
     some arms, and ``"start"`` / ``"target"`` arrays (num_envs, 2) [m] to set
-    the pairs (each checked as ``HandReachEnv.reset`` checks one).
+    the pairs (each checked as ``HandReachEnv.reset`` checks one: no start
+    equal to its target); another key is refused.
 
     Infos have the keys and masks ``SyncVectorEnv`` builds from the single
     env's infos: after ``reset``, "start" and "target" ((num_envs, 2) float64
@@ -102,6 +108,11 @@ class HandReachVectorEnv(VectorEnv):
             self._arms.rngs[i] = seed_stream(self.np_random_arms[i])
 
     def reset(self, *, seed=None, options=None):
+        return self._reset(seed, options, equal=False)
+
+    def _reset(self, seed, options, equal):
+        """``reset``; ``equal`` lets a start equal its target, as a pairs file may
+        (``pairs.check_pair``), so that ``reach_pairs`` reaches every pair ``Policy.reach`` does."""
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
@@ -112,7 +123,7 @@ class HandReachVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise HandreachError(f"reset seed: a list of {len(seeds)} seeds for {n} arms")
-        options = dict(options or {})
+        options = dict(reset_options(options, VECTOR_RESET_OPTIONS))
         mask = options.pop("reset_mask", None)
         mask = np.ones(n, np.bool_) if mask is None else np.asarray(mask)
         if mask.shape != (n,) or mask.dtype != np.bool_:
@@ -125,7 +136,7 @@ class HandReachVectorEnv(VectorEnv):
             targets = np.asarray(options["target"], dtype=float)
             if starts.shape != (n, 2) or targets.shape != (n, 2):
                 raise HandreachError(f"options 'start' and 'target': expected arrays of shape ({n}, 2) in m")
-            pairs = {i: given_pair(starts[i], targets[i], self._p, f"reset options, arm {i}")
+            pairs = {i: given_pair(starts[i], targets[i], self._p, f"reset options, arm {i}", equal)
                      for i in np.flatnonzero(mask)}
         for i in np.flatnonzero(mask):
             if seeds[i] is not None or self.np_random_arms[i] is None:
