@@ -243,9 +243,10 @@ class HandReachEnv(gym.Env):
       ``max_episode_steps``, by default task.max_time / dt of its own config
       (200 steps; 400 at dt = 0.01 s). Wrapping it in a ``TimeLimit`` adds a
       second limit: the shorter ends the episode.
-    - ``gymnasium.make_vec`` and ``HandReachVectorEnv``: the vector env itself
-      (Gymnasium has no vector ``TimeLimit``), as ``gymnasium.make`` does: the
-      registration's 200 or the given ``max_episode_steps``.
+    - ``gymnasium.make_vec``: ``HandReachVectorEnv`` itself (Gymnasium has no
+      vector ``TimeLimit``), after the limit ``gymnasium.make`` would use: the
+      registration's 200 or the given ``max_episode_steps``. Made directly, it
+      truncates as this class made directly does.
 
     ``step()`` before the first ``reset()`` or after the episode ended raises
     ``ResetNeeded`` (a ``HandreachError`` and Gymnasium's ``ResetNeeded``)
