@@ -4,6 +4,9 @@
 # Extra arguments go to pytest (e.g. scripts/test.sh -m slow for the long tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup-venv.sh test,sb3,human,ray,docs -c scripts/constraints.txt
+HANDREACH_SETUP_CALLER=test scripts/setup-venv.sh test,sb3,human,ray,docs,tutorial -c scripts/constraints.txt
 bash scripts/install-browser.sh
-exec .venv/bin/python -m pytest -q "$@"
+# pytest -q prints nothing until the first test ends, and the first ones wait for numba.
+echo "test: running pytest (the first tests compile the numba kernels: about a minute the first time," \
+     "then cached); -rs lists every skipped test with its reason at the end"
+exec .venv/bin/python -m pytest -q -rs "$@"

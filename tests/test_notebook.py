@@ -54,3 +54,18 @@ def test_notebook_compares_with_ppo_and_says_it_is_a_smoke_test(executed):
     text = "".join(out.get("text", "") for _, out in _outputs(nb) if out.output_type == "stream")
     assert "paper's learner" in text and "PPO (smoke test)" in text
     assert any("not a result" in cell.source for cell in nb.cells if cell.cell_type == "markdown")
+
+
+def test_notebook_prints_rounded_numbers(executed):
+    """What the notebook prints and the tables it shows carry at most three decimals: a reader
+    compares them with the README's, which are rounded."""
+    import re
+    nb, _ = executed
+    shown = []
+    for _, out in _outputs(nb):
+        if out.output_type == "stream":
+            shown.append(out.get("text", ""))
+        elif "text/plain" in out.get("data", {}):
+            shown.append(out["data"]["text/plain"])
+    long = re.findall(r"\d+\.\d{4,}", "\n".join(shown))
+    assert not long, long

@@ -323,5 +323,7 @@ class Evaluation:
 
     def __repr__(self):
         s = self.summary
+        # An evaluation that wrote no file (a baseline's evaluate_model) shows None, not the string 'None'.
+        where = None if self.json_path is None else repr(str(self.json_path))
         return (f"Evaluation({s.get('n')} reaches at dt {s.get('dt')} s, success "
-                f"{100 * s.get('success_rate', float('nan')):.1f}%; {str(self.json_path)!r})")
+                f"{100 * s.get('success_rate', float('nan')):.1f}%; {where})")

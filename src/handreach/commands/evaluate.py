@@ -24,6 +24,7 @@ def run(args) -> int:
     summary, _, json_path, csv_path = evaluate_run(args.run_dir, args.pairs, args.n, args.dt, args.json,
                                                     progress=not args.quiet)
     print(format_summary(summary))
+    print(human_like_line(summary))
     print(f"-> {json_path} (summary), {csv_path} (one row per reach)")
     return 0
 
@@ -49,3 +50,14 @@ def format_summary(s: dict) -> str:
             f"peak/mean speed {num(median('peak_to_mean_speed_ratio'), '.2f')}, "
             f"SPARC {num(median('sparc'), '.2f')}, LDLJ {num(median('ldlj'), '.2f')}, "
             f"endpoint error {num(median('endpoint_error_m'), '.3f')} m")
+
+
+def human_like_line(s: dict) -> str:
+    """The share of successful reaches that pass the human-like rule of docs/metrics.md (the movement
+    rule, summary key ``human_like_fraction``), in words. A line of its own, not part of
+    ``format_summary``, because ``handreach baseline`` prints its own human-like line after that."""
+    fraction = s.get("human_like_fraction")
+    rule = "human-like (the movement rule: straight, bell-shaped from onset to offset)"
+    if fraction is None:
+        return f"{rule} n/a (no successful reach)"
+    return f"{rule} {100 * fraction:.1f}% of successful reaches"
