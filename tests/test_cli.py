@@ -8,8 +8,12 @@ from handreach.cli import main
 
 def test_train_writes_the_run_folder(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["train", "--out", str(out), "--trials", "1500", "--seed", "3", "--quiet"]) == 0
-    assert {p.name for p in out.iterdir()} == {"config.toml", "checkpoint.npz", "learning.csv", "train.json"}
+    assert main(["train", "--out", str(out), "--trials", "1500", "--seed", "3", "--quiet", "--n-eval", "20"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("trained the paper learner: 1,500 trials (") and "us per learning step) in " in last
+    assert "; success " in last and " human-like " in last and "(the movement rule) on 20 pairs -> " in last
+    assert {p.name for p in out.iterdir()} == {"config.toml", "checkpoint.npz", "learning.csv", "train.json",
+                                               "evaluation.json", "evaluation.reaches.csv"}
     info = json.loads((out / "train.json").read_text())
     assert info["trials"] == 1500 and info["finished"] and info["steps"] > 1500
     assert info["us_per_step"] > 0

@@ -314,6 +314,6 @@ def test_train_and_evaluate_end_to_end_from_a_fresh_shell(tmp_path):
                          f"handreach evaluate {shlex.quote(str(run))} --n 20 --quiet", timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
     assert (run / "evaluation.json").is_file() and (run / "evaluation.reaches.csv").is_file()
-    assert result.stdout.startswith("trained 200 trials")
+    assert result.stdout.startswith("trained the paper learner: 200 trials")
     assert "20 reaches at dt 0.01 s" in result.stdout
     assert "human-like (the movement rule: straight, bell-shaped from onset to offset) " in result.stdout
