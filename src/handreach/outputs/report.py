@@ -285,6 +285,7 @@ def _training_blocks(run_dir: Path, learning, caption) -> list:
         steps = info.get("steps")
         blocks.append(("p", f"A Stable-Baselines3 baseline (`{BASELINE_FILE}`): {str(info.get('algo', '?')).upper()}"
                             + (f", {steps:,} environment steps" if isinstance(steps, int) else "")
+                            + (", trained outside handreach" if info.get("source") == "own" else "")
                             + ". It has no value function, so Fig. 6 is not drawn."))
     elif isinstance(info, dict):
         us = info.get("us_per_step")
@@ -296,6 +297,8 @@ def _training_blocks(run_dir: Path, learning, caption) -> list:
                               f"{info.get('machine', '?')}."))
     else:
         blocks.append(("p", f"No readable `{TRAIN_FILE}` in the run folder."))
+    if learning is not None and "skipped" in learning:
+        blocks.append(("p", learning["skipped"][0].upper() + learning["skipped"][1:] + "."))
     if learning is not None and "paths" in learning:
         what = ("success and steps per reach without exploration against environment steps"
                 if learning["data"].get("kind") == "baseline"

@@ -21,6 +21,7 @@ is NaN and ``has_value`` is False.
 from __future__ import annotations
 
 import json
+import re
 import zipfile
 from pathlib import Path
 
@@ -45,6 +46,7 @@ READ_ALGOS = ALGOS + ("gradient",)   # 'gradient': a controller trained through 
 MODEL_FILE = "model.zip"
 WEIGHTS_FILE = "policy.npz"
 EVALUATION_FILE = "evaluation.json"
+NORMALIZE_PREFIX = "vec_normalize/"   # policy.npz: the observation statistics of SB3's VecNormalize
 CHUNK = 100   # pairs reached at once in an evaluation: a live progress bar, and few Python steps per reach
 
 
@@ -141,6 +143,19 @@ class NumpyPolicy:
     (``policy/<i>``), then ``action``, squashed by tanh. ``n_inputs``: the observation's
     width (``Config.n_inputs``: 85 with [actuator] seen).
 
+    Observation normalisation (a model trained behind SB3's ``VecNormalize``, saved by
+    ``rl.own_model.save_model_folder``): the arrays ``NORMALIZE_KEYS`` (the running mean
+    and variance of the observations, ``clip_obs``, ``epsilon`` and ``norm_obs``); where
+    ``norm_obs`` is true every observation becomes
+    ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)`` in float64, then
+    float32, as ``VecNormalize.normalize_obs`` computes it at inference.
+
+    Every array is checked (``weights`` as ``load_reacher`` read them from policy.npz,
+    named ``source`` in errors): numbers only, each key one this layout knows (its layers,
+    the normalisation, and the SB3 arrays it does not run: ``UNUSED``), 2-D weights and
+    1-D biases whose shapes chain from ``n_inputs`` to the 2 actions, all finite; anything
+    else is a one-line HandreachError naming the file, the key and what is expected.
+
     Each layer is float32 in and out, as torch computes it, its product in compiled code
     one row at a time (``core.mlp.dense``): a BLAS product may round a row differently
     with the batch it is in, and this keeps one observation's action the same in any batch.
@@ -148,38 +163,136 @@ class NumpyPolicy:
     LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", "tanh"),
               "sac": ("actor/latent_pi/", "actor/mu/", "relu"),
               "gradient": ("policy/", "action/", "tanh")}
+    # Arrays of an SB3 state dict that the deterministic action does not use (the critic,
+    # the exploration noise): known, so accepted, and not read.
+    UNUSED = {"ppo": ("log_std", "mlp_extractor/value_net/", "value_net/"),
+              "sac": ("actor/log_std/", "critic/", "critic_target/"),
+              "gradient": ()}
+    NORMALIZE_KEYS = (f"{NORMALIZE_PREFIX}obs_rms/mean", f"{NORMALIZE_PREFIX}obs_rms/var",
+                      f"{NORMALIZE_PREFIX}clip_obs", f"{NORMALIZE_PREFIX}epsilon", f"{NORMALIZE_PREFIX}norm_obs")
 
     def __init__(self, algo: str, weights: dict, source: str = WEIGHTS_FILE, n_inputs: int = N_INPUTS):
         if algo not in self.LAYOUT:
             raise HandreachError(f"{source}: algo {algo!r} is not allowed; allowed: {', '.join(READ_ALGOS)}")
+        self.algo = algo
+        self.source = source
         hidden_prefix, head_prefix, activation = self.LAYOUT[algo]
         self.squash = algo != "ppo"
-        indices = sorted(int(k[len(hidden_prefix):].split("/")[0]) for k in weights
-                         if k.startswith(hidden_prefix) and k.endswith("/weight"))
-        names = [f"{hidden_prefix}{i}/" for i in indices] + [head_prefix]
+        arrays = {key: self._numbers(key, value) for key, value in weights.items()}
+        hidden = {}     # index -> {"weight", "bias"}
+        head = {}
+        for key in arrays:
+            if key.startswith(hidden_prefix):
+                index, _, part = key[len(hidden_prefix):].partition("/")
+                if not re.fullmatch(r"[0-9]+", index) or part not in ("weight", "bias"):
+                    raise HandreachError(f"{source}: unknown array '{key}' (a hidden layer's arrays are "
+                                         f"'{hidden_prefix}<i>/weight' and '{hidden_prefix}<i>/bias', "
+                                         f"<i> a whole number)")
+                hidden.setdefault(int(index), {})[part] = key
+            elif key.startswith(head_prefix):
+                part = key[len(head_prefix):]
+                if part not in ("weight", "bias"):
+                    raise HandreachError(f"{source}: unknown array '{key}' (the action layer's arrays are "
+                                         f"'{head_prefix}weight' and '{head_prefix}bias')")
+                head[part] = key
+            elif not (key in self.NORMALIZE_KEYS or self._unused(algo, key)):
+                known = [f"{hidden_prefix}<i>/weight|bias", f"{head_prefix}weight|bias",
+                         f"{NORMALIZE_PREFIX}...", *(u + ("..." if u.endswith("/") else "")
+                                                     for u in self.UNUSED[algo])]
+                raise HandreachError(f"{source}: unknown array '{key}' for a {algo.upper()} policy "
+                                     f"(expected: {', '.join(known)})")
+        names = [f"{hidden_prefix}{i}/" for i in sorted(hidden)] + [head_prefix]
         self.layers = []
-        width = n_inputs
+        width, fed_by = n_inputs, f"the observation ({n_inputs} inputs, the config's n_inputs)"
         for name in names:
             for part in ("weight", "bias"):
-                if name + part not in weights:
+                if name + part not in arrays:
                     raise HandreachError(f"{source}: not a {algo.upper()} policy (no '{name}{part}' array)")
-            w = np.asarray(weights[name + "weight"], dtype=np.float32)
-            b = np.asarray(weights[name + "bias"], dtype=np.float32)
-            if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],) \
-                    or not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
-                raise HandreachError(f"{source}: corrupt policy ('{name}weight' is {list(w.shape)}, expected "
-                                     f"[*, {width}] with a bias of its length, all finite)")
+            w, b = arrays[name + "weight"], arrays[name + "bias"]
+            if w.ndim != 2 or w.shape[0] < 1 or w.shape[1] != width:
+                raise HandreachError(f"{source}: corrupt policy ('{name}weight' is {list(w.shape)}, expected a "
+                                     f"2-D weight [outputs, {width}] fed by {fed_by})")
+            if b.shape != (w.shape[0],):
+                raise HandreachError(f"{source}: corrupt policy ('{name}bias' is {list(b.shape)}, expected a "
+                                     f"1-D bias [{w.shape[0]}], the outputs of '{name}weight')")
+            for key, value in ((name + "weight", w), (name + "bias", b)):
+                if not np.all(np.isfinite(value)):
+                    raise HandreachError(f"{source}: corrupt policy ('{key}' holds NaN or infinity, "
+                                         f"expected finite numbers)")
+            w, b = w.astype(np.float32), b.astype(np.float32)
             # float64 copies of the float32 numbers: each product x * w is exact in float64.
             self.layers.append((np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64), activation))
-            width = w.shape[0]
+            width, fed_by = w.shape[0], f"the {w.shape[0]} outputs of '{name}weight'"
         if width != 2:
-            raise HandreachError(f"{source}: corrupt policy (the action layer has {width} outputs, expected 2)")
+            raise HandreachError(f"{source}: corrupt policy ('{head_prefix}weight' has {width} outputs, "
+                                 f"expected 2: the two torques)")
         w, b, _ = self.layers[-1]   # the action layer: SAC squashes it by tanh, PPO clips it (below)
         self.layers[-1] = (w, b, "tanh" if self.squash else "linear")
+        self.normalization = self._normalization(arrays, n_inputs)
+
+    @staticmethod
+    def _unused(algo: str, key: str) -> bool:
+        return any(key == u or (u.endswith("/") and key.startswith(u)) for u in NumpyPolicy.UNUSED[algo])
+
+    def _numbers(self, key, value) -> np.ndarray:
+        """``value`` as an array of real numbers (``norm_obs``: a flag); else a one-line error naming ``key``."""
+        if not isinstance(key, str):
+            raise HandreachError(f"{self.source}: array name {key!r} is not a string")
+        try:
+            array = np.asarray(value)
+        except (TypeError, ValueError) as exc:
+            raise HandreachError(f"{self.source}: corrupt policy ('{key}' is not an array: {exc})") from None
+        if key == self.NORMALIZE_KEYS[-1]:
+            if array.dtype != np.bool_ or array.shape != ():
+                raise HandreachError(f"{self.source}: corrupt policy ('{key}' is {array.dtype} {list(array.shape)}, "
+                                     f"expected one true/false flag)")
+            return array
+        if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.floating)
+                                           or np.issubdtype(array.dtype, np.integer)):
+            raise HandreachError(f"{self.source}: corrupt policy ('{key}' holds {array.dtype} values, "
+                                 f"expected real numbers)")
+        return array
+
+    def _normalization(self, arrays: dict, n_inputs: int):
+        """(mean, sqrt(var + epsilon), clip_obs) as float64 where the observations are normalised, else None."""
+        present = [k for k in self.NORMALIZE_KEYS if k in arrays]
+        if not present:
+            return None
+        missing = [k for k in self.NORMALIZE_KEYS if k not in arrays]
+        if missing:
+            raise HandreachError(f"{self.source}: corrupt normalisation (has '{present[0]}' but no '{missing[0]}'; "
+                                 f"expected all of {', '.join(self.NORMALIZE_KEYS)})")
+        mean_key, var_key, clip_key, eps_key, flag_key = self.NORMALIZE_KEYS
+        for key in (mean_key, var_key):
+            value = arrays[key]
+            if value.shape != (n_inputs,) or not np.all(np.isfinite(value)):
+                raise HandreachError(f"{self.source}: corrupt normalisation ('{key}' is {list(value.shape)}, "
+                                     f"expected [{n_inputs}] finite numbers, one per input)")
+        for key, low in ((clip_key, "> 0"), (eps_key, ">= 0")):
+            value = arrays[key]
+            if value.shape != () or not np.isfinite(value) or not (value > 0 if low == "> 0" else value >= 0):
+                raise HandreachError(f"{self.source}: corrupt normalisation ('{key}' is "
+                                     f"{value.tolist() if value.size < 5 else list(value.shape)}, "
+                                     f"expected one finite number {low})")
+        var, eps = arrays[var_key].astype(np.float64), np.float64(arrays[eps_key])
+        if np.any(var < 0) or np.any(var + eps <= 0):
+            raise HandreachError(f"{self.source}: corrupt normalisation ('{var_key}' has a negative variance, "
+                                 f"or a zero one with '{eps_key}' 0; expected var >= 0 and var + epsilon > 0)")
+        if not bool(arrays[flag_key]):
+            return None
+        return arrays[mean_key].astype(np.float64), np.sqrt(var + eps), float(arrays[clip_key])
+
+    def normalize(self, obs) -> np.ndarray:
+        """``obs`` as the policy's first layer sees it: normalised as ``VecNormalize.normalize_obs``
+        does (float64 arithmetic, then float32) where the policy was saved with its statistics."""
+        if self.normalization is None:
+            return obs
+        mean, scale, clip = self.normalization
+        return np.clip((np.asarray(obs) - mean) / scale, -clip, clip).astype(np.float32)
 
     def __call__(self, obs) -> np.ndarray:
         """Actions (n, 2) for observations (n, 65)."""
-        x = np.ascontiguousarray(obs, dtype=np.float32)
+        x = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
         x = x.reshape(-1, x.shape[-1]) if x.ndim else x
         for w, b, activation in self.layers:
             out = np.empty((len(x), w.shape[1]), np.float32)
@@ -225,7 +338,15 @@ def load_reacher(run_dir) -> BaselineReacher:
         raise HandreachError(f"{weights_path}: missing (is {run_dir} a folder written by 'handreach baseline'?)")
     try:
         with np.load(weights_path, allow_pickle=False) as data:
-            weights = {k: data[k] for k in data.files}
+            weights = {}
+            for key in data.files:
+                try:
+                    weights[key] = data[key]
+                except ValueError as exc:   # e.g. an object array, which would need a pickle
+                    raise HandreachError(f"{weights_path}: corrupt policy ('{key}' cannot be read without "
+                                         f"a pickle: {exc}; expected an array of numbers)") from None
+    except HandreachError:
+        raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise HandreachError(f"{weights_path}: corrupt weights ({type(exc).__name__}: {exc})") from None
     return BaselineReacher(config, NumpyPolicy(algo, weights, str(weights_path), config.n_inputs), algo, run_dir)

@@ -16,7 +16,8 @@ TrueType fonts in the PDF, as journals ask). A PNG is exactly width x dpi pixels
 wide. The figures carry no title: the caption (``FIGURES``) goes beside them.
 
 The run folder may hold the paper's learner or a baseline (``reachers.load_any``);
-a reacher without a value function (``has_value`` False) gets no Fig. 6, the value map.
+a reacher without a value function (``has_value`` False) gets no Fig. 6, the value map,
+and a baseline whose learning.csv has no rows (``rl.own_model``) no learning curve.
 """
 from __future__ import annotations
 
@@ -133,6 +134,9 @@ def make_figures(run_dir, out=None, names=None, pdf=False, policy=None, eval_row
             path = out / FIGURES[name][0]
             if name == "fig6" and not has_value(policy):
                 results[name] = dict(skipped="this run's policy has no value function")
+                continue
+            if name == "learning" and "missing" in learning:
+                results[name] = dict(skipped=learning["missing"])
                 continue
             if name == "learning":
                 data = learning

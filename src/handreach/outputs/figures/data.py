@@ -204,14 +204,20 @@ def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
 
 # A baseline's learning.csv (``handreach baseline``): success without exploration against environment steps.
 BASELINE_LEARNING_COLUMNS = ("env_steps", "success", "penalty", "timeout", "mean_steps")
+NO_CURVE = ("no learning curve: learning.csv has no rows (a model trained outside handreach "
+            "and saved by handreach.rl.own_model.save_model_folder)")
 
 
 def learning_data(run_dir) -> dict:
     """Columns of RUN/learning.csv as float arrays, and "kind": "paper" (the paper
     learner's log, one value per block of trials, LEARNING_COLUMNS) or "baseline" (a
-    baseline's curve, one value per evaluation, BASELINE_LEARNING_COLUMNS)."""
+    baseline's curve, one value per evaluation, BASELINE_LEARNING_COLUMNS). A baseline's
+    log may have no rows (a model trained outside handreach, ``rl.own_model``): its arrays
+    are then empty and ``NO_CURVE`` says why."""
     kind, columns = ("baseline", BASELINE_LEARNING_COLUMNS) if is_baseline(run_dir) else ("paper", LEARNING_COLUMNS)
     data = read_learning(run_dir, columns)
+    if not len(data[columns[0]]) and kind == "baseline":
+        return dict(data, kind=kind, missing=NO_CURVE)
     if not len(data[columns[0]]):
         raise HandreachError(f"{Path(run_dir) / LEARNING_FILE}: no rows (has the run done a block of trials?)")
     return dict(data, kind=kind)
