@@ -35,7 +35,11 @@ def run(args) -> int:
     if args.dry_run:
         check_folder(plan, args.out)
         for r in plan.runs:
-            print(f"{r.folder}  trials {', '.join(f'{t:,}' for t in plan.points)}")
+            if r.config.training.learner == "paper":
+                print(f"{r.folder}  trials {', '.join(f'{t:,}' for t in plan.points)}")
+            else:   # its own budget, in its own unit, evaluated once at its end
+                from ..rl.learner_folder import budget, budget_unit
+                print(f"{r.folder}  {r.config.training.learner}: {budget(r.config):,} {budget_unit(r.config)}s")
         print(f"{len(plan.runs)} runs; {len(plan.conditions)} conditions x {len(plan.seeds)} seeds; "
               f"control {plan.control}")
         return 0
