@@ -75,6 +75,11 @@ class Checkpoint:
         return int(self.learner["steps"])
 
 
+# The sections every config had from the start: kept in the fingerprint even when empty.
+_FIRST_SECTIONS = ("arm", "task", "learner", "curriculum", "sensor", "critic", "effort", "actuator", "noise",
+                   "stopping", "training", "evaluation")
+
+
 def config_fingerprint(config: Config) -> str:
     """A digest of every setting but the trial budget (which a resumed run may raise) and
     the settings added later while at their defaults (``config.added_settings``: the
@@ -84,6 +89,9 @@ def config_fingerprint(config: Config) -> str:
     settings = {section: {k: v for k, v in keys.items() if not ((section, k) in added and added[section, k] == v)}
                 for section, keys in config.to_dict().items()}
     settings["training"] = {k: v for k, v in settings["training"].items() if k != "trials"}
+    # A section added later whose settings are all at their defaults ([gradient], [ppo], [sac]
+    # of a paper run) is no section of the digest, as before it existed.
+    settings = {section: keys for section, keys in settings.items() if keys or section in _FIRST_SECTIONS}
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
 
 
