@@ -170,3 +170,57 @@ def test_sigint_from_the_command_line_gives_one_line_and_a_folder_that_resumes(t
     assert (out / "config.toml").is_file() and (out / learner_folder.STATE_FILE).is_file()
     with np.load(out / learner_folder.STATE_FILE) as state:
         assert 40 <= state["counters"][0] < 400
+
+
+def _gradient_cmd(out, steps):
+    sets = sum((["--set", t] for t in TINY_SET if not t.startswith(("gradient.steps", "gradient.curve_rows"))), [])
+    return [sys.executable, "-m", "handreach", "train", "--out", str(out), "--set", "training.learner=gradient",
+            *sets, "--seed", "3", "--steps", str(steps), "--set", "gradient.curve_rows=1",
+            "--set", "gradient.checkpoint_seconds=0.1", "--n-eval", "0"]
+
+
+def test_kill_9_in_the_middle_leaves_a_gradient_folder_that_resumes_to_the_same_weights(tmp_path):
+    whole = tmp_path / "whole"
+    controller.train_folder(whole, tiny_config(steps=60, curve_rows=1, checkpoint_seconds=0.1), n_eval=0,
+                            progress=False)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(_gradient_cmd(out, 60), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    for line in proc.stderr:
+        if line.startswith("train: 12/60 gradient steps"):
+            break
+    proc.kill()
+    proc.wait(timeout=60)
+    assert not (out / "baseline.json").exists()
+    result = subprocess.run(_gradient_cmd(out, 60)[:-2] + ["--n-eval", "0", "--resume"], capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert same_weights(whole, out)
+    assert curve_without_times(whole) == curve_without_times(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("moment", range(8))
+def test_a_signal_or_kill_at_a_random_moment_of_a_gradient_run_leaves_a_folder_that_finishes_the_same(
+        tmp_path, moment):
+    """The red team's method on the gradient learner: SIGINT, SIGTERM or SIGKILL at a random
+    moment from the start (the import of torch, the first compile, the steps, the final writes);
+    then ``--resume`` (or a plain rerun where nothing was saved) ends in the uninterrupted weights."""
+    import random
+    import time
+    rng = random.Random(moment)
+    whole = tmp_path / "whole"
+    controller.train_folder(whole, tiny_config(steps=30, curve_rows=1, checkpoint_seconds=0.1), n_eval=0,
+                            progress=False)
+    out = tmp_path / "hit"
+    sig = rng.choice([signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+    proc = subprocess.Popen(_gradient_cmd(out, 30), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    time.sleep(rng.uniform(0.0, 12.0))
+    proc.send_signal(sig)
+    err = proc.communicate(timeout=120)[1]
+    assert "Traceback" not in err
+    if proc.returncode in (130, 143):
+        assert len([line for line in err.splitlines() if "interrupted" in line]) == 1
+    again = _gradient_cmd(out, 30) + (["--resume"] if (out / "config.toml").exists() else [])
+    result = subprocess.run(again, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert same_weights(whole, out)
