@@ -330,6 +330,9 @@ class PPOConfig:
     eval_every: int = setting(0, "environment steps", 0, 10**10, "steps between learning-curve rows; 0: a "
                               "twentieth of the budget, at least one rollout", added=True)
     curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
+    checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "wall time between checkpoints of the "
+                                        "training state, taken between two rollouts (a kill loses at most "
+                                        "this much work and a rollout)", added=True)
 
 
 @dataclass(frozen=True)
@@ -351,6 +354,8 @@ class SACConfig:
     eval_every: int = setting(0, "environment steps", 0, 10**10, "steps between learning-curve rows; 0: a "
                               "twentieth of the budget", added=True)
     curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
+    checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "not used yet: a SAC run resumed trains "
+                                        "again from step 0 (its replay buffer is not saved)", added=True)
 
 
 # Load-time geometry check (``Config._check_geometry``): grid sizes and the

@@ -207,10 +207,15 @@ def make_model(algo: str, config: Config, seed: int, start_radius: float | None 
 
 
 # ---- the learning curve ----------------------------------------------------------
-def _curve_callback(evaluate, every: int, say=None):
+def _curve_callback(evaluate, every: int, say=None, boundary=None, resume=None):
     """An SB3 callback: a learning-curve row at the start, then every ``every`` environment
     steps and at the end. ``evaluate(model) -> (success, penalty, timeout, mean_steps)``;
-    ``say(row)``, if given, is called with every row after the first."""
+    ``say(row)``, if given, is called with every row after the first.
+
+    ``boundary(callback) -> bool``, if given, is called at each rollout's start (PPO: right
+    after the previous update, where the whole state is small); True stops the learning
+    before the rollout's first step is counted (no row at the end then). ``resume(callback)``,
+    if given, replaces the first row: it puts a saved state back (``curve_state``)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class LearningCurve(BaseCallback):
@@ -221,12 +226,42 @@ def _curve_callback(evaluate, every: int, say=None):
             self._episodes = self._successes = self._steps = 0
             self._eval_seconds = 0.0
             self._t0 = 0.0
+            self.stopped = False
 
         def _on_training_start(self):
             self._t0 = time.perf_counter()
-            self._row()
+            if resume is None:
+                self._row()
+            else:
+                resume(self)
+
+        def _on_rollout_start(self):
+            if boundary is not None and not self.stopped:
+                self.stopped = bool(boundary(self))
+
+        # ---- the curve's part of a training state: plain arrays ----
+        def curve_state(self) -> dict:
+            return {"curve/rows": np.array([[float(r[c]) for c in CURVE_COLUMNS] for r in self.rows],
+                                           dtype=np.float64).reshape(-1, len(CURVE_COLUMNS)),
+                    "curve/counters": np.array([self.next_row, self._episodes, self._successes, self._steps],
+                                               dtype=np.int64),
+                    "curve/train_seconds": np.array(self.train_seconds(), dtype=np.float64)}
+
+        def set_curve_state(self, arrays: dict):
+            whole = {"env_steps", "train_episodes"}
+            self.rows = [{c: int(v) if c in whole else float(v) for c, v in zip(CURVE_COLUMNS, r)}
+                         for r in np.asarray(arrays["curve/rows"], np.float64).tolist()]
+            self.next_row, self._episodes, self._successes, self._steps = \
+                (int(v) for v in np.asarray(arrays["curve/counters"]).tolist())
+            self._eval_seconds = 0.0
+            self._t0 = time.perf_counter() - float(arrays["curve/train_seconds"])
+
+        def train_seconds(self) -> float:
+            return time.perf_counter() - self._t0 - self._eval_seconds
 
         def _on_step(self) -> bool:
+            if self.stopped:
+                return False
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
                 if done:
                     self._episodes += 1
@@ -237,6 +272,8 @@ def _curve_callback(evaluate, every: int, say=None):
             return True
 
         def _on_training_end(self):
+            if self.stopped:
+                return
             if not self.rows or self.rows[-1]["env_steps"] != self.num_timesteps:
                 self._row()
 
@@ -313,14 +350,21 @@ def config_settings(config: Config, algo: str) -> dict:
     key but the budget and the learning curve's."""
     from dataclasses import asdict
     section = asdict(getattr(config, algo))
-    return {k: v for k, v in section.items() if k not in ("steps", "start_radius", "eval_every", "curve_pairs")}
+    return {k: v for k, v in section.items() if k not in ("steps", "start_radius", "eval_every", "curve_pairs",
+                                                       "checkpoint_seconds")}
 
 
 def train_folder(out, config: Config, resume: bool = False, n_eval: int | None = None, progress: bool = True):
     """``training.learner`` = 'ppo' or 'sac' into the run folder ``out`` (``rl.learner_folder``'s
     contract), then its evaluation (``n_eval`` random pairs, default evaluation.n; 0: none) and
-    the baseline folder, baseline.json last. A resumed run that had not finished trains again
-    from step 0: with one seed that is the same run, bit for bit, on one machine."""
+    the baseline folder, baseline.json last.
+
+    PPO saves its whole state (``ppo_state``) in training-state.npz between two rollouts, every
+    ``ppo.checkpoint_seconds`` and at Ctrl-C / SIGTERM (which then stops it with
+    ``LearnerInterrupted``); a resumed run continues from there, to the bits of a run never
+    stopped. SAC does not checkpoint (its replay buffer would be the bulk of the file): a
+    resumed SAC run that had not finished trains again from step 0, which with one seed is the
+    same run, bit for bit, on one machine."""
     from ..runtime import interrupts
     from ..runtime.files import checked_path
     from . import learner_folder as folder
@@ -341,9 +385,16 @@ def train_folder(out, config: Config, resume: bool = False, n_eval: int | None =
             return record, summary
         folder.start(out, config)
         s = getattr(config, algo)
-        # SB3's steps run Python code of its own (and torch's) that a signal must not unwind half-way:
-        # the command line exits at once, the folder resuming from config.toml.
-        with interrupts.exit_at_once(folder.saved_line(out, f"while training {algo.upper()}"), cleanup=release):
+        checkpoint = None
+        if algo == "ppo":
+            from ..learning.runs import config_fingerprint
+            checkpoint = dict(out=out, path=out / folder.STATE_FILE, fingerprint=config_fingerprint(config),
+                              seconds=s.checkpoint_seconds)
+        # Outside PPO's rollouts (and all through SAC's training) a signal must not unwind SB3's and
+        # torch's code half-way: the command line exits at once, the folder resuming from config.toml
+        # (and PPO's training-state.npz).
+        what = "while preparing or evaluating PPO" if algo == "ppo" else f"while training {algo.upper()}"
+        with interrupts.exit_at_once(folder.saved_line(out, what), cleanup=release):
             if progress:
                 print(f"train: {algo.upper()} learner, {s.steps:,} environment steps; importing "
                       f"Stable-Baselines3 and torch", file=sys.stderr, flush=True)
@@ -353,11 +404,11 @@ def train_folder(out, config: Config, resume: bool = False, n_eval: int | None =
             return _train_and_write(out, algo, s.steps, config, config.training.seed, chosen,
                                     config.evaluation.n if n_eval is None else n_eval, None,
                                     s.start_radius or None, False, None, s.eval_every or None, s.curve_pairs,
-                                    progress, keep_folder=True)
+                                    progress, keep_folder=True, checkpoint=checkpoint)
 
 
 def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path, start_radius, progress,
-                     tensorboard, eval_every, curve_pairs, log, keep_folder=False):
+                     tensorboard, eval_every, curve_pairs, log, keep_folder=False, checkpoint=None):
     sb3, torch = import_sb3()
     if eval_every is None:
         # A twentieth of the budget, and no closer than PPO's updates (its policy is fixed within a rollout).
@@ -384,9 +435,12 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
         return (sum(r.outcome == "reached" for r in reaches) / n, sum(r.outcome == "penalty" for r in reaches) / n,
                 sum(r.outcome == "timeout" for r in reaches) / n, float(np.mean([len(r.torques) for r in reaches])))
 
-    curve = _curve_callback(evaluate_curve, eval_every,
-                            _TrainingLines(steps, curve_pairs) if log and not progress else None)
-    model.learn(total_timesteps=steps, callback=curve, progress_bar=progress)
+    say = _TrainingLines(steps, curve_pairs) if log and not progress else None
+    if checkpoint is None:
+        curve = _curve_callback(evaluate_curve, eval_every, say)
+        model.learn(total_timesteps=steps, callback=curve, progress_bar=progress)
+    else:
+        curve = _learn_resumably(model, steps, evaluate_curve, eval_every, say, **checkpoint)
     train_seconds = curve.rows[-1]["train_seconds"]     # the learning curve's evaluations excluded
 
     # The final evaluation runs the saved weights, as 'handreach evaluate DIR' does.
@@ -439,3 +493,171 @@ class _TrainingLines:
 def _state_dict(model) -> dict:
     """The policy's weights under the names ``save_model`` gives them in policy.npz."""
     return {name.replace(".", "/"): t.detach().cpu().numpy() for name, t in model.policy.state_dict().items()}
+
+
+# ---- PPO's whole state between two rollouts: plain arrays by name, never a pickle ----------
+STATE_FORMAT = 1
+# The attributes of the wrappers around each HandReachEnv that a step reads: SB3's Monitor (its
+# episode so far, whose length feeds the learning curve), TimeLimit, OrderEnforcing and the
+# passive checker (whether their first-call checks are done).
+WRAPPER_FIELDS = ("rewards", "needs_reset", "total_steps", "_elapsed_steps", "_has_reset", "checked_reset",
+                  "checked_step")
+
+
+def _wrapper_chain(env) -> list:
+    chain = [env]
+    while hasattr(chain[-1], "env"):
+        chain.append(chain[-1].env)
+    return chain
+
+
+def ppo_state(model, curve, fingerprint: str) -> dict:
+    """PPO's whole state right after an update (before the next rollout) as named arrays: the
+    policy, Adam (moments, step, lr), SB3's counters and progress, the last observation and
+    episode starts, every environment (its wrappers' counters and ``HandReachEnv.get_state``),
+    the random streams (torch's, numpy's global one that the rollout buffer's minibatches draw
+    from, Python's) and the learning curve (rows, counters, training seconds so far)."""
+    import random
+    _, torch = import_sb3()
+    arrays = {f"policy/{k}": v.detach().cpu().numpy().copy() for k, v in model.policy.state_dict().items()}
+    optimiser = model.policy.optimizer
+    for i, state in optimiser.state_dict()["state"].items():
+        for key in ("step", "exp_avg", "exp_avg_sq"):
+            arrays[f"adam/{i}/{key}"] = torch.as_tensor(state[key]).detach().cpu().numpy().copy()
+    arrays.update(format=np.array(STATE_FORMAT), config=np.array(fingerprint),
+                  lr=np.array(optimiser.param_groups[0]["lr"], np.float64),
+                  counters=np.array([model.num_timesteps, model._n_updates, model._episode_num], np.int64),
+                  progress_remaining=np.array(model._current_progress_remaining, np.float64),
+                  last_obs=np.array(model._last_obs, copy=True),
+                  last_episode_starts=np.array(model._last_episode_starts, dtype=np.bool_, copy=True))
+    for i, env in enumerate(model.get_env().envs):
+        chain = _wrapper_chain(env)
+        for d, wrapper in enumerate(chain[:-1]):
+            for name in WRAPPER_FIELDS:
+                value = vars(wrapper).get(name)
+                if value is not None:
+                    arrays[f"env/{i}/w{d}/{name}"] = np.array(value, np.float64) if name == "rewards" else \
+                        np.array(value)
+        arrays.update({f"env/{i}/{k}": v for k, v in chain[-1].get_state().items()})
+    _, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    arrays.update(torch_rng=torch.get_rng_state().numpy().copy(), np_rng_keys=np.array(keys, np.uint32),
+                  np_rng=np.array([pos, has_gauss], np.int64), np_rng_gauss=np.array(gauss, np.float64),
+                  py_random=np.array(internal, np.int64),
+                  py_random_gauss=np.array(math.nan if gauss_next is None else gauss_next, np.float64))
+    arrays.update(curve.curve_state())
+    return arrays
+
+
+def read_ppo_state(path, fingerprint: str) -> dict:
+    """The arrays ``ppo_state`` saved in ``path`` for the config of ``fingerprint``; a corrupt or
+    foreign file is a one-line HandreachError naming it."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception as exc:   # a truncated or foreign file: zipfile, numpy and OS errors alike
+        raise HandreachError(f"{path}: not a readable training state ({type(exc).__name__}: {exc})") from None
+    for key in ("format", "config", "counters", "last_obs", "torch_rng", "np_rng_keys", "curve/rows"):
+        if key not in arrays:
+            raise HandreachError(f"{path}: no '{key}' array; the file is not a PPO training state")
+    if arrays["format"].shape != () or int(arrays["format"]) != STATE_FORMAT:
+        raise HandreachError(f"{path}: format {arrays['format']!r}; this handreach reads format {STATE_FORMAT}")
+    if str(arrays["config"]) != fingerprint:
+        raise HandreachError(f"{path}: saved for other settings than the folder's config.toml (was config.toml "
+                             f"edited or replaced?); restore it or train into another folder")
+    return arrays
+
+
+def _load_model_state(path, model, arrays):
+    """Before ``learn``: the policy, Adam and SB3's counters."""
+    _, torch = import_sb3()
+    try:
+        model.policy.load_state_dict({k[len("policy/"):]: torch.from_numpy(np.array(v))
+                                      for k, v in arrays.items() if k.startswith("policy/")})
+        optimiser = model.policy.optimizer
+        saved = optimiser.state_dict()
+        n_params = len(saved["param_groups"][0]["params"])
+        if "adam/0/step" in arrays:
+            saved["state"] = {i: {key: torch.from_numpy(np.array(arrays[f"adam/{i}/{key}"]))
+                                  for key in ("step", "exp_avg", "exp_avg_sq")} for i in range(n_params)}
+        saved["param_groups"][0]["lr"] = float(arrays["lr"])
+        optimiser.load_state_dict(saved)
+        model.num_timesteps, model._n_updates, model._episode_num = (int(v) for v in arrays["counters"].tolist())
+        model._current_progress_remaining = float(arrays["progress_remaining"])
+    except (RuntimeError, KeyError, ValueError, TypeError) as exc:
+        raise HandreachError(f"{path}: its weights or Adam state do not fit this PPO "
+                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+
+
+def _load_rollout_state(path, model, curve, arrays):
+    """At the training's start (after SB3's own reset of the environments): the last observation,
+    the environments, the learning curve, and the random streams last."""
+    import random
+    _, torch = import_sb3()
+    try:
+        last_obs = np.array(arrays["last_obs"])
+        if last_obs.shape != np.shape(model._last_obs):
+            raise ValueError(f"last_obs has shape {last_obs.shape}, expected {np.shape(model._last_obs)}")
+        model._last_obs = last_obs
+        model._last_episode_starts = np.array(arrays["last_episode_starts"], dtype=np.bool_)
+        for i, env in enumerate(model.get_env().envs):
+            chain = _wrapper_chain(env)
+            for d, wrapper in enumerate(chain[:-1]):
+                for name in WRAPPER_FIELDS:
+                    key = f"env/{i}/w{d}/{name}"
+                    if key in arrays:
+                        value = arrays[key]
+                        setattr(wrapper, name, [float(v) for v in value.tolist()] if name == "rewards" else
+                                bool(value) if value.dtype == np.bool_ else int(value))
+            prefix = f"env/{i}/"
+            chain[-1].set_state({k[len(prefix):]: v for k, v in arrays.items()
+                                 if k.startswith(prefix) and not k[len(prefix):].startswith("w")})
+        curve.set_curve_state(arrays)
+        np.random.set_state(("MT19937", np.array(arrays["np_rng_keys"], np.uint32), int(arrays["np_rng"][0]),
+                             int(arrays["np_rng"][1]), float(arrays["np_rng_gauss"])))
+        gauss = float(arrays["py_random_gauss"])
+        random.setstate((3, tuple(int(v) for v in arrays["py_random"].tolist()),
+                         None if math.isnan(gauss) else gauss))
+        torch.set_rng_state(torch.from_numpy(np.array(arrays["torch_rng"], np.uint8)))
+    except (KeyError, ValueError, TypeError, RuntimeError, HandreachError) as exc:
+        raise HandreachError(f"{path}: its environments or random streams do not fit this PPO "
+                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+
+
+def _learn_resumably(model, steps, evaluate_curve, eval_every, say, out, path, fingerprint, seconds):
+    """PPO's ``learn`` from ``path``'s state if there is one, saving its whole state there every
+    ``seconds`` between two rollouts, at a signal (then ``LearnerInterrupted``) and at the end.
+    Returns the learning-curve callback."""
+    from ..runtime import interrupts
+    from . import learner_folder as folder
+    arrays = read_ppo_state(path, fingerprint) if Path(path).is_file() else None
+    last = [time.perf_counter()]
+    saved_at = [None]
+
+    def save(curve):
+        atomic_savez(path, **ppo_state(model, curve, fingerprint))
+        last[0], saved_at[0] = time.perf_counter(), int(model.num_timesteps)
+
+    def boundary(curve) -> bool:
+        stop = interrupts.pending() is not None
+        if stop or time.perf_counter() - last[0] >= seconds:
+            save(curve)
+        return stop
+
+    def resume(curve):
+        _load_rollout_state(path, model, curve, arrays)
+        last[0] = time.perf_counter()
+
+    curve = _curve_callback(evaluate_curve, eval_every, say, boundary=boundary,
+                            resume=None if arrays is None else resume)
+    with interrupts.deferred():   # a signal only sets the flag: the state is saved whole, between rollouts
+        if arrays is not None:
+            _load_model_state(path, model, arrays)
+        model.learn(total_timesteps=steps - model.num_timesteps, callback=curve, reset_num_timesteps=False)
+        if not curve.stopped:
+            save(curve)
+        signum = interrupts.take()
+    if curve.stopped:
+        raise folder.LearnerInterrupted(signum, saved_at[0], out, "environment step")
+    return curve

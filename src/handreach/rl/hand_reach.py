@@ -105,6 +105,9 @@ NO_START = ("reset: no valid start within start_radius = {radius} m of the drawn
             "range (reachable, joints inside 0..pi, not touching); check the config's ranges and start_radius")
 
 
+MASK64 = (1 << 64) - 1
+
+
 class HandReachEnv(gym.Env):
     """The two-link arm of Shibata, Sugisaka & Ito reaching a target it sees on a 5 x 5 sensor.
 
@@ -302,6 +305,36 @@ class HandReachEnv(gym.Env):
     def elapsed_steps(self) -> int:
         """Steps since the last reset."""
         return int(self._arms.steps[0])
+
+    # ---- the whole state, for a training checkpoint ----------------------
+    def get_state(self) -> dict:
+        """Everything a step or a reset reads, as plain named arrays (``set_state`` puts it back):
+        the arm's arrays, the episode's end (''  inside one) and the reset stream ``np_random``
+        (PCG64: state and increment as 64-bit halves, then its cached 32 bits)."""
+        state = {f"arms/{name}": np.array(value, copy=True) for name, value in zip(self._arms._fields, self._arms)}
+        bits = self.np_random.bit_generator.state
+        if bits["bit_generator"] != "PCG64":
+            raise HandreachError(f"HandReachEnv.get_state: np_random is {bits['bit_generator']}, not PCG64")
+        words = [bits["state"]["state"] >> 64, bits["state"]["state"] & MASK64, bits["state"]["inc"] >> 64,
+                 bits["state"]["inc"] & MASK64, bits["has_uint32"], bits["uinteger"]]
+        state.update(ended=np.array("" if self._ended is None else self._ended), np_random=np.array(words, np.uint64))
+        return state
+
+    def set_state(self, state: dict):
+        """The state ``get_state`` gave, back in place (the same config's env)."""
+        for name, value in zip(self._arms._fields, self._arms):
+            saved = np.asarray(state[f"arms/{name}"])
+            if saved.shape != value.shape:
+                raise HandreachError(f"HandReachEnv.set_state: arms/{name} has shape {saved.shape}, "
+                                     f"expected {value.shape}")
+            value[...] = saved
+        ended = str(state["ended"])
+        self._ended = None if ended == "" else ended
+        w = [int(v) for v in np.asarray(state["np_random"], np.uint64)]
+        generator = np.random.Generator(np.random.PCG64())
+        generator.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": (w[0] << 64) | w[1],
+                                         "inc": (w[2] << 64) | w[3]}, "has_uint32": w[4], "uinteger": w[5]}
+        self.np_random = generator
 
     # ---- Gymnasium API -------------------------------------------------
     def reset(self, *, seed=None, options=None):
