@@ -43,7 +43,7 @@ def test_a_ppo_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stopped(
     monkeypatch.setattr(stable_baselines3.PPO, "train", train_then_signal)
     split = tmp_path / "split"
     capsys.readouterr()
-    assert train(split) == 130
+    assert train(split, "--set", "ppo.checkpoint_seconds=0.1") == 130   # saves on the way change nothing
     err = capsys.readouterr().err
     assert "interrupted by SIGINT at environment step 256; its state is saved, continue with" in err
     assert not (split / "baseline.json").exists() and not (split / ".lock").exists()
@@ -56,7 +56,7 @@ def test_a_ppo_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stopped(
     with np.load(whole / learner_folder.STATE_FILE) as a, np.load(split / learner_folder.STATE_FILE) as b:
         assert a.files == b.files
         for key in a.files:   # Adam, the environments, the random streams, the counters (not the times)
-            if key not in ("curve/rows", "curve/train_seconds"):
+            if key not in ("config", "curve/rows", "curve/train_seconds"):   # config: checkpoint_seconds
                 assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), key
 
 
@@ -78,7 +78,8 @@ def test_a_ppo_state_of_other_settings_or_corrupt_is_a_one_line_error(tmp_path):
 
 def test_sigint_from_the_command_line_stops_ppo_between_rollouts_with_one_line(tmp_path):
     out = tmp_path / "p"
-    sets = [t for t in SETS if not t.startswith("ppo.steps")] + ["--set", "ppo.steps=100000"]
+    sets = sum((["--set", f"ppo.{k}={v}"] for k, v in {**TINY, "steps": 20_000}.items()),
+               ["--set", "training.learner=ppo"])
     proc = subprocess.Popen([sys.executable, "-m", "handreach", "train", "--out", str(out), *sets, "--n-eval", "0"],
                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     for line in proc.stderr:   # the first row after a rollout: the loop is under way
@@ -91,4 +92,4 @@ def test_sigint_from_the_command_line_stops_ppo_between_rollouts_with_one_line(t
     assert len(lines) == 1 and "its state is saved, continue with 'handreach train --out" in lines[0]
     assert "Traceback" not in rest
     with np.load(out / learner_folder.STATE_FILE, allow_pickle=False) as state:
-        assert 0 < state["counters"][0] < 100000 and state["counters"][0] % 128 == 0
+        assert 0 < state["counters"][0] < 20_000 and state["counters"][0] % 128 == 0
