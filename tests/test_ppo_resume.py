@@ -93,3 +93,29 @@ def test_sigint_from_the_command_line_stops_ppo_between_rollouts_with_one_line(t
     assert "Traceback" not in rest
     with np.load(out / learner_folder.STATE_FILE, allow_pickle=False) as state:
         assert 0 < state["counters"][0] < 20_000 and state["counters"][0] % 128 == 0
+
+
+def test_the_env_state_put_back_replays_the_same_steps_and_resets():
+    from handreach.rl.hand_reach import HandReachEnv
+    env = HandReachEnv()
+    env.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-1, 1, (400, 2))
+
+    def play(env):
+        out = []
+        for a in actions:
+            obs, reward, terminated, truncated, _ = env.step(a)
+            out.append((obs.tobytes(), reward))
+            if terminated or truncated:
+                out.append(env.reset()[0].tobytes())   # the reset stream (np_random) is part of the state
+        return out
+
+    for a in actions[:7]:
+        env.step(a)
+    saved = env.get_state()
+    assert all(isinstance(v, np.ndarray) and v.dtype != object for v in saved.values())
+    first = play(env)
+    assert any(isinstance(x, bytes) for x in first)   # an episode ended and the next was reset
+    other = HandReachEnv()
+    other.set_state(saved)
+    assert play(other) == first
