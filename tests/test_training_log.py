@@ -18,7 +18,7 @@ def test_tenth_boundaries_are_exact():
 
 def test_off_a_terminal_one_line_per_tenth_none_skipped(tmp_path):
     result = subprocess.run([sys.executable, "-m", "handreach.cli", "train", "--out", str(tmp_path / "r"),
-                             "--trials", "20000", "--set", "training.log_block=3000"],
+                             "--trials", "20000", "--set", "training.log_block=3000", "--n-eval", "0"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     counts = [int(m.group(1).replace(",", "")) for m in map(re.compile(r"^train: ([\d,]+)/20,000 trials").match,
