@@ -39,17 +39,10 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def human_like_line(s: dict) -> str:
-    """The human-like fraction of an evaluation summary (metrics.classify), in words."""
-    fraction = s.get("human_like_fraction")
-    share = "n/a (no reach succeeded)" if fraction is None else f"{100 * fraction:.1f}%"
-    return f"human-like (straight and bell-shaped) {share} of the successful reaches"
-
-
 def run(args) -> int:
     from ..rl.baselines import check_progress_bar, run_baseline, split_assignments
     from ..errors import HandreachError
-    from .evaluate import format_summary
+    from .evaluate import format_summary, human_like_line
     config_sets, algo_sets = split_assignments(args.set)
     config = Config.load(args.config) if args.config else Config()
     if config_sets:

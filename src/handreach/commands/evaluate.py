@@ -54,8 +54,8 @@ def format_summary(s: dict) -> str:
 
 def human_like_line(s: dict) -> str:
     """The share of successful reaches that pass the human-like rule of docs/metrics.md (the movement
-    rule, summary key ``human_like_fraction``), in words. A line of its own, not part of
-    ``format_summary``, because ``handreach baseline`` prints its own human-like line after that."""
+    rule, summary key ``human_like_fraction``), in words: the one wording of ``evaluate``,
+    ``baseline`` and ``reproduce``."""
     fraction = s.get("human_like_fraction")
     rule = "human-like (the movement rule: straight, bell-shaped from onset to offset)"
     if fraction is None:

@@ -24,7 +24,7 @@ def run(args) -> int:
     from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE
     from ..learning.training import train
     from ..reachers import evaluate_run
-    from .evaluate import format_summary
+    from .evaluate import format_summary, human_like_line
 
     t0 = time.perf_counter()
     config = Config().replace("training", seed=args.seed)
@@ -38,6 +38,7 @@ def run(args) -> int:
           f"{summary['us_per_step']:.2f} us per learning step" if summary["us_per_step"] else
           f"run already trained: {summary['trials']:,} trials")
     print(format_summary(evaluation))
+    print(human_like_line(evaluation))
     md_path, html_path = write_report(args.out, random_evaluation=(evaluation, rows))
     print(f"report -> {md_path}, {html_path}")
     print(f"reproduce took {time.perf_counter() - t0:.1f} s in all -> {args.out}")
