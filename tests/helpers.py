@@ -54,3 +54,19 @@ def net(seed, out_scale):
     """Random weights: input->hidden in +-1, hidden->output in +-out_scale."""
     rng = np.random.default_rng(seed)
     return rng.uniform(-1.0, 1.0, (N_IN + 1, N_HID)), rng.uniform(-out_scale, out_scale, (N_HID + 1, 3))
+
+
+def sigint_once_under_way(cmd, started_by: str, timeout: float = 120):
+    """Run ``cmd``, send SIGINT once a line of stderr starts with ``started_by`` (the work is
+    under way: no race with a fixed sleep), and return (exit code, the stderr after that line,
+    the lines that say 'interrupted')."""
+    import signal
+    import subprocess
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    for line in proc.stderr:
+        if line.startswith(started_by):
+            break
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    code = proc.wait(timeout=timeout)
+    return code, rest, [line for line in rest.splitlines() if "interrupted" in line]

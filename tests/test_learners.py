@@ -15,6 +15,7 @@ from handreach import learners
 from handreach.cli import main
 from handreach.config import Config
 from handreach.errors import HandreachError
+from helpers import sigint_once_under_way
 
 torch = pytest.importorskip("torch")
 
@@ -157,14 +158,9 @@ def test_sigint_from_the_command_line_gives_one_line_and_a_folder_that_resumes(t
     sets = sum((["--set", t] for t in TINY_SET if not t.startswith(("gradient.steps", "gradient.curve_rows"))), [])
     cmd = [sys.executable, "-m", "handreach", "train", "--out", str(out), "--set", "training.learner=gradient",
            *sets, "--steps", "400", "--set", "gradient.curve_rows=1", "--n-eval", "0"]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    for line in proc.stderr:   # the first tenth of the steps is done: the loop is under way
-        if line.startswith("train: 40/400 gradient steps"):
-            break
-    proc.send_signal(signal.SIGINT)
-    rest = proc.stderr.read()
-    assert proc.wait(timeout=120) == 130
-    lines = [line for line in rest.splitlines() if "interrupted" in line]
+    # the first tenth of the steps is done: the loop is under way
+    code, rest, lines = sigint_once_under_way(cmd, "train: 40/400 gradient steps")
+    assert code == 130
     assert len(lines) == 1 and "its state is saved, continue with 'handreach train --out" in lines[0]
     assert "Traceback" not in rest
     assert (out / "config.toml").is_file() and (out / learner_folder.STATE_FILE).is_file()

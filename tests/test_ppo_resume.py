@@ -9,6 +9,8 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import sigint_once_under_way
+
 from handreach.cli import main
 from handreach.errors import HandreachError
 
@@ -80,15 +82,10 @@ def test_sigint_from_the_command_line_stops_ppo_between_rollouts_with_one_line(t
     out = tmp_path / "p"
     sets = sum((["--set", f"ppo.{k}={v}"] for k, v in {**TINY, "steps": 20_000}.items()),
                ["--set", "training.learner=ppo"])
-    proc = subprocess.Popen([sys.executable, "-m", "handreach", "train", "--out", str(out), *sets, "--n-eval", "0"],
-                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    for line in proc.stderr:   # the first row after a rollout: the loop is under way
-        if line.startswith("baseline: "):
-            break
-    proc.send_signal(signal.SIGINT)
-    rest = proc.stderr.read()
-    assert proc.wait(timeout=120) == 130
-    lines = [line for line in rest.splitlines() if "interrupted" in line]
+    # the first row after a rollout: the loop is under way
+    code, rest, lines = sigint_once_under_way(
+        [sys.executable, "-m", "handreach", "train", "--out", str(out), *sets, "--n-eval", "0"], "baseline: ")
+    assert code == 130
     assert len(lines) == 1 and "its state is saved, continue with 'handreach train --out" in lines[0]
     assert "Traceback" not in rest
     with np.load(out / learner_folder.STATE_FILE, allow_pickle=False) as state:
