@@ -1,5 +1,6 @@
 """Ctrl-C and SIGTERM at any moment: never an exception inside a compile; from the command
 line, exit 128 + signal with one line and a folder that resumes to the uninterrupted run."""
+import json
 import os
 import random
 import signal
@@ -130,6 +131,9 @@ def _check_interrupted(returncode, lines, out, whole, signum=signal.SIGINT, tria
     assert "Traceback" not in text and "Exception ignored" not in text, text
     last = lines[-1]
     assert last.startswith(f"handreach train: interrupted by {name}"), text
+    if "after the run finished" in last:   # the signal came once the whole run was saved
+        assert_same_run(whole, out)
+        return "finished"
     if "nothing was saved" in last or last == f"handreach train: interrupted by {name}":   # before train() began
         assert not out.exists(), list(out.iterdir())
         return "nothing saved"
@@ -180,3 +184,36 @@ def test_sigint_at_thirty_random_moments_of_a_cold_start(tmp_path):
         returncode, lines, out = _interrupt_train(tmp_path, f"cut{k}", delay=centiseconds / 100, trials=5000)
         outcomes.append(_check_interrupted(returncode, lines, out, whole, trials=5000))
     assert len(outcomes) == 30
+
+
+# ---- a signal once the run is saved: the line says so ------------------------------------------
+
+_HOOKS = {   # where SIGINT lands, each after the last checkpoint and train.json are written
+    "as the loop's signal is taken": "from handreach.runtime import interrupts as owner\n"
+                                     "real = owner.take\n"
+                                     "owner.take = lambda: (real(), signal.raise_signal(signal.SIGINT))[0]\n",
+    "as the lock is released": "from handreach.runtime.files import FolderLock as owner\n"
+                               "real = owner.release\n"
+                               "owner.release = lambda self: (signal.raise_signal(signal.SIGINT), real(self))[1]\n",
+    "as the API loads the run": "from handreach.api import Run as owner\n"
+                                "real = owner.load\n"
+                                "owner.load = lambda path: (signal.raise_signal(signal.SIGINT), real(path))[1]\n",
+}
+
+
+def _train_with_signal_at(out, hook: str, trials=600):
+    """``handreach train`` in a subprocess patched by ``hook`` to raise SIGINT at one moment."""
+    code = ("import signal, sys\n" + hook + "from handreach.cli import main\n"
+            f"sys.exit(main(['train', '--out', {str(out)!r}, '--trials', '{trials}', '--seed', '3', '--quiet']))\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=ENV)
+
+
+@pytest.mark.parametrize("moment", sorted(_HOOKS))
+def test_a_signal_after_the_run_is_saved_says_it_finished(tmp_path, whole_600, moment):
+    out = tmp_path / "run"
+    done = _train_with_signal_at(out, _HOOKS[moment])
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.splitlines() == [f"handreach train: interrupted by SIGINT after the run finished; "
+                                        f"all 600 trials are saved in {out}"], done.stderr
+    assert json.loads((out / "train.json").read_text())["finished"] is True
+    assert_same_run(whole_600, out)

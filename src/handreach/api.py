@@ -113,7 +113,7 @@ def _changed_settings(config: Config) -> list:
             for key, value in keys.items() if value != defaults[section][key]]
 
 
-def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
+def train(out, config=None, *, trials=None, resume=False, progress=True, _names=None) -> Run:
     """Train (or resume) the paper's learner into the run folder ``out``.
 
     Parameters
@@ -145,10 +145,11 @@ def train(out, config=None, *, trials=None, resume=False, progress=True) -> Run:
         (continue with ``resume=True``).
     """
     from .learning.training import check_request, train as train_run
-    check_request(out, resume, trials)
+    # _names: the command line's spelling of trials and resume, for its errors
+    check_request(out, resume, trials, _names)
     config = None if config is None else as_config(config)  # None: the defaults, or with resume the run's own
     train_run(out, config, resume=resume, trials=None if trials is None else int(trials),
-              progress=progress)
+              progress=progress, names=_names)
     return Run.load(out)
 
 

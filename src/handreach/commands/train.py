@@ -48,17 +48,19 @@ def config_from_args(args) -> Config | None:
 def run(args) -> int:
     from .. import api
     from ..runtime import interrupts
-    from ..learning.training import TrainingInterrupted, check_request, interrupted_line, not_started_line
-    check_request(args.out, args.resume, args.trials, {"trials": "--trials", "resume": "--resume"})
-    with interrupts.exit_at_once(not_started_line):
-        config = config_from_args(args)   # its checks compile: Ctrl-C exits at once, one line
-    try:
-        summary = api.train(args.out, config, resume=args.resume, trials=args.trials,
-                            progress=not args.quiet).summary
-    except TrainingInterrupted as stop:
-        print(interrupted_line(signal.Signals(stop.signum).name, stop.trials, args.out), file=sys.stderr)
-        return stop.exit_code
-    print(f"trained {summary['trials']:,} trials, {summary['steps']:,} steps in {summary['wall_seconds']:.1f} s "
-          f"({summary['us_per_step']:.2f} us per learning step) -> {args.out}" if summary["us_per_step"]
-          else f"run {args.out} already has {summary['trials']:,} trials")
+    from ..learning.training import CLI_NAMES, TrainingInterrupted, check_request, folder_line, interrupted_line
+    check_request(args.out, args.resume, args.trials, CLI_NAMES)
+    # Outside train()'s own block (the config's checks compile, the run is loaded afterwards)
+    # the line is read from the folder, which is then either untouched or whole.
+    with interrupts.exit_at_once(lambda name: folder_line(name, args.out, args.resume)):
+        config = config_from_args(args)
+        try:
+            summary = api.train(args.out, config, resume=args.resume, trials=args.trials,
+                                progress=not args.quiet, _names=CLI_NAMES).summary
+        except TrainingInterrupted as stop:
+            print(interrupted_line(signal.Signals(stop.signum).name, stop.trials, args.out), file=sys.stderr)
+            return stop.exit_code
+        print(f"trained {summary['trials']:,} trials, {summary['steps']:,} steps in {summary['wall_seconds']:.1f} s "
+              f"({summary['us_per_step']:.2f} us per learning step) -> {args.out}" if summary["us_per_step"]
+              else f"run {args.out} already has {summary['trials']:,} trials")
     return 0

@@ -168,19 +168,24 @@ def tenth_boundary(done: int, total: int) -> int:
     return -(-tenth * total // 10)
 
 
-def prepare_run(out, config: Config | None, resume: bool, trials: int | None) -> tuple[Config, Checkpoint, bool]:
-    """Check the run folder (its lock already held) and return (config, starting
-    checkpoint, whether that checkpoint is new and not yet on disk).
+def prepare_run(out, config: Config | None, resume: bool, trials: int | None,
+                names: dict | None = None) -> tuple[Config, Checkpoint, bool]:
+    """Check the run folder (its lock already held, its stale temporaries removed) and
+    return (config, starting checkpoint, whether that checkpoint is new and not yet on disk).
 
     A new run needs an empty or missing folder; a folder that holds a run needs
     ``resume``, and a config given with ``resume`` must match the saved one
-    except for the trial budget.
+    except for the trial budget. ``names``: as for ``check_request``.
     """
     out = Path(out)
+    resume_name = (names or API_NAMES)["resume"]
     holds_run = (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).exists()
     if resume:
         if not holds_run:
-            raise HandreachError(f"{out} holds no run (no {CONFIG_FILE} or {CHECKPOINT_FILE}) to resume")
+            # Also a run killed while its config was first written: only a lock and
+            # temporaries were left, and nothing of it can be resumed.
+            raise HandreachError(f"{out} holds no run (no {CONFIG_FILE} or {CHECKPOINT_FILE}) to resume; "
+                                 f"start a new run there without {resume_name}")
         saved = load_config(out)
         if config is not None:
             difference = config_difference(saved, config)
@@ -205,7 +210,7 @@ def prepare_run(out, config: Config | None, resume: bool, trials: int | None) ->
             if difference:
                 raise HandreachError(f"{out} already holds a different run (config differs at {difference}); "
                                      f"choose another folder")
-            raise HandreachError(f"{out} already holds this run; resume it (--resume) to continue")
+            raise HandreachError(f"{out} already holds this run; resume it ({resume_name}) to continue")
         others = [p.name for p in out.iterdir() if p.name != LOCK_FILE] if out.is_dir() else []
         if others:
             raise HandreachError(f"{out} is not empty and holds no run (it has {sorted(others)[0]}); "
@@ -260,11 +265,15 @@ def check_trials(trials, name: str = "trials"):
         raise HandreachError(f"{name} {trials!r}: must be a whole number of at least 1")
 
 
+API_NAMES = {"trials": "trials =", "resume": "resume = True"}   # how the Python API spells them in errors
+CLI_NAMES = {"trials": "--trials", "resume": "--resume"}
+
+
 def check_request(out, resume: bool, trials, names: dict | None = None):
     """What can be refused of a train request before any config is read or compiled: the
     trial budget, and a resume of a folder that is not there. ``names``: how the caller
     spells ``trials`` and ``resume`` (the CLI's flags, or the API's keywords by default)."""
-    names = names or {"trials": "trials =", "resume": "resume = True"}
+    names = names or API_NAMES
     check_trials(trials, names["trials"])
     if resume and not Path(out).is_dir():
         raise HandreachError(f"{names['resume']}: {out} does not exist; there is no run to resume "
@@ -272,15 +281,16 @@ def check_request(out, resume: bool, trials, names: dict | None = None):
 
 
 def train(out, config: Config | None = None, resume: bool = False, trials: int | None = None,
-          progress: bool = True) -> dict:
+          progress: bool = True, names: dict | None = None) -> dict:
     """Train (or resume) the run in folder ``out``; returns the train.json summary.
 
     Raises ``TrainingInterrupted`` after saving a checkpoint when SIGINT or
     SIGTERM arrives, and ``HandreachError`` for anything wrong with the folder,
-    the config or the disk, leaving the folder resumable.
+    the config or the disk, leaving the folder resumable. ``names``: how the
+    caller spells ``trials`` and ``resume`` in its errors (``check_request``).
     """
     out = checked_path(out, "run folder")
-    check_request(out, resume, trials)
+    check_request(out, resume, trials, names)
     created = not out.exists()
     lock = None
 
@@ -297,13 +307,20 @@ def train(out, config: Config | None = None, resume: bool = False, trials: int |
             except OSError:
                 pass
 
-    with interrupts.watching(), interrupts.exit_at_once(not_started_line, cleanup=release):
+    # One block for the whole call, whose line follows what the folder holds (``say``): a
+    # line chosen per stage would outlive its stage (e.g. "nothing was saved" once the run is whole).
+    said = [(lambda name: not_resumed_line(name, out)) if resume else not_started_line]
+
+    def say(line):   # called inside deferred blocks, right after the writes that make ``line`` true
+        said[0] = line
+
+    with interrupts.watching(), interrupts.exit_at_once(lambda name: said[0](name), cleanup=release):
         try:
             with interrupts.deferred():
                 _make_folder(out)
                 lock = FolderLock(out, "handreach train").acquire()
             remove_stale_temporaries(out)
-            return _train_locked(out, config, resume, trials, progress, release)
+            return _train_locked(out, config, resume, trials, progress, say, names)
         finally:
             release()
 
@@ -313,31 +330,56 @@ def not_started_line(signal_name: str) -> str:
     return f"handreach train: interrupted by {signal_name} before the run started; nothing was saved"
 
 
+def not_resumed_line(signal_name: str, out) -> str:
+    """What the command line says when a signal comes before a resumed run has written anything."""
+    return (f"handreach train: interrupted by {signal_name} before training resumed; {out} is as it was, "
+            f"continue with 'handreach train --out {out} --resume'")
+
+
 def interrupted_line(signal_name: str, trials: int, out) -> str:
     """What the command line says when a signal stops a run whose checkpoint is saved."""
     return (f"handreach train: interrupted by {signal_name} at trial {trials:,}; checkpoint saved, "
             f"continue with 'handreach train --out {out} --resume'")
 
 
-def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
+def finished_line(signal_name: str, trials: int, out) -> str:
+    """What the command line says when a signal comes once the whole run is saved."""
+    return (f"handreach train: interrupted by {signal_name} after the run finished; "
+            f"all {trials:,} trials are saved in {out}")
+
+
+def folder_line(signal_name: str, out, resume: bool) -> str:
+    """The line for a signal outside ``train`` (the command line before and after it), read
+    from the folder: no write is under way when a signal exits at once, and train.json is
+    written last, after the checkpoint it reports."""
+    summary = _read_train_json(Path(out))
+    if summary.get("finished") is True and isinstance(summary.get("trials"), int):
+        return finished_line(signal_name, summary["trials"], out)
+    if summary or resume:   # its trial count may be older than the checkpoint (a killed run)
+        return (f"handreach train: interrupted by {signal_name}; checkpoint saved in {out}, "
+                f"continue with 'handreach train --out {out} --resume'")
+    return not_started_line(signal_name)
+
+
+def _train_locked(out: Path, config, resume, trials, progress, say, names) -> dict:
     t_start = time.perf_counter()
-    config, ckpt, new = prepare_run(out, config, resume, trials)
+    config, ckpt, new = prepare_run(out, config, resume, trials, names)
     previous = _read_train_json(out) if resume else {}
     done = ckpt.trials
     # Signals from here to the loop: during the writes they wait for the writes' end;
     # then, from the command line, the process exits at once with the checkpoint on disk
     # (the compile is never unwound by an exception); from the API, the run stops after it.
-    with interrupts.exit_at_once(lambda name: interrupted_line(name, done, out), cleanup=release):
-        with interrupts.deferred():
-            save_config(out, config)
-            if new:
-                save_checkpoint(out, ckpt, config)
-            block = config.training.log_block
-            log = LearningLog(out / LEARNING_FILE, ckpt.trials, block)
-        _stop_if_signalled(done, out)
-        hp = config.params()
-        p = config.arm_params()
-        compile_seconds = _warm_up(ckpt, hp, p, progress)
+    with interrupts.deferred():
+        save_config(out, config)
+        if new:
+            save_checkpoint(out, ckpt, config)
+        block = config.training.log_block
+        log = LearningLog(out / LEARNING_FILE, ckpt.trials, block)
+        say(lambda name, trials=done: interrupted_line(name, trials, out))
+    _stop_if_signalled(done, out)
+    hp = config.params()
+    p = config.arm_params()
+    compile_seconds = _warm_up(ckpt, hp, p, progress)
     _stop_if_signalled(done, out)
 
     target = config.training.trials
@@ -386,9 +428,12 @@ def _train_locked(out: Path, config, resume, trials, progress, release) -> dict:
             # The last, partial block: reported now, dropped and recomputed if the run is resumed.
             log.add(learning_row(done, ckpt.block, ckpt.learner))
         checkpoint()
+        say(lambda name, trials=done: interrupted_line(name, trials, out))
         summary = _summary(config, ckpt, done, target, previous, t_start, core_seconds,
                            compile_seconds, ckpt.steps - steps_before)
         atomic_write_text(out / TRAIN_FILE, json.dumps(summary, indent=2) + "\n")
+        if summary["finished"]:
+            say(lambda name, trials=done: finished_line(name, trials, out))
         signum = interrupts.take()   # acted on here: a finished run ends as finished
     if signum is not None and not summary["finished"]:
         raise TrainingInterrupted(signum, done, out)
