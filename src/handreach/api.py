@@ -129,6 +129,8 @@ def train(out, config=None, *, trials=None, resume=False, progress=True, _names=
         Continue the run in ``out`` from its checkpoint, bit for bit.
     progress : bool
         Show a progress bar on stderr.
+    _names : dict, optional
+        For ``handreach train``: how its errors spell ``trials`` and ``resume`` (its flags).
 
     Returns
     -------
@@ -145,7 +147,6 @@ def train(out, config=None, *, trials=None, resume=False, progress=True, _names=
         (continue with ``resume=True``).
     """
     from .learning.training import check_request, train as train_run
-    # _names: the command line's spelling of trials and resume, for its errors
     check_request(out, resume, trials, _names)
     config = None if config is None else as_config(config)  # None: the defaults, or with resume the run's own
     train_run(out, config, resume=resume, trials=None if trials is None else int(trials),
