@@ -1,4 +1,7 @@
 """Defects found by fault injection: each test fails on the code before its fix."""
+import os
+import shutil
+
 import pytest
 
 import handreach
@@ -42,3 +45,49 @@ def test_the_api_says_resume_true_for_a_folder_with_no_run(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(HandreachError, match="without resume = True"):
         handreach.train(tmp_path / "empty", resume=True)
+
+
+# ---- files that never end, or are no files ------------------------------------------------------
+
+def test_a_config_that_is_a_device_is_refused_in_one_line(tmp_path, capsys):
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", "/dev/zero"],
+          "/dev/zero", "is a device, not a regular file")
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_config_folder_or_pipe_is_refused_in_one_line(tmp_path, capsys):
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(tmp_path)], "is a folder")
+    pipe = tmp_path / "pipe.toml"
+    os.mkfifo(pipe)   # no writer: a blocking open would wait forever
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(pipe)], "pipe.toml", "is a pipe")
+
+
+def test_a_config_over_one_mebibyte_is_refused_naming_the_limit(tmp_path, capsys):
+    big = tmp_path / "big.toml"
+    big.write_text("# padding\n" * 110_000)   # 1.1 MB of comments: valid TOML, too long to be a config
+    fails(capsys, ["train", "--out", str(tmp_path / "r"), "--config", str(big)],
+          "big.toml", "larger than 1 MiB, the most a config file may hold")
+
+
+def test_a_plan_that_is_a_device_is_refused_in_one_line(tmp_path, capsys):
+    fails(capsys, ["experiment", "/dev/zero", "--out", str(tmp_path / "x"), "--dry-run"],
+          "/dev/zero", "not a regular file", "plan")
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_runs_config_that_is_a_device_is_refused_in_one_line(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (run / "config.toml").unlink()
+    (run / "config.toml").symlink_to("/dev/zero")
+    fails(capsys, ["evaluate", str(run), "--n", "2"], "config.toml", "not a regular file")
+    fails(capsys, ["train", "--out", str(run), "--resume", "--trials", "4000"], "config.toml", "not a regular file")
+
+
+def test_a_run_summary_that_is_a_device_is_refused_in_one_line(tiny_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (run / "train.json").unlink()
+    (run / "train.json").symlink_to("/dev/zero")
+    with pytest.raises(HandreachError, match="train.json: is a device, not a regular file"):
+        handreach.Run.load(run)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .analysis.evaluation import Evaluation
 from .analysis.table import Table
-from .config import Config, as_config
+from .config import JSON_LIMIT, Config, as_config, read_limited
 from .errors import HandreachError
 from .learning.policy import Policy
 from .learning.runs import LEARNING_FILE, TRAIN_FILE, load_config, refuse_baseline
@@ -83,11 +83,13 @@ class Run:
         config = load_config(path)
         summary_path = path / TRAIN_FILE
         try:
-            summary = json.loads(summary_path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise HandreachError(f"{summary_path}: missing (is {path} a folder written by "
-                                 f"'handreach train'?)") from None
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            summary = json.loads(read_limited(summary_path, "summary", JSON_LIMIT))
+        except HandreachError:
+            if not summary_path.exists():
+                raise HandreachError(f"{summary_path}: missing (is {path} a folder written by "
+                                     f"'handreach train'?)") from None
+            raise
+        except (UnicodeDecodeError, ValueError) as exc:
             raise HandreachError(f"{summary_path}: not a readable JSON summary ({exc})") from None
         if not isinstance(summary, dict):
             raise HandreachError(f"{summary_path}: expected a JSON object")

@@ -14,6 +14,7 @@ import dataclasses
 import math
 import numbers
 import os
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,6 +60,38 @@ def pairs_limit() -> str:
     """The limit on pairs, in words, with the memory it stands for."""
     return (f"the limit is {MAX_PAIRS:,} pairs, about {_gib(MAX_PAIRS * PAIR_BYTES)} "
             f"at about {PAIR_BYTES // 1024} KiB a pair")
+
+
+TOML_LIMIT = 2**20        # bytes: the most a TOML file read here may hold (configs, plans, run configs)
+JSON_LIMIT = 64 * 2**20   # bytes: the most a JSON file read back may hold (summaries, results)
+
+
+def read_limited(path, what: str, limit: int = TOML_LIMIT, source: str | None = None) -> bytes:
+    """The bytes of the regular file ``path``, refused in one line when it is anything else
+    (a device such as /dev/zero, a pipe, a folder) or holds more than ``limit`` bytes: an
+    unbounded read of those never ends or fills memory. ``what`` names the file in errors
+    ("config", "plan"); ``source`` is what errors name as its origin (default: the path)."""
+    source = source or str(path)
+    try:
+        # Non-blocking: opening a pipe that has no writer would otherwise wait forever.
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise HandreachError(f"{source}: cannot read {what} ({exc.strerror or exc})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = "a folder" if stat.S_ISDIR(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) \
+            else "a pipe" if stat.S_ISFIFO(mode) else "a socket"
+        raise HandreachError(f"{source}: is {kind}, not a regular file; the {what} must be a file")
+    with os.fdopen(fd, "rb") as f:
+        try:
+            data = f.read(limit + 1)
+        except OSError as exc:
+            raise HandreachError(f"{source}: cannot read {what} ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        size = f"{limit / 2**20:g} MiB" if limit >= 2**20 else f"{limit:,} bytes"
+        raise HandreachError(f"{source}: larger than {size}, the most a {what} file may hold")
+    return data
 
 
 def _gib(size: float) -> str:
@@ -402,7 +435,8 @@ class Config:
         Raises
         ------
         HandreachError
-            If the file cannot be read, is not UTF-8 or not TOML, or a value is
+            If the file cannot be read, is not a regular file, holds more than
+            ``TOML_LIMIT`` bytes (1 MiB), is not UTF-8 or not TOML, or a value is
             refused as by ``from_dict``.
 
         Examples
@@ -412,10 +446,7 @@ class Config:
         """
         path = Path(path)
         source = source or str(path)
-        try:
-            data = path.read_bytes()
-        except OSError as exc:
-            raise HandreachError(f"{source}: cannot read config ({exc.strerror})") from None
+        data = read_limited(path, "config", source=source)
         try:
             # utf-8-sig: a leading byte-order mark (Windows editors, Excel) is dropped, not read as TOML.
             text = data.decode("utf-8-sig")

@@ -175,10 +175,9 @@ def _read_folder(spec: str) -> dict:
 
 
 def _read_json(path: Path) -> dict:
+    from ..config import JSON_LIMIT, read_limited
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise HandreachError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        data = json.loads(read_limited(path, "summary", JSON_LIMIT))
     except (UnicodeDecodeError, ValueError) as exc:
         raise HandreachError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(data, dict):

@@ -34,7 +34,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from ..analysis import metrics
-from ..config import Config
+from ..config import JSON_LIMIT, Config, read_limited
 from ..errors import HandreachError
 from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text
 from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE, last_logged_trial, load_config, read_learning
@@ -219,8 +219,8 @@ def check_folder(plan: Plan, out) -> Path:
     saved = out / PLAN_JSON
     if saved.is_file():
         try:
-            other = json.loads(saved.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            other = json.loads(read_limited(saved, "plan record", JSON_LIMIT))
+        except ValueError:   # HandreachError too: a device or an endless file is no plan record
             raise HandreachError(f"{saved}: unreadable; is {out} an experiment folder?") from None
         if other.get("fingerprint") != plan.fingerprint():
             raise HandreachError(f"{out} holds another plan (from {other.get('source')}: other runs, seeds, "
@@ -559,6 +559,20 @@ def summary_metrics(summary: dict, rates=RATE_METRICS, medians=MEDIAN_METRICS, p
     return row
 
 
+def _read_result(path: Path) -> dict:
+    """One evaluation point's result JSON, refused in one line if damaged."""
+    try:
+        result = json.loads(read_limited(path, "result", JSON_LIMIT))
+    except HandreachError:
+        raise
+    except ValueError as exc:
+        raise HandreachError(f"{path}: not valid JSON ({exc}); delete it to evaluate that point again") from None
+    if not isinstance(result, dict) or "fig3" not in result:
+        raise HandreachError(f"{path}: not an evaluation point's result (no fig3); delete it to evaluate "
+                             f"that point again")
+    return result
+
+
 def _with_late_flags(summary: dict, rows_csv: Path) -> dict:
     """The summary with the fraction of every ``metrics.FLAG_NAMES`` class (``metrics.with_flag_fractions``:
     a class defined after the run was evaluated is computed from its per-reach rows)."""
@@ -585,7 +599,7 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
         curves[(run.condition, run.seed)] = curve
         for trials in plan.points:
             path = point_file(folder, trials)
-            result = json.loads(path.read_text(encoding="utf-8"))
+            result = _read_result(path)
             row = dict(condition=run.condition, **plan.conditions[run.condition] if plan.factors else {},
                        seed=run.seed, trials=trials)
             if "pairs" in result:

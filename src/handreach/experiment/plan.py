@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import SECTIONS, Config
+from ..config import SECTIONS, Config, read_limited
 from ..errors import HandreachError
 
 PLAN_KEYS = {"seeds", "trials", "evaluate_at", "control", "name", "description"}
@@ -102,10 +102,11 @@ def _pairs_digest(plan: Plan) -> str:
 
 def load_plan(path) -> Plan:
     path = Path(path)
+    data = read_limited(path, "plan")
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise HandreachError(f"{path}: cannot read plan ({getattr(exc, 'strerror', None) or exc})") from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise HandreachError(f"{path}: cannot read plan ({exc})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

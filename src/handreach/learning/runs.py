@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Config, added_settings
+from ..config import Config, added_settings, read_limited
 from ..core import learner as learner_core
 from ..errors import HandreachError
 from ..runtime.files import atomic_savez, atomic_write_text
@@ -185,10 +185,10 @@ def load_config(run_dir) -> Config:
     path = Path(run_dir) / CONFIG_FILE
     if not Path(run_dir).is_dir():
         raise HandreachError(f"{run_dir}: no such run folder")
-    if not path.is_file():
+    if not path.exists():   # anything else there (a device, a pipe) is refused by Config.load in its words
         raise HandreachError(f"{path}: missing (is {run_dir} a folder written by 'handreach train'?)")
     config = Config.load(path)
-    missing = _missing_settings(tomllib.loads(path.read_bytes().decode("utf-8-sig")))
+    missing = _missing_settings(tomllib.loads(read_limited(path, "config").decode("utf-8-sig")))
     if missing:
         what = "empty" if len(missing) == len(_missing_settings({})) else f"has no {missing[0]}"
         raise HandreachError(f"{path}: {what} ({len(missing)} settings missing); a run's config is written whole "

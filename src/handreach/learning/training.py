@@ -33,7 +33,7 @@ import numpy as np
 
 from .._version import __version__
 from ..runtime import interrupts
-from ..config import Config
+from ..config import JSON_LIMIT, Config, read_limited
 from ..core import learner as learner_core
 from ..core import network as network_core
 from ..core import rng as rng_core
@@ -502,6 +502,6 @@ def provenance() -> dict:
 
 def _read_train_json(out: Path) -> dict:
     try:
-        return json.loads((out / TRAIN_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return json.loads(read_limited(out / TRAIN_FILE, "summary", JSON_LIMIT))
+    except (HandreachError, ValueError):
         return {}
