@@ -1,6 +1,7 @@
 """handreach compare-runs: folders grouped per condition with the seed as the unit, the
 experiments' statistics over them, and the refusals (no evaluation, other pairs, a seed twice)."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -107,3 +108,71 @@ def _copy_of(folder, to):
     import shutil
     shutil.copytree(folder, to)
     return to
+
+
+# ---- values that are no numbers, values that are missing, and the table's form -----------------
+
+def _edited_copy(folder, to, **changes):
+    copy = _copy_of(folder, to)
+    path = copy / "evaluation.json"
+    summary = json.loads(path.read_text())
+    for key, value in changes.items():
+        if value is _DROP:
+            summary.pop(key)
+        else:
+            summary[key] = value
+    path.write_text(json.dumps(summary))
+    return copy
+
+
+_DROP = object()
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("human_like_fraction", "abc", "human_like_fraction = 'abc' is not a number"),
+    ("success_rate", True, "success_rate = True is not a number"),
+    ("sparc", {"median": "abc"}, "sparc median = 'abc' is not a number"),
+])
+def test_a_metric_that_is_no_number_is_refused_in_one_line(folders, tmp_path, capsys, key, value, words):
+    paper, _ = folders
+    bad = _edited_copy(paper[2], tmp_path / "bad", **{key: value})
+    assert main(["compare-runs", str(paper[0]), str(bad)]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert captured.out == "" and len(lines) == 1, captured.err
+    assert lines[0].startswith(f"handreach compare-runs: error: {bad / 'evaluation.json'}: "), lines
+    assert words in captured.err and "allowed" in captured.err
+
+
+def test_flag_fractions_missing_from_the_summary_come_from_its_reaches_csv(folders, tmp_path):
+    paper, _ = folders
+    from handreach.analysis.metrics import FLAG_NAMES
+    keys = [f"{flag}_fraction" for flag in FLAG_NAMES]   # what an evaluation before these classes lacks
+    assert "human_like_fraction" in keys
+    old = _edited_copy(paper[2], tmp_path / "old", **{k: _DROP for k in keys})
+    whole, _, _ = compare_runs([str(paper[0]), str(paper[1]), str(paper[2])])
+    again, _, _ = compare_runs([str(paper[0]), str(paper[1]), str(old)])
+    cell = {s.metric: s for s in whole.summaries}
+    for s in again.summaries:
+        assert s.n == cell[s.metric].n == 3, s.metric
+        assert s.mean == pytest.approx(cell[s.metric].mean, nan_ok=True), s.metric
+
+
+def test_a_missing_value_is_said_and_the_table_has_one_precision(folders, tmp_path):
+    paper, _ = folders
+    gap = _edited_copy(paper[2], tmp_path / "gap", human_like_fraction=float("nan"))
+    text = compare_runs_text([str(paper[0]), str(paper[1]), str(gap)])
+    row = next(line for line in text.splitlines() if line.startswith("| human-like (of the successful) |"))
+    assert row.endswith(" * |"), row
+    assert f"no value in `{gap}` (human-like (of the successful)" in text
+    table = [line for line in text.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    numbers = [n for line in table for n in re.findall(r"-?\d+\.\d+", line.split("|", 2)[2])]
+    assert numbers and all(len(n.split(".")[1]) == 3 for n in numbers), numbers
+    assert "(n = " not in text
+
+
+def test_help_prints_a_plain_percent(capsys):
+    with pytest.raises(SystemExit):
+        main(["compare-runs", "--help"])
+    out = capsys.readouterr().out
+    assert "95 % bootstrap" in " ".join(out.split()) and "%%" not in out

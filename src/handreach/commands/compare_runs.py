@@ -14,6 +14,7 @@ evaluation those of an experiment's runs.csv (``experiment.engine.summary_metric
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from ..errors import HandreachError
@@ -36,11 +37,12 @@ EVALUATION_FILE = "evaluation.json"
 def add_parser(sub):
     p = sub.add_parser("compare-runs", help="put runs and baselines side by side on success, human-like reaches "
                                             "and the speed profile, over seeds",
+                       # a description is %-formatted only where it names %(prog): a plain % here
                        description="Put the evaluations of run folders ('handreach train', 'handreach baseline') "
                                    "side by side: success, human-like, straight and bell-shaped reaches and the "
                                    "speed-profile measures. Folders that differ only in their seed form one "
                                    "condition (or name them: NAME=RUN); per condition the mean over seeds with "
-                                   "its 95 %% bootstrap CI, and each condition against the first, as an "
+                                   "its 95 % bootstrap CI, and each condition against the first, as an "
                                    "experiment's tables do. Each folder needs its evaluation.json ('handreach "
                                    "evaluate RUN'; 'handreach baseline' writes one), all on the same pairs.")
     p.add_argument("runs", nargs="+", metavar="RUN", help="a run or baseline folder, or NAME=FOLDER to name "
@@ -57,13 +59,14 @@ def compare_runs_text(specs) -> str:
     """The markdown that ``handreach compare-runs`` prints for ``specs`` (folders or NAME=FOLDER)."""
     from ..experiment import stats, tables
     from ..outputs.report import to_markdown
-    results, folders, evaluation = compare_runs(specs)
+    results, folders, evaluation, lacking = _compare(specs)
     exp = results.experiment
     cells = {(s.condition, s.metric): s for s in results.summaries}
     names = list(exp.conditions)
-    header = ["metric", *[f"{c} ({len(exp.rows(c, 0))} seed{'s' if len(exp.rows(c, 0)) != 1 else ''})"
+    seeds = {c: len(exp.rows(c, 0)) for c in names}
+    header = ["metric", *[f"{c} ({seeds[c]} seed{'s' if seeds[c] != 1 else ''})"
                           + (" (control)" if c == exp.control and len(names) > 1 else "") for c in names]]
-    rows = [[_label(m), *[tables.summary_cell(cells[(c, m)]) for c in names]] for m in exp.metrics]
+    rows = [[_label(m), *[_cell(cells[(c, m)], seeds[c]) for c in names]] for m in exp.metrics]
     blocks = [("h1", "Runs side by side"),
               ("p", f"{evaluation['n']:,} reaches per folder at dt = {evaluation['dt']} s, pairs "
                     f"{evaluation['pairs']}. " + "; ".join(f"**{c}**: " + ", ".join(
@@ -71,8 +74,15 @@ def compare_runs_text(specs) -> str:
               ("p", f"Each cell: the mean over the condition's seeds (one value per folder: the seed is the "
                     f"unit, not the reach) and its {100 * stats.CONFIDENCE:.0f} % {stats.BOOTSTRAP_METHOD} "
                     f"bootstrap CI, as in an experiment's summary; fractions of the successful reaches where "
-                    f"so marked, medians over them for the speed profile (docs/metrics.md)."),
+                    f"so marked, medians over them for the speed profile (docs/metrics.md); the mean "
+                    f"alone where there is no CI (one seed, or all seeds equal)."),
               ("table", header, rows)]
+    if lacking:
+        blocks.append(("p", f"{MARK} the mean over fewer seeds than the column's: no value in "
+                            + "; ".join(f"`{folder}` ({', '.join(_label(m) for m in metrics)})"
+                                        for folder, metrics in lacking.items())
+                            + " (a class or median of the successful reaches has none where no reach "
+                              "succeeded; evaluate again with this version for a class it lacks)."))
     tested = [c for c in results.comparisons if c.verdict != stats.NOT_TESTED]
     if tested:
         header, comparison_rows = tables.comparison_table(results)
@@ -89,6 +99,20 @@ def compare_runs_text(specs) -> str:
     return to_markdown(blocks)
 
 
+DECIMALS = 3   # every number of the table: one precision, so that cells compare at a glance
+MARK = "*"     # a cell whose n is below its column's seeds (the footnote names the folders)
+
+
+def _cell(s, seeds: int) -> str:
+    """'mean [low, high]' or the mean alone, marked where seeds lack a value (their n is the footnote's)."""
+    if s.n == 0:
+        return "—"
+    text = f"{s.mean:.{DECIMALS}f}"
+    if not math.isnan(s.ci_low):
+        text += f" [{s.ci_low:.{DECIMALS}f}, {s.ci_high:.{DECIMALS}f}]"
+    return text + (f" {MARK}" if s.n < seeds else "")
+
+
 def _label(metric: str) -> str:
     words = dict(RATES)
     if metric in words:
@@ -99,6 +123,11 @@ def _label(metric: str) -> str:
 
 def compare_runs(specs):
     """(stats.Results, {condition: [(folder, seed)]}, the evaluation's shared {n, dt, pairs})."""
+    return _compare(specs)[:3]
+
+
+def _compare(specs):
+    """``compare_runs``'s three, and {folder: [the metrics it has no value for]}."""
     from ..experiment import stats
     from ..experiment.engine import summary_metrics
     if not specs:
@@ -119,7 +148,8 @@ def compare_runs(specs):
                     f"{first['folder']} with {first['evaluation'].get(key)!r}; evaluate all on the same pairs "
                     f"(e.g. handreach evaluate RUN --n N)")
     conditions = _conditions(folders)
-    runs, members = [], {}
+    metrics = [k for k, _ in RATES] + [f"{k}_median" for k, _ in MEDIANS]
+    runs, members, lacking = [], {}, {}
     for name, group in conditions.items():
         seen = {}
         for f in group:
@@ -128,18 +158,22 @@ def compare_runs(specs):
                                      f"{name!r}; a condition's folders need distinct seeds (name conditions "
                                      f"apart with NAME=RUN)")
             seen[f["seed"]] = f["folder"]
-            runs.append(dict(condition=name, seed=f["seed"], trials=0,
-                             **summary_metrics(f["evaluation"], [k for k, _ in RATES], [k for k, _ in MEDIANS])))
+            values = summary_metrics(f["evaluation"], [k for k, _ in RATES], [k for k, _ in MEDIANS])
+            missing = [m for m in metrics if not math.isfinite(values.get(m, math.nan))]
+            if missing:
+                lacking[str(f["folder"])] = missing
+            runs.append(dict(condition=name, seed=f["seed"], trials=0, **values))
         members[name] = [(str(f["folder"]), f["seed"]) for f in group]
     exp = stats.experiment(runs, factors={}, conditions={name: {} for name in conditions},
                            control=next(iter(conditions)))
     shared = {k: first["evaluation"].get(k) for k in COMPARABLE}
-    return stats.analyse(exp), members, shared
+    return stats.analyse(exp), members, shared, lacking
 
 
 def _read_folder(spec: str) -> dict:
     """{folder, name (or None), kind, seed, key (what besides the seed sets the condition), evaluation}."""
     from ..experiment.engine import _with_late_flags
+    from ..learning.evaluation_files import reaches_path
     from ..learning.runs import BASELINE_FILE, TRAIN_FILE, is_baseline, load_config
     name, sep, path = str(spec).partition("=")
     if not sep:
@@ -169,9 +203,28 @@ def _read_folder(spec: str) -> dict:
     evaluation = _read_json(path)
     if not isinstance(evaluation.get("success_rate"), (int, float)):
         raise HandreachError(f"{path}: not an evaluation summary (no success_rate)")
-    evaluation = _with_late_flags(evaluation, path.with_suffix(".csv"))
+    evaluation = _with_late_flags(evaluation, reaches_path(path))
+    _check_metrics(evaluation, path)
     return dict(folder=folder, name=name.strip() if name else None, kind=kind, seed=seed,
                 key=json.dumps(key, sort_keys=True, default=str), evaluation=evaluation)
+
+
+def _check_metrics(evaluation: dict, path: Path):
+    """Each metric a number or null (no value, said in the output); anything else, a bool
+    included (JSON's true is no rate of 1.0), is a one-line error naming it."""
+    def number(value):
+        return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+    for key, _ in RATES:
+        if key in evaluation and not number(evaluation[key]):
+            raise HandreachError(f"{path}: {key} = {evaluation[key]!r} is not a number (allowed: a number, "
+                                 f"or null where no reach gives one); evaluate the folder again")
+    for key, _ in MEDIANS:
+        value = evaluation.get(key)
+        if value is not None and not (isinstance(value, dict) and number(value.get("median"))):
+            shown = value.get("median") if isinstance(value, dict) else value
+            raise HandreachError(f"{path}: {key} median = {shown!r} is not a number (allowed: {{\"median\": "
+                                 f"a number or null}}); evaluate the folder again")
 
 
 def _read_json(path: Path) -> dict:
