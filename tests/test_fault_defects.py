@@ -1,6 +1,7 @@
 """Defects found by fault injection: each test fails on the code before its fix."""
 import os
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -91,3 +92,58 @@ def test_a_run_summary_that_is_a_device_is_refused_in_one_line(tiny_run, tmp_pat
     (run / "train.json").symlink_to("/dev/zero")
     with pytest.raises(HandreachError, match="train.json: is a device, not a regular file"):
         handreach.Run.load(run)
+
+
+# ---- an --out where nothing can be written: refused before any work -----------------------------
+
+def _unwritable(monkeypatch, folder):
+    """``folder`` refuses new files, as a read-only mount does even to root."""
+    from handreach.runtime import files
+    real = files.tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if Path(dir).resolve() == Path(folder).resolve():
+            raise PermissionError(13, "Permission denied")
+        return real(*args, dir=dir, **kwargs)
+    monkeypatch.setattr(files.tempfile, "mkstemp", mkstemp)
+
+
+def test_train_into_an_unwritable_folder_is_refused_before_the_config(tmp_path, capsys, monkeypatch):
+    _unwritable(monkeypatch, tmp_path)
+    fails(capsys, ["train", "--out", str(tmp_path / "run"), "--trials", "10"],
+          f"--out {tmp_path / 'run'}: cannot write in {tmp_path}", "Permission denied")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_experiment_into_an_unwritable_folder_is_refused_before_any_run(tmp_path, capsys, monkeypatch):
+    from test_experiment import _plan
+    plan = _plan(tmp_path)
+    out = tmp_path / "x"
+    out.mkdir()
+    _unwritable(monkeypatch, out)
+    for dry in ([], ["--dry-run"]):
+        fails(capsys, ["experiment", str(plan), "--out", str(out), *dry], f"--out {out}: cannot write in {out}")
+    assert list(out.iterdir()) == []
+
+
+# ---- handreach experiment: the dry run checks what the run checks --------------------------------
+
+def test_the_dry_run_refuses_the_evaluation_count_the_run_refuses(tmp_path, capsys):
+    from test_experiment import _plan
+    plan = _plan(tmp_path)
+    plan.write_text(plan.read_text().replace("n = 4", "n = 1e10"))
+    for dry in (["--dry-run"], []):
+        fails(capsys, ["experiment", str(plan), "--out", str(tmp_path / "x"), *dry],
+              "evaluation.n = 10,000,000,000", "the limit is 1,000,000 pairs")
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("address", [":", "host", "host:port", "127.0.0.1:99999", "http://h:1", "ray://:10001"])
+def test_a_malformed_ray_address_is_one_line_and_leaves_no_folder(tmp_path, capsys, address):
+    pytest.importorskip("ray")
+    from test_experiment import _plan
+    plan = _plan(tmp_path)
+    for dry in (["--dry-run"], []):
+        fails(capsys, ["experiment", str(plan), "--out", str(tmp_path / "x"), "--engine", "ray",
+                       "--address", address, *dry], f"--address {address!r}: not a Ray address", "allowed: auto")
+    assert not (tmp_path / "x").exists()

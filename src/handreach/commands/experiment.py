@@ -26,14 +26,14 @@ def run(args) -> int:
     import sys
 
     from ..errors import HandreachError
-    from ..experiment.engine import (ExperimentInterrupted, check_folder, echo_stderr, run_plan, short_summary,
-                                     write_partial)
+    from ..experiment.engine import ExperimentInterrupted, check_run, echo_stderr, run_plan, short_summary, \
+        write_partial
     from ..experiment.plan import load_plan
     if args.jobs < 1:
         raise HandreachError(f"--jobs {args.jobs}: must be at least 1")
     plan = load_plan(args.plan)
     if args.dry_run:
-        check_folder(plan, args.out)
+        check_run(plan, args.out, args.engine, args.jobs, args.address)   # all the run would check, no more
         for r in plan.runs:
             print(f"{r.folder}  trials {', '.join(f'{t:,}' for t in plan.points)}")
         print(f"{len(plan.runs)} runs; {len(plan.conditions)} conditions x {len(plan.seeds)} seeds; "

@@ -36,7 +36,7 @@ from pathlib import Path
 from ..analysis import metrics
 from ..config import JSON_LIMIT, Config, read_limited
 from ..errors import HandreachError
-from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text
+from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text, check_writable
 from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE, last_logged_trial, load_config, read_learning
 from ..learning.training import TrainingInterrupted
 from .plan import MAX_NAME_BYTES, Plan, evaluation_pairs
@@ -240,12 +240,31 @@ def check_out_path(out: Path):
 
 
 def prepare(plan: Plan, out) -> tuple[Path, list]:
-    """``check_folder``, then the job specs of every run; returns (DIR, job specs)."""
+    """``check_folder``, then the job specs of every run; returns (DIR, job specs). All that
+    the plan's run checks before it starts (``--dry-run`` too), so that no run is refused late."""
     out = check_folder(plan, out)
+    check_writable(out)
+    for run in plan.runs:   # a run folder made earlier (and since made read-only) is written too
+        if (out / run.folder).is_dir():
+            check_writable(out / run.folder)
     # The same pairs for every condition: drawn with the control's settings.
     control = next(r.config for r in plan.runs if r.condition == plan.control)
     pairs = evaluation_pairs(plan, control).tolist()
     return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
+
+
+def check_run(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None):
+    """Everything ``run_plan`` checks before it writes (``--dry-run`` does only this);
+    returns (DIR, job specs) as ``prepare`` does."""
+    if engine not in ENGINES:
+        raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
+    if jobs < 1:
+        raise HandreachError(f"--jobs {jobs}: must be at least 1")
+    if address is not None and engine != "ray":
+        raise HandreachError("--address goes with --engine ray")
+    if engine == "ray":
+        _check_ray(address)     # before DIR exists: a cluster that cannot be reached leaves nothing behind
+    return prepare(plan, out)
 
 
 def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None,
@@ -253,15 +272,7 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
     """Run every missing job of the plan and write the outputs; returns the written paths.
     ``echo`` takes the lines of progress (``PlanProgress``; ``live``: one line rewritten in
     place on a terminal, stderr)."""
-    if engine not in ENGINES:
-        raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
-    if jobs < 1:
-        raise HandreachError(f"--jobs {jobs}: must be at least 1")
-    if address is not None and engine != "ray":
-        raise HandreachError("--address goes with --engine ray")
-    out, specs = prepare(plan, out)
-    if engine == "ray":
-        _check_ray(address)     # before DIR exists: a cluster that cannot be reached leaves nothing behind
+    out, specs = check_run(plan, out, engine, jobs, address)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -447,11 +458,17 @@ def _check_ray(address, timeout: float = RAY_CONNECT_TIMEOUT_S):
         import ray  # noqa: F401
     except ImportError:
         raise HandreachError("--engine ray needs Ray: pip install 'handreach[ray]'") from None
-    if address is None or "://" in address:
+    if address is None or address == "auto":
         return
-    host, sep, port = address.rpartition(":")
-    if not sep or not port.isdigit():
-        return
+    scheme, sep, rest = address.rpartition("://")
+    host, colon, port = rest.rpartition(":")
+    if (sep and scheme != "ray") or not colon or not port.isdigit() or not 1 <= int(port) <= 65535 \
+            or (sep and not host.strip("[]")):
+        # Ray's own parse of a malformed address ends in a Traceback, after DIR is written.
+        raise HandreachError(f"--address {address!r}: not a Ray address; allowed: auto, HOST:PORT or "
+                             f"ray://HOST:PORT (PORT 1..65535)")
+    if sep:
+        return   # Ray Client's server: left to Ray's own lookup
     host = host.strip("[]") or "127.0.0.1"
     hint = "is a Ray head running there (ray start --head --port PORT)?"
     try:
@@ -483,8 +500,9 @@ def _run_ray(todo, jobs, address, progress, total) -> dict:
             kwargs["num_cpus"] = jobs
         try:
             ray.init(**kwargs)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise HandreachError(f"--address {address}: cannot join a Ray cluster ({exc})".splitlines()[0]) from None
+        except Exception as exc:   # Ray's errors have no common base; any is one line here
+            raise HandreachError(f"--address {address}: cannot join a Ray cluster ({type(exc).__name__}: "
+                                 f"{exc})".splitlines()[0]) from None
     # A worker killed mid-run is a system failure: Ray runs the task again, and it resumes.
     remote_job = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(run_job)
     timings = {}

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import SECTIONS, Config, read_limited
+from ..config import MAX_PAIRS, SECTIONS, Config, pairs_memory, read_limited
 from ..errors import HandreachError
 
 PLAN_KEYS = {"seeds", "trials", "evaluate_at", "control", "name", "description"}
@@ -180,6 +180,8 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
     _only(evaluation, EVALUATION_KEYS, source, "evaluation.")
     n_random = _whole(evaluation.get("n", 1000 if "pairs" not in evaluation else 0),
                       f"{source}: evaluation.n", low=0)
+    if n_random > MAX_PAIRS:
+        raise HandreachError(f"{source}: evaluation.n = {n_random:,} is too many: {pairs_memory(n_random)}")
     pairs_file = evaluation.get("pairs")
     if pairs_file is not None:
         if not isinstance(pairs_file, str):

@@ -39,7 +39,8 @@ from ..core import network as network_core
 from ..core import rng as rng_core
 from ..errors import HandreachError
 from ..runtime.progress import Progress, Waiting
-from ..runtime.files import FolderLock, atomic_write_text, checked_path, remove_stale_temporaries, write_error
+from ..runtime.files import (FolderLock, atomic_write_text, check_writable, checked_path, remove_stale_temporaries,
+                             write_error)
 from .runs import (CHECKPOINT_FILE, CONFIG_FILE, LEARNING_COLUMNS, LEARNING_FILE, LOCK_FILE, TRAIN_FILE, Checkpoint,
                    load_checkpoint, load_config, save_checkpoint, save_config)
 
@@ -265,19 +266,21 @@ def check_trials(trials, name: str = "trials"):
         raise HandreachError(f"{name} {trials!r}: must be a whole number of at least 1")
 
 
-API_NAMES = {"trials": "trials =", "resume": "resume = True"}   # how the Python API spells them in errors
-CLI_NAMES = {"trials": "--trials", "resume": "--resume"}
+API_NAMES = {"trials": "trials =", "resume": "resume = True", "out": "out ="}   # the Python API's, for errors
+CLI_NAMES = {"trials": "--trials", "resume": "--resume", "out": "--out"}
 
 
 def check_request(out, resume: bool, trials, names: dict | None = None):
     """What can be refused of a train request before any config is read or compiled: the
-    trial budget, and a resume of a folder that is not there. ``names``: how the caller
-    spells ``trials`` and ``resume`` (the CLI's flags, or the API's keywords by default)."""
+    trial budget, a resume of a folder that is not there, a folder that cannot be written.
+    ``names``: how the caller spells ``trials``, ``resume`` and ``out`` (the CLI's flags, or
+    the API's keywords by default)."""
     names = names or API_NAMES
     check_trials(trials, names["trials"])
     if resume and not Path(out).is_dir():
         raise HandreachError(f"{names['resume']}: {out} does not exist; there is no run to resume "
                              f"(start a new run without it)")
+    check_writable(out, names.get("out", "out ="))
 
 
 def train(out, config: Config | None = None, resume: bool = False, trials: int | None = None,

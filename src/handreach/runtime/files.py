@@ -98,6 +98,27 @@ def atomic_savez(path, **arrays):
     atomic_write_bytes(path, buffer.getvalue())
 
 
+def check_writable(folder, name: str = "--out"):
+    """Refuse in one line a ``folder`` (or, not yet made, its nearest existing parent) where no
+    file can be created, before hours of work whose results could not be saved there. A file
+    is made and removed, as the later writes do: permission bits say nothing to root, nor of a
+    read-only mount. ``name``: how the caller spells the folder's argument."""
+    if "\0" in os.fspath(folder):
+        return   # no path at all: ``checked_path`` names it
+    where = Path(folder)
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    if not where.is_dir():
+        return   # a file in the way: the caller's own check names it
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".handreach-write-check.", suffix=TMP_SUFFIX, dir=where)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise HandreachError(f"{name} {folder}: cannot write in {where} ({exc.strerror or exc}); "
+                             f"choose a writable folder") from None
+
+
 def remove_stale_temporaries(folder):
     """Remove the temporary files of atomic writes that a killed process left in ``folder``."""
     for path in Path(folder).glob(f".*{TMP_SUFFIX}"):
