@@ -322,6 +322,19 @@ def test_a_checkpoint_with_an_impossible_counter_is_refused(tmp_path, capsys, sl
     assert (out / "learning.csv").read_text() == learning
 
 
+@pytest.mark.parametrize("slot, value, words", [
+    ("trials", 1e300, ("trial counter = 1e+300", "0..2**53")),
+    ("steps", 10.0, ("step counter = 10.0 is below the trial counter",)),
+])
+def test_a_checkpoint_names_the_counter_that_is_wrong(tmp_path, capsys, slot, value, words):
+    out = _small_run(tmp_path)
+    arrays = _arrays(out)
+    arrays[f"learner.{slot}"] = np.array(value)
+    np.savez(out / "checkpoint.npz", **arrays)
+    err = fails(capsys, ["train", "--out", str(out), "--resume", "--trials", "2000"], "checkpoint.npz", *words)
+    assert slot != "trials" or "step counter" not in err
+
+
 @pytest.mark.parametrize("command", [["train", "--out", "{long}"], ["evaluate", "{long}"],
                                      ["experiment", "{plan}", "--out", "{long}"]])
 def test_a_path_part_longer_than_the_file_system_allows_is_one_line(tmp_path, capsys, command):

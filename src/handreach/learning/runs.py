@@ -44,6 +44,7 @@ RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, LEARNING_FILE, TRAIN_FILE, LOCK_FILE)
 CHECKPOINT_FORMAT = 2
 CHECKPOINT_FORMATS = (1, 2)
 LEARNER_PREFIX, BLOCK_PREFIX = "learner.", "block."
+MAX_COUNT = 2.0**53   # the largest whole number a checkpoint's float counters hold exactly
 BASELINE_FILE = "baseline.json"   # what marks a folder of 'handreach baseline' (``is_baseline``)
 
 
@@ -163,12 +164,16 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
                              f"(was config.toml edited or replaced?); restore the run's config.toml")
     learner = dict(zip(learner_core.LEARNER_STATE_NAMES, arrays["learner_state"].tolist()))
     block = dict(zip(learner_core.STATS_NAMES, arrays["block_stats"].tolist()))
-    for name, value, low in (("trial counter", learner["trials"], 0.0),
-                             ("step counter", learner["steps"], learner["trials"]),
-                             ("trials of the block in progress", block["trials"], 0.0)):
-        if not (value >= low and value == np.floor(value)):
+    # Each counter against its own range first, so that a wrong one is named, not the next one
+    # compared with it; a float counts exactly only up to 2**53.
+    for name, value in (("trial counter", learner["trials"]), ("step counter", learner["steps"]),
+                        ("trials of the block in progress", block["trials"])):
+        if not (0.0 <= value <= MAX_COUNT and value == np.floor(value)):
             raise HandreachError(f"{path}: corrupt checkpoint ({name} = {value!r}; allowed: a whole number "
-                                 f">= {low:g})")
+                                 f"0..2**53)")
+    if learner["steps"] < learner["trials"]:
+        raise HandreachError(f"{path}: corrupt checkpoint (step counter = {learner['steps']!r} is below the trial "
+                             f"counter, {learner['trials']!r}; allowed: at least one step per trial)")
     if not learner["n_max"] >= 1.0:
         raise HandreachError(f"{path}: corrupt checkpoint (N_max = {learner['n_max']!r} steps; allowed: >= 1)")
     if not learner["radius"] > config.task.touch_size:
