@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .analysis.evaluation import Evaluation
 from .analysis.table import Table
-from .config import Config, as_config
+from .config import JSON_LIMIT, Config, as_config, read_limited
 from .errors import HandreachError
 from .learning.policy import Policy
 from .learning.runs import BASELINE_FILE, LEARNING_FILE, TRAIN_FILE, is_baseline, load_config
@@ -86,11 +86,13 @@ class Run:
         config = load_config(path)
         summary_path = path / TRAIN_FILE
         try:
-            summary = json.loads(summary_path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise HandreachError(f"{summary_path}: missing (is {path} a folder written by "
-                                 f"'handreach train'?)") from None
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            summary = json.loads(read_limited(summary_path, "summary", JSON_LIMIT))
+        except HandreachError:
+            if not summary_path.exists():
+                raise HandreachError(f"{summary_path}: missing (is {path} a folder written by "
+                                     f"'handreach train'?)") from None
+            raise
+        except (UnicodeDecodeError, ValueError) as exc:
             raise HandreachError(f"{summary_path}: not a readable JSON summary ({exc})") from None
         if not isinstance(summary, dict):
             raise HandreachError(f"{summary_path}: expected a JSON object")
@@ -133,7 +135,7 @@ def _changed_settings(config: Config) -> list:
             for key, value in keys.items() if value != defaults[section][key]]
 
 
-def train(out, config=None, *, trials=None, steps=None, resume=False, progress=True, n_eval=0) -> Run:
+def train(out, config=None, *, trials=None, steps=None, resume=False, progress=True, n_eval=0, _names=None) -> Run:
     """Train (or resume) the learner the config names (``training.learner``: 'paper', the default,
     'ppo', 'sac' or 'gradient') into the run folder ``out``.
 
@@ -156,6 +158,8 @@ def train(out, config=None, *, trials=None, steps=None, resume=False, progress=T
     n_eval : int
         Random pairs to evaluate on after training (0, the default: none; evaluate with
         [`evaluate`][handreach.api.evaluate]); ``None``: ``evaluation.n``.
+    _names : dict, optional
+        For ``handreach train``: how its errors spell ``trials`` and ``resume`` (its flags).
 
     Returns
     -------
@@ -172,9 +176,9 @@ def train(out, config=None, *, trials=None, steps=None, resume=False, progress=T
         (continue with ``resume=True``).
     """
     from . import learners
-    from .learning.training import check_request
-    check_request(out, resume, trials)
-    check_request(out, resume, steps, {"trials": "steps =", "resume": "resume = True"})
+    from .learning.training import API_NAMES, check_request
+    check_request(out, resume, trials, _names)
+    check_request(out, resume, steps, {**(_names or API_NAMES), "trials": "--steps" if _names else "steps ="})
     config = None if config is None else as_config(config)  # None: the defaults, or with resume the run's own
     learner, _ = learners.learner_of(out, config, resume)
     budget = trials if learner == "paper" else steps
@@ -183,7 +187,7 @@ def train(out, config=None, *, trials=None, steps=None, resume=False, progress=T
         raise HandreachError(f"{'steps' if learner == 'paper' else 'trials'} = {other!r}: not the {learner} "
                              f"learner's budget; give {'trials' if learner == 'paper' else 'steps'} = N")
     learners.train(out, config, resume=resume, budget_=None if budget is None else int(budget),
-                   n_eval=n_eval, progress=progress)
+                   n_eval=n_eval, progress=progress, names=_names)
     return Run.load(out)
 
 

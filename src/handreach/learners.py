@@ -21,7 +21,7 @@ from pathlib import Path
 from .config import LEARNERS, Config
 from .errors import HandreachError
 from .learning.runs import BASELINE_FILE, CONFIG_FILE, load_config
-from .rl.learner_folder import BUDGETS, budget, budget_unit
+from .rl.learner_folder import BUDGETS, STATE_FILE, budget, budget_unit
 
 __all__ = ["LEARNERS", "Trained", "learner_of", "summary_line", "train"]
 
@@ -48,7 +48,7 @@ def learner_of(out, config: Config | None, resume: bool) -> tuple[str, Config | 
 
 
 def train(out, config: Config | None = None, *, resume: bool = False, budget_: int | None = None,
-          n_eval: int | None = None, progress: bool = True) -> Trained:
+          n_eval: int | None = None, progress: bool = True, names: dict | None = None) -> Trained:
     """Train (or resume) the learner ``config`` names into ``out``, then evaluate it on
     ``n_eval`` random pairs (default evaluation.n; 0: none). ``budget_``: the learner's budget
     in its own unit, over the config's (the paper's trials may grow on resume)."""
@@ -56,7 +56,7 @@ def train(out, config: Config | None = None, *, resume: bool = False, budget_: i
     if n_eval is not None and (isinstance(n_eval, bool) or not isinstance(n_eval, int) or not 0 <= n_eval <= 10**6):
         raise HandreachError(f"--n-eval {n_eval!r}: allowed: a whole number from 0 (no evaluation) to 1,000,000")
     if learner == "paper":
-        return _train_paper(out, config, resume, budget_, n_eval, progress)
+        return _train_paper(out, config, resume, budget_, n_eval, progress, names)
     # A finished folder resumed is returned as it is (its budget unchanged, or it would differ).
     finished = resume and (Path(out) / BASELINE_FILE).is_file()
     if budget_ is not None:
@@ -80,11 +80,11 @@ def train(out, config: Config | None = None, *, resume: bool = False, budget_: i
                    already=finished)
 
 
-def _train_paper(out, config, resume, trials, n_eval, progress) -> Trained:
+def _train_paper(out, config, resume, trials, n_eval, progress, names) -> Trained:
     from .learning.training import train as train_run
     from .reachers import evaluate_run
     from .runtime import interrupts
-    summary = train_run(out, config, resume=resume, trials=trials, progress=progress)
+    summary = train_run(out, config, resume=resume, trials=trials, progress=progress, names=names)
     evaluation = None
     config = load_config(out)
     n = config.evaluation.n if n_eval is None else n_eval
@@ -97,6 +97,20 @@ def _train_paper(out, config, resume, trials, n_eval, progress) -> Trained:
     return Trained("paper", summary["trials"], "trial", summary["wall_seconds"] if us else None, evaluation,
                    Path(out), already=not us,
                    detail=f"{summary['steps']:,} learning steps, {us:.2f} us per learning step" if us else "")
+
+
+def folder_line(signal_name: str, out, resume: bool) -> str:
+    """What a signal outside a learner's own blocks says (the command line before and after
+    it), read from the folder, which is then untouched or whole."""
+    from .learning.training import folder_line as paper_line
+    out = Path(out)
+    if (out / BASELINE_FILE).is_file():
+        return (f"handreach train: interrupted by {signal_name} after the run finished; it is saved whole "
+                f"in {out}")
+    if (out / STATE_FILE).is_file():
+        return (f"handreach train: interrupted by {signal_name}; its state is saved in {out}, continue with "
+                f"'handreach train --out {out} --resume'")
+    return paper_line(signal_name, out, resume)
 
 
 def summary_line(t: Trained) -> str:

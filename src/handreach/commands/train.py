@@ -56,15 +56,23 @@ def config_from_args(args) -> Config | None:
 def run(args) -> int:
     from .. import learners
     from ..runtime import interrupts
-    from ..learning.training import TrainingInterrupted, check_request, interrupted_line, not_started_line
-    from ..rl.learner_folder import LearnerInterrupted, interrupted_line as learner_interrupted_line
+    from ..learning.training import CLI_NAMES, check_request
     from ..errors import HandreachError
-    check_request(args.out, args.resume, args.trials, {"trials": "--trials", "resume": "--resume"})
-    check_request(args.out, args.resume, args.steps, {"trials": "--steps", "resume": "--resume"})
+    check_request(args.out, args.resume, args.trials, CLI_NAMES)
+    check_request(args.out, args.resume, args.steps, {**CLI_NAMES, "trials": "--steps"})
     if args.n_eval is not None and not 0 <= args.n_eval <= 1_000_000:
         raise HandreachError(f"--n-eval {args.n_eval}: allowed: a whole number from 0 (no evaluation) to 1,000,000")
-    with interrupts.exit_at_once(not_started_line):
-        config = config_from_args(args)   # its checks compile: Ctrl-C exits at once, one line
+    # Outside the learners' own blocks (the config's checks compile, the last line is printed)
+    # the line is read from the folder, which is then either untouched or whole.
+    with interrupts.exit_at_once(lambda name: learners.folder_line(name, args.out, args.resume)):
+        return _train(args, learners, CLI_NAMES)
+
+
+def _train(args, learners, names) -> int:
+    from ..errors import HandreachError
+    from ..learning.training import TrainingInterrupted, interrupted_line
+    from ..rl.learner_folder import LearnerInterrupted, interrupted_line as learner_interrupted_line
+    config = config_from_args(args)   # its checks compile: Ctrl-C exits at once, one line
     learner, _ = learners.learner_of(args.out, config, args.resume)
     if learner == "paper" and args.steps is not None:
         raise HandreachError("--steps is the budget of the ppo, sac and gradient learners; the paper's learner "
@@ -75,7 +83,7 @@ def run(args) -> int:
     try:
         trained = learners.train(args.out, config, resume=args.resume,
                                  budget_=args.trials if learner == "paper" else args.steps,
-                                 n_eval=args.n_eval, progress=not args.quiet)
+                                 n_eval=args.n_eval, progress=not args.quiet, names=names)
     except LearnerInterrupted as stop:
         print(learner_interrupted_line(stop), file=sys.stderr)
         return stop.exit_code

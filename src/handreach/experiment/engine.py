@@ -34,9 +34,9 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from ..analysis import metrics
-from ..config import Config
+from ..config import JSON_LIMIT, Config, read_limited
 from ..errors import HandreachError
-from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text
+from ..runtime.files import FolderLock, atomic_write_bytes, atomic_write_text, check_writable
 from ..learning.runs import CHECKPOINT_FILE, CONFIG_FILE, last_logged_trial, load_config, read_learning
 from ..learning.training import TrainingInterrupted
 from .plan import MAX_NAME_BYTES, Plan, evaluation_pairs
@@ -251,8 +251,8 @@ def check_folder(plan: Plan, out) -> Path:
     saved = out / PLAN_JSON
     if saved.is_file():
         try:
-            other = json.loads(saved.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            other = json.loads(read_limited(saved, "plan record", JSON_LIMIT))
+        except ValueError:   # HandreachError too: a device or an endless file is no plan record
             raise HandreachError(f"{saved}: unreadable; is {out} an experiment folder?") from None
         if other.get("fingerprint") != plan.fingerprint():
             raise HandreachError(f"{out} holds another plan (from {other.get('source')}: other runs, seeds, "
@@ -272,12 +272,31 @@ def check_out_path(out: Path):
 
 
 def prepare(plan: Plan, out) -> tuple[Path, list]:
-    """``check_folder``, then the job specs of every run; returns (DIR, job specs)."""
+    """``check_folder``, then the job specs of every run; returns (DIR, job specs). All that
+    the plan's run checks before it starts (``--dry-run`` too), so that no run is refused late."""
     out = check_folder(plan, out)
+    check_writable(out)
+    for run in plan.runs:   # a run folder made earlier (and since made read-only) is written too
+        if (out / run.folder).is_dir():
+            check_writable(out / run.folder)
     # The same pairs for every condition: drawn with the control's settings.
     control = next(r.config for r in plan.runs if r.condition == plan.control)
     pairs = evaluation_pairs(plan, control).tolist()
     return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
+
+
+def check_run(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None):
+    """Everything ``run_plan`` checks before it writes (``--dry-run`` does only this);
+    returns (DIR, job specs) as ``prepare`` does."""
+    if engine not in ENGINES:
+        raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
+    if jobs < 1:
+        raise HandreachError(f"--jobs {jobs}: must be at least 1")
+    if address is not None and engine != "ray":
+        raise HandreachError("--address goes with --engine ray")
+    if engine == "ray":
+        _check_ray(address)     # before DIR exists: a cluster that cannot be reached leaves nothing behind
+    return prepare(plan, out)
 
 
 def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None,
@@ -285,15 +304,7 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
     """Run every missing job of the plan and write the outputs; returns the written paths.
     ``echo`` takes the lines of progress (``PlanProgress``; ``live``: one line rewritten in
     place on a terminal, stderr)."""
-    if engine not in ENGINES:
-        raise HandreachError(f"--engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
-    if jobs < 1:
-        raise HandreachError(f"--jobs {jobs}: must be at least 1")
-    if address is not None and engine != "ray":
-        raise HandreachError("--address goes with --engine ray")
-    out, specs = prepare(plan, out)
-    if engine == "ray":
-        _check_ray(address)     # before DIR exists: a cluster that cannot be reached leaves nothing behind
+    out, specs = check_run(plan, out, engine, jobs, address)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -479,11 +490,17 @@ def _check_ray(address, timeout: float = RAY_CONNECT_TIMEOUT_S):
         import ray  # noqa: F401
     except ImportError:
         raise HandreachError("--engine ray needs Ray: pip install 'handreach[ray]'") from None
-    if address is None or "://" in address:
+    if address is None or address == "auto":
         return
-    host, sep, port = address.rpartition(":")
-    if not sep or not port.isdigit():
-        return
+    scheme, sep, rest = address.rpartition("://")
+    host, colon, port = rest.rpartition(":")
+    if (sep and scheme != "ray") or not colon or not port.isdigit() or not 1 <= int(port) <= 65535 \
+            or (sep and not host.strip("[]")):
+        # Ray's own parse of a malformed address ends in a Traceback, after DIR is written.
+        raise HandreachError(f"--address {address!r}: not a Ray address; allowed: auto, HOST:PORT or "
+                             f"ray://HOST:PORT (PORT 1..65535)")
+    if sep:
+        return   # Ray Client's server: left to Ray's own lookup
     host = host.strip("[]") or "127.0.0.1"
     hint = "is a Ray head running there (ray start --head --port PORT)?"
     try:
@@ -515,8 +532,9 @@ def _run_ray(todo, jobs, address, progress, total) -> dict:
             kwargs["num_cpus"] = jobs
         try:
             ray.init(**kwargs)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise HandreachError(f"--address {address}: cannot join a Ray cluster ({exc})".splitlines()[0]) from None
+        except Exception as exc:   # Ray's errors have no common base; any is one line here
+            raise HandreachError(f"--address {address}: cannot join a Ray cluster ({type(exc).__name__}: "
+                                 f"{exc})".splitlines()[0]) from None
     # A worker killed mid-run is a system failure: Ray runs the task again, and it resumes.
     remote_job = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(run_job)
     timings = {}
@@ -591,6 +609,20 @@ def summary_metrics(summary: dict, rates=RATE_METRICS, medians=MEDIAN_METRICS, p
     return row
 
 
+def _read_result(path: Path) -> dict:
+    """One evaluation point's result JSON, refused in one line if damaged."""
+    try:
+        result = json.loads(read_limited(path, "result", JSON_LIMIT))
+    except HandreachError:
+        raise
+    except ValueError as exc:
+        raise HandreachError(f"{path}: not valid JSON ({exc}); delete it to evaluate that point again") from None
+    if not isinstance(result, dict) or "fig3" not in result:
+        raise HandreachError(f"{path}: not an evaluation point's result (no fig3); delete it to evaluate "
+                             f"that point again")
+    return result
+
+
 def _with_late_flags(summary: dict, rows_csv: Path) -> dict:
     """The summary with the fraction of every ``metrics.FLAG_NAMES`` class (``metrics.with_flag_fractions``:
     a class defined after the run was evaluated is computed from its per-reach rows)."""
@@ -618,7 +650,7 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
             curves[(run.condition, run.seed)] = curve
         for trials in plan.points:
             path = point_file(folder, trials)
-            result = json.loads(path.read_text(encoding="utf-8"))
+            result = _read_result(path)
             row = dict(condition=run.condition, **plan.conditions[run.condition] if plan.factors else {},
                        seed=run.seed, trials=trials)
             if "pairs" in result:

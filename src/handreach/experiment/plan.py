@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import SECTIONS, Config
+from ..config import MAX_PAIRS, SECTIONS, Config, pairs_memory, read_limited
 from ..errors import HandreachError
 
 PLAN_KEYS = {"seeds", "trials", "evaluate_at", "control", "name", "description"}
@@ -102,10 +102,11 @@ def _pairs_digest(plan: Plan) -> str:
 
 def load_plan(path) -> Plan:
     path = Path(path)
+    data = read_limited(path, "plan")
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise HandreachError(f"{path}: cannot read plan ({getattr(exc, 'strerror', None) or exc})") from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise HandreachError(f"{path}: cannot read plan ({exc})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -179,6 +180,8 @@ def plan_from_dict(data: dict, source: str = "plan", text: str = "", folder=Path
     _only(evaluation, EVALUATION_KEYS, source, "evaluation.")
     n_random = _whole(evaluation.get("n", 1000 if "pairs" not in evaluation else 0),
                       f"{source}: evaluation.n", low=0)
+    if n_random > MAX_PAIRS:
+        raise HandreachError(f"{source}: evaluation.n = {n_random:,} is too many: {pairs_memory(n_random)}")
     pairs_file = evaluation.get("pairs")
     if pairs_file is not None:
         if not isinstance(pairs_file, str):

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Config, added_settings
+from ..config import Config, added_settings, read_limited
 from ..core import learner as learner_core
 from ..errors import HandreachError
 from ..runtime.files import atomic_savez, atomic_write_text
@@ -44,6 +44,7 @@ RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, LEARNING_FILE, TRAIN_FILE, LOCK_FILE)
 CHECKPOINT_FORMAT = 2
 CHECKPOINT_FORMATS = (1, 2)
 LEARNER_PREFIX, BLOCK_PREFIX = "learner.", "block."
+MAX_COUNT = 2.0**53   # the largest whole number a checkpoint's float counters hold exactly
 BASELINE_FILE = "baseline.json"   # what marks a folder of 'handreach baseline' (``is_baseline``)
 
 
@@ -171,12 +172,16 @@ def load_checkpoint(run_dir, config: Config) -> Checkpoint:
                              f"(was config.toml edited or replaced?); restore the run's config.toml")
     learner = dict(zip(learner_core.LEARNER_STATE_NAMES, arrays["learner_state"].tolist()))
     block = dict(zip(learner_core.STATS_NAMES, arrays["block_stats"].tolist()))
-    for name, value, low in (("trial counter", learner["trials"], 0.0),
-                             ("step counter", learner["steps"], learner["trials"]),
-                             ("trials of the block in progress", block["trials"], 0.0)):
-        if not (value >= low and value == np.floor(value)):
+    # Each counter against its own range first, so that a wrong one is named, not the next one
+    # compared with it; a float counts exactly only up to 2**53.
+    for name, value in (("trial counter", learner["trials"]), ("step counter", learner["steps"]),
+                        ("trials of the block in progress", block["trials"])):
+        if not (0.0 <= value <= MAX_COUNT and value == np.floor(value)):
             raise HandreachError(f"{path}: corrupt checkpoint ({name} = {value!r}; allowed: a whole number "
-                                 f">= {low:g})")
+                                 f"0..2**53)")
+    if learner["steps"] < learner["trials"]:
+        raise HandreachError(f"{path}: corrupt checkpoint (step counter = {learner['steps']!r} is below the trial "
+                             f"counter, {learner['trials']!r}; allowed: at least one step per trial)")
     if not learner["n_max"] >= 1.0:
         raise HandreachError(f"{path}: corrupt checkpoint (N_max = {learner['n_max']!r} steps; allowed: >= 1)")
     if not learner["radius"] > config.task.touch_size:
@@ -193,10 +198,10 @@ def load_config(run_dir) -> Config:
     path = Path(run_dir) / CONFIG_FILE
     if not Path(run_dir).is_dir():
         raise HandreachError(f"{run_dir}: no such run folder")
-    if not path.is_file():
+    if not path.exists():   # anything else there (a device, a pipe) is refused by Config.load in its words
         raise HandreachError(f"{path}: missing (is {run_dir} a folder written by 'handreach train'?)")
     config = Config.load(path)
-    missing = _missing_settings(tomllib.loads(path.read_bytes().decode("utf-8-sig")))
+    missing = _missing_settings(tomllib.loads(read_limited(path, "config").decode("utf-8-sig")))
     if missing:
         what = "empty" if len(missing) == len(_missing_settings({})) else f"has no {missing[0]}"
         raise HandreachError(f"{path}: {what} ({len(missing)} settings missing); a run's config is written whole "
