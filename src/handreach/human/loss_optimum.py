@@ -1,0 +1,391 @@
+"""The open-loop optimum of the gradient controller's own loss, through its own plant, per pair.
+
+The controller of ``handreach.gradient.controller`` is trained by backprop through the torch
+copy of the arm on a MotorNet-style loss (its module docstring). Here the same loss is
+minimised over an open-loop action sequence instead of a policy's weights:
+
+    minimise   L(a_0 .. a_{T-1}) = exactly ``controller.loss_terms`` for a batch of one pair,
+                                    weighted as ``controller._train`` weights them
+    over       a_t in [-1, 1]^2    (the controller's action; torque = a_t * tau_max,
+                                    ``core.task.action_torque``), T = step_count(horizon, dt)
+    subject to x_{t+1} = the plant's step (``TorchPlant.step`` = ``core.task.actuate``: the
+               first-order actuator lag sampled at the RK4 stage times, RK4, the joint-speed
+               clip where the config clips), x_0 at rest at the pair's start, no torque applied.
+
+Every term in the same units and normalisation as the torch loss (means over the T steps;
+hold_speed a mean over the hold's steps), so ``result.loss`` and the learner's loss on the
+same pair (``learner_rollout``) are directly comparable: a learner cannot do better than the
+global optimum on any pair, because its closed-loop rollout is one open-loop sequence.
+
+Direct multiple shooting (the states are variables, each step an equality constraint), the
+symbolic arm of ``human.symbolic``, IPOPT through CasADi with its exact Hessian. IPOPT finds a
+local optimum; ``solve_pair`` starts it from zero actions and, when given, from the learner's
+own actions, and keeps the better. Each solution is re-simulated by the core
+(``trajectory.simulate_commands``: ``core.task.actuate``) under the same commands, and
+``resim_error`` is the largest difference from the solver's states (tests: below 1e-9).
+
+``measure`` scores the optimum's reach by the movement rule (``analysis.metrics``, 'human_like')
+twice: 'trial', the way the project measures the gradient controller (``rl.baseline_folder
+.reach_pairs``: the actions replayed through the environment at the evaluation step, the trial
+ending on the task's touch below the speed limit, or its dwell; action 0 after the horizon), and
+'horizon', the whole open-ended horizon the loss is computed over.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..analysis.evaluation import reach_row
+from ..config import ActuatorParams, Config
+from ..core import arm as arm_core
+from ..core import task as task_core
+from ..errors import HandreachError
+from . import symbolic
+from .trajectory import simulate_commands
+
+TERMS = ("position", "effort", "torque_change", "joint_limit", "hand_jerk", "hold_speed")
+EPS = 1e-12   # inside the distance's square root, as loss_terms has it
+
+
+def _controller():
+    try:
+        from ..gradient import controller
+    except ImportError as exc:   # torch missing
+        raise HandreachError(f"the gradient controller's loss needs torch ({exc}); pip install 'handreach[sb3]'") \
+            from None
+    return controller
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The loss of ``settings`` (``controller.Settings``) on the plant of ``config``, at its step."""
+    config: Config
+    settings: object
+    dt: float
+    n_steps: int
+    hold_steps: int
+    hold_from: int
+
+    @classmethod
+    def of(cls, config: Config, settings) -> "Problem":
+        if config.actuator.activation_time_constant > 0.0:
+            raise HandreachError("actuator.activation_time_constant > 0: the gradient controller's plant has no "
+                                 "second-order actuator (TorchPlant refuses it), so neither has its loss")
+        dt = float(settings.dt or config.task.eval_dt)
+        n_steps = task_core.step_count(settings.horizon, dt)
+        hold_steps = int(round(settings.hold / dt))
+        return cls(config, settings, dt, n_steps, hold_steps, n_steps - min(hold_steps, n_steps))
+
+    @property
+    def weights(self) -> dict:
+        """Each term's weight, as ``controller._train`` sums them (position carries its own)."""
+        s = self.settings
+        return dict(position=1.0, effort=s.effort, torque_change=s.torque_change, joint_limit=s.joint_limit,
+                    hand_jerk=s.hand_jerk, hold_speed=s.hold_speed)
+
+    @property
+    def active(self) -> tuple:
+        """The terms ``loss_terms`` computes for these settings."""
+        s = self.settings
+        return tuple(k for k in TERMS if not ((k == "hand_jerk" and s.hand_jerk <= 0)
+                                             or (k == "hold_speed" and not (s.hold_speed > 0 and self.hold_steps > 0))))
+
+    def position_weights(self) -> np.ndarray:
+        """(T,) w_t: position, plus hold_position in the last ``hold`` s (as loss_terms)."""
+        w = np.full(self.n_steps, float(self.settings.position))
+        if self.hold_steps > 0:
+            w[self.hold_from:] += float(self.settings.hold_position)
+        return w
+
+    @property
+    def time_constant(self) -> float:
+        return float(self.config.params().actuator.time_constant)
+
+    @property
+    def nx(self) -> int:
+        return 6 if self.time_constant > 0 else 4
+
+    def start_state(self, pair) -> np.ndarray:
+        """(nx,) at rest with the hand at the pair's start, no torque applied."""
+        th = arm_core.joint_angles(float(pair[0]), float(pair[1]), self.config.arm_params())
+        if np.isnan(th).any():
+            raise HandreachError(f"start {tuple(pair[:2])}: out of the arm's reach")
+        return np.r_[th, np.zeros(self.nx - 2)]
+
+    # ---- the symbolic plant and loss ---------------------------------------------------
+    def step_function(self):
+        """CasADi Function (x (nx), action (2)) -> x after one step of dt."""
+        ca = symbolic.casadi()
+        p = self.config.arm_params()
+        pv = type(p)(*(float(v) for v in p))
+        tau_max = ca.DM([p.tau_max1, p.tau_max2])
+        x = ca.SX.sym("x", self.nx)
+        a = ca.SX.sym("a", 2)
+
+        def f(xx, uu):
+            a1, a2 = symbolic.accelerations(xx[1], xx[2], xx[3], uu[0], uu[1], pv)
+            return ca.vertcat(xx[2], xx[3], a1, a2)
+
+        command = a * tau_max
+        if self.time_constant > 0:
+            new = symbolic.lagged_interval(f, x, command, self.dt, 1, self.time_constant)
+        else:
+            new = symbolic.rk4_interval(f, x, command, self.dt, 1)
+        v = float(self.config.task_params().velocity_limit)
+        if math.isfinite(v):   # the core clips the joint speeds after the step (not smooth there)
+            new = ca.vertcat(new[:2], ca.fmin(ca.fmax(new[2:4], -v), v), new[4:])
+        return ca.Function("step", [x, a], [new])
+
+    def terms_function(self, target):
+        """CasADi Function (X (nx, T+1), A (2, T)) -> the unweighted terms of ``active``, each
+        as ``controller.loss_terms`` computes it (position with its weights over time)."""
+        ca = symbolic.casadi()
+        s, dt, n = self.settings, self.dt, self.n_steps
+        p = self.config.arm_params()
+        pv = type(p)(*(float(v) for v in p))
+        X = ca.SX.sym("X", self.nx, n + 1)
+        A = ca.SX.sym("A", 2, n)
+        hx, hy = symbolic.hand_position(X[0, :], X[1, :], pv)
+        H = ca.vertcat(hx, hy)                                                   # (2, T+1)
+        distance = ca.sqrt((hx[1:] - float(target[0])) ** 2 + (hy[1:] - float(target[1])) ** 2 + EPS)
+        w = self.position_weights()
+        previous = ca.horzcat(ca.DM.zeros(2, 1), A[:, :-1])
+        change = (A - previous) * (0.01 / dt)
+        th = X[:2, 1:]
+        beyond = ca.fmax(-th, 0.0) + ca.fmax(th - math.pi, 0.0)
+        out = dict(position=ca.dot(ca.DM(w).T, distance) / n, effort=ca.sumsqr(A) / n,
+                   torque_change=ca.sumsqr(change) / n, joint_limit=ca.sumsqr(beyond) / n)
+        if "hand_jerk" in self.active:
+            h = ca.horzcat(H[:, :1], H[:, :1], H)                                 # at rest before the reach
+            jerk = (h[:, 3:] - 3.0 * h[:, 2:-1] + 3.0 * h[:, 1:-2] - h[:, :-3]) / dt ** 3
+            out["hand_jerk"] = ca.sumsqr(jerk) / n
+        if "hold_speed" in self.active:
+            velocity = (H[:, 1:] - H[:, :-1])[:, self.hold_from:] / dt
+            out["hold_speed"] = ca.sumsqr(velocity) / (n - self.hold_from)
+        names = list(self.active)
+        return ca.Function("terms", [X, A], [out[k] for k in names], ["X", "A"], names)
+
+    def rollout(self, pair, actions) -> np.ndarray:
+        """(T+1, nx) states of the symbolic step under actions (T, 2), from rest at the start."""
+        step = self.step_function()
+        x = self.start_state(pair)
+        xs = [x]
+        for a in np.asarray(actions, float):
+            x = np.array(step(x, a)).ravel()
+            xs.append(x)
+        return np.array(xs)
+
+    def loss_terms(self, pair, actions) -> dict:
+        """The terms (unweighted, as ``controller.loss_terms``) and 'loss' (weighted sum) of an
+        action sequence (T, 2) on one pair, by the CasADi step and loss."""
+        actions = np.asarray(actions, float)
+        if actions.shape != (self.n_steps, 2):
+            raise HandreachError(f"actions of shape {actions.shape}: expected ({self.n_steps}, 2)")
+        xs = self.rollout(pair, actions)
+        values = self.terms_function(pair[2:])(X=xs.T, A=actions.T)
+        terms = {k: float(values[k]) for k in self.active}
+        terms["loss"] = sum(self.weights[k] * terms[k] for k in self.active)
+        return terms
+
+
+# ---- the learner's side (torch) ----------------------------------------------------------
+def load_controller(run_dir, config: Config):
+    """The trained ``controller.Controller`` of a gradient baseline folder (policy.npz, its
+    float32 weights in float64 torch), and the settings it was trained with (baseline.json)."""
+    import json
+    from pathlib import Path
+
+    import torch
+    c = _controller()
+    run_dir = Path(run_dir)
+    try:
+        record = json.loads((run_dir / "baseline.json").read_text(encoding="utf-8"))
+        with np.load(run_dir / "policy.npz", allow_pickle=False) as data:
+            weights = {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:
+        raise HandreachError(f"{run_dir}: not a gradient controller's folder ({exc})") from None
+    if record.get("algo") != c.ALGO:
+        raise HandreachError(f"{run_dir}: algo {record.get('algo')!r}, expected {c.ALGO!r}")
+    known = {f for f in c._names()}
+    settings = c.check_settings(c.Settings(**{k: v for k, v in record.get("settings", {}).items() if k in known}))
+    n_hidden = len(settings.widths())
+    policy = c.Controller(config.n_inputs, settings.widths())
+    with torch.no_grad():
+        for i, layer in enumerate(policy.hidden):
+            layer.weight.copy_(torch.from_numpy(weights[f"{c.HIDDEN_PREFIX}{i}/weight"].astype(np.float64)))
+            layer.bias.copy_(torch.from_numpy(weights[f"{c.HIDDEN_PREFIX}{i}/bias"].astype(np.float64)))
+        policy.head.weight.copy_(torch.from_numpy(weights[f"{c.HEAD_PREFIX}weight"].astype(np.float64)))
+        policy.head.bias.copy_(torch.from_numpy(weights[f"{c.HEAD_PREFIX}bias"].astype(np.float64)))
+    assert n_hidden == len(policy.hidden)
+    return policy, settings
+
+
+def torch_loss_terms(problem: Problem, pair, actions=None, policy=None) -> tuple[dict, np.ndarray]:
+    """The torch loss (``controller.loss_terms``, weighted as ``_train``) on one pair, of an open-loop
+    action sequence (T, 2) or of a policy's closed-loop rollout (``controller.simulate``).
+    Returns (terms with 'loss', the actions (T, 2))."""
+    import torch
+    c = _controller()
+    plant = c.TorchPlant(problem.config, problem.dt)
+    pairs = np.asarray(pair, float).reshape(1, 4)
+    target = torch.tensor(pairs[:, 2:], dtype=c.DTYPE)
+    with torch.no_grad():
+        if policy is not None:
+            states, acts, hands = c.simulate(plant, policy, pairs, problem.config, problem.n_steps)
+        else:
+            fixed = iter(torch.tensor(np.asarray(actions, float), dtype=c.DTYPE)[:, None, :])
+            states, acts, hands = c.simulate(plant, lambda _inputs: next(fixed), pairs, problem.config,
+                                             problem.n_steps)
+        terms = c.loss_terms(plant, problem.settings, states, acts, hands, target)
+    out = {k: float(v) for k, v in terms.items()}
+    out["loss"] = sum(problem.weights[k] * out[k] for k in terms)
+    return out, acts[:, 0, :].numpy().copy()
+
+
+# ---- the optimum ---------------------------------------------------------------------------
+@dataclass
+class Optimum:
+    """One local optimum of the loss on one pair."""
+    pair: np.ndarray
+    start: str                      # 'zero' or 'learner': IPOPT's starting actions
+    status: str                     # IPOPT's return status
+    loss: float                     # the weighted loss, CasADi's (= torch's)
+    terms: dict                     # unweighted terms
+    actions: np.ndarray             # (T, 2)
+    states: np.ndarray              # (T+1, nx) the solver's
+    start_loss: float               # the loss of the starting actions
+    iterations: int = 0
+    solve_s: float = 0.0
+    resim_error: float = float("nan")   # max |core re-simulation - solver states|
+    others: list = field(default_factory=list)   # (start, status, loss) of the runs not kept
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_iter=3000) -> Optimum:
+    """IPOPT from the actions ``initial`` (T, 2; default 0), states started on their rollout."""
+    ca = symbolic.casadi()
+    pair = np.asarray(pair, float)
+    n, nx = problem.n_steps, problem.nx
+    a0 = np.zeros((n, 2)) if initial is None else np.clip(np.asarray(initial, float), -1.0, 1.0)
+    x_init = problem.rollout(pair, a0)
+    X = ca.SX.sym("X", nx, n + 1)
+    A = ca.SX.sym("A", 2, n)
+    step = problem.step_function().map(n)
+    values = problem.terms_function(pair[2:])(X=X, A=A)
+    loss = sum(problem.weights[k] * values[k] for k in problem.active if k != "position")
+    # The distance term in epigraph form: d_t >= 0, d_t^2 >= |hand_t - target|^2 + EPS, so that
+    # sum w_t d_t / T is smooth (sqrt(r^2 + 1e-12) bends by 1e6 at the target); at the optimum
+    # d_t equals loss_terms' distance wherever w_t > 0 (steps with w_t = 0 carry no d_t).
+    weights = problem.position_weights()
+    on = np.flatnonzero(weights > 0)
+    D = ca.SX.sym("D", len(on))
+    p = problem.config.arm_params()
+    pv = type(p)(*(float(v) for v in p))
+    hx, hy = symbolic.hand_position(X[0, 1 + on], X[1, 1 + on], pv)
+    r2 = (hx - float(pair[2])) ** 2 + (hy - float(pair[3])) ** 2
+    loss = loss + ca.dot(ca.DM(weights[on]), D) / n
+    x0 = problem.start_state(pair)
+    g = ca.vertcat(ca.vec(X[:, 0] - ca.DM(x0)), ca.vec(X[:, 1:] - step(X[:, :-1], A)), D ** 2 - ca.vec(r2) - EPS)
+    n_eq = nx * (n + 1)
+    w = ca.vertcat(ca.vec(X), ca.vec(A), D)
+    nlp = ca.nlpsol("loss_optimum", "ipopt", dict(x=w, f=loss, g=g),
+                    {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": tol,
+                     "ipopt.max_iter": int(max_iter)})
+    lbx = np.r_[np.full(nx * (n + 1), -np.inf), np.full(2 * n, -1.0), np.zeros(len(on))]
+    ubx = np.r_[np.full(nx * (n + 1), np.inf), np.full(2 * n, 1.0), np.full(len(on), np.inf)]
+    lbg = np.r_[np.zeros(n_eq), np.zeros(len(on))]
+    ubg = np.r_[np.zeros(n_eq), np.full(len(on), np.inf)]
+    hand0 = np.array([arm_core.hand_position(xx[0], xx[1], p) for xx in x_init[1 + on]]).reshape(-1, 2)
+    d_init = np.sqrt(np.sum((hand0 - pair[2:]) ** 2, axis=1) + EPS) * (1.0 + 1e-6) if len(on) else np.zeros(0)
+    t0 = time.perf_counter()
+    sol = nlp(x0=np.r_[x_init.ravel(), a0.ravel(), d_init], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_s = time.perf_counter() - t0
+    stats = nlp.stats()
+    wv = np.array(sol["x"]).ravel()
+    states = wv[:nx * (n + 1)].reshape(n + 1, nx)
+    actions = np.clip(wv[nx * (n + 1):nx * (n + 1) + 2 * n].reshape(n, 2), -1.0, 1.0)
+    # The loss of the actions themselves (the states of their rollout, not the solver's nodes).
+    terms_out = problem.loss_terms(pair, actions)
+    loss_value = terms_out.pop("loss")
+    start_terms = problem.loss_terms(pair, a0)
+    opt = Optimum(pair=pair, start=start, status=str(stats.get("return_status")), loss=loss_value, terms=terms_out,
+                  actions=actions, states=states, start_loss=start_terms["loss"],
+                  iterations=int(stats.get("iter_count", 0)), solve_s=solve_s)
+    opt.resim_error = float(np.max(np.abs(resimulate(problem, pair, actions)[0] - states[:, :nx])))
+    return opt
+
+
+def solve_pair(problem: Problem, pair, learner_actions=None, **kwargs) -> Optimum:
+    """The better of IPOPT from zero actions and (when given) from the learner's actions:
+    the lower loss among the runs that converged, or among all if none did."""
+    runs = [solve(problem, pair, None, "zero", **kwargs)]
+    if learner_actions is not None:
+        runs.append(solve(problem, pair, learner_actions, "learner", **kwargs))
+    pool = [r for r in runs if r.ok] or runs
+    best = min(pool, key=lambda r: r.loss)
+    best.others = [(r.start, r.status, r.loss) for r in runs if r is not best]
+    return best
+
+
+# ---- the core's re-simulation and the movement rule ------------------------------------------
+def resimulate(problem: Problem, pair, actions):
+    """(states (T+1, nx), applied (T+1, 2)) of the core's physical step (``core.task.actuate``,
+    the config's actuator and velocity clip) under the commands actions * tau_max."""
+    p = problem.config.arm_params()
+    tau_max = np.array([p.tau_max1, p.tau_max2])
+    commands = np.ascontiguousarray(np.clip(np.asarray(actions, float), -1.0, 1.0) * tau_max)
+    ap = ActuatorParams(time_constant=problem.time_constant, activation_time_constant=0.0)
+    x0 = problem.start_state(pair)
+    states, applied = simulate_commands(np.ascontiguousarray(x0[:4]), commands, problem.dt,
+                                        problem.config.task_params(), ap, p)
+    full = np.column_stack([states, applied])[:, :problem.nx]
+    return full, applied
+
+
+def replay_predictor(actions):
+    """``predict(obs (n, k)) -> actions (n, 2)`` for ``rl.baseline_folder.reach_pairs``: the
+    t-th call returns actions[t] (T, n, 2); after the horizon, 0."""
+    actions = np.asarray(actions, float)
+    count = [0]
+
+    def predict(obs):
+        k = count[0]
+        count[0] += 1
+        return actions[k] if k < len(actions) else np.zeros((len(obs), 2))
+    return predict
+
+
+def measure(problem: Problem, pairs, actions) -> list:
+    """Per pair, {'trial': row, 'horizon': row} of ``analysis.evaluation.reach_row``'s metrics:
+    'trial' the actions (T, n, 2) replayed through the environment as ``reach_pairs`` runs the
+    gradient controller (ending on the task's trial end; action 0 after the horizon), 'horizon'
+    the core's re-simulation over the whole open-ended horizon."""
+    from ..analysis.reach import Reach
+    from ..rl.baseline_folder import reach_pairs
+    pairs = np.asarray(pairs, float).reshape(-1, 4)
+    actions = np.asarray(actions, float).reshape(problem.n_steps, len(pairs), 2)
+    trial = reach_pairs(replay_predictor(actions), problem.config, pairs, problem.dt)
+    p = problem.config.arm_params()
+    tau_max = np.array([p.tau_max1, p.tau_max2])
+    out = []
+    for i, pair in enumerate(pairs):
+        states, _ = resimulate(problem, pair, actions[:, i])
+        whole = Reach.from_states(pair[:2], pair[2:], problem.dt, "horizon", states[:, :4],
+                                  actions[:, i] * tau_max, np.full(problem.n_steps, np.nan), p)
+        out.append(dict(trial=reach_row(i, trial[i]), horizon=reach_row(i, whole)))
+    return out
+
+
+def human_like(row) -> bool:
+    """The movement rule's flag of a reach row (a reached reach only, as evaluation counts it)."""
+    return bool(row.get("human_like")) and row.get("outcome") in ("reached", "horizon")
+
+
+__all__ = ["Problem", "Optimum", "solve", "solve_pair", "resimulate", "measure", "torch_loss_terms",
+           "load_controller", "replay_predictor", "human_like", "TERMS"]

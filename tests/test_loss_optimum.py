@@ -1,0 +1,89 @@
+"""The open-loop optimum of the gradient controller's loss (human/loss_optimum.py)."""
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi")
+pytest.importorskip("torch")
+
+from handreach.config import Config  # noqa: E402
+from handreach.gradient import controller  # noqa: E402
+from handreach.human import loss_optimum as lo  # noqa: E402
+from handreach.model.pairs import fig3_pairs  # noqa: E402
+
+HUMAN_LIKE = Config().replace("actuator", time_constant=0.04).replace("task", velocity_clip=False)
+PAPER = Config()   # no lag, joint speeds clipped at pi rad/s
+EVERY_TERM = dict(horizon=0.3, hold=0.1, hand_jerk=1e-5, hold_speed=10.0)
+
+
+def random_actions(n, seed=0):
+    """Random actions leaning to +1 on both joints: on pair 0 they push the arm past a joint
+    limit (so the joint-limit term is on) and, on the paper's plant, into the speed clip."""
+    rng = np.random.default_rng(seed)
+    return np.clip(0.5 * rng.uniform(-1, 1, (n, 2)) + 0.8, -1.0, 1.0)
+
+
+@pytest.mark.parametrize("config", [HUMAN_LIKE, PAPER], ids=["lag", "clip"])
+def test_the_casadi_loss_is_the_torch_loss(config):
+    problem = lo.Problem.of(config, controller.settings_from(**EVERY_TERM))
+    assert problem.active == lo.TERMS
+    pair = fig3_pairs()[0]
+    actions = random_actions(problem.n_steps)
+    ours = problem.loss_terms(pair, actions)
+    theirs, replayed = lo.torch_loss_terms(problem, pair, actions)
+    np.testing.assert_array_equal(replayed, actions)
+    assert set(ours) == set(theirs) == {*lo.TERMS, "loss"}
+    for name in ours:
+        assert ours[name] > 0, name                                   # every term on
+        assert abs(ours[name] - theirs[name]) <= 1e-9 * max(1.0, abs(theirs[name])), name
+    # the symbolic step's states are the core's, clip and lag included
+    states, _ = lo.resimulate(problem, pair, actions)
+    np.testing.assert_allclose(problem.rollout(pair, actions), states, rtol=0, atol=1e-9)
+    if config is PAPER:
+        assert np.max(np.abs(states[:, 2:4])) == pytest.approx(np.pi)   # the clip was reached
+
+
+@pytest.fixture(scope="module")
+def position_only():
+    """Only the distance (position 1, hold_position 2): at rest the loss is D * mean(w_t)."""
+    settings = controller.settings_from(horizon=0.3, hold=0.1, effort=0.0, torque_change=0.0, joint_limit=0.0,
+                                        steps=5, batch=4, hidden="8", curve_rows=0)
+    problem = lo.Problem.of(HUMAN_LIKE, settings)
+    pair = np.array([0.12, 0.15, 0.15, 0.15])   # 3 cm apart
+    policy, _, _ = controller.train(HUMAN_LIKE, 3, settings)
+    learner, learner_actions = lo.torch_loss_terms(problem, pair, policy=policy)
+    return problem, pair, learner, learner_actions, lo.solve_pair(problem, pair, learner_actions)
+
+
+def test_the_optimum_beats_rest_and_the_learner(position_only):
+    problem, pair, learner, learner_actions, best = position_only
+    assert best.ok, best.status
+    rest = problem.loss_terms(pair, np.zeros((problem.n_steps, 2)))["loss"]
+    # hand-derived: the arm stays at rest, 3 cm from the target, weight 1 throughout and 3 in the hold
+    w = np.r_[np.ones(problem.n_steps - problem.hold_steps), np.full(problem.hold_steps, 3.0)]
+    assert rest == pytest.approx(0.03 * w.mean(), rel=1e-9)
+    assert best.loss < 0.7 * rest
+    assert best.loss <= learner["loss"] + 1e-12
+    assert best.loss <= best.start_loss + 1e-12
+    assert best.loss == pytest.approx(lo.torch_loss_terms(problem, pair, best.actions)[0]["loss"], abs=1e-9)
+    assert [start for start, _, _ in best.others] == (["learner"] if best.start == "zero" else ["zero"])
+    assert np.all(np.abs(best.actions) <= 1.0)
+
+
+def test_the_core_reproduces_the_solver_trajectory(position_only):
+    problem, pair, _, _, best = position_only
+    assert best.resim_error < 1e-9
+    states, _ = lo.resimulate(problem, pair, best.actions)
+    np.testing.assert_allclose(states, best.states, rtol=0, atol=1e-9)
+    measured = lo.measure(problem, pair[None], best.actions[:, None, :])[0]
+    assert measured["horizon"]["outcome"] == "horizon"
+    assert measured["trial"]["outcome"] in ("reached", "penalty", "timeout")
+    assert measured["horizon"]["endpoint_error_m"] < 0.03
+
+
+def test_replay_returns_the_actions_then_zero():
+    actions = np.arange(12.0).reshape(3, 2, 2)
+    predict = lo.replay_predictor(actions)
+    obs = np.zeros((2, 65))
+    for k in range(3):
+        np.testing.assert_array_equal(predict(obs), actions[k])
+    np.testing.assert_array_equal(predict(obs), np.zeros((2, 2)))
