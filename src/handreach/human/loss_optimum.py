@@ -48,6 +48,7 @@ from .trajectory import simulate_commands
 
 TERMS = ("position", "effort", "torque_change", "joint_limit", "hand_jerk", "hold_speed")
 EPS = 1e-12   # inside the distance's square root, as loss_terms has it
+CM = 100.0    # the solver's distance variables are in cm (better scaled than m)
 
 
 def _controller():
@@ -279,7 +280,7 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     step = problem.step_function().map(n)
     values = problem.terms_function(pair[2:])(X=X, A=A)
     loss = sum(problem.weights[k] * values[k] for k in problem.active if k != "position")
-    # The distance term in epigraph form: d_t >= 0, d_t^2 >= |hand_t - target|^2 + EPS, so that
+    # The distance term in epigraph form: d_t >= 0, d_t^2 >= |hand_t - target|^2 + EPS (d_t in cm), so that
     # sum w_t d_t / T is smooth (sqrt(r^2 + 1e-12) bends by 1e6 at the target); at the optimum
     # d_t equals loss_terms' distance wherever w_t > 0 (steps with w_t = 0 carry no d_t).
     weights = problem.position_weights()
@@ -289,9 +290,10 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     pv = type(p)(*(float(v) for v in p))
     hx, hy = symbolic.hand_position(X[0, 1 + on], X[1, 1 + on], pv)
     r2 = (hx - float(pair[2])) ** 2 + (hy - float(pair[3])) ** 2
-    loss = loss + ca.dot(ca.DM(weights[on]), D) / n
+    loss = loss + ca.dot(ca.DM(weights[on]), D) / (CM * n)
     x0 = problem.start_state(pair)
-    g = ca.vertcat(ca.vec(X[:, 0] - ca.DM(x0)), ca.vec(X[:, 1:] - step(X[:, :-1], A)), D ** 2 - ca.vec(r2) - EPS)
+    g = ca.vertcat(ca.vec(X[:, 0] - ca.DM(x0)), ca.vec(X[:, 1:] - step(X[:, :-1], A)),
+                   D ** 2 - CM ** 2 * (ca.vec(r2) + EPS))
     n_eq = nx * (n + 1)
     w = ca.vertcat(ca.vec(X), ca.vec(A), D)
     nlp = ca.nlpsol("loss_optimum", "ipopt", dict(x=w, f=loss, g=g),
@@ -302,7 +304,7 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     lbg = np.r_[np.zeros(n_eq), np.zeros(len(on))]
     ubg = np.r_[np.zeros(n_eq), np.full(len(on), np.inf)]
     hand0 = np.array([arm_core.hand_position(xx[0], xx[1], p) for xx in x_init[1 + on]]).reshape(-1, 2)
-    d_init = np.sqrt(np.sum((hand0 - pair[2:]) ** 2, axis=1) + EPS) * (1.0 + 1e-6) if len(on) else np.zeros(0)
+    d_init = CM * np.sqrt(np.sum((hand0 - pair[2:]) ** 2, axis=1) + EPS) * (1.0 + 1e-6) if len(on) else np.zeros(0)
     t0 = time.perf_counter()
     sol = nlp(x0=np.r_[x_init.ravel(), a0.ravel(), d_init], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     solve_s = time.perf_counter() - t0
