@@ -55,7 +55,7 @@ def position_only():
 
 
 def test_the_optimum_beats_rest_and_the_learner(position_only):
-    problem, pair, learner, learner_actions, best = position_only
+    problem, pair, learner, _, best = position_only
     assert best.ok, best.status
     rest = problem.loss_terms(pair, np.zeros((problem.n_steps, 2)))["loss"]
     # hand-derived: the arm stays at rest, 3 cm from the target, weight 1 throughout and 3 in the hold

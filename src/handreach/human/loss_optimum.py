@@ -144,7 +144,7 @@ class Problem:
         """CasADi Function (X (nx, T+1), A (2, T)) -> the unweighted terms of ``active``, each
         as ``controller.loss_terms`` computes it (position with its weights over time)."""
         ca = symbolic.casadi()
-        s, dt, n = self.settings, self.dt, self.n_steps
+        dt, n = self.dt, self.n_steps
         p = self.config.arm_params()
         pv = type(p)(*(float(v) for v in p))
         X = ca.SX.sym("X", self.nx, n + 1)
