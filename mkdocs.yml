@@ -64,6 +64,12 @@ nav:
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
       - "PPO against the paper's learner: 10 seeds": results/learners/ppo_confirmation.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
+      - "The optimum of the gradient loss": results/loss_optimum/summary.md
+      - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
+      - "The optimum of the gradient loss: human-like, Fig. 3": results/loss_optimum/human-like-fig3/table.md
+      - "The optimum of the gradient loss: hand jerk, Fig. 3": results/loss_optimum/hand-jerk-fig3/table.md
+      - "The optimum of the gradient loss: torque seen, 100 random": results/loss_optimum/torque-seen-random100/table.md
+      - "The optimum of the gradient loss: hand jerk, 100 random": results/loss_optimum/hand-jerk-random100/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
