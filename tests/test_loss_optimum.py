@@ -87,3 +87,10 @@ def test_replay_returns_the_actions_then_zero():
     for k in range(3):
         np.testing.assert_array_equal(predict(obs), actions[k])
     np.testing.assert_array_equal(predict(obs), np.zeros((2, 2)))
+
+
+def test_a_plant_the_controller_cannot_have_is_refused():
+    from handreach.errors import HandreachError
+    cascade = Config().replace("actuator", time_constant=0.04, activation_time_constant=0.03)
+    with pytest.raises(HandreachError, match="activation_time_constant"):
+        lo.Problem.of(cascade, controller.Settings())
