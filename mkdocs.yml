@@ -69,6 +69,7 @@ nav:
       - "The optimum of the gradient loss: human-like, Fig. 3": results/loss_optimum/human-like-fig3/table.md
       - "The optimum of the gradient loss: hand jerk, Fig. 3": results/loss_optimum/hand-jerk-fig3/table.md
       - "The optimum of the gradient loss: torque seen, 100 random": results/loss_optimum/torque-seen-random100/table.md
+      - "The optimum of the gradient loss: human-like, 100 random": results/loss_optimum/human-like-random100/table.md
       - "The optimum of the gradient loss: hand jerk, 100 random": results/loss_optimum/hand-jerk-random100/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
