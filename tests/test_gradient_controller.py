@@ -157,7 +157,7 @@ def test_missing_or_corrupt_policy_is_a_one_line_error(tmp_path):
 
 def test_numpy_policy_refuses_a_wrong_width():
     weights = controller.Controller(65, [8]).weights()
-    with pytest.raises(HandreachError, match=r"expected \[\*, 85\]"):
+    with pytest.raises(HandreachError, match=r"expected a 2-D weight \[outputs, 85\]"):
         NumpyPolicy("gradient", weights, n_inputs=85)
 
 
