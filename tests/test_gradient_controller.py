@@ -171,11 +171,25 @@ def test_numpy_policy_refuses_a_wrong_width():
     ("hand_jerk=-1", r"gradient.hand_jerk -1.0 is out of range; allowed: 0.0..1000000.0"),
     ("hold_speed=-1", r"gradient.hold_speed -1.0 is out of range"),
     ("dt=1e-6", r"gradient.dt 1e-06 is out of range; allowed: 0 \(task.eval_dt\) or 0.001..0.1 s"),
+    ("clock=phase", "gradient.clock phase is not allowed; allowed: none, elapsed, elapsed\\+left"),
+    ("policy=lstm", "gradient.policy lstm is not allowed; allowed: mlp, gru"),
+    ("gru_size=0", r"gradient.gru_size 0 is out of range; allowed: 1..4096"),
+    ("plateau_steps=200", r"gradient.plateau_steps \(200\) .* needs gradient.steps >= 400 \(now 300\); "
+                          r"allowed: 0 \(off\) to 150"),
+    ("plateau_tol=2", r"gradient.plateau_tol 2.0 is out of range; allowed: 0.0..1.0"),
 ])
 def test_bad_settings_are_one_line_errors(assignment, message):
     with pytest.raises(HandreachError, match=message) as info:
         controller.settings_from([assignment])
     assert "\n" not in str(info.value)
+
+
+def test_time_to_go_needs_a_reach_time_before_the_hold():
+    with pytest.raises(HandreachError, match=r"gradient.clock = 'elapsed\+left' needs gradient.hold \(0.4 s\) "
+                                             r"below gradient.horizon \(0.4 s\)") as info:
+        controller.settings_from(["horizon=0.4", "clock=elapsed+left"])
+    assert "\n" not in str(info.value)
+    assert controller.settings_from(["horizon=0.4", "clock=elapsed"]).clock == "elapsed"
 
 
 def test_out_must_be_new_or_empty(tmp_path, capsys):
@@ -198,3 +212,150 @@ def test_the_torque_seen_variant_is_the_human_like_config_with_the_torque_seen()
     assert seen.training.learner == "gradient"
     assert seen == Config.load(root / "configs" / "human-like.toml").replace("actuator", seen=True).replace(
         "training", learner="gradient")
+
+
+# ---- the clock, the GRU and the plateau rule ---------------------------------------
+def test_the_clock_codes_the_time_since_the_start_and_the_time_to_go_by_hand():
+    """horizon 0.9 s, hold 0.3 s: the reach's time is 0.6 s. At t = 0.15 s the time since the start,
+    over [0, 0.9] (fields 0.1 s apart), is 1.5 fields: 0.5 in fields 1 and 2; the time to go, 0.45 s
+    over [0, 0.6] (0.6 / 9 s apart), is 6.75 fields: 0.25 in field 6, 0.75 in field 7. At t = 0.7 s:
+    7 fields, all of field 7; the time to go is past (-0.1 s, clipped to 0): all of field 0."""
+    from handreach.core import sensor
+    from handreach.rl.baseline_folder import localize_rows
+    config = Config()
+    plant = controller.TorchPlant(config, 0.01)
+    clock = controller.Clock.of(controller.Settings(clock="elapsed+left", horizon=0.9, hold=0.3), plant)
+    assert (clock.mode, clock.horizon, clock.width) == ("elapsed+left", 0.9, 20)
+    assert clock.reach_time == pytest.approx(0.6, abs=1e-15)
+    want = np.zeros((2, 20))
+    want[0, [1, 2]] = 0.5
+    want[0, 10 + 6], want[0, 10 + 7] = 0.25, 0.75
+    want[1, 7], want[1, 10] = 1.0, 1.0
+    torch_codes = torch.cat([clock.inputs(plant, t, 1) for t in (0.15, 0.7)]).numpy()
+    np.testing.assert_allclose(torch_codes, want, atol=1e-12)
+    numpy_policy = NumpyPolicy("gradient", controller.Controller(85, [4], clock).weights())
+    assert np.array_equal(numpy_policy.clock_inputs(np.array([0.15, 0.7])), torch_codes)
+    # the numpy coding is the sensor's own, to the bit, Gaussian fields too
+    for shape in (sensor.TRIANGLE, sensor.GAUSSIAN):
+        values = np.array([-0.2, 0.0, 0.137, 0.45, 0.6, 0.9])
+        core = np.zeros((len(values), 10))
+        for i, v in enumerate(values):
+            sensor.localize_into(v, 0.0, 0.6, 10, shape, core[i], 0)
+        assert np.array_equal(localize_rows(values, 0.0, 0.6, shape), core)
+    assert controller.Clock.of(controller.Settings(clock="elapsed"), plant).width == 10
+    assert controller.Clock.of(controller.Settings(), plant) is None
+
+
+def test_the_clock_choices_are_the_configs():
+    from dataclasses import fields
+    from handreach.rl.baseline_folder import CLOCKS
+    clock = next(f for f in fields(controller.Settings) if f.name == "clock")
+    assert clock.metadata["choices"] == CLOCKS and controller.Settings().clock == "none"
+    assert controller.Settings().policy == "mlp" and controller.Settings().plateau_steps == 0
+
+
+def test_the_numpy_gru_is_torchs_gru_cell_over_several_steps():
+    """Random inputs, 8 steps from a zero state: the numpy GRU on the float32 weights follows torch's
+    GRUCell (float64, the same float32 numbers) to 1e-6."""
+    torch.manual_seed(2)
+    policy = controller.RecurrentController(85, 64)
+    weights = policy.weights()
+    assert {"gru/weight_ih", "gru/weight_hh", "gru/bias_ih", "gru/bias_hh"} <= weights.keys()
+    assert weights["gru/weight_ih"].shape == (192, 85) and weights["gru/weight_ih"].dtype == np.float32
+    numpy_policy = NumpyPolicy("gradient", weights, n_inputs=85)
+    cell = torch.nn.GRUCell(85, 64, dtype=torch.float64)
+    with torch.no_grad():
+        for name in controller.GRU_NAMES:
+            getattr(cell, name).copy_(torch.from_numpy(weights[f"gru/{name}"].astype(np.float64)))
+    rng = np.random.default_rng(0)
+    h_torch, h_numpy = torch.zeros(6, 64, dtype=torch.float64), np.zeros((6, 64), np.float32)
+    for _ in range(8):
+        x = rng.uniform(-2.0, 2.0, (6, 85)).astype(np.float32)
+        with torch.no_grad():
+            h_torch = cell(torch.from_numpy(x.astype(np.float64)), h_torch)
+        h_numpy = numpy_policy.gru_step(x, h_numpy)
+        np.testing.assert_allclose(h_numpy, h_torch.numpy(), rtol=0, atol=1e-6)
+    assert np.abs(h_numpy).max() > 0.1   # a state that moved, not one near zero throughout
+
+
+def test_a_gru_with_a_clock_trains_saves_and_acts_in_numpy_as_in_torch(tmp_path):
+    from handreach.rl.baseline_folder import reach_pairs
+    config = Config().replace("actuator", time_constant=0.04, seen=True)
+    settings = tiny_settings(policy="gru", gru_size=8, clock="elapsed+left")
+    out = tmp_path / "gru"
+    _, summary = controller.run_gradient(out, config, 3, settings, n_eval=3)
+    with np.load(out / "policy.npz") as saved:
+        assert sorted(saved.files) == ["action/bias", "action/weight", "clock/horizon", "clock/mode",
+                                       "clock/reach_time", "clock/shape", "gru/bias_hh", "gru/bias_ih",
+                                       "gru/weight_hh", "gru/weight_ih"]
+        assert saved["gru/weight_ih"].shape == (24, 85 + 20) and int(saved["clock/mode"]) == 2
+    reacher = load_any(out)
+    assert reacher.policy.gru[-1] == 8 and reacher.policy.clock == (2, 0.1, pytest.approx(0.05), 0)
+    with pytest.raises(HandreachError, match="has a clock or a GRU") as info:
+        reacher.policy(np.zeros((1, 85)))
+    assert "\n" not in str(info.value)
+    # step by step, from a zero state and step 0, as the trained torch policy acts at the same dt
+    policy, _, _ = controller.train(config, 3, settings)
+    plant = controller.TorchPlant(config, 0.02)
+    obs = np.random.default_rng(1).uniform(0, 1, (6, 3, 85))
+    episode, h = reacher.policy.begin(3, 0.02), policy.initial(3)
+    for k in range(6):
+        x = torch.cat([torch.tensor(obs[k]), policy.clock.inputs(plant, k * 0.02, 3)], dim=-1)
+        with torch.no_grad():
+            want, h = policy.act(x, h)
+        np.testing.assert_allclose(episode(obs[k]), want.numpy(), atol=1e-5)
+    again = reacher.policy.begin(3, 0.02)   # a new reach: step 0, state zero
+    np.testing.assert_array_equal(again(obs[0]), reacher.policy.begin(3, 0.02)(obs[0]))
+    episode.reset([1])
+    assert episode.steps.tolist() == [6, 0, 6] and not episode.hidden[1].any() and episode.hidden[0].any()
+    # each arm's step and memory are its own: a pair reaches alike alone and among others
+    pairs = np.array([[0.05, 0.2, 0.2, 0.1], [0.2, 0.05, 0.1, 0.25], [0.1, 0.1, 0.2, 0.2]])
+    together = reach_pairs(reacher.policy, reacher.config, pairs, 0.01)
+    alone = reach_pairs(reacher.policy, reacher.config, pairs[1:2], 0.01)[0]
+    assert np.array_equal(together[1].torques, alone.torques)
+    assert reacher.evaluate(n=3).summary["success_rate"] == summary["success_rate"]
+
+
+def test_corrupt_clock_or_gru_arrays_are_one_line_errors():
+    from handreach.rl.baseline_folder import NumpyPolicy as Numpy
+    plant = controller.TorchPlant(Config(), 0.01)
+    clock = controller.Clock.of(controller.Settings(clock="elapsed"), plant)
+    weights = controller.RecurrentController(75, 4, clock).weights()
+    cases = [({k: v for k, v in weights.items() if k != "clock/shape"}, "corrupt clock .*no 'clock/shape'"),
+             ({**weights, "clock/mode": np.array(7)}, r"'clock/mode' is 7, expected 0 \(none\), 1 \(elapsed\)"),
+             ({**weights, "clock/tick": np.array(1.0)}, "unknown array 'clock/tick'"),
+             ({**weights, "gru/weight_hh": np.zeros((12, 5), np.float32)}, r"corrupt GRU \('gru/weight_ih' is "
+                                                                            r"\[12, 75\], expected \[15, 75\]"),
+             ({**weights, "gru/weight_ih": np.zeros((12, 65), np.float32)}, r"expected \[12, 75\]"),
+             ({k: v for k, v in weights.items() if k != "gru/bias_hh"}, "no 'gru/bias_hh'"),
+             ({**weights, "policy/0/weight": np.zeros((4, 75), np.float32), "policy/0/bias": np.zeros(4, np.float32)},
+              "expected a GRU or hidden layers, not both")]
+    for arrays, message in cases:
+        with pytest.raises(HandreachError, match=message) as info:
+            Numpy("gradient", arrays)
+        assert "\n" not in str(info.value)
+    Numpy("gradient", weights)
+
+
+def test_the_plateau_rule_on_a_loss_sequence_by_hand():
+    """Blocks of 2 steps, tolerance 0.25: means 4 then 3 fell by 1 = 0.25 x 4 (a plateau); 4 then 2
+    fell by half (not); only at a whole number of blocks, two at least; rising is a plateau; 0 is off."""
+    rule = controller.plateaued
+    assert rule([4.0, 4.0, 3.5, 2.5], 2, 0.25)
+    assert not rule([4.0, 4.0, 2.5, 1.5], 2, 0.25)
+    assert not rule([4.0, 4.0, 3.5], 2, 0.25) and not rule([4.0, 4.0], 2, 0.25)
+    assert not rule([9.0, 4.0, 4.0, 2.0, 2.0], 2, 0.25)          # 5 steps: between two checks
+    assert rule([9.0, 9.0, 4.0, 4.0, 3.0, 3.5], 2, 0.25)          # the last two blocks: 4, then 3.25
+    assert rule([1.0, 1.0, 1.5, 1.0], 2, 0.0)
+    assert not rule([4.0, 4.0, 3.5, 2.5], 0, 0.25)
+
+
+def test_a_training_stopped_by_the_plateau_rule_says_so(tmp_path):
+    """Tolerance 1 (any fall, or none, is a plateau): blocks of 2 steps stop it at step 4 of 6."""
+    record, _ = controller.run_gradient(tmp_path / "p", Config(), 0, tiny_settings(steps=6, plateau_steps=2,
+                                                                                     plateau_tol=1.0), n_eval=0)
+    assert (record["stopped_at"], record["reason"], record["gradient_steps"]) == (4, "plateau", 4)
+    saved = json.loads((tmp_path / "p" / "baseline.json").read_text())
+    assert saved["reason"] == "plateau" and saved["train_cpu_seconds"] > 0
+    record, _ = controller.run_gradient(tmp_path / "b", Config(), 0, tiny_settings(), n_eval=0)
+    assert (record["stopped_at"], record["reason"]) == (3, "budget")

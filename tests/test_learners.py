@@ -69,6 +69,27 @@ def test_the_gradient_learner_trains_evaluates_and_says_both_from_handreach_trai
 
 
 def test_a_gradient_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stopped(tmp_path, monkeypatch):
+    stopped_then_resumed(tmp_path, monkeypatch, {})
+
+
+def test_a_gru_run_with_a_clock_and_the_plateau_rule_resumes_to_the_bits_of_one_never_stopped(tmp_path,
+                                                                                              monkeypatch):
+    """The GRU's weights and Adam's moments, and the losses of the steps before the signal, which
+    the plateau rule (blocks of 2, any fall a plateau: it ends both runs at step 4) reads after it."""
+    whole = stopped_then_resumed(tmp_path, monkeypatch, dict(policy="gru", gru_size=8, clock="elapsed+left",
+                                                              plateau_steps=2, plateau_tol=1.0))
+    record = json.loads((whole / "baseline.json").read_text())
+    assert (record["stopped_at"], record["reason"]) == (4, "plateau")
+    with np.load(whole / "policy.npz") as saved:
+        assert "gru/weight_hh" in saved.files and "clock/mode" in saved.files
+
+
+def stopped_then_resumed(tmp_path, monkeypatch, gradient: dict) -> Path:
+    """Train once whole, once stopped by a SIGINT in the second step and resumed; the two folders
+    must hold the same bits. Returns the whole run's folder."""
+    def tiny_config():
+        return globals()["tiny_config"](**gradient)
+
     whole = tmp_path / "whole"
     controller.train_folder(whole, tiny_config(), n_eval=0, progress=False)
     calls = []
@@ -98,6 +119,7 @@ def test_a_gradient_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_sto
             if key not in ("totals", "rows"):
                 assert np.array_equal(a[key], b[key]), key
         assert np.array_equal(np.delete(a["rows"], 8, axis=1), np.delete(b["rows"], 8, axis=1))
+    return whole
 
 
 def test_a_folder_killed_before_its_config_was_whole_is_taken_as_empty(tmp_path):

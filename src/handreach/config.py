@@ -299,6 +299,22 @@ class GradientConfig:
                                "0: off", added=True)
     hold_speed: float = setting(0.0, "(s/m)^2", 0.0, 1e6, "weight of the hand's squared speed in the hold; 0: off",
                                 added=True)
+    policy: str = setting("mlp", "-", doc="the policy network: 'mlp', tanh hidden layers (gradient.hidden) and a "
+                          "tanh head, no memory; 'gru', a GRU cell of gradient.gru_size units (its hidden state zero "
+                          "at each reach's start, not learned) and a tanh head, gradient.hidden unused (MotorNet's "
+                          "default)", choices=("mlp", "gru"), added=True)
+    gru_size: int = setting(64, "units", 1, 4096, "the GRU's hidden units (gradient.policy = 'gru')", added=True)
+    clock: str = setting("none", "-", doc="time inputs of the policy, localised like the joint angles (10 fields "
+                         "each, after the sensor's inputs): 'none'; 'elapsed', the time since the reach began over "
+                         "[0, gradient.horizon]; 'elapsed+left', also the time to go, gradient.horizon - "
+                         "gradient.hold - t, over [0, horizon - hold] (0 from then on: a fixed-time reach's "
+                         "deadline)", choices=("none", "elapsed", "elapsed+left"), added=True)
+    plateau_steps: int = setting(0, "gradient steps", 0, 10**6, "stop once the mean training loss over the last "
+                                 "this many steps has fallen by no more than gradient.plateau_tol against the "
+                                 "block before (checked every this many steps); 0: off, train all gradient.steps",
+                                 added=True)
+    plateau_tol: float = setting(0.01, "-", 0.0, 1.0, "the plateau rule's smallest relative fall of the block mean "
+                                 "that keeps training (gradient.plateau_steps > 0)", added=True)
     curve_rows: int = setting(10, "rows", 0, 1000, "learning-curve rows (core reaches of curve_pairs pairs)",
                               added=True)
     curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
@@ -737,6 +753,14 @@ class Config:
                                  f"({g.horizon} s)")
         if g.lr_final > g.lr:
             raise HandreachError(f"{source}: gradient.lr_final ({g.lr_final}) must not exceed gradient.lr ({g.lr})")
+        if g.clock == "elapsed+left" and not g.hold < g.horizon:
+            raise HandreachError(f"{source}: gradient.clock = 'elapsed+left' needs gradient.hold ({g.hold} s) below "
+                                 f"gradient.horizon ({g.horizon} s): the time to go counts down to horizon - hold; "
+                                 f"allowed with this hold: none, elapsed")
+        if g.plateau_steps and 2 * g.plateau_steps > g.steps:
+            raise HandreachError(f"{source}: gradient.plateau_steps ({g.plateau_steps}) compares two blocks of "
+                                 f"steps, so it needs gradient.steps >= {2 * g.plateau_steps} (now {g.steps}); "
+                                 f"allowed: 0 (off) to {g.steps // 2}")
         for name in ("ppo", "sac"):
             radius = getattr(self, name).start_radius
             if radius and not t.touch_size < radius:

@@ -73,7 +73,8 @@ def train(out, config: Config | None = None, *, resume: bool = False, budget_: i
                                  f"pip install 'handreach[sb3]'") from None
         record, summary = controller.train_folder(out, config, resume=resume, n_eval=n_eval, progress=progress)
         return Trained(learner, record.get("gradient_steps", record.get("requested_steps")), "gradient step",
-                       record.get("train_seconds"), summary, Path(out), already=finished)
+                       record.get("train_seconds"), summary, Path(out), already=finished,
+                       detail="stopped by the plateau rule" if record.get("reason") == "plateau" else "")
     from .rl import baselines
     record, summary = baselines.train_folder(out, config, resume=resume, n_eval=n_eval, progress=progress)
     return Trained(learner, record["steps"], "environment step", record.get("train_seconds"), summary, Path(out),

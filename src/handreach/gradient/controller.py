@@ -50,12 +50,13 @@ import numpy as np
 import torch
 
 from .._version import __version__
-from ..rl.baseline_folder import (EVALUATION_FILE, WEIGHTS_FILE, BaselineReacher, NumpyPolicy,
-                                 curve_csv_text, reach_pairs, write_folder)
+from ..rl.baseline_folder import (CLOCKS, EVALUATION_FILE, GRU_NAMES, GRU_PREFIX, WEIGHTS_FILE, BaselineReacher,
+                                 NumpyPolicy, curve_csv_text, reach_pairs, write_folder)
 from ..config import Config, GradientConfig
 from ..core import arm as arm_core
 from ..core import rng as rng_core
 from ..core import task as task_core
+from ..core.sensor import N_LOCAL
 from ..errors import HandreachError
 from ..analysis.evaluation import draw_pairs, random_pairs
 from ..runtime.files import atomic_savez
@@ -90,32 +91,124 @@ def settings_from(assignments=(), **overrides) -> Settings:
 
 
 # ---- the policy ------------------------------------------------------------------
-class Controller(torch.nn.Module):
-    """inputs -> tanh hidden layers -> tanh action in [-1, 1] (2), float64."""
+@dataclass(frozen=True)
+class Clock:
+    """The policy's time inputs (``gradient.clock``), after the sensor's: the time since the reach
+    began localised over [0, horizon] (every training step sees its own code; an evaluation
+    longer than the horizon sees the last field, as at the horizon's end), and with 'elapsed+left'
+    the time to go, reach_time - t (reach_time = horizon - hold), over [0, reach_time], the
+    deadline a fixed-time loss sets, 0 from then on. Localised by the plant's copy of
+    ``core.sensor.localize_into`` with the config's shape; ``NumpyPolicy`` codes it the same way
+    from its step count at the evaluation's dt (the arrays ``arrays`` names)."""
+    mode: str
+    horizon: float
+    reach_time: float
+    shape: int
 
-    def __init__(self, n_inputs: int, widths):
+    @classmethod
+    def of(cls, s: Settings, plant: TorchPlant) -> "Clock | None":
+        if s.clock == "none":
+            return None
+        return cls(s.clock, float(s.horizon), float(s.horizon - s.hold), int(plant.sp.localization))
+
+    @property
+    def width(self) -> int:
+        return N_LOCAL * (2 if self.mode == "elapsed+left" else 1)
+
+    def inputs(self, plant: TorchPlant, t: float, n: int):
+        """(n, width) codes of the time ``t`` [s] since the reaches began."""
+        parts = [plant._localize(torch.full((n,), t, dtype=DTYPE), 0.0, self.horizon)]
+        if self.mode == "elapsed+left":
+            parts.append(plant._localize(torch.full((n,), self.reach_time - t, dtype=DTYPE), 0.0, self.reach_time))
+        return torch.cat(parts, dim=-1)
+
+    def arrays(self) -> dict:
+        """policy.npz's clock arrays (``NumpyPolicy.CLOCK_KEYS``), plain numbers."""
+        return {"clock/mode": np.array(CLOCKS.index(self.mode), np.int64), "clock/horizon": np.array(self.horizon),
+                "clock/reach_time": np.array(self.reach_time), "clock/shape": np.array(self.shape, np.int64)}
+
+
+def _head(width: int):
+    head = torch.nn.Linear(width, 2, dtype=DTYPE)
+    with torch.no_grad():   # start near zero torque: the first reaches do not fling the arm
+        head.weight.mul_(0.1)
+        head.bias.zero_()
+    return head
+
+
+def _f32(tensor) -> np.ndarray:
+    return tensor.detach().numpy().astype(np.float32)
+
+
+class Controller(torch.nn.Module):
+    """inputs -> tanh hidden layers -> tanh action in [-1, 1] (2), float64; no memory. ``clock``:
+    its time inputs (``Clock``), the last of its ``n_inputs``, or None."""
+
+    def __init__(self, n_inputs: int, widths, clock: Clock | None = None):
         super().__init__()
         sizes = [n_inputs, *widths]
+        self.clock = clock
         self.hidden = torch.nn.ModuleList(torch.nn.Linear(a, b, dtype=DTYPE) for a, b in zip(sizes, sizes[1:]))
-        self.head = torch.nn.Linear(sizes[-1], 2, dtype=DTYPE)
-        with torch.no_grad():   # start near zero torque: the first reaches do not fling the arm
-            self.head.weight.mul_(0.1)
-            self.head.bias.zero_()
+        self.head = _head(sizes[-1])
 
     def forward(self, x):
         for layer in self.hidden:
             x = torch.tanh(layer(x))
         return torch.tanh(self.head(x))
 
+    def initial(self, n: int):
+        return None
+
+    def act(self, x, memory):
+        """(action, memory) for inputs ``x``: the memory-less policy's is None throughout."""
+        return self(x), None
+
     def weights(self) -> dict:
         """The weights under policy.npz's names (float32, as ``NumpyPolicy`` runs them)."""
         out = {}
         for i, layer in enumerate(self.hidden):
-            out[f"{HIDDEN_PREFIX}{i}/weight"] = layer.weight.detach().numpy().astype(np.float32)
-            out[f"{HIDDEN_PREFIX}{i}/bias"] = layer.bias.detach().numpy().astype(np.float32)
-        out[f"{HEAD_PREFIX}weight"] = self.head.weight.detach().numpy().astype(np.float32)
-        out[f"{HEAD_PREFIX}bias"] = self.head.bias.detach().numpy().astype(np.float32)
-        return out
+            out[f"{HIDDEN_PREFIX}{i}/weight"] = _f32(layer.weight)
+            out[f"{HIDDEN_PREFIX}{i}/bias"] = _f32(layer.bias)
+        out[f"{HEAD_PREFIX}weight"] = _f32(self.head.weight)
+        out[f"{HEAD_PREFIX}bias"] = _f32(self.head.bias)
+        return out | (self.clock.arrays() if self.clock else {})
+
+
+class RecurrentController(torch.nn.Module):
+    """inputs -> a GRU cell (``torch.nn.GRUCell``, ``size`` units) -> tanh action in [-1, 1] (2),
+    float64: MotorNet's default policy. The hidden state is zero at each reach's start (not
+    learned: a reach from rest begins with no memory of the one before)."""
+
+    def __init__(self, n_inputs: int, size: int, clock: Clock | None = None):
+        super().__init__()
+        self.clock = clock
+        self.gru = torch.nn.GRUCell(n_inputs, size, dtype=DTYPE)
+        self.head = _head(size)
+
+    def initial(self, n: int):
+        return torch.zeros(n, self.gru.hidden_size, dtype=DTYPE)
+
+    def act(self, x, h):
+        """(action, next hidden state) for inputs ``x`` and hidden state ``h``."""
+        h = self.gru(x, h)
+        return torch.tanh(self.head(h)), h
+
+    def weights(self) -> dict:
+        """The weights under policy.npz's names (float32): the GRU's as torch names them
+        (rows r, z, n), the head's as the MLP's."""
+        out = {f"{GRU_PREFIX}{name}": _f32(getattr(self.gru, name)) for name in GRU_NAMES}
+        out[f"{HEAD_PREFIX}weight"] = _f32(self.head.weight)
+        out[f"{HEAD_PREFIX}bias"] = _f32(self.head.bias)
+        return out | (self.clock.arrays() if self.clock else {})
+
+
+def make_policy(s: Settings, plant: TorchPlant):
+    """The policy ``s`` names (gradient.policy, clock), fed by the plant's inputs and the clock's."""
+    clock = Clock.of(s, plant)
+    n_inputs = plant.n_inputs + (clock.width if clock else 0)
+    if s.policy == "gru":
+        return RecurrentController(n_inputs, s.gru_size, clock)
+    return Controller(n_inputs, s.widths(), clock)
 
 
 # ---- training --------------------------------------------------------------------
@@ -135,14 +228,19 @@ def start_states(config: Config, pairs: np.ndarray) -> np.ndarray:
 
 
 def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_steps: int):
-    """Roll the policy out from rest for ``n_steps`` steps in the torch plant:
+    """Roll the policy out from rest for ``n_steps`` steps in the torch plant, its memory (a GRU's
+    hidden state) from ``policy.initial`` and its clock at k * dt before step k:
     (states (T + 1, B, 4), actions (T, B, 2), hands (T + 1, B, 2)), all differentiable."""
     state = torch.tensor(start_states(config, pairs), dtype=DTYPE)
     target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
     applied = torch.zeros(len(pairs), 2, dtype=DTYPE)
     states, actions = [state], []
-    for _ in range(n_steps):
-        action = policy(plant.inputs(state, target, applied))
+    memory, clock = policy.initial(len(pairs)), policy.clock
+    for k in range(n_steps):
+        x = plant.inputs(state, target, applied)
+        if clock is not None:
+            x = torch.cat([x, clock.inputs(plant, k * plant.dt, len(pairs))], dim=-1)
+        action, memory = policy.act(x, memory)
         state, applied = plant.step(state, applied, plant.action_torque(action))
         states.append(state)
         actions.append(action)
@@ -198,6 +296,7 @@ def batch_outcomes(plant: TorchPlant, config: Config, states, hands, target) -> 
 
 STATE_FILE = "training-state.npz"   # the trainer's whole state between steps (``save_state``)
 STATE_FORMAT = 1
+STOPS = ("", "plateau")   # the 'stopped' array: why the loop ended early (a state without it: running)
 COUNTERS = ("step", "episodes")
 TOTALS = ("seconds", "cpu_seconds", "since_success", "since_steps", "since_n", "loss")
 
@@ -210,7 +309,7 @@ class Trainer:
     steps (``save_state``), it resumes to the bits of a run never stopped."""
     config: Config
     plant: TorchPlant
-    policy: "Controller"
+    policy: "Controller | RecurrentController"
     optimiser: torch.optim.Optimizer
     schedule: torch.optim.lr_scheduler.LRScheduler
     rng: np.ndarray
@@ -224,6 +323,8 @@ class Trainer:
     since_n: float = 0.0
     loss: float = float("nan")
     rows: list = field(default_factory=list)
+    losses: list = field(default_factory=list)   # every step's training loss: the plateau rule reads them
+    stopped: str = ""           # "plateau" once the plateau rule has ended the training
 
     @property
     def settings(self) -> Settings:
@@ -255,7 +356,7 @@ def new_trainer(config: Config) -> Trainer:
     s = config.gradient
     torch.manual_seed(config.training.seed)
     plant = TorchPlant(config, s.dt or config.task.eval_dt)
-    policy = Controller(plant.n_inputs, s.widths())
+    policy = make_policy(s, plant)
     optimiser = torch.optim.Adam(policy.parameters(), lr=s.lr)
     decay = (s.lr_final / s.lr) ** (1.0 / max(1, s.steps - 1)) if s.lr > 0 else 1.0
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, decay)
@@ -264,15 +365,27 @@ def new_trainer(config: Config) -> Trainer:
     return Trainer(config, plant, policy, optimiser, schedule, rng, curve_at)
 
 
+def plateaued(losses, n: int, tol: float) -> bool:
+    """The plateau rule (gradient.plateau_steps = ``n``, plateau_tol = ``tol``): at a whole number
+    of blocks of ``n`` steps, two at least, the mean loss of the last block has fallen by no more
+    than ``tol`` of the block before's. Disjoint blocks, checked once each, so that a noisy batch
+    loss gets one chance per block to end a training that is still improving, not one per step."""
+    if n <= 0 or len(losses) < 2 * n or len(losses) % n:
+        return False
+    last, before = math.fsum(losses[-n:]) / n, math.fsum(losses[-2 * n:-n]) / n
+    return before - last <= tol * before
+
+
 def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=None):
-    """Gradient steps until step ``until``, or until ``stop()`` is true between two steps;
-    ``tick(trainer)`` after each step (a progress bar, a checkpoint every so often)."""
+    """Gradient steps until step ``until``, until the plateau rule ends the training (``plateaued``),
+    or until ``stop()`` is true between two steps; ``tick(trainer)`` after each step (a progress
+    bar, a checkpoint every so often)."""
     t, s = trainer, trainer.settings
     weights = dict(position=1.0, effort=s.effort, torque_change=s.torque_change, joint_limit=s.joint_limit,
                    hand_jerk=s.hand_jerk, hold_speed=s.hold_speed)
     every = max(1, -(-s.steps // s.curve_rows)) if s.curve_rows else 0
     config, plant, n_steps = t.config, t.plant, t.n_steps
-    while t.step < until and not stop():
+    while t.step < until and not t.stopped and not stop():
         step = t.step + 1
         t0, c0 = time.perf_counter(), time.process_time()
         pairs = sample_pairs(config, s.batch, t.rng)
@@ -298,7 +411,10 @@ def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=Non
         t.since_steps += mean_steps * s.batch
         t.since_n += s.batch
         t.step = step
-        if every and (step % every == 0 or step == s.steps):
+        t.losses.append(t.loss)
+        if plateaued(t.losses, s.plateau_steps, s.plateau_tol):
+            t.stopped = "plateau"
+        if every and (step % every == 0 or step == s.steps or t.stopped):
             row = curve_row(t, step * s.batch * n_steps)
             t.rows.append(row)
             t.since_success = t.since_steps = t.since_n = 0.0
@@ -306,6 +422,9 @@ def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=Non
                 say(f"gradient: step {step:,}/{s.steps:,}, {t.seconds:.0f} s; loss {t.loss:.4f} "
                     f"({', '.join(f'{k} {v.item():.4g}' for k, v in terms.items())}); success "
                     f"{100 * row['success']:.0f}% on {len(t.curve_at)} pairs (core, dt {config.task.dt} s)")
+        if say and t.stopped:
+            say(f"gradient: the loss's plateau at step {step:,}: its mean over the last {s.plateau_steps:,} steps "
+                f"fell by no more than {s.plateau_tol:g} of the block before's")
         if tick:
             tick(t)
     return t
@@ -347,7 +466,8 @@ def save_state(path, t: Trainer, fingerprint: str):
                   counters=np.array([getattr(t, k) for k in COUNTERS], dtype=np.int64),
                   totals=np.array([getattr(t, k) for k in TOTALS], dtype=np.float64),
                   rows=np.array([[float(r[c]) for c in CURVE_COLUMNS] for r in t.rows], dtype=np.float64)
-                  .reshape(-1, len(CURVE_COLUMNS)))
+                  .reshape(-1, len(CURVE_COLUMNS)),
+                  losses=np.array(t.losses, dtype=np.float64), stopped=np.array(STOPS.index(t.stopped)))
     atomic_savez(path, **arrays)
 
 
@@ -383,8 +503,10 @@ def load_state(path, config: Config, fingerprint: str) -> Trainer:
         t.optimiser.load_state_dict(saved)
         torch.set_rng_state(torch.from_numpy(arrays["torch_rng"].astype(np.uint8)))
     except (RuntimeError, KeyError, ValueError, TypeError) as exc:
-        raise HandreachError(f"{path}: its weights or Adam state do not fit gradient.hidden "
-                             f"{config.gradient.hidden!r} ({str(exc).splitlines()[0]})") from None
+        g = config.gradient
+        shape = f"gru_size {g.gru_size}" if g.policy == "gru" else f"hidden {g.hidden!r}"
+        raise HandreachError(f"{path}: its weights or Adam state do not fit gradient.policy {g.policy!r}, "
+                             f"{shape}, clock {g.clock!r} ({str(exc).splitlines()[0]})") from None
     t.schedule.last_epoch = int(arrays["last_epoch"])
     t.schedule._last_lr = [float(arrays["lr"])]
     rng = arrays["rng"]
@@ -404,6 +526,16 @@ def load_state(path, config: Config, fingerprint: str) -> Trainer:
         setattr(t, key, float(value))
     whole = {"env_steps", "train_episodes"}
     t.rows = [{c: int(v) if c in whole else float(v) for c, v in zip(CURVE_COLUMNS, r)} for r in rows.tolist()]
+    # A state from before the plateau rule has no losses; its run has the rule off (its fingerprint says
+    # so), which never reads them: NaN for its steps so far.
+    losses = arrays.get("losses", np.full(t.step, np.nan) if config.gradient.plateau_steps == 0 else None)
+    if losses is None or losses.ndim != 1 or losses.dtype != np.float64 or len(losses) != t.step:
+        raise HandreachError(f"{path}: 'losses' missing or not the {t.step} float64 losses of its steps")
+    t.losses = losses.tolist()
+    stopped = arrays.get("stopped", np.array(0))
+    if stopped.shape != () or stopped.dtype.kind not in "iu" or not 0 <= int(stopped) < len(STOPS):
+        raise HandreachError(f"{path}: 'stopped' is {stopped!r}; expected one of 0..{len(STOPS) - 1}")
+    t.stopped = STOPS[int(stopped)]
     return t
 
 
@@ -485,9 +617,13 @@ def _train_steps(trainer: Trainer, out, state_path, fingerprint, progress, relea
             advance(trainer, s.steps, stop=lambda: interrupts.pending() is not None, tick=tick)
         finally:
             bar.close()
+        if progress and trainer.stopped:
+            print(f"train: stopped at gradient step {trainer.step:,} of {s.steps:,} by the plateau rule (the mean "
+                  f"loss of the last {s.plateau_steps:,} steps fell by no more than {s.plateau_tol:g} of the block "
+                  f"before's)", file=sys.stderr, flush=True)
         save_state(state_path, trainer, fingerprint)
         signum = interrupts.take()
-    if signum is not None and trainer.step < s.steps:
+    if signum is not None and trainer.step < s.steps and not trainer.stopped:
         raise folder.LearnerInterrupted(signum, trainer.step, out, "gradient step")
 
 
@@ -506,7 +642,8 @@ def _finish(out: Path, config: Config, t: Trainer, n_eval, progress):
     s = config.gradient
     record = dict(handreach_version=__version__, algo=ALGO, learner=ALGO, obs_mode="inputs",
                   steps=int(t.rows[-1]["env_steps"]) if t.rows else None, requested_steps=s.steps,
-                  gradient_steps=t.step, seed=int(config.training.seed), settings=asdict(s),
+                  gradient_steps=t.step, stopped_at=t.step, reason=t.stopped or "budget",
+                  seed=int(config.training.seed), settings=asdict(s),
                   train_seconds=t.seconds, train_cpu_seconds=t.cpu_seconds, eval_seconds=eval_seconds,
                   success_rate=None if summary is None else summary["success_rate"],
                   human_like_fraction=None if summary is None else summary.get("human_like_fraction"),

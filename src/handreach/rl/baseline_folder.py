@@ -30,7 +30,8 @@ import numpy as np
 from ..config import Config
 from ..core import mlp as mlp_core
 from ..core import task as task_core
-from ..core.sensor import N_INPUTS
+from ..core import sensor as sensor_core
+from ..core.sensor import N_INPUTS, N_LOCAL
 from ..core.task import OUTCOME_NAMES, PENALTY, REACHED, TIMEOUT
 from ..errors import HandreachError
 from ..analysis.reach import Reach, Reacher
@@ -48,12 +49,19 @@ WEIGHTS_FILE = "policy.npz"
 EVALUATION_FILE = "evaluation.json"
 NORMALIZE_PREFIX = "vec_normalize/"   # policy.npz: the observation statistics of SB3's VecNormalize
 CHUNK = 100   # pairs reached at once in an evaluation: a live progress bar, and few Python steps per reach
+# A gradient controller's time inputs (gradient.clock, the index saved as 'clock/mode') and its GRU's arrays.
+CLOCKS = ("none", "elapsed", "elapsed+left")
+CLOCK_PREFIX, GRU_PREFIX = "clock/", "gru/"
+GRU_NAMES = ("weight_ih", "weight_hh", "bias_ih", "bias_hh")
 
 
 # ---- reaching with any policy -------------------------------------------------
 def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps: int | None = None) -> list[Reach]:
     """Reach every pair from rest with ``predict(obs (n, 65)) -> actions (n, 2)``, all arms at
-    once, for at most ``max_steps`` steps (default: task.max_time / dt). The pairs are not
+    once, for at most ``max_steps`` steps (default: task.max_time / dt). A policy with a time
+    input or a memory has ``begin(n, dt)``, which gives the ``predict`` of n reaches starting
+    now (its step count and hidden state zero; ``NumpyPolicy.begin``): every arm here starts at
+    step 0 and its rows stop when it ends, so one ``begin`` serves the whole batch. The pairs are not
     checked here (``pairs.check_pairs`` is the caller's). Reaches are without motor noise
     (a noisy config's baseline is evaluated on the noise-free plant), so that a pair's reach
     is the same alone or in a batch."""
@@ -71,8 +79,9 @@ def reach_pairs(predict, config: Config, pairs: np.ndarray, dt: float, max_steps
     alive = np.ones(n, np.bool_)
     lengths = np.full(n, max_steps)
     outcomes = np.full(n, TIMEOUT)
+    act = predict.begin(n, dt) if callable(getattr(predict, "begin", None)) else predict
     for k in range(max_steps):
-        actions = np.asarray(predict(obs), dtype=np.float64).reshape(n, 2)
+        actions = np.asarray(act(obs), dtype=np.float64).reshape(n, 2)
         obs, rewards, terminated, truncated, infos = env.step(actions)
         torques[k] = env.torques   # the environment's one clip-and-scale (core.task.action_torque)
         # Arms that ended are autoreset by the next step: their rows stop here.
@@ -160,6 +169,17 @@ class NumpyPolicy:
     Each layer is float32 in and out, as torch computes it, its product in compiled code
     one row at a time (``core.mlp.dense``): a BLAS product may round a row differently
     with the batch it is in, and this keeps one observation's action the same in any batch.
+
+    A 'gradient' controller may have a clock and a memory (gradient.clock, gradient.policy):
+    ``CLOCK_KEYS`` (the mode, an index into ``CLOCKS``; the horizon and the reach's time
+    [s]; the localisation's shape, ``core.sensor.TRIANGLE`` or ``GAUSSIAN``) append the time
+    since the reach began, localised over [0, horizon], and with 'elapsed+left' the time to
+    go, reach_time - t over [0, reach_time], to the observation (10 fields each, as
+    ``core.sensor.localize_into`` codes them); ``gru/weight_ih``, ``weight_hh``, ``bias_ih``,
+    ``bias_hh`` (torch's ``GRUCell``, rows r, z, n) replace the hidden layers by a GRU cell
+    before the head, its hidden state zero at the reach's start. Such a policy acts through
+    ``begin(n, dt)``, which keeps each arm's step count (the time is step x dt) and hidden
+    state; calling it on bare observations is an error.
     """
     LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", "tanh"),
               "sac": ("actor/latent_pi/", "actor/mu/", "relu"),
@@ -169,6 +189,8 @@ class NumpyPolicy:
     UNUSED = {"ppo": ("log_std", "mlp_extractor/value_net/", "value_net/"),
               "sac": ("actor/log_std/", "critic/", "critic_target/"),
               "gradient": ()}
+    CLOCK_KEYS = (f"{CLOCK_PREFIX}mode", f"{CLOCK_PREFIX}horizon", f"{CLOCK_PREFIX}reach_time",
+                  f"{CLOCK_PREFIX}shape")
     NORMALIZE_KEYS = (f"{NORMALIZE_PREFIX}obs_rms/mean", f"{NORMALIZE_PREFIX}obs_rms/var",
                       f"{NORMALIZE_PREFIX}clip_obs", f"{NORMALIZE_PREFIX}epsilon", f"{NORMALIZE_PREFIX}norm_obs")
 
@@ -180,6 +202,11 @@ class NumpyPolicy:
         hidden_prefix, head_prefix, activation = self.LAYOUT[algo]
         self.squash = algo != "ppo"
         arrays = {key: self._numbers(key, value) for key, value in weights.items()}
+        self.clock = self.gru = None
+        if algo == "gradient":
+            self.clock = self._clock(arrays)
+            self.gru = self._gru(arrays, n_inputs + self.clock_width)
+            arrays = {k: v for k, v in arrays.items() if not k.startswith((CLOCK_PREFIX, GRU_PREFIX))}
         hidden = {}     # index -> {"weight", "bias"}
         head = {}
         for key in arrays:
@@ -205,6 +232,15 @@ class NumpyPolicy:
         names = [f"{hidden_prefix}{i}/" for i in sorted(hidden)] + [head_prefix]
         self.layers = []
         width, fed_by = n_inputs, f"the observation ({n_inputs} inputs, the config's n_inputs)"
+        if self.clock is not None:
+            width += self.clock_width
+            fed_by = f"the observation ({n_inputs} inputs, the config's n_inputs) and the clock ({self.clock_width})"
+        if self.gru is not None:
+            if hidden:
+                raise HandreachError(f"{source}: corrupt policy (both '{GRU_PREFIX}...' and '{hidden_prefix}"
+                                     f"{min(hidden)}/...' arrays; expected a GRU or hidden layers, not both)")
+            width = self.gru[-1]
+            fed_by = f"the {width} units of '{GRU_PREFIX}weight_hh'"
         for name in names:
             for part in ("weight", "bias"):
                 if name + part not in arrays:
@@ -230,6 +266,73 @@ class NumpyPolicy:
         w, b, _ = self.layers[-1]   # the action layer: SAC squashes it by tanh, PPO clips it (below)
         self.layers[-1] = (w, b, "tanh" if self.squash else "linear")
         self.normalization = self._normalization(arrays, n_inputs)
+
+    @property
+    def clock_width(self) -> int:
+        return 0 if self.clock is None else N_LOCAL * (2 if self.clock[0] == 2 else 1)
+
+    def _clock(self, arrays: dict):
+        """(mode, horizon, reach_time, shape) of the clock arrays, or None where there are none (or mode 0)."""
+        present = [k for k in arrays if k.startswith(CLOCK_PREFIX)]
+        if not present:
+            return None
+        for key in present:
+            if key not in self.CLOCK_KEYS:
+                raise HandreachError(f"{self.source}: unknown array '{key}' (a clock's arrays are "
+                                     f"{', '.join(self.CLOCK_KEYS)})")
+        missing = [k for k in self.CLOCK_KEYS if k not in arrays]
+        if missing:
+            raise HandreachError(f"{self.source}: corrupt clock (has '{present[0]}' but no '{missing[0]}'; "
+                                 f"expected all of {', '.join(self.CLOCK_KEYS)})")
+        mode_key, horizon_key, reach_key, shape_key = self.CLOCK_KEYS
+        values = {k: arrays[k] for k in self.CLOCK_KEYS}
+        for key, value in values.items():
+            if value.shape != () or not np.isfinite(value):
+                raise HandreachError(f"{self.source}: corrupt clock ('{key}' is {value.tolist() if value.size < 5 else list(value.shape)}, "
+                                     f"expected one finite number)")
+        mode, horizon, reach_time, shape = (values[mode_key], float(values[horizon_key]), float(values[reach_key]),
+                                            values[shape_key])
+        if mode.dtype.kind not in "iu" or not 0 <= int(mode) < len(CLOCKS):
+            raise HandreachError(f"{self.source}: corrupt clock ('{mode_key}' is {mode.tolist()}, expected "
+                                 f"{', '.join(f'{i} ({c})' for i, c in enumerate(CLOCKS))})")
+        if shape.dtype.kind not in "iu" or int(shape) not in (sensor_core.TRIANGLE, sensor_core.GAUSSIAN):
+            raise HandreachError(f"{self.source}: corrupt clock ('{shape_key}' is {shape.tolist()}, expected "
+                                 f"{sensor_core.TRIANGLE} (triangle) or {sensor_core.GAUSSIAN} (gaussian))")
+        if not horizon > 0 or (int(mode) == 2 and not 0 < reach_time):
+            raise HandreachError(f"{self.source}: corrupt clock ('{horizon_key}' {horizon}, '{reach_key}' "
+                                 f"{reach_time}; expected a horizon > 0 and, for elapsed+left, a reach time > 0)")
+        return None if int(mode) == 0 else (int(mode), horizon, reach_time, int(shape))
+
+    def _gru(self, arrays: dict, width: int):
+        """(weight_ih.T, bias_ih, weight_hh.T, bias_hh as float64 copies of the float32 numbers, units)
+        of the GRU arrays, or None where there are none."""
+        present = [k for k in arrays if k.startswith(GRU_PREFIX)]
+        if not present:
+            return None
+        names = [f"{GRU_PREFIX}{n}" for n in GRU_NAMES]
+        for key in present:
+            if key not in names:
+                raise HandreachError(f"{self.source}: unknown array '{key}' (a GRU's arrays are {', '.join(names)})")
+        missing = [k for k in names if k not in arrays]
+        if missing:
+            raise HandreachError(f"{self.source}: corrupt GRU (has '{present[0]}' but no '{missing[0]}'; "
+                                 f"expected all of {', '.join(names)})")
+        w_ih, w_hh, b_ih, b_hh = (arrays[k] for k in names)
+        units = w_hh.shape[1] if w_hh.ndim == 2 else 0
+        want = {names[0]: (3 * units, width), names[1]: (3 * units, units), names[2]: (3 * units,),
+                names[3]: (3 * units,)}
+        for key, shape in want.items():
+            if units < 1 or arrays[key].shape != shape:
+                raise HandreachError(f"{self.source}: corrupt GRU ('{key}' is {list(arrays[key].shape)}, expected "
+                                     f"{list(shape) if units else '[3 x units, units]'}: rows r, z, n of "
+                                     f"{units or 'its'} units, fed by {width} inputs)")
+            if not np.all(np.isfinite(arrays[key])):
+                raise HandreachError(f"{self.source}: corrupt GRU ('{key}' holds NaN or infinity, expected finite "
+                                     f"numbers)")
+
+        def exact(a):   # float64 copies of the float32 numbers: each product is exact in float64
+            return np.ascontiguousarray(a.astype(np.float32), dtype=np.float64)
+        return exact(w_ih.T), exact(b_ih), exact(w_hh.T), exact(b_hh), units
 
     @staticmethod
     def _unused(algo: str, key: str) -> bool:
@@ -293,13 +396,101 @@ class NumpyPolicy:
 
     def __call__(self, obs) -> np.ndarray:
         """Actions (n, 2) for observations (n, 65)."""
+        if self.clock is not None or self.gru is not None:
+            raise HandreachError(f"{self.source}: this policy has a clock or a GRU, so it acts on a reach's steps "
+                                 f"in order: policy.begin(n, dt) gives the predict of n reaches starting now")
         x = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
         x = x.reshape(-1, x.shape[-1]) if x.ndim else x
+        return self._layers(x)
+
+    def begin(self, n: int, dt: float):
+        """The ``predict(obs (n, 65)) -> actions (n, 2)`` of n reaches starting now at step ``dt``
+        [s] (``Episode``); a policy with neither clock nor GRU is its own."""
+        if self.clock is None and self.gru is None:
+            return self
+        return Episode(self, n, dt)
+
+    def act(self, obs, steps, dt: float, hidden):
+        """(actions (n, 2), next hidden state) for observations (n, 65) at steps ``steps`` (n,)
+        of reaches at step ``dt`` [s], ``hidden`` (n, units) float32 the GRU's state (None
+        without one)."""
+        x = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
+        x = x.reshape(-1, x.shape[-1])
+        if self.clock is not None:
+            x = np.ascontiguousarray(np.hstack([x, self.clock_inputs(np.asarray(steps) * float(dt))
+                                                .astype(np.float32)]))
+        if self.gru is not None:
+            hidden = self.gru_step(x, hidden)
+            x = hidden
+        return self._layers(x), hidden
+
+    def clock_inputs(self, t) -> np.ndarray:
+        """(n, 10 or 20) float64: the clock's codes of the times ``t`` (n,) [s] since the reaches began."""
+        mode, horizon, reach_time, shape = self.clock
+        t = np.asarray(t, dtype=np.float64)
+        parts = [localize_rows(t, 0.0, horizon, shape)]
+        if mode == 2:
+            parts.append(localize_rows(reach_time - t, 0.0, reach_time, shape))
+        return np.hstack(parts)
+
+    def gru_step(self, x, h) -> np.ndarray:
+        """torch's ``GRUCell`` on float32 inputs ``x`` (n, k) and state ``h`` (n, units), in float32:
+        r = sigmoid(W_ir x + b_ir + W_hr h + b_hr), z = sigmoid(W_iz x + b_iz + W_hz h + b_hz),
+        n = tanh(W_in x + b_in + r * (W_hn h + b_hn)), h' = (1 - z) * n + z * h."""
+        w_ih, b_ih, w_hh, b_hh, units = self.gru
+        h = np.ascontiguousarray(h, dtype=np.float32)
+        gi = np.empty((len(x), 3 * units), np.float32)
+        gh = np.empty((len(x), 3 * units), np.float32)
+        mlp_core.dense(x, w_ih, b_ih, False, gi)
+        mlp_core.dense(h, w_hh, b_hh, False, gh)
+        u = units
+        r = 1.0 / (1.0 + np.exp(-(gi[:, :u] + gh[:, :u])))
+        z = 1.0 / (1.0 + np.exp(-(gi[:, u:2 * u] + gh[:, u:2 * u])))
+        n = np.tanh(gi[:, 2 * u:] + r * gh[:, 2 * u:])
+        return np.ascontiguousarray((1.0 - z) * n + z * h, dtype=np.float32)
+
+    def _layers(self, x) -> np.ndarray:
         for w, b, activation in self.layers:
             out = np.empty((len(x), w.shape[1]), np.float32)
             mlp_core.dense(x, w, b, activation == "relu", out)
             x = np.tanh(out, out=out) if activation == "tanh" else out   # float32, elementwise
         return x if self.squash else np.clip(x, -1.0, 1.0)
+
+
+def localize_rows(values, low: float, high: float, shape: int) -> np.ndarray:
+    """``core.sensor.localize_into`` of each of ``values`` (n,): (n, 10) float64, the same
+    arithmetic (clipped to [low, high]; centres low + k spacing; triangle or Gaussian fields)."""
+    spacing = (high - low) / (N_LOCAL - 1)
+    v = np.minimum(np.maximum(np.asarray(values, dtype=np.float64), low), high)
+    d = (v[:, None] - (low + np.arange(N_LOCAL) * spacing)) / spacing
+    if shape == sensor_core.TRIANGLE:
+        return np.maximum(0.0, 1.0 - np.abs(d))
+    return np.exp(-0.5 * d * d)
+
+
+class Episode:
+    """n reaches of a ``NumpyPolicy`` with a clock or a GRU, begun together: each arm's step count
+    (its time is step x dt) and hidden state, zero at the start and after ``reset``."""
+
+    def __init__(self, policy: NumpyPolicy, n: int, dt: float):
+        self.policy, self.dt = policy, float(dt)
+        self.steps = np.zeros(int(n), np.int64)
+        self.hidden = None if policy.gru is None else np.zeros((int(n), policy.gru[-1]), np.float32)
+
+    def reset(self, arms):
+        """Start the reaches of ``arms`` (a mask or indices) anew: step 0, hidden state zero."""
+        self.steps[arms] = 0
+        if self.hidden is not None:
+            self.hidden[arms] = 0.0
+
+    def __call__(self, obs) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or len(obs) != len(self.steps):
+            raise HandreachError(f"{self.policy.source}: {list(obs.shape)} observations for {len(self.steps)} "
+                                 f"reaches begun; expected [{len(self.steps)}, inputs]")
+        actions, self.hidden = self.policy.act(obs, self.steps, self.dt, self.hidden)
+        self.steps += 1
+        return actions
 
 
 class BaselineReacher(PolicyReacher):
