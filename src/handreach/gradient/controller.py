@@ -1,4 +1,4 @@
-"""An MLP policy trained by backprop through time through the torch copy of the arm.
+"""An MLP or GRU policy trained by backprop through time through the torch copy of the arm.
 
 The policy sees what the paper's network sees (``core.sensor.encode_inputs``, the
 65 inputs of HandReach-v0's obs_mode 'inputs'; 85 with [actuator] seen) and acts
@@ -30,9 +30,15 @@ problem of minimum jerk or minimum torque change (Uno, Kawato & Suzuki 1989).
 One seed fixes a run bit for bit: torch.manual_seed, deterministic algorithms and
 one thread.
 
+Optionally (each off by default, docs/gradient.md): time inputs after the sensor's
+(gradient.clock, ``Clock``), a GRU cell in place of the hidden layers (gradient.policy,
+``RecurrentController``, its state zero at each reach's start), and a stop at the loss's
+plateau (gradient.plateau_steps, ``plateaued``).
+
 The trained weights are saved as a baseline folder with algo 'gradient'
 (``baseline_folder.NumpyPolicy``'s 'gradient' layout: ``policy/<i>/weight`` and
-``bias`` for the hidden layers, ``action/weight`` and ``bias`` for the head), so
+``bias`` for the hidden layers, or ``gru/...`` for the GRU, ``action/weight`` and
+``bias`` for the head, ``clock/...`` for the time inputs), so
 that ``handreach evaluate``, ``figures`` and ``compare`` read it with no new reader
 and its reaches are simulated by the core, not by this copy.
 """
