@@ -68,6 +68,17 @@ def test_the_gradient_learner_trains_evaluates_and_says_both_from_handreach_trai
     assert (out / "policy.npz").read_bytes() == before
 
 
+def test_a_gradient_run_stopped_by_its_plateau_rule_says_so_in_its_last_line(tmp_path, capsys):
+    out = tmp_path / "p"
+    assert main(["train", "--out", str(out), "--set", "training.learner=gradient", *sum(
+        (["--set", t] for t in TINY_SET), []), "--set", "gradient.plateau_steps=2", "--set",
+        "gradient.plateau_tol=1", "--n-eval", "0"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip().splitlines()[-1].startswith(
+        "trained the gradient learner: 4 gradient steps (stopped by the plateau rule) in ")
+    assert "train: stopped at gradient step 4 of 6 by the plateau rule" in captured.err
+
+
 def test_a_gradient_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stopped(tmp_path, monkeypatch):
     stopped_then_resumed(tmp_path, monkeypatch, {})
 
