@@ -49,7 +49,7 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trai
     with np.load(out / "policy.npz", allow_pickle=False) as weights:
         assert len(weights.files) > 0
     printed = capsys.readouterr()
-    assert "success" in printed.out and "human-like (straight and bell-shaped) " in printed.out
+    assert "success" in printed.out and "human-like (the movement rule: " in printed.out
     # Off a terminal: one line per tenth of the training and of the evaluation.
     assert "evaluate: 16/16 reaches" in printed.err
     assert f"baseline: {trained:,}/{steps:,} environment steps (100%)" in printed.err

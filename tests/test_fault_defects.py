@@ -30,7 +30,7 @@ def test_resume_of_a_run_killed_before_its_config_says_how_to_start_again(tmp_pa
 def test_a_run_killed_before_its_config_starts_again_without_resume(tmp_path, capsys):
     run = tmp_path / "run"
     _killed_while_writing_the_config(run)
-    assert handreach.cli.main(["train", "--out", str(run), "--trials", "20", "--quiet"]) == 0, capsys.readouterr().err
+    assert handreach.cli.main(["train", "--out", str(run), "--trials", "20", "--quiet", "--n-eval", "0"]) == 0, capsys.readouterr().err
     assert sorted(p.name for p in run.iterdir()) == ["checkpoint.npz", "config.toml", "learning.csv", "train.json"]
 
 

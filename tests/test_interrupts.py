@@ -195,16 +195,17 @@ _HOOKS = {   # where SIGINT lands, each after the last checkpoint and train.json
     "as the lock is released": "from handreach.runtime.files import FolderLock as owner\n"
                                "real = owner.release\n"
                                "owner.release = lambda self: (signal.raise_signal(signal.SIGINT), real(self))[1]\n",
-    "as the API loads the run": "from handreach.api import Run as owner\n"
-                                "real = owner.load\n"
-                                "owner.load = lambda path: (signal.raise_signal(signal.SIGINT), real(path))[1]\n",
+    "as the last line is made": "import handreach.learners as owner\n"
+                                "real = owner.summary_line\n"
+                                "owner.summary_line = lambda t: (signal.raise_signal(signal.SIGINT), real(t))[1]\n",
 }
 
 
 def _train_with_signal_at(out, hook: str, trials=600):
     """``handreach train`` in a subprocess patched by ``hook`` to raise SIGINT at one moment."""
     code = ("import signal, sys\n" + hook + "from handreach.cli import main\n"
-            f"sys.exit(main(['train', '--out', {str(out)!r}, '--trials', '{trials}', '--seed', '3', '--quiet']))\n")
+            f"sys.exit(main(['train', '--out', {str(out)!r}, '--trials', '{trials}', '--seed', '3', '--quiet', "
+            "'--n-eval', '0']))\n")
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=ENV)
 
 

@@ -40,10 +40,9 @@ def test_one_loader_gives_each_folder_its_reacher(tiny_run, baseline):
     assert ppo.description == "Stable-Baselines3 PPO baseline"
 
 
-@pytest.mark.parametrize("load", [Policy.load, api.Run.load], ids=["Policy.load", "Run.load"])
-def test_the_paper_loaders_name_the_loader_of_a_baseline_folder(baseline, load):
+def test_the_paper_loaders_name_the_loader_of_a_baseline_folder(baseline):
     with pytest.raises(HandreachError) as info:
-        load(baseline)
+        Policy.load(baseline)
     message = str(info.value)
     assert "\n" not in message and message.startswith(f"{baseline}: holds a Stable-Baselines3 baseline")
     assert f"handreach.reachers.load_any('{baseline}')" in message
@@ -149,3 +148,11 @@ def test_a_baseline_report_says_it_is_a_baseline_in_its_title(baseline, tmp_path
     md, html = (path.read_text() for path in write_report(folder, n=3))
     assert md.startswith("# handreach report: ppo (Stable-Baselines3 PPO baseline)\n")
     assert "<title>handreach report: ppo (Stable-Baselines3 PPO baseline)</title>" in html
+
+
+def test_run_load_opens_a_baseline_folder_as_every_learner_s_run(baseline):
+    """``handreach.train`` trains any learner: ``Run.load`` reads its folder, the record being
+    baseline.json, the policy any folder's reacher."""
+    run = api.Run.load(baseline)
+    assert run.summary["algo"] == "ppo" and len(run.learning.to_pandas()) >= 1
+    assert isinstance(run.policy(), Reacher) and not isinstance(run.policy(), Policy)

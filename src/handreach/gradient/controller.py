@@ -241,12 +241,15 @@ def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_ste
     target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
     applied = torch.zeros(len(pairs), 2, dtype=DTYPE)
     states, actions = [state], []
-    memory, clock = policy.initial(len(pairs)), policy.clock
+    if hasattr(policy, "act"):
+        memory, clock, act = policy.initial(len(pairs)), policy.clock, policy.act
+    else:   # a plain function of the inputs (a fixed sequence of actions, as the loss's optimum replays)
+        memory, clock, act = None, None, lambda x, m: (policy(x), m)
     for k in range(n_steps):
         x = plant.inputs(state, target, applied)
         if clock is not None:
             x = torch.cat([x, clock.inputs(plant, k * plant.dt, len(pairs))], dim=-1)
-        action, memory = policy.act(x, memory)
+        action, memory = act(x, memory)
         state, applied = plant.step(state, applied, plant.action_torque(action))
         states.append(state)
         actions.append(action)
