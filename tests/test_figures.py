@@ -146,7 +146,7 @@ def test_fig5_marks_the_run_s_joint_speed_limit(tiny_run, policy):
     ax_w = fig.axes[1]
     levels = sorted(float(line.get_ydata()[0]) for line in ax_w.get_lines() if "limit" in line.get_label())
     assert levels == [-2.0, 2.0]
-    assert "joint-speed limit ±2.00 rad/s" in {t.get_text() for t in ax_w.get_legend().get_texts()}
+    assert "joint-speed limit ±2.00 rad/s" in {t.get_text() for t in fig.legends[0].get_texts()}
     draw.plt.close(fig)
     default = fd.fig5_data(policy)["velocity_limit"]
     assert default == pytest.approx(math.pi)   # the paper's limit, from the run's config
@@ -494,9 +494,40 @@ def overlapping_texts(fig) -> list:
             and boxes[i].y0 < boxes[j].y1 - 0.5 and boxes[j].y0 < boxes[i].y1 - 0.5]
 
 
-def legend_covered_points(fig) -> list:
-    """(legend entry, line label) for every line of ``fig`` that passes under a legend inside its panel:
-    the line's points (and 8 more along each segment) in page pixels, within the panel, inside a legend's box."""
+def _dense(xy, step=1.0):
+    """``xy`` (px) and points every ``step`` px along each of its segments (NaN rows break it)."""
+    out = [xy[np.isfinite(xy).all(axis=1)]]
+    for a, b in zip(xy[:-1], xy[1:]):
+        if np.isfinite(a).all() and np.isfinite(b).all():
+            n = int(np.hypot(*(b - a)) / step)
+            out += [a + (b - a) * k / (n + 1) for k in range(1, n + 1)]
+    return np.vstack([np.reshape(o, (-1, 2)) for o in out])
+
+
+def panel_points(ax) -> list:
+    """(label, points in page px) of what ``ax`` draws: each line as drawn (steps included, a marker
+    as its centre) and each patch's outline (its label or the patch's name)."""
+    from matplotlib.cbook import STEP_LOOKUP_MAP
+    found = []
+    for line in ax.get_lines():
+        x, y = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in line.get_data()))
+        if not len(x):
+            continue
+        if line.get_drawstyle() != "default":
+            x, y = STEP_LOOKUP_MAP[line.get_drawstyle()](x, y)
+        xy = line.get_transform().transform(np.column_stack([x, y]))
+        found.append((line.get_label(), _dense(xy) if line.get_linestyle() not in ("None", "") else
+                      xy[np.isfinite(xy).all(axis=1)]))
+    for patch in ax.patches:
+        found.append((patch.get_label() or type(patch).__name__,
+                      _dense(patch.get_transform().transform_path(patch.get_path()).vertices)))
+    return found
+
+
+def legend_covered_points(fig, tolerance=1.0) -> list:
+    """Labels of what ``fig`` draws (lines, patch outlines: ``panel_points``) that passes under one of
+    its legends, inside the panel: a point of it in page pixels, within the panel, more than
+    ``tolerance`` px inside a legend's box."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     covered = []
@@ -504,19 +535,77 @@ def legend_covered_points(fig) -> list:
         legends = ([ax.get_legend()] if ax.get_legend() is not None else []) + list(fig.legends)
         boxes = [legend.get_window_extent(renderer) for legend in legends]
         panel = ax.get_window_extent(renderer)
-        for line in ax.get_lines():
-            xy = line.get_transform().transform(np.asarray(line.get_xydata(), dtype=float))
-            xy = xy[np.isfinite(xy).all(axis=1)]
-            if len(xy) > 1:
-                f = np.linspace(0, 1, 10)[:, None, None]
-                xy = (xy[:-1] * (1 - f) + xy[1:] * f).reshape(-1, 2)
+        for label, xy in panel_points(ax):
             inside_panel = ((panel.x0 <= xy[:, 0]) & (xy[:, 0] <= panel.x1) & (panel.y0 <= xy[:, 1])
                             & (xy[:, 1] <= panel.y1))
             for box in boxes:
-                under = ((box.x0 < xy[:, 0]) & (xy[:, 0] < box.x1) & (box.y0 < xy[:, 1]) & (xy[:, 1] < box.y1))
+                under = ((box.x0 + tolerance < xy[:, 0]) & (xy[:, 0] < box.x1 - tolerance)
+                         & (box.y0 + tolerance < xy[:, 1]) & (xy[:, 1] < box.y1 - tolerance))
                 if np.any(inside_panel & under):
-                    covered.append(line.get_label())
+                    covered.append(label)
     return covered
+
+
+def lines_outside_their_axes(fig, tolerance=0.5) -> list:
+    """(panel title or y label, line label) of every line of ``fig`` with a point outside its panel's
+    view (the axes' limits, in page px, ``tolerance`` px of slack): a curve cut off by its axis."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    outside = []
+    for ax in fig.axes:
+        panel = ax.get_window_extent(renderer)
+        for line in ax.get_lines():
+            xy = line.get_transform().transform(np.asarray(line.get_xydata(), dtype=float))
+            xy = xy[np.isfinite(xy).all(axis=1)]
+            if len(xy) and not np.all((panel.x0 - tolerance <= xy[:, 0]) & (xy[:, 0] <= panel.x1 + tolerance)
+                                      & (panel.y0 - tolerance <= xy[:, 1]) & (xy[:, 1] <= panel.y1 + tolerance)):
+                outside.append((ax.get_title() or ax.get_ylabel(), line.get_label()))
+    return outside
+
+
+def test_the_checks_see_a_cut_curve_and_a_covered_one():
+    """The two checks can fail: a curve above its axis's top, a legend laid on a curve."""
+    fig, ax = draw.plt.subplots()
+    ax.plot([0, 1], [0, 1], label="rising")
+    ax.plot([0, 1], [1, 0], label="falling")
+    ax.legend(loc="center")   # where the two lines cross
+    assert lines_outside_their_axes(fig) == []
+    assert "rising" in legend_covered_points(fig) and "falling" in legend_covered_points(fig)
+    ax.set_ylim(0, 0.5)
+    assert ("", "rising") in lines_outside_their_axes(fig) and ("", "falling") in lines_outside_their_axes(fig)
+    draw.plt.close(fig)
+
+
+def test_place_legends_finds_a_free_corner_or_goes_outside():
+    fig, (free, full) = draw.plt.subplots(1, 2, layout="constrained")
+    free.plot([0, 1], [0.5, 0.5], label="level")      # through the middle: every corner free
+    for k in range(8):                                  # lines through every corner and the middle
+        full.plot([0, 1], [k / 7, 1 - k / 7], label=f"line {k}")
+        full.plot([k / 7, k / 7], [0, 1], color="0.5")
+    draw._legend(free, loc="center")
+    draw._legend(full)
+    draw.place_legends(fig)
+    assert legend_covered_points(fig) == []
+    assert free.get_legend()._loc == 1                # the first free corner, "upper right": inside
+    box = full.get_legend().get_window_extent(fig.canvas.get_renderer())
+    assert box.x0 >= full.get_window_extent(fig.canvas.get_renderer()).x1   # beside the full panel
+    draw.plt.close(fig)
+
+
+def test_fig3_speed_axes_hold_the_tallest_curve_of_any_panel(drawn):
+    """The bug the shared axis had: its top set from the first panel's curves, so that a faster reach
+    in panel (2) ran off the top."""
+    import dataclasses
+    data = dict(drawn[1]["fig3"]["data"])
+    second = tuple(data["points"][1])
+    data["reaches"] = [dataclasses.replace(r, hand_velocity=r.hand_velocity * 5 + 0.5) if r.start == second else r
+                       for r in data["reaches"]]
+    fig = draw.draw_fig3(data)
+    assert lines_outside_their_axes(fig) == []
+    top = fig.axes[5].get_ylim()[1]
+    tallest = max(float(r.speed.max()) for r in data["reaches"])
+    assert tallest < top <= 1.1 * tallest
+    draw.plt.close(fig)
 
 
 PRINT = [("default", None), ("paper", "single"), ("paper", "double")]
@@ -536,14 +625,29 @@ def test_learning_figure_tick_labels_stay_apart_and_legends_cover_no_curve(style
         draw.plt.close(fig)
 
 
+@pytest.fixture(scope="module")
+def trained_data(trained):
+    """The reach figures' data of a run that reaches (Fig. 8 found): curves that fill their panels."""
+    data = dict(fig3=fd.fig3_data(trained), fig5=fd.fig5_data(trained), fig7=fd.fig7_data(trained),
+                fig8=fd.fig8_data(trained, n_pairs=200))
+    assert data["fig8"]["found"]
+    return data
+
+
 @pytest.mark.parametrize("style, width", PRINT)
-def test_figures_of_a_run_keep_labels_apart_and_legends_off_the_data(drawn, style, width):
+@pytest.mark.parametrize("run", ["tiny", "trained"])
+def test_figures_of_a_run_keep_labels_apart_curves_inside_and_legends_off_the_data(drawn, trained_data, run, style,
+                                                                                   width):
+    """Every curve inside its panel's limits; no legend on a curve, a marker, a target's square or the
+    speed limit; no two labels run together; at each print width."""
+    data = {name: drawn[1][name]["data"] for name in ("fig3", "fig4", "fig5", "fig6", "fig7", "fig8")} \
+        if run == "tiny" else trained_data
     with draw.style(style):
-        for name in ("fig3", "fig4", "fig5", "fig7", "fig8"):
-            fig = getattr(draw, f"draw_{name}")(drawn[1][name]["data"], width=WIDTHS.get(width))
+        for name, values in data.items():
+            fig = getattr(draw, f"draw_{name}")(values, width=WIDTHS.get(width))
             assert overlapping_texts(fig) == [], (name, style, width)
-            if name == "fig3":   # its speed panels: a legend of three reaches, above the curves
-                assert legend_covered_points(fig) == [], (name, style, width)
+            assert lines_outside_their_axes(fig) == [], (name, style, width)
+            assert legend_covered_points(fig) == [], (name, style, width)
             draw.plt.close(fig)
 
 

@@ -82,7 +82,146 @@ def _legend(ax, exclude=(), **kwargs):
     leaving out the labels in ``exclude`` (shown by a figure legend instead)."""
     handles, labels = ax.get_legend_handles_labels()
     unique = {label: handle for handle, label in zip(handles, labels) if label not in exclude}
-    return ax.legend(list(unique.values()), list(unique), **kwargs)
+    legend = ax.legend(list(unique.values()), list(unique), **kwargs)
+    legend._handreach_entries = (list(unique.values()), list(unique))   # for a move to a figure legend
+    return legend
+
+
+INSIDE_LOCS = ("upper right", "upper left", "lower right", "lower left", "center right", "center left",
+               "upper center", "lower center")
+SAMPLE_PX = 2.0   # px between the points sampled along a drawn segment, when checking what a legend covers
+
+
+def _sampled(xy, step=SAMPLE_PX):
+    """Points (display px) every ``step`` px along the polyline ``xy`` (NaN rows break it)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    out = [xy[np.isfinite(xy).all(axis=1)]]
+    for a, b in zip(xy[:-1], xy[1:]):
+        if np.isfinite(a).all() and np.isfinite(b).all():
+            n = int(np.hypot(*(b - a)) // step)
+            if n > 0:
+                f = np.linspace(0, 1, n + 2)[1:-1, None]
+                out.append(a * (1 - f) + b * f)
+    return np.vstack(out)
+
+
+def drawn_points(ax) -> np.ndarray:
+    """Display coordinates (px) of what ``ax`` draws in its data area: every line (its steps and its
+    segments sampled every ``SAMPLE_PX``, a marker as its extent) and every patch's outline. What a
+    legend inside the panel must not cover. Call after the figure is laid out (``canvas.draw``)."""
+    from matplotlib.cbook import STEP_LOOKUP_MAP
+
+    px_per_pt = ax.figure.dpi / 72.0
+    points = [np.empty((0, 2))]
+    for line in ax.get_lines():
+        if not line.get_visible():
+            continue
+        x, y = (np.asarray(v, dtype=float) for v in line.get_data(orig=False))
+        if not len(x):
+            continue
+        x, y = np.broadcast_arrays(x, y)
+        drawstyle = line.get_drawstyle()
+        if drawstyle in STEP_LOOKUP_MAP and drawstyle != "default":
+            x, y = STEP_LOOKUP_MAP[drawstyle](x, y)
+        xy = line.get_transform().transform(np.column_stack([x, y]))
+        if line.get_linestyle() not in ("None", "none", " ", ""):
+            points.append(_sampled(xy))
+        if line.get_marker() not in (None, "None", "none", " ", ""):
+            r = line.get_markersize() * px_per_pt / 2
+            good = xy[np.isfinite(xy).all(axis=1)]
+            points += [good] + [good + d for d in ((r, r), (r, -r), (-r, r), (-r, -r))]
+    for patch in ax.patches:
+        if patch.get_visible():
+            points.append(_sampled(patch.get_transform().transform_path(patch.get_path()).vertices))
+    return np.vstack(points)
+
+
+def _covers(legend, points, renderer, pad=1.0) -> bool:
+    box = legend.get_window_extent(renderer)
+    return bool(np.any((box.x0 - pad < points[:, 0]) & (points[:, 0] < box.x1 + pad)
+                       & (box.y0 - pad < points[:, 1]) & (points[:, 1] < box.y1 + pad)))
+
+
+def _outside(legend, ax, side):
+    """Put ``legend`` outside the data area of ``ax`` (constrained layout makes room): "right" beside
+    it, "above" it, or "figure": its entries in a legend of the figure, below every panel."""
+    if side == "figure":
+        handles, labels = legend._handreach_entries
+        legend.remove()
+        fig = ax.figure
+        fig.legend(handles, labels, loc="outside lower center", ncols=2 if fig.get_figwidth() < NARROW_WIDTH else 3)
+        return
+    if side == "above":
+        spec = ax.get_subplotspec()
+        loc, x = (("lower left", 0.0) if spec.is_first_col() else ("lower right", 1.0) if spec.is_last_col()
+                  else ("lower center", 0.5))
+        legend.set_bbox_to_anchor((x, 1.02), transform=ax.transAxes)
+    else:
+        loc = "upper left"
+        legend.set_bbox_to_anchor((1.02, 1.0), transform=ax.transAxes)
+    legend.set_loc(loc)
+    legend.borderaxespad = 0.0
+    legend._handreach_outside = True
+
+
+def _free_corner(legend, points, renderer, locs) -> bool:
+    """Move ``legend`` to the first of ``locs`` where it covers none of ``points``; False if none."""
+    for loc in locs:
+        legend.set_loc(loc)
+        if not _covers(legend, points, renderer):
+            return True
+    return False
+
+
+HEADROOM = (0.1, 0.2, 0.3, 0.45, 0.6)   # fractions of a panel's y-span it may grow by to free a top corner
+
+
+def _raise_top(ax, legend, renderer) -> bool:
+    """Raise the upper y-limit of ``ax`` (by ``HEADROOM``) until a top corner is free for ``legend``;
+    False (the limit as it was) if none is."""
+    low, high = ax.get_ylim()
+    for grow in HEADROOM:
+        ax.set_ylim(low, high + grow * (high - low))
+        if _free_corner(legend, drawn_points(ax), renderer, ("upper right", "upper left", "upper center")):
+            return True
+    ax.set_ylim(low, high)
+    return False
+
+
+def place_legends(fig, outside=None, headroom=()):
+    """Move every legend inside a panel of ``fig`` to a corner (``INSIDE_LOCS``, in that order) where it
+    covers nothing the panel draws (``drawn_points``), or, where there is none, outside the panel
+    (``outside``: {axes: "right", "above" or "figure"}, default "right"; see ``_outside``). A panel
+    in ``headroom`` (a curve against time) first gets room above its curves (``_raise_top``).
+    matplotlib's loc="best" only minimises the overlap, which a panel full of lines never brings to
+    zero. Laid out again after each move: a legend put outside shrinks the panels, so the others are
+    checked once more."""
+    outside = outside or {}
+    for _ in range(4):
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        moved = False
+        for ax in fig.axes:
+            legend = ax.get_legend()
+            if legend is None or getattr(legend, "_handreach_outside", False):
+                continue
+            points = drawn_points(ax)
+            if not _covers(legend, points, renderer):
+                continue
+            moved = True
+            if not (_free_corner(legend, points, renderer, INSIDE_LOCS)
+                    or ax in headroom and _raise_top(ax, legend, renderer)):
+                _outside(legend, ax, outside.get(ax, "right"))
+        if not moved:
+            return fig
+    return fig
+
+
+def _figure_legend(fig, ax, ncols=3):
+    """The entries of ``ax`` (one per label) in a legend of the figure, below every panel."""
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    return fig.legend(list(unique.values()), list(unique), loc="outside lower center", ncols=ncols)
 
 
 def _legend_above(ax, exclude=(), ncols=1):
@@ -124,6 +263,12 @@ def touch_square(ax, target, touch_size, color="0.4", ls="-", label=TARGET_LABEL
     ax.plot(*target, marker="+", color=color, ms=8, ls="none", zorder=3, label=label)
 
 
+def _top(curves, margin=0.05) -> float:
+    """An upper y-limit above every value of ``curves`` by ``margin`` of the range from 0."""
+    top = max((float(np.nanmax(c)) for c in curves if np.size(c) and np.isfinite(c).any()), default=1.0)
+    return top * (1 + margin) if top > 0 else 1.0
+
+
 def _space_axes(ax, low=-0.02, high=0.32):
     ax.set_xlim(low, high)
     ax.set_ylim(low, high)
@@ -149,6 +294,10 @@ def draw_fig3(data, width=None):
                             gridspec_kw=dict(height_ratios=(1, 0.8)))
         panels = [(axes[0, k], axes[1, k]) for k in range(len(points))]
     first_speed = panels[0][1]
+    # One view for every path panel: the visual field, or wider where a path leaves it (an arm early
+    # in learning swings out), so that no path runs off its panel.
+    hands = np.vstack([r.hand for r in reaches] + [[(0.0, 0.0), (SENSOR_SIDE, SENSOR_SIDE)]])
+    view = (min(-0.02, float(hands.min()) - 0.02), max(0.32, float(hands.max()) + 0.02))
     for col, start in enumerate(points):
         ax_path, ax_speed = panels[col]
         if col:
@@ -165,14 +314,16 @@ def draw_fig3(data, width=None):
             ax_path.annotate(str(k + 1), reach.target, xytext=(4, 4), textcoords="offset points", color=color)
             ax_speed.plot(reach.t, reach.speed, color=color, label=label)
         ax_path.plot(*start, "ko", ms=5, zorder=4, label="start")
-        _space_axes(ax_path)
+        _space_axes(ax_path, *view)
         ax_path.set_title(f"({col + 1}) start ({start[0]:.2f}, {start[1]:.2f})")
         ax_speed.axhline(data["speed_limit"], color="k", ls="--", lw=1.0, label=SPEED_LIMIT_LABEL)
         ax_speed.set_xlabel("time [s]")
         if col == 0 or _narrow(width):
             ax_speed.set_ylabel("hand speed [m/s]")
-        ax_speed.set_ylim(bottom=0)
         _legend_above(ax_speed, exclude=SHARED_LABELS)
+    # One scale for the shared speed axes, set once from every curve (a limit set per panel would
+    # freeze the scale at the curves drawn so far).
+    first_speed.set_ylim(0.0, _top([r.speed for r in reaches] + [[data["speed_limit"]]]))
     # The elements every panel shares, once for the figure.
     shared = {}
     for ax in axes.flat:
@@ -222,8 +373,10 @@ def draw_fig5(data, width=None):
     ax_tau.set_ylabel("torque [N m]")
     ax_w.set_ylabel("angular velocity [rad/s]")
     ax_w.set_xlabel("time [s]")
-    _legend(ax_tau)
-    _legend(ax_w)
+    # Both panels draw joint 1 and joint 2 in the same colours: one legend for the figure, below it
+    # (in the velocity panel the limits run along the top and bottom and the curves between them, so
+    # no corner would be free).
+    _figure_legend(fig, ax_w)
     ax_tau.set_title(f"start ({reach.start[0]:.2f}, {reach.start[1]:.2f}), target "
                      f"({reach.target[0]:.2f}, {reach.target[1]:.2f}){_outcome_note(reach)}")
     return fig
@@ -273,15 +426,16 @@ def _path_and_speed(data, title_lines, width=None, peaks=None, smooth=None):
     ax_path.plot([reach.hand[0, 0], reach.hand[-1, 0]], [reach.hand[0, 1], reach.hand[-1, 1]], ":", color="0.4",
                  lw=1, label="straight line")
     ax_path.plot(*reach.start, "ko", ms=5, label="start")
-    xs = [reach.hand[:, 0].min(), reach.target[0] - data["touch_size"], 0.0]
-    ys = [reach.hand[:, 1].min(), reach.target[1] - data["touch_size"], 0.0]
-    lo = min(xs + ys) - 0.03
-    hi = max(reach.hand[:, 0].max(), reach.hand[:, 1].max(), 0.3) + 0.03
+    # A square view that holds the visual field, the path, the touch square and the arm, with a margin.
+    half = data["touch_size"]
+    held = [reach.hand, [(0.0, 0.0), (SENSOR_SIDE, SENSOR_SIDE)],
+            [(reach.target[0] - half, reach.target[1] - half), (reach.target[0] + half, reach.target[1] + half)]]
     if "arm" in data:
-        lo = min(lo, data["arm"][:, 0].min() - 0.02)
-    _space_axes(ax_path, lo, hi)
+        held.append(data["arm"])
+    held = np.vstack(held)
+    _space_axes(ax_path, float(held.min()) - 0.03, float(held.max()) + 0.03)
     ax_path.set_title(title)
-    _legend(ax_path, loc="upper left")
+    _legend(ax_path)
     ax_speed.plot(reach.t, reach.speed, color="C0", label="hand speed")
     if smooth is not None:
         ax_speed.plot(reach.t, smooth, color="C1", lw=1.2, label="smoothed (peak counting)")
@@ -292,11 +446,11 @@ def _path_and_speed(data, title_lines, width=None, peaks=None, smooth=None):
     _legend(ax_speed)
     ax_speed.set_xlabel("time [s]")
     ax_speed.set_ylabel("hand speed [m/s]")
-    ax_speed.set_ylim(bottom=0)
+    ax_speed.set_ylim(0.0, _top([reach.speed, [data["speed_limit"]]] + ([] if smooth is None else [smooth])))
     m = data["metrics"]
     ax_speed.set_title(f"path ratio {m['path_length_ratio']:.3f}, deviation {m['deviation_ratio']:.3f}, "
                        f"{m['n_peaks']} peak(s)")
-    return fig
+    return place_legends(fig, outside={ax_path: "figure"}, headroom=(ax_speed,))
 
 
 def draw_fig7(data, width=None):
