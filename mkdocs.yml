@@ -16,6 +16,12 @@ theme:
     - navigation.top
     - search.highlight
 
+# Wide tables and code blocks scroll inside their own box, folder names in tables stay whole, and
+# the page is wider on a wide screen (tests/test_docs_site.py checks the rules and, in Chromium,
+# that nothing is cut at 1200 and 1700 px).
+extra_css:
+  - stylesheets/extra.css
+
 nav:
   - Home: index.md
   - Readings of the paper: readings.md

@@ -1,5 +1,6 @@
 """The documentation site builds with `mkdocs build --strict`, and its API
 reference is generated from the docstrings."""
+import json
 import re
 import subprocess
 import sys
@@ -129,3 +130,108 @@ def test_the_site_uses_a_theme_whose_navigation_is_a_sidebar():
     config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
     assert config["theme"]["name"] == "material"
     assert "navigation.tabs" not in config["theme"].get("features", [])   # tabs would be the top bar again
+
+
+# ---- what a reader sees: tables and code inside their boxes ------------------------------------
+
+EXTRA_CSS = "stylesheets/extra.css"
+
+
+def _rules(css: str) -> dict:
+    """{selector: declarations} of a stylesheet without nesting (comments dropped, spaces squeezed)."""
+    css = re.sub(r"/\*.*?\*/", "", css, flags=re.S)
+    return {" ".join(sel.split()): " ".join(body.split()) for sels, body in re.findall(r"([^{}]+)\{([^}]*)\}", css)
+            for sel in sels.split(",")}
+
+
+def test_the_site_s_stylesheet_keeps_tables_and_code_in_their_box(site):
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    assert EXTRA_CSS in config.get("extra_css", [])
+    rules = _rules((site / EXTRA_CSS).read_text(encoding="utf-8"))
+    table = rules[".md-typeset table:not([class])"]
+    assert "display: block" in table and "overflow-x: auto" in table and "max-width: 100%" in table
+    code_in_cell = rules[".md-typeset table:not([class]) code"]
+    assert "word-break: normal" in code_in_cell and "overflow-wrap: normal" in code_in_cell
+    assert "overflow-x: auto" in rules[".md-typeset pre > code"]
+    for page in ("index.html", "baselines/index.html", "results/learners/ppo_confirmation/index.html"):
+        assert re.search(r'<link[^>]+href="[./]*' + re.escape(EXTRA_CSS), (site / page).read_text(encoding="utf-8")), page
+
+
+def test_every_table_has_a_header_row(site):
+    """A Markdown table written with an empty first row (``| | |``) shows an empty grey bar."""
+    for page in sorted(site.rglob("*.html")):
+        for head in re.findall(r"<thead>(.*?)</thead>", page.read_text(encoding="utf-8"), re.S):
+            cells = [re.sub(r"<[^>]+>|\s", "", c) for c in re.findall(r"<th[^>]*>(.*?)</th>", head, re.S)]
+            assert any(cells), (page.relative_to(site), head[:200])
+
+
+# Runs in the page: each table (its own scroll box or the nearest ancestor that scrolls sideways, and
+# whether it is cut: wider than that box with nothing to scroll it), each code cell broken over lines,
+# each code block (pre > code) wider than its box.
+SITE_LAYOUT_JS = """(() => {
+  const scrolls = el => ['auto', 'scroll'].includes(getComputedStyle(el).overflowX);
+  const lines = el => { const r = document.createRange(); r.selectNodeContents(el);
+    return new Set(Array.from(r.getClientRects()).map(b => Math.round(b.top))).size; };
+  const article = document.querySelector('article');
+  return JSON.stringify({
+    view: document.documentElement.clientWidth, page: document.documentElement.scrollWidth,
+    tables: Array.from(article.querySelectorAll('table')).map(t => {
+      let box = t; while (box !== article && !scrolls(box)) box = box.parentElement;
+      const container = t.parentElement;
+      return {head: t.querySelector('tr').textContent.trim().replace(/\\s+/g, ' '), width: t.scrollWidth,
+              container: container.clientWidth, scrolls: box !== article, box: box.clientWidth,
+              broken_code: Array.from(t.querySelectorAll('td code')).filter(c => lines(c) > 1).map(c => c.textContent)};
+    }),
+    code: Array.from(article.querySelectorAll('pre > code')).map(c => ({
+      start: c.textContent.slice(0, 40), width: c.scrollWidth, box: c.clientWidth, scrolls: scrolls(c)}))});
+})()"""
+
+
+def site_layout(site: Path, pages, width: int, profile: Path) -> dict:
+    """{page: SITE_LAYOUT_JS's answer} for each page loaded in a ``width`` px wide headless Chromium."""
+    from test_report_browser import Browser
+    browser = Browser(profile)
+    seen = {}
+    try:
+        browser.call("Page.enable")
+        browser.call("Emulation.setDeviceMetricsOverride", width=width, height=900, deviceScaleFactor=1, mobile=False)
+        for page in pages:
+            browser.events.clear()
+            browser.call("Page.navigate", url=(site / page).resolve().as_uri())
+            browser.wait_for("Page.loadEventFired")
+            answer = browser.call("Runtime.evaluate", expression=SITE_LAYOUT_JS, returnByValue=True)
+            seen[page] = json.loads(answer["result"]["value"])
+    finally:
+        browser.quit()
+    return seen
+
+
+PPO_TABLE = "results/learners/ppo_confirmation/index.html"
+BASELINES = "baselines/index.html"
+
+
+@pytest.mark.parametrize("width", [1200, 1700])
+def test_no_table_or_code_block_is_cut_at_a_laptop_s_or_a_wide_screen_s_width(site, width, tmp_path):
+    """In headless Chromium, on every page: the page never scrolls sideways, and a table wider than its
+    container scrolls inside a box of its own (none is cut), a code block likewise; no folder name in a
+    table breaks over two lines. The two pages the review saw cut: the PPO confirmation's table fits
+    whole at 1200 px, and the Baselines page's first code block at 1700 px."""
+    from test_report_browser import _need_chromium
+    _need_chromium()
+    pages = sorted(str(p.relative_to(site)) for p in site.rglob("index.html")
+                   if p.parent.name not in ("404", "search"))
+    seen = site_layout(site, pages, width, tmp_path / "profile")
+    for page, layout in seen.items():
+        assert layout["page"] <= layout["view"], (page, width)
+        for table in layout["tables"]:
+            assert table["width"] <= table["container"] or table["scrolls"], (page, width, table)
+            assert table["broken_code"] == [], (page, width, table["head"])
+        for code in layout["code"]:
+            assert code["width"] <= code["box"] or code["scrolls"], (page, width, code)
+    ppo = seen[PPO_TABLE]["tables"][0]
+    assert ppo["head"].startswith("condition") and "mean time" in ppo["head"]
+    if width == 1200:
+        assert ppo["width"] <= ppo["box"], ppo   # every column in view, "mean time [s]" included
+    if width == 1700:
+        first = seen[BASELINES]["code"][0]
+        assert first["start"].startswith("import gymnasium") and first["width"] <= first["box"], first
