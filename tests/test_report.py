@@ -310,3 +310,76 @@ def test_report_of_a_baseline_folder(tiny_run, tmp_path):
     assert "Fig. 6 is not drawn" in md and "figures/fig6.png" not in md and 'id="fig6"' not in html
     assert "against environment steps (learning.csv)" in md
     assert len(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)) == 7   # every image but the value map
+
+
+# ---- figures already drawn are kept -----------------------------------------------------------
+
+@pytest.fixture
+def drawing_counter(monkeypatch):
+    """The names of the figure files saved while the test runs (every PNG and the GIF go through
+    ``draw.save`` / ``draw.save_animation``)."""
+    from handreach.outputs.figures import draw
+    saved = []
+    save, save_animation = draw.save, draw.save_animation
+
+    def counting_save(fig, path, *args, **kwargs):
+        saved.append(path.name)
+        return save(fig, path, *args, **kwargs)
+
+    def counting_animation(data, path, *args, **kwargs):
+        saved.append(path.name)
+        return save_animation(data, path, *args, **kwargs)
+    monkeypatch.setattr(draw, "save", counting_save)
+    monkeypatch.setattr(draw, "save_animation", counting_animation)
+    return saved
+
+
+def _captions(md: str) -> list:
+    return re.findall(r"^\*([^*].*[^*])\*$", md, re.M)   # the figures' captions, not **Contents**
+
+
+def test_report_keeps_the_figures_just_drawn_and_redraws_after_the_run_changes(tiny_run, tmp_path, drawing_counter):
+    import os
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    assert main(["figures", str(run)]) == 0
+    assert sorted(drawing_counter) == sorted(file for file, _ in FIGURES.values())
+    drawn = {p.name: p.stat().st_mtime_ns for p in (run / "figures").iterdir()}
+    del drawing_counter[:]
+    # The report on the run's default pairs (evaluation.n, those Fig. 8 was searched among): nothing drawn.
+    first = write_report(run)[0].read_text()
+    assert drawing_counter == []
+    assert {p.name: p.stat().st_mtime_ns for p in (run / "figures").iterdir()} == drawn
+    # Other random pairs: only Fig. 8, searched among them, is drawn again.
+    write_report(run, n=20)
+    assert drawing_counter == ["fig8.png"]
+    # Figures drawn with other options (the paper's style) are not the report's: drawn again.
+    assert main(["figures", str(run), "--only", "fig4", "--style", "paper"]) == 0
+    del drawing_counter[:]
+    write_report(run)
+    assert drawing_counter == ["fig4.png", "fig8.png"]
+    # A checkpoint newer than the figures (training went on): every figure drawn again, the same captions.
+    del drawing_counter[:]
+    checkpoint = run / "checkpoint.npz"
+    later = max(p.stat().st_mtime_ns for p in (run / "figures").iterdir()) + 10**9
+    os.utime(checkpoint, ns=(later, later))
+    again = write_report(run)[0].read_text()
+    assert sorted(drawing_counter) == sorted(file for file, _ in FIGURES.values())
+    assert _captions(again) == _captions(first) and len(_captions(first)) == 8
+
+
+def test_report_redraws_figures_without_a_record_of_how_they_were_drawn(tiny_run, tmp_path, drawing_counter):
+    from handreach.outputs.figures import STAMP_FILE
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    assert main(["figures", str(run), "--only", "fig4,fig5"]) == 0
+    (run / "figures" / STAMP_FILE).write_text("{not json")
+    del drawing_counter[:]
+    write_report(run, n=3)
+    assert {"fig4.png", "fig5.png"} <= set(drawing_counter)
+
+
+def test_long_config_lines_wrap_in_the_html(reported):
+    css = re.search(r"<style>(.*?)</style>", reported[2], re.S).group(1)
+    pre = re.search(r"(?m)^pre\{([^}]*)\}", css).group(1)
+    assert "white-space:pre-wrap" in pre and "overflow-wrap:anywhere" in pre

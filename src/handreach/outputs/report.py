@@ -96,7 +96,10 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
         random_summary, random_rows = evaluate(random_pairs(config, n, config.evaluation.seed))
     _, fig3_rows = evaluate(fig3_pairs())
     say("drawing the figures")
-    figures = make_figures(run_dir, run_dir / FIGURE_DIR, policy=policy, eval_rows=random_rows)
+    figures = make_figures(run_dir, run_dir / FIGURE_DIR, policy=policy, eval_rows=random_rows, reuse=True)
+    reused = [name for name, result in figures.items() if result.get("reused")]
+    if reused:
+        say(f"kept {len(reused)} figure(s) already drawn and newer than the run: {', '.join(reused)}")
 
     blocks = [("h2", "Training"), *_training_blocks(run_dir, figures.get("learning"), FIGURES["learning"][1])]
     blocks += [("h2", "Movement metrics"), ("h3", "The 12 combinations of Fig. 3")]
@@ -114,7 +117,7 @@ def write_report(run_dir, n: int | None = None, progress=None, random_evaluation
         if "skipped" in result:
             blocks.append(("p", f"{FIGURES[name][1].split(':')[0]} is not drawn: {result['skipped']}."))
             continue
-        caption = " ".join([FIGURES[name][1] + "."] + _figure_notes(name, result["data"]))
+        caption = " ".join([FIGURES[name][1] + "."] + _figure_notes(name, result["summary"]))
         blocks.append(("img", result["paths"][0].relative_to(run_dir).as_posix(), caption, name, FIGURES[name][1]))
     blocks += _compare_blocks(run_dir, comparison, COMPARE_DIR)
     blocks += [("h2", "Config"), ("p", f"`{CONFIG_FILE}` of the run:"),
@@ -301,30 +304,32 @@ def _training_blocks(run_dir: Path, learning, caption) -> list:
         blocks.append(("p", learning["skipped"][0].upper() + learning["skipped"][1:] + "."))
     if learning is not None and "paths" in learning:
         what = ("success and steps per reach without exploration against environment steps"
-                if learning["data"].get("kind") == "baseline"
+                if learning["summary"].get("kind") == "baseline"
                 else "success, steps per trial and the learning schedule against trials")
         blocks.append(("img", learning["paths"][0].relative_to(run_dir).as_posix(),
                        f"{caption}: {what} (learning.csv).", "learning", caption))
     return blocks
 
 
-def _figure_notes(name: str, data: dict) -> list[str]:
-    """What a figure's data adds to its caption (the reach drawn, what was found)."""
+def _figure_notes(name: str, summary: dict) -> list[str]:
+    """What a figure's data adds to its caption (the reach drawn, what was found), from its
+    ``figures.figure_summary`` (kept beside a figure that is reused)."""
+    def pair(s):
+        return (f"start ({s['start'][0]:.2f}, {s['start'][1]:.2f}), target "
+                f"({s['target'][0]:.2f}, {s['target'][1]:.2f})")
     if name == "fig7":
-        r = data["reach"]
-        status = "reached" if data["reached"] else f"NOT reached ({r.outcome}) by any of {data['tried']} candidates"
-        return [f"Start ({r.start[0]:.2f}, {r.start[1]:.2f}), target ({r.target[0]:.2f}, {r.target[1]:.2f}): "
-                f"{status}."]
+        status = ("reached" if summary["reached"]
+                  else f"NOT reached ({summary['outcome']}) by any of {summary['tried']} candidates")
+        text = pair(summary)
+        return [f"{text[0].upper()}{text[1:]}: {status}."]
     if name == "fig8":
-        if not data["found"]:
-            return [f"None found among {data['n_pairs']} pairs: no reached pair has two or more speed peaks."]
-        r, m = data["reach"], data["metrics"]
-        return [f"Among {data['n_pairs']} random pairs, the reached pair with at least two speed peaks and the "
-                f"largest path ratio: start ({r.start[0]:.2f}, {r.start[1]:.2f}), target "
-                f"({r.target[0]:.2f}, {r.target[1]:.2f}), path ratio {m['path_length_ratio']:.3f}, "
-                f"{m['n_peaks']} speed peaks."]
+        if not summary["found"]:
+            return [f"None found among {summary['n_pairs']} pairs: no reached pair has two or more speed peaks."]
+        return [f"Among {summary['n_pairs']} random pairs, the reached pair with at least two speed peaks and the "
+                f"largest path ratio: {pair(summary)}, path ratio {summary['path_length_ratio']:.3f}, "
+                f"{summary['n_peaks']} speed peaks."]
     if name == "fig6":
-        return [f"Arrow scale: the key's arrow is {data['arrow_key']:g} m/s²."]
+        return [f"Arrow scale: the key's arrow is {summary['arrow_key']:g} m/s²."]
     return []
 
 
@@ -424,7 +429,8 @@ _MIME = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".svg":
 # Tables scroll sideways inside their own box (never the page) with the first column held in view; a
 # cell of a few words (a number, its CI, a verdict, a start and target) stays on one line, a longer text
 # (a note, a list of settings) wraps at a readable width instead of one word per line. Figures of a "grid" block sit side by side; a click enlarges one to
-# the full width.
+# the full width. A long line of preformatted text (the config's) wraps inside its box rather than
+# running past the page's right edge.
 WRAP_WORDS, WRAP_CHARS = 4, 40   # a text cell of this many words (or characters) or more may wrap
 CSS = """body{font-family:system-ui,sans-serif;max-width:1800px;margin:2em auto;padding:0 1.5em;line-height:1.45;color:#222}
 p,nav.toc,pre{max-width:1100px}
@@ -433,7 +439,7 @@ table{border-collapse:collapse;font-size:0.9em}th,td{border:1px solid #bbb;paddi
 th{text-align:center}td{white-space:nowrap}td.num{text-align:right}td.wrap{white-space:normal;min-width:16em}
 th{background:#eee;min-width:4em}td:first-child,th:first-child{text-align:left;position:sticky;left:0;background:#fff}
 th:first-child{background:#eee}img{max-width:100%;border:1px solid #ddd}
-pre{background:#f5f5f5;padding:0.8em;overflow-x:auto;font-size:0.85em}code{background:#f2f2f2;padding:0 3px}
+pre{background:#f5f5f5;padding:0.8em;overflow-x:auto;font-size:0.85em;white-space:pre-wrap;overflow-wrap:anywhere}code{background:#f2f2f2;padding:0 3px}
 figure{margin:1.2em 0}figcaption{color:#444;font-size:0.92em;margin-top:0.3em}
 figure.animation img{width:100%;max-width:960px}
 .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(min(100%,520px),1fr));gap:0.5em 1.2em}
