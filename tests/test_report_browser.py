@@ -320,3 +320,30 @@ def test_experiment_report_s_notes_wrap_at_a_readable_width(experiment_html, tmp
         assert seen["cells"]
         for cell in seen["cells"]:
             assert len(cell["text"]) >= 15 * cell["lines"], (width, cell)   # not a word or two per line
+
+
+# Runs in the page: each preformatted block's content width, visible width and right edge.
+PRE_JS = ("JSON.stringify({view: document.documentElement.clientWidth, pre: Array.from(document.querySelectorAll('pre'))"
+          ".map(p => ({text: p.textContent.slice(0, 40), content: p.scrollWidth, box: p.clientWidth,"
+          " right: p.getBoundingClientRect().right}))})")
+
+
+def test_report_s_config_lines_wrap_inside_the_page(report_html, tmp_path):
+    """The config's longest lines (a setting's comment of 150 characters) wrap inside their box, at a
+    laptop's and at a wide screen's width: none is cut at the box's edge."""
+    _need_chromium()
+    assert max(len(line) for line in report_html.read_text().split("<pre>", 1)[1].split("</pre>")[0].splitlines()) > 140
+    for width in (1200, 1700):
+        browser = Browser(tmp_path / f"profile{width}")
+        try:
+            browser.call("Page.enable")
+            browser.call("Emulation.setDeviceMetricsOverride", width=width, height=1000, deviceScaleFactor=1,
+                         mobile=False)
+            browser.call("Page.navigate", url=report_html.resolve().as_uri())
+            browser.wait_for("Page.loadEventFired")
+            seen = json.loads(browser.call("Runtime.evaluate", expression=PRE_JS, returnByValue=True)["result"]["value"])
+        finally:
+            browser.quit()
+        assert [p["text"][:26] for p in seen["pre"]] == ["# handreach config: every "], seen
+        for pre in seen["pre"]:
+            assert pre["content"] <= pre["box"] and pre["right"] <= seen["view"], (width, pre)
