@@ -9,7 +9,7 @@ from PIL import Image
 
 from handreach.model import arm
 from handreach.cli import main
-from handreach.outputs.figures import FIGURES, WIDTHS, make_figures
+from handreach.outputs.figures import FIGURES, STAMP_FILE, WIDTHS, make_figures
 from handreach.outputs.figures import data as fd
 from handreach.outputs.figures import draw
 from handreach.learning.policy import Policy
@@ -247,7 +247,8 @@ def test_a_baseline_folder_gets_every_figure_but_the_value_map(tiny_run, tmp_pat
     folder = make_baseline_folder(tiny_run, tmp_path / "ppo")
     results = make_figures(folder, tmp_path / "figs", names=["fig4", "fig5", "fig6", "learning"])
     assert "value" in results["fig6"]["skipped"]
-    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["fig4.png", "fig5.png", "learning.png"]
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["fig4.png", "fig5.png", STAMP_FILE,
+                                                                     "learning.png"]
     learning = results["learning"]["data"]
     assert learning["kind"] == "baseline" and learning["env_steps"].tolist() == [0, 1000, 3000]
     assert learning["success"].tolist() == [0.0, 0.25, 0.5]
@@ -268,7 +269,7 @@ class _NoValue:
 def test_no_value_figure_for_a_policy_without_value(tiny_run, policy, tmp_path):
     results = make_figures(tiny_run, tmp_path, names=["fig4", "fig6", "fig5"], policy=_NoValue(policy))
     assert "value" in results["fig6"]["skipped"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig4.png", "fig5.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig4.png", "fig5.png", STAMP_FILE]
 
 
 def test_fig5_torques_and_velocities(drawn):
@@ -393,7 +394,7 @@ def test_animation_frames(drawn):
 def test_cli_draws_only_the_named_figures(tiny_run, tmp_path, capsys):
     out = tmp_path / "some" / "figs"
     assert main(["figures", str(tiny_run), "--out", str(out), "--only", "fig4,fig5"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["fig4.png", "fig5.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["fig4.png", "fig5.png", STAMP_FILE]   # and how they were drawn
     assert "fig4:" in capsys.readouterr().out
 
 

@@ -6,7 +6,7 @@ package imports matplotlib, and only when something is drawn.
 
 Files written to the output folder (default RUN/figures):
   fig3.png ... fig8.png, learning.png (and .pdf beside each with ``pdf``),
-  animation.gif
+  animation.gif, figures.json (``STAMP_FILE``: how each was drawn)
 
 Print-ready options: ``width`` (a journal column, ``WIDTHS``, or inches; the
 height keeps each figure's aspect; below ``draw.NARROW_WIDTH`` the figures with

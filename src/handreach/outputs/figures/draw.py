@@ -315,6 +315,9 @@ def draw_fig3(data, width=None):
             ax_speed.plot(reach.t, reach.speed, color=color, label=label)
         ax_path.plot(*start, "ko", ms=5, zorder=4, label="start")
         _space_axes(ax_path, *view)
+        if col and not _narrow(width):   # one view for the row: its y scale is read off the first panel
+            ax_path.tick_params(labelleft=False)
+            ax_path.set_ylabel("")
         ax_path.set_title(f"({col + 1}) start ({start[0]:.2f}, {start[1]:.2f})")
         ax_speed.axhline(data["speed_limit"], color="k", ls="--", lw=1.0, label=SPEED_LIMIT_LABEL)
         ax_speed.set_xlabel("time [s]")
