@@ -63,15 +63,44 @@ def test_another_librarys_cached_functions_stay_out_of_handreachs_folder(tmp_pat
 def test_the_learning_step_is_compiled_without_reference_counting():
     """compile.kernel: the learner's hot loop and each function it calls with an
     array argument without inlining it skip numba's reference counting (an atomic
-    increment and decrement per array handed around); the step's blocks are
-    inlined into the loop. A callee left a plain ``compiled`` would bring the
-    counting back whenever it is compiled first from elsewhere."""
+    increment and decrement per array handed around). The step's small blocks are
+    inlined into their caller at numba's level (they take its settings); the step
+    itself and the localisation are compiled once each and inlined by LLVM
+    (``kernel_inline``), so that their bodies are neither copied nor typed again per
+    call site. A callee left a plain ``compiled`` would bring the counting back
+    whenever it is compiled first from elsewhere."""
     from handreach.core import arm, learner, network, rng, sensor, task
 
-    for f in (learner.trial_steps, task.advance, task.clip_velocities, task.outcome_at, task.noisy_torque,
-              task.standard_normal, arm.rk4_step, arm.rk4_step_varying, rng.uniform, rng.next_uint64):
+    for f in (learner.trials, learner.learning_step, sensor._localize_active, task.noisy_torque,
+              task.actuate_cascade, arm.rk4_step_varying):
         assert f.targetoptions.get("_nrt") is False, f.py_func.__name__
-    for f in (learner.learning_step, task.plant_step, task.act, task.actuate, task.outcome_with_stopping,
-              sensor.encode_active, sensor._visual_active, sensor._localize_active, network.forward_active,
-              network.backprop):
+    for f in (learner.learning_step, sensor._localize_active):
+        assert f.targetoptions.get("forceinline") is True, f.py_func.__name__
+    for f in (learner.trial_steps, learner.choose_trial, learner.finish_trial, task.plant_step, task.act,
+              task.actuate, task.advance, task.clip_velocities, task.outcome_with_stopping, task.outcome_at,
+              task.standard_normal, sensor.encode_active, sensor._visual_active, network.forward_active,
+              network.backprop, arm.rk4_step, arm.accelerations, rng.uniform, rng.next_uint64):
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__
+
+
+def test_the_learning_loop_compiles_one_specialisation_of_each_kernel(tmp_path):
+    """The cold compile of ``handreach train`` stays small: each function the learning
+    loop compiles on its own is compiled for one type signature (a constant argument
+    would add a literal specialisation, a second compile of the same code)."""
+    code = """
+import numpy as np
+from handreach.config import Config
+from handreach.core import arm, learner, network, sensor, task, rng as rng_core
+cfg = Config(); hp, p = cfg.params(), cfg.arm_params()
+rng = rng_core.seed_state(0)
+w_in, w_out = network.init_weights(65, cfg.learner.hidden, cfg.learner.init_range, rng)
+ls = learner.initial_learner_state(cfg.learner.n_max_start, cfg.curriculum.radius_start)
+learner.run_trials(2, w_in, w_out, ls, rng, hp, p, np.zeros(learner.N_STATS))
+for f in (learner.trials, learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
+          arm.rk4_step_varying):
+    print(f.py_func.__name__, len(f.signatures))
+"""
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+                         capture_output=True, text=True, check=True).stdout.split()
+    counts = dict(zip(out[::2], map(int, out[1::2])))
+    assert counts == dict.fromkeys(counts, 1), counts

@@ -16,7 +16,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from .compile import compiled, kernel
+from .compile import compiled_inline, kernel
 
 
 class ArmParams(NamedTuple):
@@ -52,7 +52,7 @@ def make_arm_params(mass1=2.0, mass2=2.0, length1=0.3, length2=0.3,
 ARM_PARAMS = make_arm_params()
 
 
-@compiled
+@compiled_inline
 def mass_matrix(th2, p):
     """The mass matrix in (theta1, phi = -theta2), the textbook form, and k = M2 l1 s2:
     (m11, m12, m22, k) with m11 = I1 + I2 + M2 l1^2 + 2 k cos(phi), m12 = I2 + k cos(phi),
@@ -62,7 +62,7 @@ def mass_matrix(th2, p):
     return p.i1 + p.i2 + p.m2 * p.l1 * p.l1 + 2.0 * k * c, p.i2 + k * c, p.i2, k
 
 
-@compiled
+@compiled_inline
 def accelerations(th2, dth1, dth2, tau1, tau2, p):
     """Joint accelerations (ddtheta1, ddtheta2) from the equations of motion."""
     # Work in phi = -theta2 (counter-clockwise relative angle), the textbook form.
@@ -79,7 +79,7 @@ def accelerations(th2, dth1, dth2, tau1, tau2, p):
     return ddth1, -ddphi
 
 
-@kernel
+@compiled_inline
 def rk4_step(state, tau1, tau2, dt, p, out):
     """One classical 4th-order Runge-Kutta step under constant torque, written into ``out``.
 
@@ -109,7 +109,7 @@ def rk4_step_varying(state, tau1_start, tau2_start, tau1_mid, tau2_mid, tau1_end
     out[3] = w2 + sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
 
 
-@compiled
+@compiled_inline
 def hand_position(th1, th2, p):
     """Hand (x, y) in sensor coordinates [m]."""
     x = p.base_x + p.l1 * math.cos(th1) + p.l2 * math.cos(th1 - th2)
@@ -117,7 +117,7 @@ def hand_position(th1, th2, p):
     return x, y
 
 
-@compiled
+@compiled_inline
 def hand_velocity(th1, th2, dth1, dth2, p):
     """Hand velocity (vx, vy) [m/s]: the Jacobian times the joint velocities."""
     d12 = dth1 - dth2
@@ -126,7 +126,7 @@ def hand_velocity(th1, th2, dth1, dth2, p):
     return vx, vy
 
 
-@compiled
+@compiled_inline
 def joint_angles(x, y, p):
     """Inverse kinematics: the unique (theta1, theta2) with theta2 in [0, pi].
 

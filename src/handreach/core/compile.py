@@ -66,15 +66,21 @@ CACHE_DIR = cache_dir()
 
 compiled = _cached()
 
-# For the learner's step and its blocks (the sensor, the network's forward and
-# backward passes, the actuator and motor noise, the reward rule): inlined into
-# their caller at numba's level, so that a variant switched off costs a branch
-# and not a call that hands over every setting and array (7 words an array).
+# For the small blocks of the learner's step (the sensor, the network's forward and
+# backward passes, the plant step, the actuator, the random stream, the arm's
+# kinematics...): inlined into their caller at numba's level, so that a variant
+# switched off costs a branch and not a call that hands over every setting and
+# array (7 words an array), and so that they are not compiled on their own (each
+# function numba compiles separately costs some 0.1-0.3 s of a cold start: its
+# pipeline, CPython wrapper, LLVM module, machine code and cache entry). An inlined
+# function is compiled again in each caller, and numba copies its IR per call site
+# at a cost of (blocks x variables): fine for small functions, not for big ones,
+# which are ``kernel_inline`` instead.
 compiled_inline = _cached(inline="always")
 
-# For the learner's hot loop (``learner.trial_steps``) and every function it calls
-# with an array argument that is not inlined into it (the RK4 step, the outcome,
-# the random stream): compiled without numba's reference counting (NRT). With it,
+# For the learner's hot loop (``learner.trials``) and every function it calls
+# with an array argument that is not inlined into it at numba's level (the step,
+# the RK4 step, the motor noise, the second-order actuator): compiled without numba's reference counting (NRT). With it,
 # every array handed to an inlined helper or read from a record of arrays
 # (``LearnerBuffers``) costs an atomic increment and decrement, some 70 a learning
 # step, which numba's pruning pass cannot remove across the step's branches: about
@@ -90,7 +96,14 @@ compiled_inline = _cached(inline="always")
 # ``_nrt`` is an underscore option of numba (0.59-0.68 at least), not public API:
 # where a numba no longer knows it, kernels compile as ``compiled`` (same results,
 # slower), rather than failing at import.
+#
+# ``kernel_inline``: a ``kernel`` that LLVM inlines into its callers (``forceinline``),
+# for big functions called from the hot loop (the learning step) and for helpers
+# called at several places (the localisation): compiled once, in one signature, and
+# not copied at numba's level, which costs more than LLVM's inlining.
 if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt"):
     kernel = _cached(_nrt=False)
+    kernel_inline = _cached(_nrt=False, forceinline=True)
 else:  # pragma: no cover - a numba without the option
     kernel = compiled
+    kernel_inline = _cached(forceinline=True)

@@ -25,7 +25,7 @@ Block statistics ``stats`` (float64, named by ``STATS_NAMES``, reset by the call
 from typing import NamedTuple
 
 import numpy as np
-from .compile import compiled, compiled_inline, kernel
+from .compile import compiled, compiled_inline, kernel, kernel_inline
 
 from . import arm as arm_core
 from . import network
@@ -93,6 +93,8 @@ class LearnerBuffers(NamedTuple):
     applied: np.ndarray          # the actuator's state, its torques on the joints [N m] first (0 at a trial start)
     cost_prev: np.ndarray        # (1,) effort cost of the previous step's command
     dwell: np.ndarray            # (1,) int64, steps touching at rest so far ([stopping])
+    state: np.ndarray            # (4,) the arm's state in ``trials``
+    rng_before: np.ndarray       # (4,) uint64, the random state before a trial's draws
 
 
 def initial_learner_state(n_max_start, radius_start):
@@ -111,17 +113,17 @@ def make_buffers(n_inputs, n_hidden):
                           np.zeros(network.N_OUTPUTS),
                           np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
                           np.zeros(4), np.zeros(2, np.int64), np.full(4, np.nan),
-                          np.zeros(N_APPLIED), np.zeros(1), np.zeros(1, np.int64))
+                          np.zeros(N_APPLIED), np.zeros(1), np.zeros(1, np.int64), np.zeros(4), np.zeros(4, np.uint64))
 
 
-@compiled
+@compiled_inline
 def start_trial(buf):
     """Forget the previous trial: no step to train, the actuator at rest, no dwell."""
     buf.flags[HAS_PREV] = 0
     start_reach(buf.applied, buf.dwell)
 
 
-@compiled
+@compiled_inline
 def exploration_amplitude(gain, lp):
     """A = clip(A_max (1 - gain), A_min, A_max): large while the value does not
     rise as it should (gain << 1), small once it rises at the ideal slope.
@@ -129,14 +131,14 @@ def exploration_amplitude(gain, lp):
     return min(lp.amplitude_max, max(lp.amplitude_min, lp.amplitude_max * (1.0 - gain)))
 
 
-@compiled
+@compiled_inline
 def _actor_signal(dv, dv_ideal, rule):
     if rule == PRINTED:
         return dv
     return dv - dv_ideal
 
 
-@compiled_inline
+@kernel_inline
 def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf, rng):
     """One step of acting and learning; ``u1``, ``u2`` are uniform [0, 1) draws for
     the exploration, ``params`` a ``Params``, ``p`` the ``arm.ArmParams``, ``buf``
@@ -257,7 +259,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     return outcome, amplitude
 
 
-@compiled
+@compiled_inline
 def choose_trial(ls, rng, params, p):
     """Set START_*/TARGET_* for the next trial; returns False, leaving ``ls``
     unchanged, when ``task.sample_start`` found no valid start.
@@ -282,7 +284,7 @@ def choose_trial(ls, rng, params, p):
     return True
 
 
-@compiled
+@compiled_inline
 def finish_trial(outcome, steps, ls, params):
     """Eq. (4) on success (unless critic.adaptive_slope is off), the retry rule,
     and the curriculum of start ranges."""
@@ -305,12 +307,11 @@ def finish_trial(outcome, steps, ls, params):
     ls[STEPS] += steps
 
 
-@kernel
+@compiled_inline
 def trial_steps(state, w_in, w_out, ls, rng, params, p, buf, stats):
     """The learning steps of one trial from ``state`` toward the target in ``ls``,
     until an outcome or ``task.max_steps``; adds the exploration amplitudes to
-    ``stats``. Returns (outcome, steps). The learner's hot loop: a ``kernel``, so
-    that the arrays it hands around cost no reference counting."""
+    ``stats``. Returns (outcome, steps)."""
     for step in range(params.task.max_steps):
         u1 = rng_core.uniform(rng)
         u2 = rng_core.uniform(rng)
@@ -322,31 +323,24 @@ def trial_steps(state, w_in, w_out, ls, rng, params, p, buf, stats):
     return TIMEOUT, params.task.max_steps
 
 
-@compiled
-def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
-    """Learn for ``n_trials`` trials, updating weights, ``ls``, ``rng`` and ``stats`` in place
-    (``params``: ``Params``; ``p``: ``arm.ArmParams``).
+@kernel
+def trials(n_trials, w_in, w_out, ls, rng, params, p, stats, buf):
+    """``run_trials`` with its scratch ``buf`` (``make_buffers``) given: the learner's hot
+    loop, a ``kernel``, so that the arrays it hands around cost no reference counting.
 
-    Returns a status: ``RUN_OK`` (0) after all ``n_trials`` trials, or
-    ``RUN_NO_START`` (1) when the start sampler gave up (``task.sample_start``:
-    no valid start around the drawn target within the current start radius
-    ``ls[RADIUS]``). It then stops before that trial, with the weights, ``ls``,
-    ``rng`` and ``stats`` exactly as after the last whole trial (``ls[TRIALS]``
-    counts the trials done), so the caller can report and save a consistent state.
-    ``RUN_WRONG_INPUTS`` (2), before any trial, when the network's inputs
-    (``w_in.shape[0] - 1``) are not the sensor's (``sensor.n_inputs``, i.e.
-    ``Config.n_inputs``).
-    """
+    Called from Python (``run_trials``), not from compiled code: numba links a callee's
+    machine code into its caller and optimises and emits it again there, so a compiled
+    caller would compile the whole learning step a second time on a cold start."""
     if w_in.shape[0] - 1 != sensor.n_inputs(params.task.sensor):
         return RUN_WRONG_INPUTS
-    buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])
-    state = np.zeros(4)
-    rng_before = rng.copy()
+    state = buf.state
+    rng_before = buf.rng_before
     for _ in range(n_trials):
         for k in range(4):
             rng_before[k] = rng[k]
         if not choose_trial(ls, rng, params, p):
-            rng[:] = rng_before     # the failed draws leave no trace
+            for k in range(4):
+                rng[k] = rng_before[k]     # the failed draws leave no trace
             return RUN_NO_START
         th1, th2 = arm_core.joint_angles(ls[START_X], ls[START_Y], p)
         state[0], state[1], state[2], state[3] = th1, th2, 0.0, 0.0
@@ -363,3 +357,23 @@ def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
         else:
             stats[S_TIMEOUT] += 1.0
     return RUN_OK
+
+
+def run_trials(n_trials, w_in, w_out, ls, rng, params, p, stats):
+    """Learn for ``n_trials`` trials, updating weights, ``ls``, ``rng`` and ``stats`` in place
+    (``params``: ``Params``; ``p``: ``arm.ArmParams``).
+
+    Returns a status: ``RUN_OK`` (0) after all ``n_trials`` trials, or
+    ``RUN_NO_START`` (1) when the start sampler gave up (``task.sample_start``:
+    no valid start around the drawn target within the current start radius
+    ``ls[RADIUS]``). It then stops before that trial, with the weights, ``ls``,
+    ``rng`` and ``stats`` exactly as after the last whole trial (``ls[TRIALS]``
+    counts the trials done), so the caller can report and save a consistent state.
+    ``RUN_WRONG_INPUTS`` (2), before any trial, when the network's inputs
+    (``w_in.shape[0] - 1``) are not the sensor's (``sensor.n_inputs``, i.e.
+    ``Config.n_inputs``).
+    """
+    # The buffers made by numpy (``make_buffers``'s Python body, the same arrays): the
+    # command compiles no array constructors for them.
+    buf = make_buffers.py_func(w_in.shape[0] - 1, w_in.shape[1])
+    return trials(n_trials, w_in, w_out, ls, rng, params, p, stats, buf)

@@ -22,7 +22,7 @@ N_OUTPUTS = 3
 VALUE, MOTION1, MOTION2 = 0, 1, 2
 
 
-@compiled
+@compiled_inline
 def sigmoid(u):
     return 1.0 / (1.0 + math.exp(-u)) - 0.5
 

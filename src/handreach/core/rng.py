@@ -7,15 +7,15 @@ numba's internal generator.
 import numpy as np
 from numba import uint64
 
-from .compile import compiled, kernel
+from .compile import compiled_inline
 
 
-@compiled
+@compiled_inline
 def _rotl(x, k):
     return (x << uint64(k)) | (x >> uint64(64 - k))
 
 
-@kernel
+@compiled_inline
 def next_uint64(s):
     result = _rotl(s[1] * uint64(5), 7) * uint64(9)
     t = s[1] << uint64(17)
@@ -28,13 +28,13 @@ def next_uint64(s):
     return result
 
 
-@kernel
+@compiled_inline
 def uniform(s):
     """A double uniform on [0, 1) from the top 53 bits."""
     return float(next_uint64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@compiled
+@compiled_inline
 def uniform_range(s, low, high):
     return low + (high - low) * uniform(s)
 

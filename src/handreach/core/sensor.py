@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .arm import ARM_PARAMS
-from .compile import compiled, compiled_inline
+from .compile import compiled, compiled_inline, kernel_inline
 
 N_CELLS = 5
 FIELD_SIZE = 0.3      # m, side of the square visual field, whose bottom-left corner is the origin
@@ -70,14 +70,14 @@ SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL
                              False, ARM_PARAMS.tau_max1, ARM_PARAMS.tau_max2)
 
 
-@compiled
+@compiled_inline
 def n_inputs(sp):
     """The number of network inputs for ``SensorParams`` ``sp`` (65 for the paper's sensor)."""
     first = sp.n_cells * sp.n_cells if sp.input_mode == VISUAL else 4 * N_LOCAL
     return first + (4 + (2 if sp.torque_input else 0) + (1 if sp.held_input else 0)) * N_LOCAL
 
 
-@compiled
+@compiled_inline
 def _overlap(a_lo, a_hi, b_lo, b_hi):
     return max(0.0, min(a_hi, b_hi) - max(a_lo, b_lo))
 
@@ -124,7 +124,7 @@ def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_ac
     return n_active
 
 
-@compiled
+@compiled_inline
 def _field(value, low, spacing, k, shape):
     """Output of receptive field ``k`` (centre low + k spacing) for a value already in range."""
     d = (value - (low + k * spacing)) / spacing
@@ -147,7 +147,7 @@ def localize_into(value, low, high, n, shape, out, offset):
         out[offset + k] = _field(v, low, spacing, k, shape)
 
 
-@compiled_inline
+@kernel_inline
 def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
     """``localize_into`` for the non-zero fields only, their indices appended to
     ``active``: a triangle is non-zero only for the field just below the value
@@ -180,10 +180,13 @@ def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, ap
         n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, True, sp)
         first = sp.n_cells * sp.n_cells
     else:
-        n = _localize_active(hand_x, 0.0, sp.field_size, N_LOCAL, shape, out, 0, active, 0)
-        n = _localize_active(hand_y, 0.0, sp.field_size, N_LOCAL, shape, out, N_LOCAL, active, n)
-        n = _localize_active(target_x, 0.0, sp.field_size, N_LOCAL, shape, out, 2 * N_LOCAL, active, n)
-        n = _localize_active(target_y, 0.0, sp.field_size, N_LOCAL, shape, out, 3 * N_LOCAL, active, n)
+        # One call in a loop, its offsets and count run-time integers (``int(0)``, not a
+        # literal 0): every call here shares one compiled specialisation of
+        # ``_localize_active`` (a constant argument would compile one of its own).
+        n = int(0)  # noqa: UP018, RUF046 - a run-time integer, not a literal (see above)
+        for k in range(4):
+            coordinate = hand_x if k == 0 else hand_y if k == 1 else target_x if k == 2 else target_y
+            n = _localize_active(coordinate, 0.0, sp.field_size, N_LOCAL, shape, out, k * N_LOCAL, active, n)
         first = 4 * N_LOCAL
     v = sp.velocity_range
     n = _localize_active(state[0], ANGLE_LOW, ANGLE_HIGH, N_LOCAL, shape, out, first, active, n)

@@ -54,13 +54,13 @@ N_APPLIED = N_ACTUATOR + 2
 CHARGED_COMMAND, CHARGED_MEAN = 0, 1   # effort.charged_on: the noisy command | the network's mean command
 
 
-@compiled
+@compiled_inline
 def motion_to_torque(m, rnd, tau_max):
     """tau = tau_max * 2 * clip(m + rnd, -0.5, 0.5): the sigmoid's range onto +-tau_max."""
     return tau_max * 2.0 * min(0.5, max(-0.5, m + rnd))
 
 
-@compiled
+@compiled_inline
 def action_torque(a, tau_max):
     """tau = clip(a, -1, 1) * tau_max: an action in [-1, 1] (the environment's) onto +-tau_max.
     a = 2 clip(m + rnd, -0.5, 0.5) gives ``motion_to_torque``'s torque to the last bit
@@ -68,7 +68,7 @@ def action_torque(a, tau_max):
     return min(1.0, max(-1.0, a)) * tau_max
 
 
-@compiled
+@compiled_inline
 def effort_cost(tau1, tau2, dt, ef, p):
     """c = w ((tau1 / tau_max1)^2 + (tau2 / tau_max2)^2) dt, ``ef`` the [effort] record: a
     cost per step of commanded torque in value units (docs/readings.md: how it enters)."""
@@ -77,14 +77,14 @@ def effort_cost(tau1, tau2, dt, ef, p):
     return ef.weight * (r1 * r1 + r2 * r2) * dt
 
 
-@kernel
+@compiled_inline
 def advance(state, tau1, tau2, dt, velocity_limit, p, scratch):
     """One RK4 step of the arm, then the joint velocities clipped, in place."""
     arm_core.rk4_step(state, tau1, tau2, dt, p, scratch)
     clip_velocities(state, scratch, velocity_limit)
 
 
-@kernel
+@compiled_inline
 def clip_velocities(state, new, velocity_limit):
     """state = ``new`` (an RK4 result) with the joint velocities clipped to +-velocity_limit."""
     state[0] = new[0]
@@ -108,7 +108,7 @@ def step_count(duration, dt):
     return max(1, int(round(duration / dt)))
 
 
-@compiled
+@compiled_inline
 def within_joint_limits(th1, th2):
     """Both joint angles in the closed range [0, pi] [rad]; False for NaN.
 
@@ -127,7 +127,7 @@ def trial_outcome(state, target_x, target_y, hp, p):
     return outcome_at(state, hx, hy, target_x, target_y, hp.touch_size, hp.speed_limit, p)
 
 
-@kernel
+@compiled_inline
 def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limit, p):
     """``trial_outcome`` with the hand position of ``state`` already known (the learner reuses it)."""
     if not within_joint_limits(state[0], state[1]):
@@ -139,7 +139,7 @@ def outcome_at(state, hand_x, hand_y, target_x, target_y, touch_size, speed_limi
     return CONTINUE
 
 
-@compiled
+@compiled_inline
 def dwell_speed(hp, sp, trials_done):
     """The dwell's speed limit [m/s] after ``trials_done`` trials; -1 while the paper's rule holds.
 
@@ -175,7 +175,7 @@ def outcome_with_stopping(state, hand_x, hand_y, target_x, target_y, hp, sp, p, 
     return outcome
 
 
-@compiled
+@compiled_inline
 def held_fraction(dwell, sp):
     """The time held on the target so far as a fraction of the dwell ([stopping] ``sp``;
     ``dwell`` its count): what the network sees with stopping.seen. 0 without a dwell."""
@@ -189,7 +189,7 @@ def pays_cost(ef):
     return ef.weight > 0.0 or ef.change_weight > 0.0
 
 
-@compiled
+@compiled_inline
 def torque_change_cost(tau1, tau2, previous1, previous2, dt, ef, p):
     """c = w_c ((d tau1 / tau_max1)^2 + (d tau2 / tau_max2)^2) / dt, d tau the change of the
     commanded torque since the previous step: the sum over steps of the discrete
@@ -200,7 +200,7 @@ def torque_change_cost(tau1, tau2, previous1, previous2, dt, ef, p):
     return ef.change_weight * (r1 * r1 + r2 * r2) / dt
 
 
-@kernel
+@compiled_inline
 def standard_normal(rng):
     """One N(0, 1) draw from the xoshiro stream (Box-Muller, two uniforms, cosine branch)."""
     u1 = rng_core.uniform(rng)
@@ -218,7 +218,7 @@ def noisy_torque(tau, tau_max, nz, rng):
     return tau + math.sqrt(a * a + b * b) * standard_normal(rng)
 
 
-@compiled
+@compiled_inline
 def lag_cascade(torque, activation, command, s, ta, tm):
     """(torque, activation) a time ``s`` [s] after (torque, activation) under a command
     held since: activation, then force, as in muscle models, da/ds = (c - a) / ta and
@@ -329,7 +329,7 @@ def plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, applied, dw
     return outcome, cost, hx, hy
 
 
-@compiled
+@compiled_inline
 def start_reach(applied, dwell):
     """The plant at the start of a reach: the actuator at rest (``applied`` = 0), no dwell."""
     for k in range(applied.shape[0]):
@@ -344,14 +344,14 @@ def curriculum_end(sp):
     return sp.from_trial + sp.ramp_trials
 
 
-@compiled
+@compiled_inline
 def reachable_start(x, y, p):
     """Within the arm's reach, with both joints within their limits (``within_joint_limits``)."""
     th1, th2 = arm_core.joint_angles(x, y, p)   # NaN out of reach: within_joint_limits is then False
     return within_joint_limits(th1, th2)
 
 
-@compiled
+@compiled_inline
 def valid_start(x, y, target_x, target_y, hp, p):
     """Inside the full start range, reachable (``reachable_start``), and not already
     touching the target."""
@@ -362,7 +362,7 @@ def valid_start(x, y, target_x, target_y, hp, p):
     return not (abs(x - target_x) < hp.touch_size and abs(y - target_y) < hp.touch_size)
 
 
-@compiled
+@compiled_inline
 def sample_target(rng, hp):
     return (rng_core.uniform_range(rng, hp.target_low, hp.target_high),
             rng_core.uniform_range(rng, hp.target_low, hp.target_high))
@@ -375,7 +375,7 @@ def sample_target(rng, hp):
 MAX_SAMPLER_TRIES = 10_000
 
 
-@compiled
+@compiled_inline
 def sample_start(target_x, target_y, radius, rng, hp, p):
     """A start uniform in the square of half-width ``radius`` around the target,
     restricted to valid starts (rejection sampling).
@@ -398,7 +398,7 @@ def sample_start(target_x, target_y, radius, rng, hp, p):
     return math.nan, math.nan, False
 
 
-@compiled
+@compiled_inline
 def valid_start_fraction(target_x, target_y, radius, n, hp, p):
     """Fraction of an n x n grid of cell centres over the start square of
     ``sample_start`` (half-width ``radius`` around the target, clipped to the
