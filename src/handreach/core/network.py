@@ -11,12 +11,12 @@ The inputs are mostly zeros (at most two of ten localised fields and a few
 visual cells are active), so forward and backward passes loop only over the
 non-zero inputs; ``active`` holds their indices and ``n_active`` their count.
 """
-import math
 
 import numpy as np
 from .compile import compiled, compiled_inline
 
 from . import rng as rng_core
+from .libm import exp
 
 N_OUTPUTS = 3
 VALUE, MOTION1, MOTION2 = 0, 1, 2
@@ -24,7 +24,7 @@ VALUE, MOTION1, MOTION2 = 0, 1, 2
 
 @compiled_inline
 def sigmoid(u):
-    return 1.0 / (1.0 + math.exp(-u)) - 0.5
+    return 1.0 / (1.0 + exp(-u)) - 0.5   # libm.exp: math.exp's value, without its errno wrapper
 
 
 @compiled
