@@ -49,6 +49,8 @@ from handreach.core import rng as rng_core  # noqa: E402
 
 # The speed reference lives outside the project (it is not the project's code).
 DEFAULT_REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "bench" / "minimal_loop.py"
+if not DEFAULT_REFERENCE.is_file():   # a worktree beside the others: the team's copy at /work/shared
+    DEFAULT_REFERENCE = Path("/work/shared/bench/minimal_loop.py")
 
 FIRST_CALL = """
 import os, time
