@@ -139,7 +139,7 @@ def figure_summary(name: str, data: dict) -> dict:
 
 def _options(name, policy, eval_rows, dpi, width, style, pdf, log_x) -> dict:
     """The options a figure is drawn with: the same ones give the same picture from the same run."""
-    from ... import __version__
+    from ..._version import __version__
     options = dict(handreach=__version__, dpi=dpi, width=width, style=style, pdf=bool(pdf))
     if name == "learning":
         options["log_x"] = bool(log_x)
