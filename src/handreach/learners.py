@@ -21,7 +21,7 @@ from pathlib import Path
 from .config import LEARNERS, Config
 from .errors import HandreachError
 from .learning.runs import BASELINE_FILE, CONFIG_FILE, load_config
-from .rl.learner_folder import BUDGETS, STATE_FILE, budget, budget_unit
+from .rl.learner_folder import BUDGETS, STATE_FILE
 
 __all__ = ["LEARNERS", "Trained", "learner_of", "summary_line", "train"]
 
@@ -87,8 +87,7 @@ def _train_paper(out, config, resume, trials, n_eval, progress, names) -> Traine
     from .runtime import interrupts
     summary = train_run(out, config, resume=resume, trials=trials, progress=progress, names=names)
     evaluation = None
-    config = load_config(out)
-    n = config.evaluation.n if n_eval is None else n_eval
+    n = load_config(out).evaluation.n if n_eval is None else n_eval
     if n:
         line = (lambda name: f"handreach train: interrupted by {name} while evaluating; the run is saved whole, "
                              f"evaluate it with 'handreach evaluate {out}'")

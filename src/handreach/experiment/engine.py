@@ -99,21 +99,11 @@ def run_job(spec: dict) -> dict:
 def _run_other_learner(run_dir: Path, config: Config, point: int, pairs, fig3, dt):
     """A learner other than the paper's (``training.learner``): its whole budget, in its own
     unit, then one evaluation, recorded at the plan's last point (``plan.trials``)."""
-    from .. import learners
     from ..reachers import load_any
-    from ..runtime.files import FolderBusy
     path = point_file(run_dir, point)
     if path.is_file():
         return
-    deadline = time.monotonic() + 120.0
-    while True:   # as _train_when_free: a worker of a killed driver may still hold the folder
-        try:
-            learners.train(run_dir, config, resume=(run_dir / CONFIG_FILE).exists(), n_eval=0, progress=False)
-            break
-        except FolderBusy:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.2)
+    _train_when_free(run_dir, config)
     reacher = load_any(run_dir)
     result = dict(trials=point, learner=config.training.learner)
     path.parent.mkdir(exist_ok=True)
@@ -126,14 +116,16 @@ def _run_other_learner(run_dir: Path, config: Config, point: int, pairs, fig3, d
 
 
 def _train_when_free(run_dir: Path, config: Config, patience_s: float = 120.0):
-    """``train``, waiting while another process holds the run (a worker of a killed
-    driver finishing its chunk): then it resumes where that one stopped."""
+    """``learners.train`` of any learner (its evaluation is the job's), waiting while another
+    process holds the run (a worker of a killed driver finishing its chunk): then it resumes
+    where that one stopped."""
+    from .. import learners
     from ..runtime.files import FolderBusy
-    from ..learning.training import train
     deadline = time.monotonic() + patience_s
     while True:
         try:
-            return train(run_dir, config, resume=(run_dir / CONFIG_FILE).exists(), progress=False)
+            return learners.train(run_dir, config, resume=(run_dir / CONFIG_FILE).exists(), n_eval=0,
+                                  progress=False)
         except FolderBusy:
             if time.monotonic() > deadline:
                 raise

@@ -44,7 +44,6 @@ and its reaches are simulated by the core, not by this copy.
 """
 from __future__ import annotations
 
-import json
 import math
 import platform
 import sys
@@ -573,17 +572,15 @@ def train_folder(out, config: Config | None = None, resume: bool = False, n_eval
     from ..runtime.files import checked_path
     from ..rl import learner_folder as folder
     from ..learning.runs import config_fingerprint
-    from ..runtime.progress import Progress
     out = checked_path(out, "run folder")
     if n_eval is not None and (isinstance(n_eval, bool) or not isinstance(n_eval, (int, np.integer))
                                or not 0 <= n_eval <= 1_000_000):
         raise HandreachError(f"--n-eval {n_eval!r}: allowed: a whole number from 0 (no evaluation) to 1,000,000")
     with interrupts.watching(), folder.locked(out) as release:
         config, finished = folder.prepare(out, None if config is None else
-                                          config.replace("training", learner=ALGO), resume, ALGO)
+                                          config.replace("training", learner=ALGO), resume)
         if finished:
-            record = json.loads((out / BASELINE_FILE).read_text(encoding="utf-8"))
-            return record, _saved_summary(out)
+            return folder.finished_record(out)
         folder.start(out, config)
         state_path = out / folder.STATE_FILE
         fingerprint = config_fingerprint(config)
@@ -661,10 +658,3 @@ def _finish(out: Path, config: Config, t: Trainer, n_eval, progress):
     write_folder(out, config, record, curve_csv_text(t.rows, CURVE_COLUMNS), summary, evaluation_rows,
                  lambda folder: atomic_savez(folder / WEIGHTS_FILE, **weights), (WEIGHTS_FILE,), keep_folder=True)
     return record, summary
-
-
-def _saved_summary(out: Path):
-    try:
-        return json.loads((out / EVALUATION_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None

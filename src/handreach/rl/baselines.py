@@ -371,18 +371,11 @@ def train_folder(out, config: Config, resume: bool = False, n_eval: int | None =
     out = checked_path(out, "run folder")
     if n_eval is not None:
         _whole("--n-eval", n_eval, low=0)
-    learner = (config or Config()).training.learner
     with interrupts.watching(), folder.locked(out) as release:
-        config, finished = folder.prepare(out, config, resume, learner)
+        config, finished = folder.prepare(out, config, resume)
         algo = config.training.learner
         if finished:
-            import json
-            record = json.loads((out / BASELINE_FILE).read_text(encoding="utf-8"))
-            try:
-                summary = json.loads((out / EVALUATION_FILE).read_text(encoding="utf-8"))
-            except (OSError, ValueError):
-                summary = None
-            return record, summary
+            return folder.finished_record(out)
         folder.start(out, config)
         s = getattr(config, algo)
         checkpoint = None

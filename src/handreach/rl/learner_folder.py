@@ -19,6 +19,7 @@ RUN/ once finished, besides: the baseline folder of ``rl.baseline_folder`` (poli
 """
 from __future__ import annotations
 
+import json
 import signal
 from contextlib import contextmanager
 from pathlib import Path
@@ -28,6 +29,7 @@ from ..errors import HandreachError
 from ..learning.runs import BASELINE_FILE, CONFIG_FILE, LOCK_FILE, load_config, save_config
 from ..learning.training import TrainingInterrupted, config_difference
 from ..runtime import interrupts
+from .baseline_folder import EVALUATION_FILE
 from ..runtime.files import FolderLock, TMP_SUFFIX, remove_stale_temporaries, write_error
 
 STATE_FILE = "training-state.npz"
@@ -81,8 +83,8 @@ def leftovers(out: Path) -> list[str]:
     return sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE and not p.name.endswith(TMP_SUFFIX))
 
 
-def prepare(out: Path, config: Config | None, resume: bool, learner: str) -> tuple[Config, bool]:
-    """Check ``out`` (its lock held) for a run of ``learner``; returns (config, finished).
+def prepare(out: Path, config: Config | None, resume: bool) -> tuple[Config, bool]:
+    """Check ``out`` (its lock held) for a run; returns (config, finished).
 
     A new run needs a folder that holds nothing (``leftovers``); ``resume`` needs its
     config.toml, and a config given with it must be the saved one."""
@@ -91,8 +93,6 @@ def prepare(out: Path, config: Config | None, resume: bool, learner: str) -> tup
         if not holds_run:
             raise HandreachError(f"{out} holds no run to resume (no {CONFIG_FILE}); start it without --resume")
         saved = load_config(out)
-        if saved.training.learner != learner and config is None:
-            learner = saved.training.learner
         if config is not None:
             difference = config_difference(saved, config)
             if difference:
@@ -107,6 +107,16 @@ def prepare(out: Path, config: Config | None, resume: bool, learner: str) -> tup
         raise HandreachError(f"{out} is not empty and holds no run (it has {others[0]}); choose an empty or new "
                              f"folder")
     return config or Config(), False
+
+
+def finished_record(out: Path) -> tuple[dict, dict | None]:
+    """(baseline.json, evaluation.json or None) of a finished folder, which a resume returns as it is."""
+    record = json.loads((out / BASELINE_FILE).read_text(encoding="utf-8"))
+    try:
+        summary = json.loads((out / EVALUATION_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        summary = None
+    return record, summary
 
 
 @contextmanager
