@@ -33,10 +33,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine import DEFAULT_REFERENCE, cpu_name
+
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_REFERENCE = ROOT / ".." / "shared" / "bench" / "minimal_loop.py"
-if not DEFAULT_REFERENCE.is_file():   # a worktree beside the others: the team's copy at /work/shared
-    DEFAULT_REFERENCE = Path("/work/shared/bench/minimal_loop.py")
 
 REFERENCE_CODE = """
 import sys
@@ -46,17 +45,6 @@ minimal_loop.train(int(sys.argv[2]), 1, 1.0, 1.0, 0.5, 500, 0.02, 1.0, 0, 1.05)
 """
 
 ONE_THREAD = {v: "1" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def timed(cmd, env, cwd) -> tuple[float, float]:

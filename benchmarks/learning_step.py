@@ -48,9 +48,7 @@ from handreach.core import learner, network, task  # noqa: E402
 from handreach.core import rng as rng_core  # noqa: E402
 
 # The speed reference lives outside the project (it is not the project's code).
-DEFAULT_REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "bench" / "minimal_loop.py"
-if not DEFAULT_REFERENCE.is_file():   # a worktree beside the others: the team's copy at /work/shared
-    DEFAULT_REFERENCE = Path("/work/shared/bench/minimal_loop.py")
+from machine import DEFAULT_REFERENCE, cpu_name  # noqa: E402
 
 FIRST_CALL = """
 import os, time
@@ -67,17 +65,6 @@ learner.run_trials(1, w_in, w_out, ls, rng, hp, p, np.zeros(learner.N_STATS))
 t2 = time.perf_counter()
 print(t1 - t0, t2 - t1)
 """
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def first_call(cache_dir: str | None) -> tuple[float, float]:
