@@ -94,3 +94,37 @@ def test_a_plant_the_controller_cannot_have_is_refused():
     cascade = Config().replace("actuator", time_constant=0.04, activation_time_constant=0.03)
     with pytest.raises(HandreachError, match="activation_time_constant"):
         lo.Problem.of(cascade, controller.Settings())
+
+
+def test_a_gru_folder_loads_as_the_policy_it_saved(tmp_path):
+    """load_controller rebuilds a GRU with a clock from policy.npz: its torch rollout acts as the
+    folder's numpy policy (NumpyPolicy, float32 weights) does on the same reach."""
+    from handreach.rl.baseline_folder import load_reacher
+    config = HUMAN_LIKE.replace("training", learner="gradient").replace(gradient=dict(
+        policy="gru", gru_size=6, clock="elapsed", steps=2, batch=3, horizon=0.2, hold=0.05, curve_rows=0))
+    controller.train_folder(tmp_path / "run", config, n_eval=0, progress=False)
+    policy, settings = lo.load_controller(tmp_path / "run", config)
+    assert (type(policy).__name__, settings.gru_size, policy.clock.mode) == ("RecurrentController", 6, "elapsed")
+    saved = np.load(tmp_path / "run" / "policy.npz", allow_pickle=False)
+    for name, array in policy.weights().items():
+        np.testing.assert_array_equal(array, saved[name], err_msg=name)
+    problem = lo.Problem.of(config, settings)
+    pair = fig3_pairs()[0]
+    _, torch_actions = lo.torch_loss_terms(problem, pair, policy=policy)
+    reach = load_reacher(tmp_path / "run").reach(pair[:2], pair[2:], max_time=0.2)
+    n = min(len(reach.torques), 5)
+    assert n >= 3
+    tau_max = np.array([config.arm.tau_max1, config.arm.tau_max2])
+    np.testing.assert_allclose(reach.torques[:n] / tau_max, torch_actions[:n], atol=1e-5)
+
+
+def test_load_weights_names_a_missing_or_misshapen_array():
+    from handreach.errors import HandreachError
+    settings = controller.settings_from(policy="gru", gru_size=4)
+    plant = controller.TorchPlant(HUMAN_LIKE, 0.01)
+    weights = controller.make_policy(settings, plant).weights()
+    with pytest.raises(HandreachError, match="no 'gru/weight_hh'"):
+        controller.load_weights(controller.make_policy(settings, plant),
+                                {k: v for k, v in weights.items() if k != "gru/weight_hh"})
+    with pytest.raises(HandreachError, match=r"'action/bias' has shape \(3,\), expected \(2,\)"):
+        controller.load_weights(controller.make_policy(settings, plant), weights | {"action/bias": np.zeros(3)})

@@ -168,15 +168,17 @@ class Controller(torch.nn.Module):
         """(action, memory) for inputs ``x``: the memory-less policy's is None throughout."""
         return self(x), None
 
-    def weights(self) -> dict:
-        """The weights under policy.npz's names (float32, as ``NumpyPolicy`` runs them)."""
+    def parameters_by_name(self) -> dict:
+        """policy.npz's names -> the parameters they hold."""
         out = {}
         for i, layer in enumerate(self.hidden):
-            out[f"{HIDDEN_PREFIX}{i}/weight"] = _f32(layer.weight)
-            out[f"{HIDDEN_PREFIX}{i}/bias"] = _f32(layer.bias)
-        out[f"{HEAD_PREFIX}weight"] = _f32(self.head.weight)
-        out[f"{HEAD_PREFIX}bias"] = _f32(self.head.bias)
-        return out | (self.clock.arrays() if self.clock else {})
+            out[f"{HIDDEN_PREFIX}{i}/weight"] = layer.weight
+            out[f"{HIDDEN_PREFIX}{i}/bias"] = layer.bias
+        return out | _head_parameters(self.head)
+
+    def weights(self) -> dict:
+        """The weights under policy.npz's names (float32, as ``NumpyPolicy`` runs them)."""
+        return _weights(self)
 
 
 class RecurrentController(torch.nn.Module):
@@ -198,13 +200,37 @@ class RecurrentController(torch.nn.Module):
         h = self.gru(x, h)
         return torch.tanh(self.head(h)), h
 
+    def parameters_by_name(self) -> dict:
+        """policy.npz's names -> the parameters they hold: the GRU's as torch names them (rows
+        r, z, n), the head's as the MLP's."""
+        return {f"{GRU_PREFIX}{name}": getattr(self.gru, name) for name in GRU_NAMES} | _head_parameters(self.head)
+
     def weights(self) -> dict:
-        """The weights under policy.npz's names (float32): the GRU's as torch names them
-        (rows r, z, n), the head's as the MLP's."""
-        out = {f"{GRU_PREFIX}{name}": _f32(getattr(self.gru, name)) for name in GRU_NAMES}
-        out[f"{HEAD_PREFIX}weight"] = _f32(self.head.weight)
-        out[f"{HEAD_PREFIX}bias"] = _f32(self.head.bias)
-        return out | (self.clock.arrays() if self.clock else {})
+        """The weights under policy.npz's names (float32, as ``NumpyPolicy`` runs them)."""
+        return _weights(self)
+
+
+def _head_parameters(head) -> dict:
+    return {f"{HEAD_PREFIX}weight": head.weight, f"{HEAD_PREFIX}bias": head.bias}
+
+
+def _weights(policy) -> dict:
+    out = {name: _f32(p) for name, p in policy.parameters_by_name().items()}
+    return out | (policy.clock.arrays() if policy.clock else {})
+
+
+def load_weights(policy, arrays: dict):
+    """``policy`` with the float32 weights of a policy.npz (``arrays``: name -> array) copied into
+    its float64 parameters; a one-line error names a missing array or a wrong shape."""
+    with torch.no_grad():
+        for name, p in policy.parameters_by_name().items():
+            if name not in arrays:
+                raise HandreachError(f"policy.npz has no {name!r}: not this policy's weights")
+            value = np.asarray(arrays[name])
+            if value.shape != tuple(p.shape):
+                raise HandreachError(f"policy.npz's {name!r} has shape {value.shape}, expected {tuple(p.shape)}")
+            p.copy_(torch.from_numpy(value.astype(np.float64)))
+    return policy
 
 
 def make_policy(s: Settings, plant: TorchPlant):

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -194,12 +194,12 @@ class Problem:
 
 # ---- the learner's side (torch) ----------------------------------------------------------
 def load_controller(run_dir, config: Config):
-    """The trained ``controller.Controller`` of a gradient baseline folder (policy.npz, its
-    float32 weights in float64 torch), and the settings it was trained with (baseline.json)."""
+    """The trained policy of a gradient baseline folder (an MLP or a GRU, with its clock if it has
+    one: ``controller.make_policy``; policy.npz's float32 weights in float64 torch), and the
+    settings it was trained with (baseline.json)."""
     import json
     from pathlib import Path
 
-    import torch
     c = _controller()
     run_dir = Path(run_dir)
     try:
@@ -210,17 +210,10 @@ def load_controller(run_dir, config: Config):
         raise HandreachError(f"{run_dir}: not a gradient controller's folder ({exc})") from None
     if record.get("algo") != c.ALGO:
         raise HandreachError(f"{run_dir}: algo {record.get('algo')!r}, expected {c.ALGO!r}")
-    known = {f for f in c._names()}
+    known = {f.name for f in fields(c.Settings)}
     settings = c.check_settings(c.Settings(**{k: v for k, v in record.get("settings", {}).items() if k in known}))
-    n_hidden = len(settings.widths())
-    policy = c.Controller(config.n_inputs, settings.widths())
-    with torch.no_grad():
-        for i, layer in enumerate(policy.hidden):
-            layer.weight.copy_(torch.from_numpy(weights[f"{c.HIDDEN_PREFIX}{i}/weight"].astype(np.float64)))
-            layer.bias.copy_(torch.from_numpy(weights[f"{c.HIDDEN_PREFIX}{i}/bias"].astype(np.float64)))
-        policy.head.weight.copy_(torch.from_numpy(weights[f"{c.HEAD_PREFIX}weight"].astype(np.float64)))
-        policy.head.bias.copy_(torch.from_numpy(weights[f"{c.HEAD_PREFIX}bias"].astype(np.float64)))
-    assert n_hidden == len(policy.hidden)
+    plant = c.TorchPlant(config, float(settings.dt or config.task.eval_dt))
+    policy = c.load_weights(c.make_policy(settings, plant), weights)
     return policy, settings
 
 
