@@ -69,8 +69,8 @@ nav:
       - "What each objective allows at best": results/objectives/summary.md
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
       - "PPO against the paper's learner: 10 seeds": results/learners/ppo_confirmation.md
-      - "The learners as one plan (partial)": results/learners/plan/partial.md
-      - "The learners as one plan: summary (partial)": results/learners/plan/summary.md
+      - "The learners as one plan": results/learners/plan/index.md
+      - "The learners as one plan: summary": results/learners/plan/summary.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
