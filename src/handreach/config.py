@@ -332,6 +332,14 @@ class GradientConfig:
                                "0: off", added=True)
     hold_speed: float = setting(0.0, "(s/m)^2", 0.0, 1e6, "weight of the hand's squared speed in the hold; 0: off",
                                 added=True)
+    fitts_slope: float = setting(0.0, "s/bit", 0.0, 10.0, "each reach's own time, Fitts's law in its Shannon form "
+                                 "(Fitts 1954; MacKenzie 1992): T = gradient.fitts_intercept + fitts_slope * "
+                                 "log2(1 + D / W), D its start-to-target distance, W = 2 task.touch_size the "
+                                 "target's width; its hold (distance weighted more, hold_speed) runs from T to the "
+                                 "horizon's end, T at most horizon - hold; 0: off, every reach's time is "
+                                 "gradient.horizon - gradient.hold", added=True)
+    fitts_intercept: float = setting(0.0, "s", 0.0, 60.0, "the time law's intercept (gradient.fitts_slope > 0)",
+                                     added=True)
     policy: str = setting("mlp", "-", doc="the policy network: 'mlp', tanh hidden layers (gradient.hidden) and a "
                           "tanh head, no memory; 'gru', a GRU cell of gradient.gru_size units (its hidden state zero "
                           "at each reach's start, not learned) and a tanh head, gradient.hidden unused (MotorNet's "
@@ -789,6 +797,11 @@ class Config:
                                  f"({g.horizon} s)")
         if g.lr_final > g.lr:
             raise HandreachError(f"{source}: gradient.lr_final ({g.lr_final}) must not exceed gradient.lr ({g.lr})")
+        if g.fitts_slope > 0 and g.clock == "elapsed+left":
+            # the clock's time to go counts down to one deadline, horizon - hold, not to each reach's own
+            raise HandreachError(f"{source}: gradient.fitts_slope > 0 gives every reach its own time, which "
+                                 f"gradient.clock = 'elapsed+left' cannot count down to; allowed clocks with it: "
+                                 f"'none', 'elapsed'")
         if g.clock == "elapsed+left" and not g.hold < g.horizon:
             raise HandreachError(f"{source}: gradient.clock = 'elapsed+left' needs gradient.hold ({g.hold} s) below "
                                  f"gradient.horizon ({g.horizon} s): the time to go counts down to horizon - hold; "

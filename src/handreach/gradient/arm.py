@@ -32,6 +32,7 @@ class TorchPlant:
         self.sp = tp.sensor
         self.dt = float(dt)
         self.velocity_limit = float(tp.velocity_limit)
+        self.touch_size = float(tp.touch_size)
         self.time_constant = float(config.params().actuator.time_constant)
         if config.actuator.activation_time_constant > 0.0:
             # the torch copy steps the first-order lag only; a controller trained on another plant

@@ -32,8 +32,10 @@ one thread.
 
 Optionally (each off by default, docs/gradient.md): time inputs after the sensor's
 (gradient.clock, ``Clock``), a GRU cell in place of the hidden layers (gradient.policy,
-``RecurrentController``, its state zero at each reach's start), and a stop at the loss's
-plateau (gradient.plateau_steps, ``plateaued``).
+``RecurrentController``, its state zero at each reach's start), a stop at the loss's
+plateau (gradient.plateau_steps, ``plateaued``), and a reach time that grows with the
+distance by Fitts's law (gradient.fitts_slope, ``fitts_hold_from``: each reach's hold, and so
+its deadline, from its own time instead of ``horizon - hold``).
 
 The trained weights are saved as a baseline folder with algo 'gradient'
 (``baseline_folder.NumpyPolicy``'s 'gradient' layout: ``policy/<i>/weight`` and
@@ -284,25 +286,48 @@ def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_ste
 
 def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -> dict:
     """The loss's terms (see the module docstring), each a scalar tensor; 'position' with its
-    weights over time, the others unweighted."""
+    weights over time, the others unweighted. With gradient.fitts_slope each reach's hold
+    begins at its own time (``fitts_hold_from``), and hold_speed is the mean over every reach's
+    hold steps."""
     n_steps = actions.shape[0]
     distance = torch.sqrt(((hands[1:] - target) ** 2).sum(-1) + 1e-12)           # (T, B)
     hold_steps = int(round(s.hold / plant.dt))
     hold_from = n_steps - min(hold_steps, n_steps)
-    w = torch.full((n_steps,), s.position, dtype=DTYPE)
-    if hold_steps > 0:
-        w[hold_from:] += s.hold_position
+    own_time = s.fitts_slope > 0
+    if own_time:
+        start_distance = torch.sqrt(((hands[0] - target) ** 2).sum(-1))
+        own_from = fitts_hold_from(plant, s, start_distance)
+        in_hold = (torch.arange(n_steps)[:, None] >= own_from[None, :]).to(DTYPE)   # (T, B)
+        position = ((s.position + s.hold_position * in_hold) * distance).mean()
+    else:
+        w = torch.full((n_steps,), s.position, dtype=DTYPE)
+        if hold_steps > 0:
+            w[hold_from:] += s.hold_position
+        position = (w[:, None] * distance).mean()
     change = torch.diff(actions, dim=0, prepend=torch.zeros_like(actions[:1])) * (0.01 / plant.dt)
     th = states[1:, :, :2]
     beyond = torch.relu(-th) + torch.relu(th - math.pi)
-    terms = dict(position=(w[:, None] * distance).mean(), effort=(actions ** 2).sum(-1).mean(),
+    terms = dict(position=position, effort=(actions ** 2).sum(-1).mean(),
                  torque_change=(change ** 2).sum(-1).mean(), joint_limit=(beyond ** 2).sum(-1).mean())
     if s.hand_jerk > 0:   # off: not computed, so that the screen's runs are step for step what they were
         terms["hand_jerk"] = (hand_jerk(hands, plant.dt) ** 2).sum(-1).mean()
-    if s.hold_speed > 0 and hold_steps > 0:   # a stop where the hand lands, not a creep toward the centre
+    if s.hold_speed > 0 and own_time:
+        speed2 = ((torch.diff(hands, dim=0) / plant.dt) ** 2).sum(-1)
+        terms["hold_speed"] = (speed2 * in_hold).sum() / in_hold.sum().clamp(min=1.0)
+    elif s.hold_speed > 0 and hold_steps > 0:   # a stop where the hand lands, not a creep toward the centre
         velocity = torch.diff(hands, dim=0)[hold_from:] / plant.dt
         terms["hold_speed"] = (velocity ** 2).sum(-1).mean()
     return terms
+
+
+def fitts_hold_from(plant: TorchPlant, s: Settings, distance) -> torch.Tensor:
+    """(B,) the step at which each reach's hold begins under gradient.fitts_slope: its time
+    T = fitts_intercept + fitts_slope * log2(1 + D / W) [s] (W = 2 touch_size) in steps,
+    at most the fixed reach's horizon - hold."""
+    n_steps = task_core.step_count(s.horizon, plant.dt)
+    latest = n_steps - min(int(round(s.hold / plant.dt)), n_steps)
+    seconds = s.fitts_intercept + s.fitts_slope * torch.log2(1.0 + distance / (2.0 * plant.touch_size))
+    return torch.clamp(torch.round(seconds / plant.dt).to(torch.int64), 0, latest)
 
 
 def hand_jerk(hands, dt: float):

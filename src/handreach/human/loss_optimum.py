@@ -75,6 +75,9 @@ class Problem:
         if config.actuator.activation_time_constant > 0.0:
             raise HandreachError("actuator.activation_time_constant > 0: the gradient controller's plant has no "
                                  "second-order actuator (TorchPlant refuses it), so neither has its loss")
+        if settings.fitts_slope > 0:
+            raise HandreachError("gradient.fitts_slope > 0: each reach's own time is not in the optimum's loss yet; "
+                                 "allowed: 0 (every reach's time horizon - hold)")
         dt = float(settings.dt or config.task.eval_dt)
         n_steps = task_core.step_count(settings.horizon, dt)
         hold_steps = int(round(settings.hold / dt))
