@@ -359,12 +359,11 @@ def train_folder(out, config: Config, resume: bool = False, n_eval: int | None =
     contract), then its evaluation (``n_eval`` random pairs, default evaluation.n; 0: none) and
     the baseline folder, baseline.json last.
 
-    PPO saves its whole state (``ppo_state``) in training-state.npz between two rollouts, every
-    ``ppo.checkpoint_seconds`` and at Ctrl-C / SIGTERM (which then stops it with
+    Either saves its whole state (``sb3_state``) in training-state.npz at a rollout's start (PPO:
+    between two rollouts; SAC: between two updates, its replay buffer included), every
+    ``checkpoint_seconds`` of its section and at Ctrl-C / SIGTERM (which then stops it with
     ``LearnerInterrupted``); a resumed run continues from there, to the bits of a run never
-    stopped. SAC does not checkpoint (its replay buffer would be the bulk of the file): a
-    resumed SAC run that had not finished trains again from step 0, which with one seed is the
-    same run, bit for bit, on one machine."""
+    stopped."""
     from ..runtime import interrupts
     from ..runtime.files import checked_path
     from . import learner_folder as folder
@@ -378,15 +377,13 @@ def train_folder(out, config: Config, resume: bool = False, n_eval: int | None =
             return folder.finished_record(out)
         folder.start(out, config)
         s = getattr(config, algo)
-        checkpoint = None
-        if algo == "ppo":
-            from ..learning.runs import config_fingerprint
-            checkpoint = dict(out=out, path=out / folder.STATE_FILE, fingerprint=config_fingerprint(config),
-                              seconds=s.checkpoint_seconds)
-        # Outside PPO's rollouts (and all through SAC's training) a signal must not unwind SB3's and
-        # torch's code half-way: the command line exits at once, the folder resuming from config.toml
-        # (and PPO's training-state.npz).
-        what = "while preparing or evaluating PPO" if algo == "ppo" else f"while training {algo.upper()}"
+        from ..learning.runs import config_fingerprint
+        checkpoint = dict(out=out, path=out / folder.STATE_FILE, fingerprint=config_fingerprint(config),
+                          seconds=s.checkpoint_seconds)
+        # Outside the training's rollouts a signal must not unwind SB3's and torch's code half-way:
+        # the command line exits at once, the folder resuming from config.toml (and
+        # training-state.npz once there is one).
+        what = f"while preparing or evaluating {algo.upper()}"
         with interrupts.exit_at_once(folder.saved_line(out, what), cleanup=release):
             if progress:
                 print(f"train: {algo.upper()} learner, {s.steps:,} environment steps; importing "
@@ -433,7 +430,7 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
         curve = _curve_callback(evaluate_curve, eval_every, say)
         model.learn(total_timesteps=steps, callback=curve, progress_bar=progress)
     else:
-        curve = _learn_resumably(model, steps, evaluate_curve, eval_every, say, **checkpoint)
+        curve = _learn_resumably(model, algo, steps, evaluate_curve, eval_every, say, **checkpoint)
     train_seconds = curve.rows[-1]["train_seconds"]     # the learning curve's evaluations excluded
 
     # The final evaluation runs the saved weights, as 'handreach evaluate DIR' does.
@@ -488,13 +485,15 @@ def _state_dict(model) -> dict:
     return {name.replace(".", "/"): t.detach().cpu().numpy() for name, t in model.policy.state_dict().items()}
 
 
-# ---- PPO's whole state between two rollouts: plain arrays by name, never a pickle ----------
+# ---- an SB3 learner's whole state between two rollouts: plain arrays by name, never a pickle -----
 STATE_FORMAT = 1
 # The attributes of the wrappers around each HandReachEnv that a step reads: SB3's Monitor (its
 # episode so far, whose length feeds the learning curve), TimeLimit, OrderEnforcing and the
 # passive checker (whether their first-call checks are done).
 WRAPPER_FIELDS = ("rewards", "needs_reset", "total_steps", "_elapsed_steps", "_has_reset", "checked_reset",
                   "checked_step")
+# SAC's replay buffer as SB3 fills it (next_observations is None with optimize_memory_usage).
+REPLAY_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 
 
 def _wrapper_chain(env) -> list:
@@ -504,21 +503,38 @@ def _wrapper_chain(env) -> list:
     return chain
 
 
-def ppo_state(model, curve, fingerprint: str) -> dict:
-    """PPO's whole state right after an update (before the next rollout) as named arrays: the
-    policy, Adam (moments, step, lr), SB3's counters and progress, the last observation and
-    episode starts, every environment (its wrappers' counters and ``HandReachEnv.get_state``),
-    the random streams (torch's, numpy's global one that the rollout buffer's minibatches draw
-    from, Python's) and the learning curve (rows, counters, training seconds so far)."""
+def _is_sac(model) -> bool:
+    sb3, _ = import_sb3()
+    return isinstance(model, sb3.SAC)
+
+
+def _optimisers(model) -> list:
+    """(name, lr key, optimiser) of every Adam the learner steps. PPO's keeps the names its
+    states had before SAC had any ('adam/...', 'lr'), so that a PPO folder saved then resumes."""
+    if not _is_sac(model):
+        return [("adam", "lr", model.policy.optimizer)]
+    named = [("actor_adam", model.actor.optimizer), ("critic_adam", model.critic.optimizer),
+             ("ent_coef_adam", model.ent_coef_optimizer)]    # None with a fixed ent_coef
+    return [(name, f"{name}/lr", optimiser) for name, optimiser in named if optimiser is not None]
+
+
+def sb3_state(model, curve, fingerprint: str) -> dict:
+    """PPO's or SAC's whole state at a rollout's start (right after the previous update) as named
+    arrays: the networks (SAC's target critic included), every Adam (moments, step, lr), SB3's
+    counters and progress, the last observation and episode starts, every environment (its
+    wrappers' counters and ``HandReachEnv.get_state``), the random streams (torch's, numpy's global
+    one that minibatches are drawn from, Python's) and the learning curve (rows, counters, training
+    seconds so far); for SAC besides, the entropy coefficient, the replay buffer's filled part and
+    the action space's stream that the warm-up's random actions come from."""
     import random
     _, torch = import_sb3()
     arrays = {f"policy/{k}": v.detach().cpu().numpy().copy() for k, v in model.policy.state_dict().items()}
-    optimiser = model.policy.optimizer
-    for i, state in optimiser.state_dict()["state"].items():
-        for key in ("step", "exp_avg", "exp_avg_sq"):
-            arrays[f"adam/{i}/{key}"] = torch.as_tensor(state[key]).detach().cpu().numpy().copy()
+    for name, lr_key, optimiser in _optimisers(model):
+        arrays[lr_key] = np.array(optimiser.param_groups[0]["lr"], np.float64)
+        for i, state in optimiser.state_dict()["state"].items():
+            for key, value in state.items():
+                arrays[f"{name}/{i}/{key}"] = torch.as_tensor(value).detach().cpu().numpy().copy()
     arrays.update(format=np.array(STATE_FORMAT), config=np.array(fingerprint),
-                  lr=np.array(optimiser.param_groups[0]["lr"], np.float64),
                   counters=np.array([model.num_timesteps, model._n_updates, model._episode_num], np.int64),
                   progress_remaining=np.array(model._current_progress_remaining, np.float64),
                   last_obs=np.array(model._last_obs, copy=True),
@@ -532,6 +548,8 @@ def ppo_state(model, curve, fingerprint: str) -> dict:
                     arrays[f"env/{i}/w{d}/{name}"] = np.array(value, np.float64) if name == "rewards" else \
                         np.array(value)
         arrays.update({f"env/{i}/{k}": v for k, v in chain[-1].get_state().items()})
+    if _is_sac(model):
+        arrays.update(_sac_arrays(model))
     _, keys, pos, has_gauss, gauss = np.random.get_state()
     version, internal, gauss_next = random.getstate()
     arrays.update(torch_rng=torch.get_rng_state().numpy().copy(), np_rng_keys=np.array(keys, np.uint32),
@@ -542,8 +560,23 @@ def ppo_state(model, curve, fingerprint: str) -> dict:
     return arrays
 
 
-def read_ppo_state(path, fingerprint: str) -> dict:
-    """The arrays ``ppo_state`` saved in ``path`` for the config of ``fingerprint``; a corrupt or
+def _sac_arrays(model) -> dict:
+    from .hand_reach import pcg64_words
+    buffer = model.replay_buffer
+    # Only the filled rows: SB3 allocates the whole buffer (1,000,000 by default) as zeros, which
+    # the rows not yet written stay on resume too.
+    filled = buffer.buffer_size if buffer.full else buffer.pos
+    arrays = {f"replay/{name}": getattr(buffer, name)[:filled] for name in REPLAY_FIELDS
+              if getattr(buffer, name, None) is not None}
+    arrays["replay/pos_full"] = np.array([buffer.pos, buffer.full], np.int64)
+    arrays["action_space_rng"] = pcg64_words(model.action_space.np_random, "SAC's action space stream")
+    if model.log_ent_coef is not None:
+        arrays["log_ent_coef"] = model.log_ent_coef.detach().cpu().numpy().copy()
+    return arrays
+
+
+def read_sb3_state(path, fingerprint: str, algo: str) -> dict:
+    """The arrays ``sb3_state`` saved in ``path`` for the config of ``fingerprint``; a corrupt or
     foreign file is a one-line HandreachError naming it."""
     path = Path(path)
     try:
@@ -551,9 +584,11 @@ def read_ppo_state(path, fingerprint: str) -> dict:
             arrays = {k: data[k] for k in data.files}
     except Exception as exc:   # a truncated or foreign file: zipfile, numpy and OS errors alike
         raise HandreachError(f"{path}: not a readable training state ({type(exc).__name__}: {exc})") from None
-    for key in ("format", "config", "counters", "last_obs", "torch_rng", "np_rng_keys", "curve/rows"):
+    needed = ("format", "config", "counters", "last_obs", "torch_rng", "np_rng_keys", "curve/rows") + \
+        (("replay/pos_full", "action_space_rng") if algo == "sac" else ())
+    for key in needed:
         if key not in arrays:
-            raise HandreachError(f"{path}: no '{key}' array; the file is not a PPO training state")
+            raise HandreachError(f"{path}: no '{key}' array; the file is not a {algo.upper()} training state")
     if arrays["format"].shape != () or int(arrays["format"]) != STATE_FORMAT:
         raise HandreachError(f"{path}: format {arrays['format']!r}; this handreach reads format {STATE_FORMAT}")
     if str(arrays["config"]) != fingerprint:
@@ -562,31 +597,70 @@ def read_ppo_state(path, fingerprint: str) -> dict:
     return arrays
 
 
-def _load_model_state(path, model, arrays):
-    """Before ``learn``: the policy, Adam and SB3's counters."""
+def _first_line(exc) -> str:
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
+def _load_optimiser(optimiser, name: str, lr: float, arrays):
     _, torch = import_sb3()
+    state = {}
+    for key, value in arrays.items():
+        index, sep, field = key[len(name) + 1:].partition("/")
+        if key.startswith(name + "/") and sep:
+            state.setdefault(int(index), {})[field] = torch.from_numpy(np.array(value))
+    saved = optimiser.state_dict()
+    n_params = len(saved["param_groups"][0]["params"])
+    # Before its first step an Adam has no state at all; after it, one per parameter.
+    if state and sorted(state) != list(range(n_params)):
+        raise ValueError(f"{name} holds the state of {len(state)} parameters, the optimiser has {n_params}")
+    saved["state"] = state
+    saved["param_groups"][0]["lr"] = lr
+    optimiser.load_state_dict(saved)
+
+
+def _load_model_state(path, model, arrays):
+    """Before ``learn``: the networks, every Adam, SB3's counters, and SAC's entropy coefficient
+    and replay buffer."""
+    _, torch = import_sb3()
+    algo = "SAC" if _is_sac(model) else "PPO"
     try:
         model.policy.load_state_dict({k[len("policy/"):]: torch.from_numpy(np.array(v))
                                       for k, v in arrays.items() if k.startswith("policy/")})
-        optimiser = model.policy.optimizer
-        saved = optimiser.state_dict()
-        n_params = len(saved["param_groups"][0]["params"])
-        if "adam/0/step" in arrays:
-            saved["state"] = {i: {key: torch.from_numpy(np.array(arrays[f"adam/{i}/{key}"]))
-                                  for key in ("step", "exp_avg", "exp_avg_sq")} for i in range(n_params)}
-        saved["param_groups"][0]["lr"] = float(arrays["lr"])
-        optimiser.load_state_dict(saved)
+        for name, lr_key, optimiser in _optimisers(model):
+            _load_optimiser(optimiser, name, float(arrays[lr_key]), arrays)
+        if algo == "SAC":
+            _load_sac(model, arrays)
         model.num_timesteps, model._n_updates, model._episode_num = (int(v) for v in arrays["counters"].tolist())
         model._current_progress_remaining = float(arrays["progress_remaining"])
     except (RuntimeError, KeyError, ValueError, TypeError) as exc:
-        raise HandreachError(f"{path}: its weights or Adam state do not fit this PPO "
-                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        raise HandreachError(f"{path}: its weights, optimiser or replay buffer do not fit this {algo} "
+                             f"({_first_line(exc)})") from None
+
+
+def _load_sac(model, arrays):
+    _, torch = import_sb3()
+    if model.log_ent_coef is not None:
+        with torch.no_grad():   # in place: the entropy coefficient's Adam holds this very tensor
+            model.log_ent_coef.copy_(torch.from_numpy(np.array(arrays["log_ent_coef"])))
+    buffer = model.replay_buffer
+    pos, full = (int(v) for v in arrays["replay/pos_full"].tolist())
+    filled = buffer.buffer_size if full else pos
+    for name in REPLAY_FIELDS:
+        target = getattr(buffer, name, None)
+        if target is None:
+            continue
+        saved = arrays[f"replay/{name}"]
+        if saved.shape != (filled, *target.shape[1:]) or filled > len(target):
+            raise ValueError(f"replay/{name} has shape {saved.shape}, expected {(filled, *target.shape[1:])}")
+        target[:filled] = saved
+    buffer.pos, buffer.full = pos, bool(full)
 
 
 def _load_rollout_state(path, model, curve, arrays):
     """At the training's start (after SB3's own reset of the environments): the last observation,
     the environments, the learning curve, and the random streams last."""
     import random
+    from .hand_reach import pcg64_generator
     _, torch = import_sb3()
     try:
         last_obs = np.array(arrays["last_obs"])
@@ -607,6 +681,10 @@ def _load_rollout_state(path, model, curve, arrays):
             chain[-1].set_state({k[len(prefix):]: v for k, v in arrays.items()
                                  if k.startswith(prefix) and not k[len(prefix):].startswith("w")})
         curve.set_curve_state(arrays)
+        if "action_space_rng" in arrays:
+            # In place: the environments' own action space may be this very object.
+            model.action_space.np_random.bit_generator.state = \
+                pcg64_generator(arrays["action_space_rng"]).bit_generator.state
         np.random.set_state(("MT19937", np.array(arrays["np_rng_keys"], np.uint32), int(arrays["np_rng"][0]),
                              int(arrays["np_rng"][1]), float(arrays["np_rng_gauss"])))
         gauss = float(arrays["py_random_gauss"])
@@ -614,22 +692,23 @@ def _load_rollout_state(path, model, curve, arrays):
                          None if math.isnan(gauss) else gauss))
         torch.set_rng_state(torch.from_numpy(np.array(arrays["torch_rng"], np.uint8)))
     except (KeyError, ValueError, TypeError, RuntimeError, HandreachError) as exc:
-        raise HandreachError(f"{path}: its environments or random streams do not fit this PPO "
-                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        raise HandreachError(f"{path}: its environments or random streams do not fit this "
+                             f"{'SAC' if _is_sac(model) else 'PPO'} ({_first_line(exc)})") from None
 
 
-def _learn_resumably(model, steps, evaluate_curve, eval_every, say, out, path, fingerprint, seconds):
-    """PPO's ``learn`` from ``path``'s state if there is one, saving its whole state there every
-    ``seconds`` between two rollouts, at a signal (then ``LearnerInterrupted``) and at the end.
+def _learn_resumably(model, algo, steps, evaluate_curve, eval_every, say, out, path, fingerprint, seconds):
+    """PPO's or SAC's ``learn`` from ``path``'s state if there is one, saving its whole state there
+    every ``seconds`` at a rollout's start (PPO: between two rollouts; SAC: between two updates,
+    every ``train_freq`` steps), at a signal (then ``LearnerInterrupted``) and at the end.
     Returns the learning-curve callback."""
     from ..runtime import interrupts
     from . import learner_folder as folder
-    arrays = read_ppo_state(path, fingerprint) if Path(path).is_file() else None
+    arrays = read_sb3_state(path, fingerprint, algo) if Path(path).is_file() else None
     last = [time.perf_counter()]
     saved_at = [None]
 
     def save(curve):
-        atomic_savez(path, **ppo_state(model, curve, fingerprint))
+        atomic_savez(path, **sb3_state(model, curve, fingerprint))
         last[0], saved_at[0] = time.perf_counter(), int(model.num_timesteps)
 
     def boundary(curve) -> bool:

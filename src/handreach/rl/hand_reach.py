@@ -136,6 +136,28 @@ NO_START = ("reset: no valid start within start_radius = {radius} m of the drawn
 MASK64 = (1 << 64) - 1
 
 
+def pcg64_words(generator, what: str) -> np.ndarray:
+    """A PCG64 ``np.random.Generator``'s whole state as six uint64 (state and increment as
+    64-bit halves, then its cached 32 bits): a plain array where numpy gives 128-bit ints.
+    ``what`` names the generator in the one-line error for another bit generator."""
+    bits = generator.bit_generator.state
+    if bits["bit_generator"] != "PCG64":
+        raise HandreachError(f"{what} is {bits['bit_generator']}, not PCG64")
+    return np.array([bits["state"]["state"] >> 64, bits["state"]["state"] & MASK64, bits["state"]["inc"] >> 64,
+                     bits["state"]["inc"] & MASK64, bits["has_uint32"], bits["uinteger"]], np.uint64)
+
+
+def pcg64_generator(words) -> np.random.Generator:
+    """The generator ``pcg64_words`` saved, in the state it was."""
+    w = [int(v) for v in np.asarray(words, np.uint64)]
+    if len(w) != 6:
+        raise HandreachError(f"a PCG64 state has 6 words, not {len(w)}")
+    generator = np.random.Generator(np.random.PCG64())
+    generator.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": (w[0] << 64) | w[1],
+                                     "inc": (w[2] << 64) | w[3]}, "has_uint32": w[4], "uinteger": w[5]}
+    return generator
+
+
 class HandReachEnv(gym.Env):
     """The two-link arm of Shibata, Sugisaka & Ito reaching a target it sees on a 5 x 5 sensor.
 
@@ -365,12 +387,8 @@ class HandReachEnv(gym.Env):
         the arm's arrays, the episode's end (''  inside one) and the reset stream ``np_random``
         (PCG64: state and increment as 64-bit halves, then its cached 32 bits)."""
         state = {f"arms/{name}": np.array(value, copy=True) for name, value in zip(self._arms._fields, self._arms)}
-        bits = self.np_random.bit_generator.state
-        if bits["bit_generator"] != "PCG64":
-            raise HandreachError(f"HandReachEnv.get_state: np_random is {bits['bit_generator']}, not PCG64")
-        words = [bits["state"]["state"] >> 64, bits["state"]["state"] & MASK64, bits["state"]["inc"] >> 64,
-                 bits["state"]["inc"] & MASK64, bits["has_uint32"], bits["uinteger"]]
-        state.update(ended=np.array("" if self._ended is None else self._ended), np_random=np.array(words, np.uint64))
+        state.update(ended=np.array("" if self._ended is None else self._ended),
+                     np_random=pcg64_words(self.np_random, "HandReachEnv.get_state: np_random"))
         return state
 
     def set_state(self, state: dict):
@@ -383,11 +401,7 @@ class HandReachEnv(gym.Env):
             value[...] = saved
         ended = str(state["ended"])
         self._ended = None if ended == "" else ended
-        w = [int(v) for v in np.asarray(state["np_random"], np.uint64)]
-        generator = np.random.Generator(np.random.PCG64())
-        generator.bit_generator.state = {"bit_generator": "PCG64", "state": {"state": (w[0] << 64) | w[1],
-                                         "inc": (w[2] << 64) | w[3]}, "has_uint32": w[4], "uinteger": w[5]}
-        self.np_random = generator
+        self.np_random = pcg64_generator(state["np_random"])
 
     # ---- Gymnasium API -------------------------------------------------
     def reset(self, *, seed=None, options=None):
