@@ -403,8 +403,9 @@ class SACConfig:
     eval_every: int = setting(0, "environment steps", 0, 10**10, "steps between learning-curve rows; 0: a "
                               "twentieth of the budget", added=True)
     curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
-    checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "not used yet: a SAC run resumed trains "
-                                        "again from step 0 (its replay buffer is not saved)", added=True)
+    checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "wall time between checkpoints of the "
+                                        "training state (the replay buffer's filled rows included), taken "
+                                        "between two updates (a kill loses at most this much work)", added=True)
 
 
 # Load-time geometry check (``Config._check_geometry``): grid sizes and the

@@ -212,8 +212,9 @@ def _curve_callback(evaluate, every: int, say=None, boundary=None, resume=None):
     steps and at the end. ``evaluate(model) -> (success, penalty, timeout, mean_steps)``;
     ``say(row)``, if given, is called with every row after the first.
 
-    ``boundary(callback) -> bool``, if given, is called at each rollout's start (PPO: right
-    after the previous update, where the whole state is small); True stops the learning
+    ``boundary(callback) -> bool``, if given, is called at each rollout's start (right after the
+    previous update, where nothing is half-done: PPO's rollout buffer is empty, SAC's replay
+    buffer holds every step taken); True stops the learning
     before the rollout's first step is counted (no row at the end then). ``resume(callback)``,
     if given, replaces the first row: it puts a saved state back (``curve_state``)."""
     from stable_baselines3.common.callbacks import BaseCallback

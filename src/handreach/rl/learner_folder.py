@@ -6,8 +6,8 @@ RUN/ while training
   config.toml           the whole config, written first (the folder resumes from here on)
   training-state.npz    the learner's whole state between two steps, plain arrays (no pickle),
                         replaced atomically every ``checkpoint_seconds`` and on Ctrl-C / SIGTERM
-                        (PPO: between two rollouts, ``rl.baselines.ppo_state``; SAC keeps none and
-                        a resumed SAC run trains again from step 0, the same run)
+                        (PPO and SAC: at a rollout's start, ``rl.baselines.sb3_state``, SAC's
+                        replay buffer included)
 RUN/ once finished, besides: the baseline folder of ``rl.baseline_folder`` (policy.npz,
   learning.csv, evaluation.json + .reaches.csv, and baseline.json last, which marks it whole)
 
