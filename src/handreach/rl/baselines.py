@@ -700,8 +700,8 @@ def _load_rollout_state(path, model, curve, arrays):
 def _learn_resumably(model, algo, steps, evaluate_curve, eval_every, say, out, path, fingerprint, seconds):
     """PPO's or SAC's ``learn`` from ``path``'s state if there is one, saving its whole state there
     every ``seconds`` at a rollout's start (PPO: between two rollouts; SAC: between two updates,
-    every ``train_freq`` steps), at a signal (then ``LearnerInterrupted``) and at the end.
-    Returns the learning-curve callback."""
+    every ``train_freq`` steps), at a signal (then ``LearnerInterrupted``, also for one that came
+    after the last rollout's start) and at the end. Returns the learning-curve callback."""
     from ..runtime import interrupts
     from . import learner_folder as folder
     arrays = read_sb3_state(path, fingerprint, algo) if Path(path).is_file() else None
@@ -731,6 +731,8 @@ def _learn_resumably(model, algo, steps, evaluate_curve, eval_every, say, out, p
         if not curve.stopped:
             save(curve)
         signum = interrupts.take()
-    if curve.stopped:
+    # A signal after the last rollout's start stops the run too, its state saved at the end: the
+    # one who sent it is told so rather than finding it ignored.
+    if signum is not None:
         raise folder.LearnerInterrupted(signum, saved_at[0], out, "environment step")
     return curve

@@ -76,6 +76,21 @@ def saved_line(out, what: str):
                          f"'handreach train --out {out} --resume'")
 
 
+def folder_line(out):
+    """What a signal says where the folder may stand anywhere from empty to whole (in the lock's
+    block, between the learner's own): read from it at that moment, when none of its writes is
+    half-done (each makes a signal wait). A fixed 'nothing was saved' would be false once
+    config.toml landed, e.g. right after ``start``'s write."""
+    def line(name):
+        if (out / BASELINE_FILE).is_file():
+            return f"handreach train: interrupted by {name} after the run finished; it is saved whole in {out}"
+        if (out / CONFIG_FILE).is_file():
+            return (f"handreach train: interrupted by {name}; the folder resumes: "
+                    f"'handreach train --out {out} --resume'")
+        return not_started_line(out)(name)
+    return line
+
+
 def leftovers(out: Path) -> list[str]:
     """What ``out`` holds besides its lock and the temporaries of an interrupted write."""
     if not out.is_dir():
@@ -141,7 +156,7 @@ def locked(out: Path):
             except OSError:
                 pass
 
-    with interrupts.exit_at_once(not_started_line(out), cleanup=release):
+    with interrupts.exit_at_once(folder_line(out), cleanup=release):
         with interrupts.deferred():
             try:
                 out.mkdir(parents=True, exist_ok=True)
