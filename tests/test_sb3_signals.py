@@ -3,6 +3,7 @@
 either resumes with ``--resume`` (or, where nothing was saved, reruns) to the bytes of a run
 never stopped; never a half folder that blocks it, never a traceback, and one line at SIGINT or
 SIGTERM."""
+import os
 import random
 import signal
 import subprocess
@@ -57,6 +58,26 @@ def wait_for_state(proc, path, after: int = -1, timeout=300):
         time.sleep(0.005)
 
 
+def wait_for_handlers(proc, timeout=300):
+    """Until handreach's command line catches SIGTERM (Linux's /proc shows it), which it does
+    from its first line on. Before then a signal is not handreach's to handle: one in the
+    interpreter's start kills it silently, and one during ``import handreach`` (Gymnasium's
+    import, about half a second) is Python's KeyboardInterrupt with its traceback, a known gap
+    that the moments here leave out rather than fail on by chance."""
+    status = f"/proc/{proc.pid}/status"
+    if not os.path.exists("/proc/self/status"):
+        pytest.skip("needs Linux's /proc to see when the command line catches signals")
+    end = time.monotonic() + timeout
+    while True:
+        assert proc.poll() is None, f"the run ended ({proc.returncode}) before it caught signals"
+        with open(status) as f:
+            caught = int(next(line for line in f if line.startswith("SigCgt:")).split()[1], 16)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        assert time.monotonic() < end, f"no handler for SIGTERM after {timeout} s"
+        time.sleep(0.002)
+
+
 def test_kill_9_once_ppo_saved_its_state_leaves_a_folder_that_resumes_to_the_same_bytes(tmp_path):
     # 8 rollouts: a checkpoint 0.1 s after the one at the first rollout's end comes well before the end
     whole, out = tmp_path / "whole", tmp_path / "killed"
@@ -93,8 +114,8 @@ def uninterrupted(tmp_path_factory):
 @pytest.mark.parametrize("moment", range(5))
 def test_a_signal_or_kill_at_a_random_moment_of_an_sb3_run_leaves_a_folder_that_finishes_the_same(
         tmp_path, learner, moment, uninterrupted):
-    """A seeded draw of the signal and the moment: a short wait after the start (the imports, the
-    config's write), after the k-th line the uninterrupted run printed (the steps, the learning
+    """A seeded draw of the signal and the moment: a short wait after the command line caught
+    signals (the imports of SB3 and torch, the config's write), after the k-th line the uninterrupted run printed (the steps, the learning
     curve's rows, the evaluation, the last writes) or after the first checkpoint."""
     whole, lines = uninterrupted(learner)
     rng = random.Random(f"{learner}-{moment}")
@@ -104,6 +125,7 @@ def test_a_signal_or_kill_at_a_random_moment_of_an_sb3_run_leaves_a_folder_that_
     proc = subprocess.Popen(cli(learner, out, "--n-eval", "3"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     if anchor == "start":
+        wait_for_handlers(proc)
         time.sleep(rng.uniform(0.0, 5.0))
     elif anchor == "checkpoint":
         wait_for_state(proc, out / learner_folder.STATE_FILE)

@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    own_process = argv is None   # the command itself, not a call in a Python session (tests do that)
     argv = sys.argv[1:] if argv is None else list(argv)
     # From the first line on, Ctrl-C and SIGTERM never raise inside a compile (``interrupts``).
     interrupts.install(next((a for a in argv if not a.startswith("-")), "").strip() or "")
@@ -47,7 +48,10 @@ def main(argv=None) -> int:
             print(f"handreach {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
             return 2
     finally:
-        interrupts.uninstall()
+        if own_process:
+            interrupts.finish()
+        else:
+            interrupts.uninstall()
 
 
 if __name__ == "__main__":

@@ -91,6 +91,17 @@ def uninstall():
     _state.__init__()
 
 
+def finish():
+    """The command line's own process, its command done and its exit code decided: a signal from
+    here to the exit (the interpreter's teardown, which with torch loaded takes a while) is
+    ignored. Else the handlers from before ``install`` (the defaults) would end the process by
+    the signal, silently, its work whole on disk but its exit code and its one line lost."""
+    if _on_main_thread() and _state.cli:
+        for s in SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+    _state.__init__()
+
+
 def pending() -> int | None:
     """The signal received and not yet acted on, if any."""
     return _state.pending
