@@ -271,7 +271,8 @@ class StoppingConfig:
 class TrainingConfig:
     """The run: which learner, its seed; the paper's learner's budget, logging and checkpoints."""
     learner: str = setting("paper", "-", doc="who learns: 'paper', the paper's actor-critic ([learner], its budget "
-                           "training.trials); 'ppo' or 'sac', Stable-Baselines3 on HandReach-v0 ([ppo], [sac]); "
+                           "training.trials); 'ppo' or 'sac', Stable-Baselines3 on HandReach-v0 ([ppo], [sac]; "
+                           "ppo.policy = 'lstm': sb3-contrib's RecurrentPPO); "
                            "'gradient', a controller trained by gradient through a torch copy of the arm "
                            "([gradient]); the last three need the sb3 extra", choices=LEARNERS, added=True)
     trials: int = setting(1_000_000, "trials", 1, 10**9, "learning budget (paper: 1,000,000)")
@@ -382,6 +383,16 @@ class PPOConfig:
     checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "wall time between checkpoints of the "
                                         "training state, taken between two rollouts (a kill loses at most "
                                         "this much work and a rollout)", added=True)
+    policy: str = setting("mlp", "-", doc="the policy network: 'mlp', SB3's MlpPolicy (tanh hidden layers, no "
+                          "memory); 'lstm', sb3-contrib's RecurrentPPO with MlpLstmPolicy (an LSTM of "
+                          "ppo.lstm_size units before the tanh layers, its state zero at each episode's start; "
+                          "the critic has an LSTM of its own)", choices=("mlp", "lstm"), added=True)
+    lstm_size: int = setting(256, "units", 1, 4096, "the LSTM's hidden units (ppo.policy = 'lstm'; "
+                             "sb3-contrib's default)", added=True)
+    clock: str = setting("none", "-", doc="a time input of the policy: 'none'; 'elapsed', the time since the "
+                         "episode began, localised over [0, task.max_time] like a joint angle (10 fields after "
+                         "the sensor's inputs; HandReach-v0's clock option)", choices=("none", "elapsed"),
+                         added=True)
 
 
 @dataclass(frozen=True)

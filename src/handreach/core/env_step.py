@@ -163,3 +163,12 @@ def hand_positions(states, mask, p, out):
             out[i, 0], out[i, 1] = arm_core.hand_position(states[i, 0], states[i, 1], p)
         else:
             out[i, 0] = out[i, 1] = 0.0
+
+
+@compiled
+def observe_clock(arms, dt, horizon, shape, offset):
+    """Every arm's clock after the first ``offset`` values of its observation: the time since its
+    reset, steps x dt [s], localised over [0, horizon] into ``sensor.N_LOCAL`` fields by the
+    sensor's own ``localize_into`` (the code of a joint angle; past the horizon, its last field)."""
+    for i in range(arms.states.shape[0]):
+        sensor_core.localize_into(arms.steps[i] * dt, 0.0, horizon, sensor_core.N_LOCAL, shape, arms.obs[i], offset)

@@ -53,6 +53,10 @@ CHUNK = 100   # pairs reached at once in an evaluation: a live progress bar, and
 CLOCKS = ("none", "elapsed", "elapsed+left")
 CLOCK_PREFIX, GRU_PREFIX = "clock/", "gru/"
 GRU_NAMES = ("weight_ih", "weight_hh", "bias_ih", "bias_hh")
+# A recurrent PPO's actor LSTM (sb3-contrib's MlpLstmPolicy, ppo.policy = 'lstm'): torch's nn.LSTM of one
+# layer, under its state-dict names; the critic's own LSTM ('lstm_critic/') is not run.
+LSTM_PREFIX = "lstm_actor/"
+LSTM_NAMES = ("weight_ih_l0", "weight_hh_l0", "bias_ih_l0", "bias_hh_l0")
 
 
 # ---- reaching with any policy -------------------------------------------------
@@ -180,13 +184,22 @@ class NumpyPolicy:
     before the head, its hidden state zero at the reach's start. Such a policy acts through
     ``begin(n, dt)``, which keeps each arm's step count (the time is step x dt) and hidden
     state; calling it on bare observations is an error.
+
+    A PPO policy may have the same clock arrays (ppo.clock = 'elapsed': the environment
+    appended the time to every observation it trained on, ``HandReach-v0``'s ``clock``; here
+    the policy appends it, from its step count, to the clock-less observations of
+    ``reach_pairs``) and a memory (ppo.policy = 'lstm', sb3-contrib's ``MlpLstmPolicy``):
+    ``lstm_actor/weight_ih_l0``, ``weight_hh_l0``, ``bias_ih_l0``, ``bias_hh_l0`` (torch's
+    ``nn.LSTM`` of one layer, rows i, f, g, o), run on the observation before the hidden
+    layers, its hidden and cell states zero at the reach's start; ``lstm_critic/...`` is
+    the critic's and not run.
     """
     LAYOUT = {"ppo": ("mlp_extractor/policy_net/", "action_net/", "tanh"),
               "sac": ("actor/latent_pi/", "actor/mu/", "relu"),
               "gradient": ("policy/", "action/", "tanh")}
     # Arrays of an SB3 state dict that the deterministic action does not use (the critic,
     # the exploration noise): known, so accepted, and not read.
-    UNUSED = {"ppo": ("log_std", "mlp_extractor/value_net/", "value_net/"),
+    UNUSED = {"ppo": ("log_std", "mlp_extractor/value_net/", "value_net/", "lstm_critic/"),
               "sac": ("actor/log_std/", "critic/", "critic_target/"),
               "gradient": ()}
     CLOCK_KEYS = (f"{CLOCK_PREFIX}mode", f"{CLOCK_PREFIX}horizon", f"{CLOCK_PREFIX}reach_time",
@@ -202,11 +215,16 @@ class NumpyPolicy:
         hidden_prefix, head_prefix, activation = self.LAYOUT[algo]
         self.squash = algo != "ppo"
         arrays = {key: self._numbers(key, value) for key, value in weights.items()}
-        self.clock = self.gru = None
-        if algo == "gradient":
+        self.clock = self.gru = self.lstm = None
+        if algo in ("gradient", "ppo"):     # the learners that may give a policy a clock
             self.clock = self._clock(arrays)
+            arrays = {k: v for k, v in arrays.items() if not k.startswith(CLOCK_PREFIX)}
+        if algo == "gradient":
             self.gru = self._gru(arrays, n_inputs + self.clock_width)
-            arrays = {k: v for k, v in arrays.items() if not k.startswith((CLOCK_PREFIX, GRU_PREFIX))}
+            arrays = {k: v for k, v in arrays.items() if not k.startswith(GRU_PREFIX)}
+        if algo == "ppo":
+            self.lstm = self._lstm(arrays, n_inputs + self.clock_width)
+            arrays = {k: v for k, v in arrays.items() if not k.startswith(LSTM_PREFIX)}
         hidden = {}     # index -> {"weight", "bias"}
         head = {}
         for key in arrays:
@@ -241,6 +259,9 @@ class NumpyPolicy:
                                      f"{min(hidden)}/...' arrays; expected a GRU or hidden layers, not both)")
             width = self.gru[-1]
             fed_by = f"the {width} units of '{GRU_PREFIX}weight_hh'"
+        if self.lstm is not None:    # sb3-contrib: the LSTM's output feeds the hidden layers
+            width = self.lstm[-1]
+            fed_by = f"the {width} units of '{LSTM_PREFIX}weight_hh_l0'"
         for name in names:
             for part in ("weight", "bias"):
                 if name + part not in arrays:
@@ -266,6 +287,14 @@ class NumpyPolicy:
         w, b, _ = self.layers[-1]   # the action layer: SAC squashes it by tanh, PPO clips it (below)
         self.layers[-1] = (w, b, "tanh" if self.squash else "linear")
         self.normalization = self._normalization(arrays, n_inputs)
+
+    @property
+    def memory_width(self) -> int:
+        """Values of an arm's memory between two steps: a GRU's hidden state, an LSTM's hidden and
+        cell states side by side; 0 without a memory."""
+        if self.gru is not None:
+            return self.gru[-1]
+        return 0 if self.lstm is None else 2 * self.lstm[-1]
 
     @property
     def clock_width(self) -> int:
@@ -334,6 +363,38 @@ class NumpyPolicy:
             return np.ascontiguousarray(a.astype(np.float32), dtype=np.float64)
         return exact(w_ih.T), exact(b_ih), exact(w_hh.T), exact(b_hh), units
 
+    def _lstm(self, arrays: dict, width: int):
+        """(weight_ih.T, bias_ih, weight_hh.T, bias_hh as float64 copies of the float32 numbers, units)
+        of the actor LSTM's arrays, or None where there are none."""
+        present = [k for k in arrays if k.startswith(LSTM_PREFIX)]
+        if not present:
+            return None
+        names = [f"{LSTM_PREFIX}{n}" for n in LSTM_NAMES]
+        for key in present:
+            if key not in names:
+                raise HandreachError(f"{self.source}: unknown array '{key}' (an LSTM's arrays are {', '.join(names)}: "
+                                     f"one layer)")
+        missing = [k for k in names if k not in arrays]
+        if missing:
+            raise HandreachError(f"{self.source}: corrupt LSTM (has '{present[0]}' but no '{missing[0]}'; "
+                                 f"expected all of {', '.join(names)})")
+        w_ih, w_hh, b_ih, b_hh = (arrays[k] for k in names)
+        units = w_hh.shape[1] if w_hh.ndim == 2 else 0
+        want = {names[0]: (4 * units, width), names[1]: (4 * units, units), names[2]: (4 * units,),
+                names[3]: (4 * units,)}
+        for key, shape in want.items():
+            if units < 1 or arrays[key].shape != shape:
+                raise HandreachError(f"{self.source}: corrupt LSTM ('{key}' is {list(arrays[key].shape)}, expected "
+                                     f"{list(shape) if units else '[4 x units, units]'}: rows i, f, g, o of "
+                                     f"{units or 'its'} units, fed by {width} inputs)")
+            if not np.all(np.isfinite(arrays[key])):
+                raise HandreachError(f"{self.source}: corrupt LSTM ('{key}' holds NaN or infinity, expected finite "
+                                     f"numbers)")
+
+        def exact(a):   # float64 copies of the float32 numbers: each product is exact in float64
+            return np.ascontiguousarray(a.astype(np.float32), dtype=np.float64)
+        return exact(w_ih.T), exact(b_ih), exact(w_hh.T), exact(b_hh), units
+
     @staticmethod
     def _unused(algo: str, key: str) -> bool:
         return any(key == u or (u.endswith("/") and key.startswith(u)) for u in NumpyPolicy.UNUSED[algo])
@@ -396,24 +457,25 @@ class NumpyPolicy:
 
     def __call__(self, obs) -> np.ndarray:
         """Actions (n, 2) for observations (n, 65)."""
-        if self.clock is not None or self.gru is not None:
-            raise HandreachError(f"{self.source}: this policy has a clock or a GRU, so it acts on a reach's steps "
-                                 f"in order: policy.begin(n, dt) gives the predict of n reaches starting now")
+        if self.clock is not None or self.memory_width:
+            raise HandreachError(f"{self.source}: this policy has a clock or a memory (GRU, LSTM), so it acts on a "
+                                 f"reach's steps in order: policy.begin(n, dt) gives the predict of n reaches "
+                                 f"starting now")
         x = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
         x = x.reshape(-1, x.shape[-1]) if x.ndim else x
         return self._layers(x)
 
     def begin(self, n: int, dt: float):
         """The ``predict(obs (n, 65)) -> actions (n, 2)`` of n reaches starting now at step ``dt``
-        [s] (``Episode``); a policy with neither clock nor GRU is its own."""
-        if self.clock is None and self.gru is None:
+        [s] (``Episode``); a policy with neither clock nor memory is its own."""
+        if self.clock is None and not self.memory_width:
             return self
         return Episode(self, n, dt)
 
     def act(self, obs, steps, dt: float, hidden):
         """(actions (n, 2), next hidden state) for observations (n, 65) at steps ``steps`` (n,)
-        of reaches at step ``dt`` [s], ``hidden`` (n, units) float32 the GRU's state (None
-        without one)."""
+        of reaches at step ``dt`` [s], ``hidden`` (n, ``memory_width``) float32 the GRU's or the
+        LSTM's state (None without one)."""
         x = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
         x = x.reshape(-1, x.shape[-1])
         if self.clock is not None:
@@ -422,6 +484,9 @@ class NumpyPolicy:
         if self.gru is not None:
             hidden = self.gru_step(x, hidden)
             x = hidden
+        elif self.lstm is not None:
+            hidden = self.lstm_step(x, hidden)
+            x = np.ascontiguousarray(hidden[:, :self.lstm[-1]])
         return self._layers(x), hidden
 
     def clock_inputs(self, t) -> np.ndarray:
@@ -449,6 +514,25 @@ class NumpyPolicy:
         n = np.tanh(gi[:, 2 * u:] + r * gh[:, 2 * u:])
         return np.ascontiguousarray((1.0 - z) * n + z * h, dtype=np.float32)
 
+    def lstm_step(self, x, state) -> np.ndarray:
+        """torch's one-layer ``nn.LSTM`` for one step on float32 inputs ``x`` (n, k) and ``state``
+        (n, 2 units), the hidden state h then the cell state c, in float32: with
+        g = W_ih x + b_ih + W_hh h + b_hh in rows i, f, g, o, c' = sigmoid(f) * c + sigmoid(i) * tanh(g),
+        h' = sigmoid(o) * tanh(c'). Returns (n, 2 units): h' then c'."""
+        w_ih, b_ih, w_hh, b_hh, u = self.lstm
+        state = np.asarray(state, dtype=np.float32)
+        h, c = np.ascontiguousarray(state[:, :u]), state[:, u:]
+        gi = np.empty((len(x), 4 * u), np.float32)
+        gh = np.empty((len(x), 4 * u), np.float32)
+        mlp_core.dense(x, w_ih, b_ih, False, gi)
+        mlp_core.dense(h, w_hh, b_hh, False, gh)
+        g = gi + gh
+        i = 1.0 / (1.0 + np.exp(-g[:, :u]))
+        f = 1.0 / (1.0 + np.exp(-g[:, u:2 * u]))
+        o = 1.0 / (1.0 + np.exp(-g[:, 3 * u:]))
+        c = f * c + i * np.tanh(g[:, 2 * u:3 * u])
+        return np.ascontiguousarray(np.hstack([o * np.tanh(c), c]), dtype=np.float32)
+
     def _layers(self, x) -> np.ndarray:
         for w, b, activation in self.layers:
             out = np.empty((len(x), w.shape[1]), np.float32)
@@ -469,13 +553,13 @@ def localize_rows(values, low: float, high: float, shape: int) -> np.ndarray:
 
 
 class Episode:
-    """n reaches of a ``NumpyPolicy`` with a clock or a GRU, begun together: each arm's step count
-    (its time is step x dt) and hidden state, zero at the start and after ``reset``."""
+    """n reaches of a ``NumpyPolicy`` with a clock or a memory (GRU, LSTM), begun together: each arm's
+    step count (its time is step x dt) and memory, zero at the start and after ``reset``."""
 
     def __init__(self, policy: NumpyPolicy, n: int, dt: float):
         self.policy, self.dt = policy, float(dt)
         self.steps = np.zeros(int(n), np.int64)
-        self.hidden = None if policy.gru is None else np.zeros((int(n), policy.gru[-1]), np.float32)
+        self.hidden = np.zeros((int(n), policy.memory_width), np.float32) if policy.memory_width else None
 
     def reset(self, arms):
         """Start the reaches of ``arms`` (a mask or indices) anew: step 0, hidden state zero."""

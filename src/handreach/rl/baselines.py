@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from .baseline_folder import (ALGOS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
+from .baseline_folder import (ALGOS, CLOCKS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
                               NumpyPolicy, PolicyReacher, evaluate_model, is_baseline, load_reacher,
                               paper_env_steps, reach_pairs, check_out, curve_csv_text, write_folder)
 from ..config import Config, parse_assignment
@@ -76,6 +76,16 @@ def import_sb3():
         raise HandreachError(f"the baselines need Stable-Baselines3 and torch ({exc.name} is missing): "
                              f"pip install 'handreach[sb3]'") from None
     return stable_baselines3, torch
+
+
+def import_recurrent_ppo():
+    """sb3-contrib's RecurrentPPO (ppo.policy = 'lstm'), or a HandreachError saying how to install it."""
+    try:
+        from sb3_contrib import RecurrentPPO
+    except ImportError as exc:
+        raise HandreachError(f"ppo.policy = 'lstm' needs sb3-contrib ({exc.name} is missing): "
+                             f"pip install 'handreach[sb3]'") from None
+    return RecurrentPPO
 
 
 def algo_class(algo: str):
@@ -172,9 +182,10 @@ def check_tensorboard(folder):
         raise HandreachError(f"--tensorboard {folder}: exists and is not a folder")
 
 
-def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None = None):
+def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None = None, clock: str = "none"):
     """SB3's ``make_vec_env`` over ``gymnasium.make("HandReach-v0")``, with the step limit
-    of this config's task.max_time (``TimeLimit``) and SB3's ``Monitor``."""
+    of this config's task.max_time (``TimeLimit``) and SB3's ``Monitor``; ``clock``: the
+    env's time input (``HandReachEnv``'s, the config's ppo.clock for PPO)."""
     import gymnasium
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -185,22 +196,42 @@ def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None 
     def make(**kwargs):
         return gymnasium.make(ENV_ID, max_episode_steps=limit, **kwargs)
 
-    return make_vec_env(make, n_envs=n_envs, seed=seed, env_kwargs=dict(config=config, start_radius=start_radius))
+    kwargs = dict(config=config, start_radius=start_radius)
+    if clock != "none":    # a default env is made with the arguments it always was
+        kwargs["clock"] = clock
+    return make_vec_env(make, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
+
+
+def network(config: Config, algo: str) -> tuple[str, int, str]:
+    """(policy, lstm_size, clock) of ``algo``'s policy: the config's ppo.policy, ppo.lstm_size and
+    ppo.clock for PPO; SAC has neither memory nor clock."""
+    if algo != "ppo":
+        return "mlp", 0, "none"
+    return config.ppo.policy, config.ppo.lstm_size, config.ppo.clock
 
 
 def make_model(algo: str, config: Config, seed: int, start_radius: float | None = None, threads: int = 1,
                settings: dict | None = None, tensorboard=None):
     """An untrained SB3 model on ``HandReach-v0`` (65 inputs, training dt) with ``settings``
     (default ``settings_for(algo)``). ``threads`` torch threads: one is fastest for these
-    small networks. A setting SB3 refuses is a one-line HandreachError."""
+    small networks. A setting SB3 refuses is a one-line HandreachError. PPO with
+    ppo.policy = 'lstm' is sb3-contrib's RecurrentPPO (``MlpLstmPolicy``, one LSTM layer of
+    ppo.lstm_size units for the actor and one for the critic: the layout ``NumpyPolicy``
+    reads); with ppo.clock the environments append the time (``HandReachEnv``'s ``clock``)."""
+    policy, lstm_size, clock = network(config, algo)
     cls = algo_class(algo)
     _, torch = import_sb3()
+    extra = {}
+    if policy == "lstm":
+        cls = import_recurrent_ppo()
+        extra = dict(policy_kwargs=dict(lstm_hidden_size=lstm_size, n_lstm_layers=1, shared_lstm=False,
+                                        enable_critic_lstm=True))
     settings = dict(settings_for(algo) if settings is None else settings)
     torch.set_num_threads(threads)
-    env = make_env(config, settings.pop("n_envs"), seed, start_radius)
+    env = make_env(config, settings.pop("n_envs"), seed, start_radius, clock)
     try:
-        return cls("MlpPolicy", env, seed=seed, verbose=0, device="cpu",
-                   tensorboard_log=None if tensorboard is None else str(tensorboard), **settings)
+        return cls("MlpLstmPolicy" if policy == "lstm" else "MlpPolicy", env, seed=seed, verbose=0, device="cpu",
+                   tensorboard_log=None if tensorboard is None else str(tensorboard), **extra, **settings)
     except (TypeError, ValueError, AssertionError) as exc:
         raise HandreachError(f"--set: {algo.upper()} refused the settings {settings}: "
                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
@@ -297,13 +328,14 @@ def _curve_callback(evaluate, every: int, say=None, boundary=None, resume=None):
 
 
 # ---- handreach baseline ------------------------------------------------------------
-def save_model(model, out: Path):
-    """The SB3 zip (SB3's own format) and the policy's weights as a plain npz (no pickle)."""
+def save_model(model, out: Path, config: Config | None = None, algo: str = "ppo"):
+    """The SB3 zip (SB3's own format) and the policy's weights, with its clock's arrays where it has
+    one (``policy_arrays``), as a plain npz (no pickle)."""
     import io
     buffer = io.BytesIO()
     model.save(buffer)
     atomic_write_bytes(out / MODEL_FILE, buffer.getvalue())
-    atomic_savez(out / WEIGHTS_FILE, **_state_dict(model))
+    atomic_savez(out / WEIGHTS_FILE, **(_state_dict(model) if config is None else policy_arrays(model, config, algo)))
 
 
 def _whole(name, value, low=1):
@@ -350,8 +382,9 @@ def config_settings(config: Config, algo: str) -> dict:
     key but the budget and the learning curve's."""
     from dataclasses import asdict
     section = asdict(getattr(config, algo))
+    # The network's own settings (ppo.policy, lstm_size, clock) are make_model's, not the constructor's.
     return {k: v for k, v in section.items() if k not in ("steps", "start_radius", "eval_every", "curve_pairs",
-                                                       "checkpoint_seconds")}
+                                                       "checkpoint_seconds", "policy", "lstm_size", "clock")}
 
 
 def train_folder(out, config: Config, resume: bool = False, n_eval: int | None = None, progress: bool = True):
@@ -423,7 +456,8 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
         # The current weights in numpy (as the final evaluation; ~50x faster than SB3's predict
         # per step), all pairs at once, at the training dt so that mean_steps counts the paper
         # learner's steps (all reaches).
-        reaches = reach_pairs(NumpyPolicy(algo, _state_dict(model)), config, curve_at, config.task.dt)
+        reaches = reach_pairs(NumpyPolicy(algo, policy_arrays(model, config, algo), n_inputs=config.n_inputs),
+                              config, curve_at, config.task.dt)
         n = len(reaches)
         return (sum(r.outcome == "reached" for r in reaches) / n, sum(r.outcome == "penalty" for r in reaches) / n,
                 sum(r.outcome == "timeout" for r in reaches) / n, float(np.mean([len(r.torques) for r in reaches])))
@@ -440,7 +474,8 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
     t0 = time.perf_counter()
     summary = rows = None
     if pairs is not None:
-        reacher = BaselineReacher(config, NumpyPolicy(algo, _state_dict(model)), algo, out)
+        reacher = BaselineReacher(config, NumpyPolicy(algo, policy_arrays(model, config, algo),
+                                                      n_inputs=config.n_inputs), algo, out)
         summary, rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=progress or log)
         summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
     eval_seconds = time.perf_counter() - t0
@@ -448,7 +483,7 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
         handreach_version=__version__, algo=algo, learner=algo, env=ENV_ID, obs_mode="inputs",
         steps=int(model.num_timesteps), requested_steps=steps, seed=seed,
         start_radius=start_radius if start_radius is not None else config.curriculum.radius_max,
-        settings=chosen, train_seconds=train_seconds, eval_seconds=eval_seconds,
+        settings=chosen, **_network_record(config, algo), train_seconds=train_seconds, eval_seconds=eval_seconds,
         success_rate=None if summary is None else summary["success_rate"],
         human_like_fraction=None if summary is None else summary.get("human_like_fraction"),
         eval_every=eval_every, curve_pairs=curve_pairs,
@@ -461,7 +496,8 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
     # once would skip write_folder's own cleanup and leave half a folder that blocks a rerun.
     with interrupts.deferred():
         write_folder(out, config, record, curve_csv_text(curve.rows, CURVE_COLUMNS), summary, rows,
-                     lambda folder: save_model(model, folder), (MODEL_FILE, WEIGHTS_FILE), keep_folder=keep_folder)
+                     lambda folder: save_model(model, folder, config, algo), (MODEL_FILE, WEIGHTS_FILE),
+                     keep_folder=keep_folder)
     return record, summary
 
 
@@ -488,6 +524,37 @@ def _state_dict(model) -> dict:
     return {name.replace(".", "/"): t.detach().cpu().numpy() for name, t in model.policy.state_dict().items()}
 
 
+def clock_arrays(config: Config) -> dict:
+    """policy.npz's clock arrays (``NumpyPolicy.CLOCK_KEYS``) of ppo.clock = 'elapsed': the env's
+    clock (``hand_reach.Clock``: over [0, task.max_time], the sensor's shape), which
+    ``NumpyPolicy`` appends to the observation at evaluation as the env did in training."""
+    return {"clock/mode": np.array(CLOCKS.index(config.ppo.clock), np.int64),
+            "clock/horizon": np.array(float(config.task.max_time)),
+            "clock/reach_time": np.array(float(config.task.max_time)),   # unused by 'elapsed'
+            "clock/shape": np.array(int(config.sensor_params().localization), np.int64)}
+
+
+def policy_arrays(model, config: Config, algo: str) -> dict:
+    """What ``NumpyPolicy`` needs of the model: its weights (``_state_dict``) and, with a clock, its arrays."""
+    arrays = _state_dict(model)
+    if network(config, algo)[2] != "none":
+        arrays.update(clock_arrays(config))
+    return arrays
+
+
+def _network_record(config: Config, algo: str) -> dict:
+    """baseline.json's words on a policy other than the MlpPolicy without clock (nothing for that one,
+    so a default run's record is what it always was)."""
+    policy, lstm_size, clock = network(config, algo)
+    record = {}
+    if clock != "none":
+        record["clock"] = clock
+    if policy == "lstm":
+        import sb3_contrib
+        record.update(policy=policy, lstm_size=lstm_size, sb3_contrib=sb3_contrib.__version__)
+    return record
+
+
 # ---- PPO's whole state between two rollouts: plain arrays by name, never a pickle ----------
 STATE_FORMAT = 1
 # The attributes of the wrappers around each HandReachEnv that a step reads: SB3's Monitor (its
@@ -495,6 +562,10 @@ STATE_FORMAT = 1
 # passive checker (whether their first-call checks are done).
 WRAPPER_FIELDS = ("rewards", "needs_reset", "total_steps", "_elapsed_steps", "_has_reset", "checked_reset",
                   "checked_step")
+
+
+# RecurrentPPO's _last_lstm_states: (hidden, cell) of the actor's LSTM, then of the critic's.
+LSTM_STATE_KEYS = ("lstm_states/pi/h", "lstm_states/pi/c", "lstm_states/vf/h", "lstm_states/vf/c")
 
 
 def _wrapper_chain(env) -> list:
@@ -523,6 +594,10 @@ def ppo_state(model, curve, fingerprint: str) -> dict:
                   progress_remaining=np.array(model._current_progress_remaining, np.float64),
                   last_obs=np.array(model._last_obs, copy=True),
                   last_episode_starts=np.array(model._last_episode_starts, dtype=np.bool_, copy=True))
+    lstm = getattr(model, "_last_lstm_states", None)
+    if lstm is not None:   # RecurrentPPO: the LSTMs' states after the last step, where the next rollout goes on
+        arrays.update({key: tensor.detach().cpu().numpy().copy() for key, tensor in zip(LSTM_STATE_KEYS, (*lstm.pi,
+                                                                                                    *lstm.vf))})
     for i, env in enumerate(model.get_env().envs):
         chain = _wrapper_chain(env)
         for d, wrapper in enumerate(chain[:-1]):
@@ -594,6 +669,16 @@ def _load_rollout_state(path, model, curve, arrays):
             raise ValueError(f"last_obs has shape {last_obs.shape}, expected {np.shape(model._last_obs)}")
         model._last_obs = last_obs
         model._last_episode_starts = np.array(arrays["last_episode_starts"], dtype=np.bool_)
+        lstm = getattr(model, "_last_lstm_states", None)
+        if lstm is not None:
+            from sb3_contrib.common.recurrent.type_aliases import RNNStates
+            saved = []
+            for key, now in zip(LSTM_STATE_KEYS, (*lstm.pi, *lstm.vf)):
+                value = np.array(arrays[key], np.float32)
+                if value.shape != tuple(now.shape):
+                    raise ValueError(f"{key} has shape {value.shape}, expected {tuple(now.shape)}")
+                saved.append(torch.from_numpy(value))
+            model._last_lstm_states = RNNStates((saved[0], saved[1]), (saved[2], saved[3]))
         for i, env in enumerate(model.get_env().envs):
             chain = _wrapper_chain(env)
             for d, wrapper in enumerate(chain[:-1]):

@@ -10,12 +10,16 @@ from gymnasium import spaces
 from ..config import Config, as_config
 from ..core import arm as arm_core
 from ..core import rng as rng_core
+from ..core import sensor as sensor_core
 from ..core import task as task_core
 from ..errors import HandreachError
 from ..model.pairs import check_start_target
 from ..core import env_step
 
 OBS_MODES = ("inputs", "raw")
+# The time inputs an env may append to its observation (``clock``): none, or the time since the
+# episode began (the config's ppo.clock, which the PPO learners pass).
+CLOCKS = ("none", "elapsed")
 
 
 RENDER_MODES = ("rgb_array", "human")
@@ -73,16 +77,50 @@ def check_motor_noise(motor_noise) -> bool:
     return bool(motor_noise)
 
 
-def observation_space(config: Config, mode: int) -> spaces.Box:
+def check_clock(clock) -> str:
+    if clock not in CLOCKS:
+        raise HandreachError(f"clock = {clock!r} is not allowed; allowed: {', '.join(map(repr, CLOCKS))}")
+    return clock
+
+
+def clock_width(clock: str) -> int:
+    """Observation values the clock appends: ``sensor.N_LOCAL`` fields for 'elapsed', else none."""
+    return 0 if clock == "none" else sensor_core.N_LOCAL
+
+
+class Clock:
+    """An env's time input: the time since each arm's reset, steps x dt, localised over [0, horizon]
+    (horizon = task.max_time, the longest episode of learning and of evaluation) into the last
+    ``clock_width`` values of the observation, after the ``offset`` the sensor (or the raw state)
+    fills. The fields are the sensor's own code of a joint angle (``env_step.observe_clock``)."""
+
+    def __init__(self, clock: str, config: Config, dt: float, offset: int):
+        self.dt, self.offset = float(dt), int(offset)
+        self.horizon = float(config.task.max_time)
+        self.shape = int(config.sensor_params().localization)
+
+    def write(self, arms):
+        env_step.observe_clock(arms, self.dt, self.horizon, self.shape, self.offset)
+
+
+def make_clock(clock: str, config: Config, dt: float, mode: int) -> Clock | None:
+    if check_clock(clock) == "none":
+        return None
+    return Clock(clock, config, dt, config.n_inputs if mode == env_step.INPUTS else env_step.RAW_SIZE)
+
+
+def observation_space(config: Config, mode: int, clock: str = "none") -> spaces.Box:
+    extra = clock_width(clock)
     if mode == env_step.INPUTS:
-        return spaces.Box(0.0, 1.0, shape=(config.n_inputs,), dtype=np.float32)
+        return spaces.Box(0.0, 1.0, shape=(config.n_inputs + extra,), dtype=np.float32)
     # Angles can leave [0, pi] by one step before the penalty ends the episode,
     # so the raw box is wide enough for that last observation. Joint speeds are
     # unbounded without task.velocity_clip.
     reach = config.arm.length1 + config.arm.length2
     v = config.task_params().velocity_limit
-    low = [-math.pi, -math.pi, -v, -v, config.arm.base_x - reach, config.arm.base_y - reach, -1.0, -1.0]
-    high = [2 * math.pi, 2 * math.pi, v, v, config.arm.base_x + reach, config.arm.base_y + reach, 1.0, 1.0]
+    low = [-math.pi, -math.pi, -v, -v, config.arm.base_x - reach, config.arm.base_y - reach, -1.0, -1.0] + [0.0] * extra
+    high = [2 * math.pi, 2 * math.pi, v, v, config.arm.base_x + reach, config.arm.base_y + reach, 1.0, 1.0] + \
+        [1.0] * extra
     return spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
 
 
@@ -183,6 +221,20 @@ class HandReachEnv(gym.Env):
     | 55-64 | dtheta2 localised over [-pi, pi] rad/s                                  | 0..1  |
 
     The visual cells are 0.06 m squares over 0 <= x, y <= 0.3 m.
+
+    ``clock="elapsed"`` (off by default; the PPO learners pass ``ppo.clock``) appends a
+    time input after the table's inputs (or after the raw state), coded by the
+    sensor's own ``core.sensor.localize_into`` as a joint angle is: 10 more
+    values, ``Box(0, 1, (75,), float32)`` by default:
+
+    | index | meaning                                                                 | range |
+    |-------|-------------------------------------------------------------------------|-------|
+    | 65-74 | t = elapsed_steps x dt [s], the time since reset, localised over [0, task.max_time] (4 s); past it the last field | 0..1 |
+
+    At reset (t = 0) the first field is 1 and the others 0; at t = task.max_time
+    the last is 1. The time counts the env's steps at its own dt, so a policy
+    evaluated at another dt (``handreach evaluate``'s task.eval_dt) sees the same
+    seconds; ``NumpyPolicy`` codes the same fields from its step count.
 
     ``obs_mode="raw"``: ``Box((8,), float32)``, the arm's state (the actuator's
     torques, state too under [actuator], are not in it):
@@ -286,6 +338,7 @@ class HandReachEnv(gym.Env):
     - ``motor_noise``: True (default) draws the config's [noise] in every step, as
       in learning; False steps without it (as evaluation without noise.in_evaluation).
     - ``render_mode``: None, "rgb_array" or "human".
+    - ``clock``: "none" (default) or "elapsed", the time input of the Observation Space.
 
     ```python
     import gymnasium, handreach
@@ -300,7 +353,7 @@ class HandReachEnv(gym.Env):
       ``max_episode_steps`` (200) and its ``TimeLimit`` the one step limit
       (before: the env's own task.max_time / dt, which a longer ``TimeLimit``
       could not lengthen); reset options with unknown keys or a start equal
-      to the target refused.
+      to the target refused; the ``clock`` option (off by default).
     """
 
     # render_fps: 1 / task.dt of the default config here; each instance has 1 / its own dt.
@@ -308,7 +361,7 @@ class HandReachEnv(gym.Env):
 
     def __init__(self, config=None, *, obs_mode: str = "inputs", start_radius: float | None = None,
                  dt: float | None = None, max_episode_steps: int | None = None, motor_noise: bool = True,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, clock: str = "none"):
         check_render_mode(render_mode, RENDER_MODES)
         self.config, self._mode, self.start_radius = resolve_settings(config, obs_mode, start_radius, dt)
         self.obs_mode = obs_mode
@@ -323,7 +376,9 @@ class HandReachEnv(gym.Env):
             self._window = HumanWindow(self.metadata["render_fps"])
         self._params = self.config.rollout_params(self.dt)
         self._p = self.config.arm_params()
-        self.observation_space = observation_space(self.config, self._mode)
+        self.clock = clock
+        self._clock = make_clock(clock, self.config, self.dt, self._mode)
+        self.observation_space = observation_space(self.config, self._mode, clock)
         self.action_space = action_space()
         self._arms = env_step.make_arms(1, self.observation_space.shape[0], self.config.n_inputs)
         self._stepping = np.zeros(1, np.bool_)     # step_arms' autoreset mask: never set here
@@ -404,6 +459,8 @@ class HandReachEnv(gym.Env):
         elif not env_step.reset_arm(arms, 0, self.start_radius, self._mode, tp, self._p):
             raise HandreachError(NO_START.format(radius=self.start_radius))
         self._ended = None
+        if self._clock is not None:
+            self._clock.write(arms)
         if self.render_mode == "human":
             self.render()
         return arms.obs[0].copy(), {"start": np.array(self.hand), "target": arms.targets[0].copy()}
@@ -419,6 +476,8 @@ class HandReachEnv(gym.Env):
         limit = NO_LIMIT if self.max_episode_steps is None else self.max_episode_steps
         env_step.step_arms(a.reshape(1, 2), self._stepping, arms, self.start_radius, self.dt,
                            limit, self._mode, self._params, self._p, self.motor_noise)
+        if self._clock is not None:
+            self._clock.write(arms)
         terminated, truncated = bool(arms.terminated[0]), bool(arms.truncated[0])
         outcome = int(arms.outcomes[0])
         if terminated or truncated:
