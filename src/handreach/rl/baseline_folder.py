@@ -458,7 +458,7 @@ class NumpyPolicy:
     def __call__(self, obs) -> np.ndarray:
         """Actions (n, 2) for observations (n, 65)."""
         if self.clock is not None or self.memory_width:
-            raise HandreachError(f"{self.source}: this policy has a clock or a memory (GRU, LSTM), so it acts on a "
+            raise HandreachError(f"{self.source}: this policy has a clock or a GRU or an LSTM, so it acts on a "
                                  f"reach's steps in order: policy.begin(n, dt) gives the predict of n reaches "
                                  f"starting now")
         x = np.ascontiguousarray(self.normalize(obs), dtype=np.float32)
