@@ -133,7 +133,7 @@ def test_a_timed_folder_evaluates_as_its_sb3_model_in_the_env_with_the_clock(fol
             else:
                 action, _ = model.predict(obs[None], deterministic=True)
             begin = np.array([False])
-            obs, reward, terminated, truncated, info = env.step(action[0])
+            obs, _, terminated, _, info = env.step(action[0])
             states.append(env.state)
             if terminated:
                 outcome = "reached" if info["is_success"] else "penalty"
@@ -172,8 +172,8 @@ def test_bad_lstm_arrays_are_one_line_errors_naming_the_key():
     config = lstm_config(n_envs=1, lstm_size=4)
     model = baselines.make_model("ppo", config, seed=0, settings=dict(baselines.settings_for("ppo"), n_envs=1))
     arrays = baselines.policy_arrays(model, config, "ppo")
-    cases = [({**arrays, "lstm_actor/weight_ih_l1": arrays["lstm_actor/weight_ih_l0"]}, "unknown array "
-              "'lstm_actor/weight_ih_l1'"),
+    cases = [({**arrays, "lstm_actor/weight_ih_l1": arrays["lstm_actor/weight_ih_l0"]},
+              "unknown array 'lstm_actor/weight_ih_l1'"),
              ({k: v for k, v in arrays.items() if k != "lstm_actor/bias_hh_l0"}, "no 'lstm_actor/bias_hh_l0'"),
              ({**arrays, "lstm_actor/weight_hh_l0": np.zeros((16, 5), np.float32)}, "'lstm_actor/weight_ih_l0' is"),
              ({**arrays, "lstm_actor/weight_ih_l0": np.zeros((16, 70), np.float32)}, "fed by 65 inputs"),
@@ -217,6 +217,21 @@ def test_an_lstm_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stoppe
         for key in a.files:
             if key not in ("curve/rows", "curve/train_seconds"):
                 assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), key
+
+
+def test_evaluate_model_refuses_a_timed_sb3_model_and_evaluates_its_numpy_policy():
+    from handreach.rl.baseline_folder import evaluate_model
+    config = lstm_config(n_envs=1, lstm_size=8, clock="elapsed")
+    model = baselines.make_model("ppo", config, seed=0, settings=dict(baselines.settings_for("ppo"), n_envs=1))
+    with pytest.raises(HandreachError, match=r"model: a policy with an LSTM \(RecurrentPPO\) acts on") as info:
+        evaluate_model(model, config, n=2)
+    assert "\n" not in str(info.value)
+    mlp = lstm_config(n_envs=1, policy="mlp", clock="elapsed")
+    clocked = baselines.make_model("ppo", mlp, seed=0, settings=dict(baselines.settings_for("ppo"), n_envs=1))
+    with pytest.raises(HandreachError, match="75 inputs, not the config's 65 \\(a clock\\)"):
+        evaluate_model(clocked, mlp, n=2)
+    policy = NumpyPolicy("ppo", baselines.policy_arrays(model, config, "ppo"))
+    assert evaluate_model(policy, config, n=2).summary["n"] == 2
 
 
 def test_the_policy_and_the_clock_are_plan_factors():

@@ -649,6 +649,7 @@ def evaluate_model(model, config: Config, pairs=None, dt: float | None = None, *
         The normalisation the model was trained behind: its ``normalize_obs`` is applied to
         every observation before the model sees it, as SB3 does (its statistics are not updated).
     """
+    _refuse_timed(model, config)
     act = (lambda obs: model.predict(obs, deterministic=True)[0]) if hasattr(model, "predict") else model
     if not callable(act):
         raise HandreachError(f"model: expected an SB3 model (with predict) or a callable obs -> actions, "
@@ -662,6 +663,23 @@ def evaluate_model(model, config: Config, pairs=None, dt: float | None = None, *
         raise HandreachError(f"vec_normalize: expected SB3's VecNormalize (with normalize_obs), "
                              f"got {type(vec_normalize).__name__}")
     return PolicyReacher(config, predict).evaluate(pairs, n=n, dt=dt, progress=progress)
+
+
+def _refuse_timed(model, config: Config):
+    """An SB3 model with a memory (sb3-contrib's RecurrentPPO) or a clock (ppo.clock: more inputs than
+    the config's) cannot be evaluated by ``predict`` on bare observations (its state would start
+    anew at every step, the clock would be missing): a one-line error saying what does evaluate it."""
+    policy = getattr(model, "policy", None)
+    space = getattr(model, "observation_space", None)
+    width = getattr(space, "shape", None)
+    memory = getattr(policy, "lstm_actor", None) is not None
+    clocked = width is not None and len(width) == 1 and width[0] != config.n_inputs
+    if memory or clocked:
+        what = "an LSTM (RecurrentPPO)" if memory else f"{width[0]} inputs, not the config's {config.n_inputs} (a clock)"
+        raise HandreachError(f"model: a policy with {what} acts on a reach's steps in order, which predict on "
+                             f"bare observations does not; evaluate NumpyPolicy('ppo', "
+                             f"baselines.policy_arrays(model, config, 'ppo')) instead, or its folder "
+                             f"(handreach evaluate DIR)")
 
 
 # ---- the learning curve ----------------------------------------------------------

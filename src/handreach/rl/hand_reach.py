@@ -94,7 +94,7 @@ class Clock:
     ``clock_width`` values of the observation, after the ``offset`` the sensor (or the raw state)
     fills. The fields are the sensor's own code of a joint angle (``env_step.observe_clock``)."""
 
-    def __init__(self, clock: str, config: Config, dt: float, offset: int):
+    def __init__(self, config: Config, dt: float, offset: int):
         self.dt, self.offset = float(dt), int(offset)
         self.horizon = float(config.task.max_time)
         self.shape = int(config.sensor_params().localization)
@@ -106,7 +106,7 @@ class Clock:
 def make_clock(clock: str, config: Config, dt: float, mode: int) -> Clock | None:
     if check_clock(clock) == "none":
         return None
-    return Clock(clock, config, dt, config.n_inputs if mode == env_step.INPUTS else env_step.RAW_SIZE)
+    return Clock(config, dt, config.n_inputs if mode == env_step.INPUTS else env_step.RAW_SIZE)
 
 
 def observation_space(config: Config, mode: int, clock: str = "none") -> spaces.Box:
