@@ -525,13 +525,16 @@ def _state_dict(model) -> dict:
 
 
 def clock_arrays(config: Config) -> dict:
-    """policy.npz's clock arrays (``NumpyPolicy.CLOCK_KEYS``) of ppo.clock = 'elapsed': the env's
-    clock (``hand_reach.Clock``: over [0, task.max_time], the sensor's shape), which
+    """policy.npz's clock arrays (``NumpyPolicy.CLOCK_KEYS``) of ppo.clock = 'elapsed', read off the
+    clock the training env made (``hand_reach.make_clock``: its horizon and shape), which
     ``NumpyPolicy`` appends to the observation at evaluation as the env did in training."""
+    from ..core import env_step
+    from .hand_reach import make_clock
+    clock = make_clock(config.ppo.clock, config, config.task.dt, env_step.INPUTS)
     return {"clock/mode": np.array(CLOCKS.index(config.ppo.clock), np.int64),
-            "clock/horizon": np.array(float(config.task.max_time)),
-            "clock/reach_time": np.array(float(config.task.max_time)),   # unused by 'elapsed'
-            "clock/shape": np.array(int(config.sensor_params().localization), np.int64)}
+            "clock/horizon": np.array(clock.horizon),
+            "clock/reach_time": np.array(clock.horizon),   # read only by 'elapsed+left'
+            "clock/shape": np.array(clock.shape, np.int64)}
 
 
 def policy_arrays(model, config: Config, algo: str) -> dict:
