@@ -359,3 +359,56 @@ def test_a_training_stopped_by_the_plateau_rule_says_so(tmp_path):
     assert saved["reason"] == "plateau" and saved["train_cpu_seconds"] > 0
     record, _ = controller.run_gradient(tmp_path / "b", Config(), 0, tiny_settings(), n_eval=0)
     assert (record["stopped_at"], record["reason"]) == (3, "budget")
+
+
+# ---- gradient.compile: the rollout step through torch.compile ---------------------------------
+def _trainer_losses(config, until, compile_, state_at=None, tmp_path=None):
+    """(losses, weights) of a trainer advanced to ``until``; with ``state_at`` saved there and
+    resumed from the file (a fresh trainer) on to ``until``."""
+    @controller.deterministic
+    def run():
+        c = config.replace(gradient={"compile": compile_})
+        t = controller.new_trainer(c)
+        if state_at is not None:
+            controller.advance(t, state_at)
+            controller.save_state(tmp_path / "state.npz", t, "fp")
+            t = controller.load_state(tmp_path / "state.npz", c, "fp")
+        controller.advance(t, until)
+        return t.losses, {k: v.detach().clone() for k, v in t.policy.state_dict().items()}
+    return run()
+
+
+@pytest.mark.parametrize("kind", ["mlp", "gru"])
+def test_the_compiled_rollout_gives_the_eager_loss_and_resumes_to_its_own_bits(kind, tmp_path):
+    """gradient.compile: the same losses as the eager rollout's to 1e-9 (relative) over 3 Adam steps,
+    and the same weights to close tolerance; run twice, or saved and resumed, the same bits. The MLP
+    on the default plant (the speed clip); the GRU with both clocks on the torque-seen actuator.
+    Most of its time is inductor's compile (a minute or so of CPU with an empty cache, seconds warm)."""
+    gradient = dict(steps=3, batch=4, hidden="8,8", horizon=0.08, hold=0.03, curve_rows=0)
+    config = Config().replace(training={"seed": 2, "learner": "gradient"})
+    if kind == "gru":
+        gradient.update(policy="gru", gru_size=8, clock="elapsed+left", hand_jerk=1e-4, hold_speed=1.0)
+        config = config.replace(actuator={"time_constant": 0.04, "seen": True}, task={"velocity_clip": False})
+    config = config.replace(gradient=gradient)
+    eager, w_eager = _trainer_losses(config, 3, False)
+    compiled, w_compiled = _trainer_losses(config, 3, True)
+    assert len(eager) == len(compiled) == 3
+    assert max(abs(a - b) / abs(a) for a, b in zip(eager, compiled)) < 1e-9
+    for k in w_eager:
+        torch.testing.assert_close(w_compiled[k], w_eager[k], rtol=1e-7, atol=1e-9)
+    again, w_again = _trainer_losses(config, 3, True)
+    resumed, w_resumed = _trainer_losses(config, 3, True, state_at=1, tmp_path=tmp_path)
+    assert again == compiled == resumed
+    assert all(torch.equal(w_again[k], w_compiled[k]) and torch.equal(w_resumed[k], w_compiled[k]) for k in w_eager)
+
+
+def test_compile_without_a_compiler_is_a_one_line_error(monkeypatch):
+    from torch._inductor import cpp_builder
+
+    def missing():
+        raise RuntimeError("no C++ compiler found\nmore")
+    monkeypatch.setattr(cpp_builder, "get_cpp_compiler", missing)
+    config = Config().replace(training={"learner": "gradient"}, gradient=dict(TINY, compile=True))
+    with pytest.raises(HandreachError, match=r"^gradient.compile = true: no C\+\+ compiler .*gradient.compile = "
+                                             r"false$"):
+        controller.new_trainer(config)

@@ -353,6 +353,13 @@ class GradientConfig:
     curve_pairs: int = setting(100, "pairs", 1, 10**5, "pairs per learning-curve row", added=True)
     checkpoint_seconds: float = setting(15.0, "s", 0.1, 86400.0, "wall time between checkpoints of the "
                                         "training state (a kill loses at most this much work)", added=True)
+    compile: bool = setting(False, "-", doc="roll out each step of policy and plant through torch.compile "
+                            "(inductor; needs a C++ compiler): several times less CPU per gradient step, after a "
+                            "compile at the trainer's start (about a minute of CPU on first use, seconds once "
+                            "inductor's disk cache holds it). Its float64 loss matches the eager rollout's to "
+                            "about 1e-15, not bit for bit: a run's bits depend on this setting, and one seed "
+                            "with it fixed still fixes a run (resume included); false: the eager rollout",
+                            added=True)
 
     def widths(self) -> list[int]:
         return [int(w) for w in self.hidden.split(",")]

@@ -232,10 +232,12 @@ def start_states(config: Config, pairs: np.ndarray) -> np.ndarray:
     return states
 
 
-def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_steps: int):
+def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_steps: int, step=None):
     """Roll the policy out from rest for ``n_steps`` steps in the torch plant, its memory (a GRU's
     hidden state) from ``policy.initial`` and its clock at k * dt before step k:
-    (states (T + 1, B, 4), actions (T, B, 2), hands (T + 1, B, 2)), all differentiable."""
+    (states (T + 1, B, 4), actions (T, B, 2), hands (T + 1, B, 2)), all differentiable.
+    ``step``: a ``CompiledStep`` of this plant and policy (gradient.compile), which runs each
+    step in its place; None: the eager ops below."""
     state = torch.tensor(start_states(config, pairs), dtype=DTYPE)
     target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
     applied = torch.zeros(len(pairs), 2, dtype=DTYPE)
@@ -244,16 +246,101 @@ def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_ste
         memory, clock, act = policy.initial(len(pairs)), policy.clock, policy.act
     else:   # a plain function of the inputs (a fixed sequence of actions, as the loss's optimum replays)
         memory, clock, act = None, None, lambda x, m: (policy(x), m)
-    for k in range(n_steps):
-        x = plant.inputs(state, target, applied)
-        if clock is not None:
-            x = torch.cat([x, clock.inputs(plant, k * plant.dt, len(pairs))], dim=-1)
-        action, memory = act(x, memory)
-        state, applied = plant.step(state, applied, plant.action_torque(action))
-        states.append(state)
-        actions.append(action)
+    if step is not None:
+        for k in range(n_steps):
+            state, applied, action, memory = step(state, applied, target, memory,
+                                                  None if clock is None else clock.inputs(plant, k * plant.dt,
+                                                                                          len(pairs)))
+            states.append(state)
+            actions.append(action)
+    else:
+        for k in range(n_steps):
+            x = plant.inputs(state, target, applied)
+            if clock is not None:
+                x = torch.cat([x, clock.inputs(plant, k * plant.dt, len(pairs))], dim=-1)
+            action, memory = act(x, memory)
+            state, applied = plant.step(state, applied, plant.action_torque(action))
+            states.append(state)
+            actions.append(action)
     states = torch.stack(states)
     return states, torch.stack(actions), plant.hand(states.reshape(-1, 4)).reshape(len(states), len(pairs), 2)
+
+
+def rollout_step(plant: TorchPlant, act):
+    """``simulate``'s step as one function of tensors, the ops of its eager loop in their order:
+    (state, applied, target, memory, clock inputs or None) -> (state, applied, action, memory)."""
+    def step(state, applied, target, memory, clock_inputs):
+        x = plant.inputs(state, target, applied)
+        if clock_inputs is not None:
+            x = torch.cat([x, clock_inputs], dim=-1)
+        action, memory = act(x, memory)
+        state, applied = plant.step(state, applied, plant.action_torque(action))
+        return state, applied, action, memory
+    return step
+
+
+COMPILE_ERROR = "gradient.compile = true"
+RECOMPILE_LIMIT = 64   # compiled graphs per process (one per plant, policy shape and batch): 8 by default
+
+
+class CompiledStep:
+    """``rollout_step`` of a plant and policy through ``torch.compile`` (inductor, whole graph,
+    static shapes): each step's forward a few fused C++ loops and its backward one autograd node,
+    in place of some 300 small eager ops and their backward nodes (docs/gradient.md).
+
+    Built, it compiles at once (forward and backward) on a batch of ``batch`` zeros, so that a
+    missing compiler or any failure of inductor is a one-line HandreachError naming
+    gradient.compile before the first step; on one thread (``deterministic``) as the steps run,
+    since inductor's C++ specialises on the thread count. Every input that carries a gradient
+    in the rollout (state, applied torques, memory) is marked as needing one from the start, so
+    that step 0 runs the graph every later step runs (not a second one compiled for it); the
+    start state's gradient is computed and dropped. Inductor's disk cache is its own
+    (TORCHINDUCTOR_CACHE_DIR, by default a folder in the system's temporary directory): a
+    fresh machine compiles from nothing, and a cached graph is the same code, so the same bits."""
+
+    def __init__(self, plant: TorchPlant, policy, batch: int):
+        self.plant, self.policy = plant, policy
+        try:
+            from torch._inductor import cpp_builder
+            cpp_builder.get_cpp_compiler()
+        except Exception as exc:
+            raise HandreachError(f"{COMPILE_ERROR}: no C++ compiler for torch.compile's inductor "
+                                 f"({_first_line(exc)}); install one (g++ or clang++, or name it in CXX) or set "
+                                 f"gradient.compile = false") from None
+        self.fn = torch.compile(rollout_step(plant, policy.act), fullgraph=True, dynamic=False)
+        _compiled(self._warm_up, batch)
+
+    def _warm_up(self, batch: int):
+        n, clock = batch, self.policy.clock
+        memory = self.policy.initial(n)
+        out = self(torch.zeros(n, 4, dtype=DTYPE), torch.zeros(n, 2, dtype=DTYPE), torch.zeros(n, 2, dtype=DTYPE),
+                   memory, None if clock is None else clock.inputs(self.plant, 0.0, n))
+        sum(o.sum() for o in out if o is not None).backward()
+        for p in self.policy.parameters():
+            p.grad = None
+
+    def __call__(self, state, applied, target, memory, clock_inputs):
+        for x in (state, applied, memory):   # the rollout's start (leaves): as every later step's inputs
+            if x is not None and x.is_leaf:
+                x.requires_grad_()
+        with torch._dynamo.config.patch(recompile_limit=RECOMPILE_LIMIT, fail_on_recompile_limit_hit=True):
+            return self.fn(state, applied, target, memory, clock_inputs)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"
+
+
+def _compiled(function, *args):
+    """``function(*args)`` with any failure of torch.compile as a one-line HandreachError."""
+    try:
+        return function(*args)
+    except HandreachError:
+        raise
+    except Exception as exc:
+        raise HandreachError(f"{COMPILE_ERROR}: torch.compile failed ({_first_line(exc)}); set "
+                             f"gradient.compile = false (the eager rollout)") from None
 
 
 def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -> dict:
@@ -333,6 +420,7 @@ class Trainer:
     rows: list = field(default_factory=list)
     losses: list = field(default_factory=list)   # every step's training loss: the plateau rule reads them
     stopped: str = ""           # "plateau" once the plateau rule has ended the training
+    step_fn: "CompiledStep | None" = None   # gradient.compile: the compiled rollout step; None: eager
 
     @property
     def settings(self) -> Settings:
@@ -370,7 +458,8 @@ def new_trainer(config: Config) -> Trainer:
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, decay)
     rng = rng_core.seed_state(config.training.seed)
     curve_at = random_pairs(config, s.curve_pairs, config.evaluation.seed) if s.curve_rows else None
-    return Trainer(config, plant, policy, optimiser, schedule, rng, curve_at)
+    step_fn = deterministic(CompiledStep)(plant, policy, s.batch) if s.compile else None
+    return Trainer(config, plant, policy, optimiser, schedule, rng, curve_at, step_fn=step_fn)
 
 
 def plateaued(losses, n: int, tol: float) -> bool:
@@ -398,7 +487,7 @@ def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=Non
         t0, c0 = time.perf_counter(), time.process_time()
         pairs = sample_pairs(config, s.batch, t.rng)
         target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
-        states, actions, hands = simulate(plant, t.policy, pairs, config, n_steps)
+        states, actions, hands = simulate(plant, t.policy, pairs, config, n_steps, t.step_fn)
         terms = loss_terms(plant, s, states, actions, hands, target)
         loss = sum(weights[k] * v for k, v in terms.items())
         if not torch.isfinite(loss):
