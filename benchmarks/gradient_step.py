@@ -10,7 +10,8 @@ rows (their core reaches are the same either way) and no plateau stop:
   step's forward and backward) and its first gradient step, CPU time (the process and its
   children, which are the C++ compiler's runs) and wall time; eager, then compiled with an empty
   inductor cache (TORCHINDUCTOR_CACHE_DIR a new temporary folder, as on a fresh machine), then
-  compiled again on the cache that run filled (warm);
+  compiled again on the cache that run filled (warm); each goes on to 3 steps, untimed, and the
+  cold and warm compiled runs must end in the same bits (losses and a digest of the weights);
 - steady state: ``--rounds`` rounds of ``--steps`` gradient steps of an eager trainer and a
   compiled one from the same seed (the compiled one built before the rounds, its compile not
   in them; it is in the first step above), CPU time per step by this process's clock; the
@@ -50,7 +51,7 @@ DEFAULT_CONFIGS = (ROOT / "docs" / "results" / "gradient" / "gru-screen.toml",
                    ROOT / "configs" / "gradient-torque-seen.toml")
 
 FIRST_STEP = """
-import json, resource, sys, time
+import hashlib, json, resource, sys, time
 def cpu():
     a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
@@ -64,11 +65,13 @@ def first():
     t = controller.new_trainer(config)
     w2, c2 = time.perf_counter(), cpu()
     controller.advance(t, 1)
-    return w2, c2, t.losses[0]
-w2, c2, loss = first()
-w3, c3 = time.perf_counter(), cpu()
+    w3, c3 = time.perf_counter(), cpu()
+    controller.advance(t, 3)   # not timed: the bits after two backward passes
+    digest = hashlib.sha256(b"".join(v.detach().numpy().tobytes() for v in t.policy.state_dict().values()))
+    return w2, c2, w3, c3, t.losses, digest.hexdigest()[:16]
+w2, c2, w3, c3, losses, digest = first()
 print(json.dumps(dict(import_cpu=c1 - c0, build_cpu=c2 - c1, step_cpu=c3 - c2, build_wall=w2 - w1,
-                      step_wall=w3 - w2, loss=loss)))
+                      step_wall=w3 - w2, loss=losses[0], losses=losses, digest=digest)))
 """
 
 
@@ -147,7 +150,13 @@ def main(argv=None) -> int:
             for name, r in runs:
                 print(f"    {name:<31} build {r['build_cpu']:7.1f} s ({r['build_wall']:6.1f}), first step "
                       f"{r['step_cpu']:5.2f} s ({r['step_wall']:5.2f}); together {r['build_cpu'] + r['step_cpu']:7.1f}"
-                      f" s CPU; import {r['import_cpu']:.1f} s; loss {r['loss']!r}")
+                      f" s CPU; import {r['import_cpu']:.1f} s; loss {r['loss']:.15g}")
+            cold, warm = runs[1][1], runs[2][1]
+            same = cold["losses"] == warm["losses"] and cold["digest"] == warm["digest"]
+            print(f"    compiled from an empty cache and from the warm one, 3 steps: "
+                  f"{'the same bits' if same else 'DIFFERENT BITS'} (weights sha256 {cold['digest']}, "
+                  f"{warm['digest']}); eager's first loss against compiled's: "
+                  f"{abs(runs[0][1]['loss'] - cold['loss']) / abs(runs[0][1]['loss']):.1e} relative")
 
         rows, eager, compiled = steady(config, args.steps, args.rounds)
         print(f"  steady state, {args.steps} steps per round and rollout, CPU s per gradient step:")
