@@ -128,7 +128,7 @@ def main(argv=None) -> int:
     parser.add_argument("--no-first-step", action="store_true", help="skip the fresh-interpreter first steps "
                         "(the compile from an empty cache takes a minute or more of CPU per config)")
     args = parser.parse_args(argv)
-    configs = args.config or list(DEFAULT_CONFIGS)
+    configs = [p.resolve() for p in args.config] if args.config else list(DEFAULT_CONFIGS)
 
     print(f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; python {platform.python_version()}, "
           f"torch {torch.__version__}; one thread; load average at the start {os.getloadavg()[0]:.1f}")

@@ -678,7 +678,9 @@ def train_folder(out, config: Config | None = None, resume: bool = False, n_eval
         with interrupts.exit_at_once(folder.saved_line(out, "before the first gradient step"), cleanup=release):
             if say:
                 say(f"train: gradient learner, {s.steps:,} steps of {s.batch} reaches of {s.horizon} s; "
-                    f"building the torch plant and the policy")
+                    f"building the torch plant and the policy" + (", and compiling the rollout step (gradient."
+                    "compile: a minute or so of CPU with an empty inductor cache, seconds from a warm one)"
+                                                                  if s.compile else ""))
             trainer = _start_trainer(config, state_path, fingerprint)
         _train_steps(trainer, out, state_path, fingerprint, progress, release)
         with interrupts.exit_at_once(folder.saved_line(out, "after training, while evaluating"), cleanup=release):
