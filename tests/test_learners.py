@@ -253,3 +253,26 @@ def test_a_signal_or_kill_at_a_random_moment_of_a_gradient_run_leaves_a_folder_t
     result = subprocess.run(again, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     assert same_weights(whole, out)
+
+
+@pytest.mark.slow
+def test_a_compiled_gradient_run_killed_and_resumed_ends_in_the_uninterrupted_bits(tmp_path):
+    """gradient.compile = true: kill -9 after a checkpoint, then --resume in a fresh process (which
+    compiles the step again or loads it from inductor's cache) ends in the weights and learning
+    curve of the compiled run never stopped."""
+    whole = tmp_path / "whole"
+    controller.train_folder(whole, tiny_config(steps=60, curve_rows=1, checkpoint_seconds=0.1, compile=True),
+                            n_eval=0, progress=False)
+    out = tmp_path / "killed"
+    cmd = _gradient_cmd(out, 60)[:-2] + ["--set", "gradient.compile=true", "--n-eval", "0"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    for line in proc.stderr:
+        if line.startswith("train: 12/60 gradient steps"):
+            break
+    proc.kill()
+    proc.wait(timeout=60)
+    assert not (out / "baseline.json").exists()
+    result = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert same_weights(whole, out)
+    assert curve_without_times(whole) == curve_without_times(out)
