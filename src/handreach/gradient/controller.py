@@ -32,8 +32,10 @@ one thread.
 
 Optionally (each off by default, docs/gradient.md): time inputs after the sensor's
 (gradient.clock, ``Clock``), a GRU cell in place of the hidden layers (gradient.policy,
-``RecurrentController``, its state zero at each reach's start), and a stop at the loss's
-plateau (gradient.plateau_steps, ``plateaued``).
+``RecurrentController``, its state zero at each reach's start), a stop at the loss's
+plateau (gradient.plateau_steps, ``plateaued``), and the rollout's steps through
+torch.compile (gradient.compile, ``CompiledStep``: several times less CPU per step, the
+loss to about 1e-13 but not to the bit, so a run's bits depend on it).
 
 The trained weights are saved as a baseline folder with algo 'gradient'
 (``baseline_folder.NumpyPolicy``'s 'gradient' layout: ``policy/<i>/weight`` and
@@ -286,7 +288,7 @@ RECOMPILE_LIMIT = 64   # compiled graphs per process (one per plant, policy shap
 class CompiledStep:
     """``rollout_step`` of a plant and policy through ``torch.compile`` (inductor, whole graph,
     static shapes): each step's forward a few fused C++ loops and its backward one autograd node,
-    in place of some 300 small eager ops and their backward nodes (docs/gradient.md).
+    in place of a few hundred small eager ops and their backward nodes (docs/gradient.md).
 
     Built, it compiles at once (forward and backward) on a batch of ``batch`` zeros, so that a
     missing compiler or any failure of inductor is a one-line HandreachError naming
