@@ -382,13 +382,17 @@ def _trainer_losses(config, until, compile_, state_at=None, tmp_path=None):
 def test_the_compiled_rollout_gives_the_eager_loss_and_resumes_to_its_own_bits(kind, tmp_path):
     """gradient.compile: the same losses as the eager rollout's to 1e-9 (relative) over 3 Adam steps,
     and the same weights to close tolerance; run twice, or saved and resumed, the same bits. The MLP
-    on the default plant (the speed clip); the GRU with both clocks on the torque-seen actuator.
+    on the default plant (the speed clip) with motor noise and its floor; the GRU with both clocks on
+    the torque-seen actuator, signal-dependent noise alone and the squared distance.
     Most of its time is inductor's compile (a minute or so of CPU with an empty cache, seconds warm)."""
     gradient = dict(steps=3, batch=4, hidden="8,8", horizon=0.08, hold=0.03, curve_rows=0)
-    config = Config().replace(training={"seed": 2, "learner": "gradient"})
+    config = Config().replace(training={"seed": 2, "learner": "gradient"},
+                              noise={"signal_dependent": 0.2, "constant": 0.01})
     if kind == "gru":
-        gradient.update(policy="gru", gru_size=8, clock="elapsed+left", hand_jerk=1e-4, hold_speed=1.0)
-        config = config.replace(actuator={"time_constant": 0.04, "seen": True}, task={"velocity_clip": False})
+        gradient.update(policy="gru", gru_size=8, clock="elapsed+left", hand_jerk=1e-4, hold_speed=1.0,
+                        distance="squared")
+        config = config.replace(actuator={"time_constant": 0.04, "seen": True}, task={"velocity_clip": False},
+                                noise={"signal_dependent": 0.2, "constant": 0.0})
     config = config.replace(gradient=gradient)
     eager, w_eager = _trainer_losses(config, 3, False)
     compiled, w_compiled = _trainer_losses(config, 3, True)

@@ -325,6 +325,11 @@ class GradientConfig:
                               added=True)
     hold_position: float = setting(2.0, "1/m", 0.0, 1e6, "added to the distance's weight during the hold "
                                    "(position 0: only the end counts)", added=True)
+    distance: str = setting("linear", "-", doc="the distance term's form: 'linear', |hand - target| [m] "
+                            "(MotorNet's); 'squared', |hand - target|^2 [m^2] (position and hold_position then "
+                            "per m^2): under [noise]'s motor noise its mean over the hold is the endpoint's "
+                            "variance plus its squared bias (Harris & Wolpert 1998)",
+                            choices=("linear", "squared"), added=True)
     effort: float = setting(1e-3, "-", 0.0, 1e6, "weight of sum_i a_i^2, a = tau / tau_max", added=True)
     torque_change: float = setting(30.0, "-", 0.0, 1e6, "weight of sum_i (change of a_i per 10 ms)^2", added=True)
     joint_limit: float = setting(100.0, "1/rad^2", 0.0, 1e6, "weight of the squared angle beyond [0, pi]",

@@ -5,7 +5,7 @@ dynamics and RK4), ``core.task.actuate`` (the first-order actuator lag, exact fo
 command held over the step, sampled at the RK4 stage times), the joint-speed clip,
 ``core.task.action_torque`` and ``core.sensor.encode_inputs`` (visual cells or oracle
 coordinates, localised joint angles and speeds, and the actuator's torques when
-[actuator] is seen). Motor noise, effort cost and the trial's outcome are not here:
+[actuator] is seen), and [noise]'s motor noise given its draws (``noisy_torque``). Effort cost and the trial's outcome are not here:
 the trainer has its own loss, and the reaches it is judged by are run by the core.
 
 Shapes: states (B, 4) = (theta1, theta2, dtheta1, dtheta2); torques, commands,
@@ -45,6 +45,10 @@ class TorchPlant:
             raise HandreachError("stopping.seen = true: the gradient controller's reaches count no dwell, so "
                                  "they cannot feed the time held; allowed: false")
         self.tau_max = torch.tensor([self.p.tau_max1, self.p.tau_max2], dtype=DTYPE)
+        # [noise]: drawn in training rollouts as the paper's learner draws it (core.task.noisy_torque)
+        self.signal_dependent = float(config.noise.signal_dependent)
+        self.constant_noise = float(config.noise.constant)
+        self.noisy = self.signal_dependent > 0.0 or self.constant_noise > 0.0
         self.n_inputs = sensor_core.n_inputs(self.sp)
 
     # ---- arm ---------------------------------------------------------------------
@@ -101,6 +105,17 @@ class TorchPlant:
         if math.isinf(v):
             return new, applied
         return torch.cat([new[:, :2], new[:, 2:].clamp(-v, v)], dim=-1), applied
+
+    def noisy_torque(self, torque, xi):
+        """``core.task.noisy_torque`` with its N(0, 1) draws ``xi`` (B, 2) given: tau + sd xi,
+        sd = sqrt((signal_dependent tau)^2 + (constant tau_max)^2), the motor noise of Harris &
+        Wolpert (1998) plus a floor. Without the floor, sd is written signal_dependent |tau|, the
+        same number, so that its gradient at tau = 0 is 0 and not sqrt's 0 / 0."""
+        if self.constant_noise > 0.0:
+            sd = torch.sqrt((self.signal_dependent * torque) ** 2 + (self.constant_noise * self.tau_max) ** 2)
+        else:
+            sd = self.signal_dependent * torque.abs()
+        return torque + sd * xi
 
     def action_torque(self, action):
         """``core.task.action_torque``: actions (B, 2) in [-1, 1] onto +-tau_max [N m]."""

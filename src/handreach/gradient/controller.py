@@ -262,12 +262,13 @@ def start_states(config: Config, pairs: np.ndarray) -> np.ndarray:
     return states
 
 
-def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_steps: int, step=None):
+def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_steps: int, step=None, noise=None):
     """Roll the policy out from rest for ``n_steps`` steps in the torch plant, its memory (a GRU's
     hidden state) from ``policy.initial`` and its clock at k * dt before step k:
     (states (T + 1, B, 4), actions (T, B, 2), hands (T + 1, B, 2)), all differentiable.
     ``step``: a ``CompiledStep`` of this plant and policy (gradient.compile), which runs each
-    step in its place; None: the eager ops below."""
+    step in its place; None: ``rollout_step``'s eager ops. ``noise``: (T, B, 2) N(0, 1) draws of
+    [noise]'s motor noise (``draw_noise``), or None: no noise."""
     state = torch.tensor(start_states(config, pairs), dtype=DTYPE)
     target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
     applied = torch.zeros(len(pairs), 2, dtype=DTYPE)
@@ -276,35 +277,35 @@ def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_ste
         memory, clock, act = policy.initial(len(pairs)), policy.clock, policy.act
     else:   # a plain function of the inputs (a fixed sequence of actions, as the loss's optimum replays)
         memory, clock, act = None, None, lambda x, m: (policy(x), m)
-    if step is not None:
-        for k in range(n_steps):
-            state, applied, action, memory = step(state, applied, target, memory,
-                                                  None if clock is None else clock.inputs(plant, k * plant.dt,
-                                                                                          len(pairs)))
-            states.append(state)
-            actions.append(action)
-    else:
-        for k in range(n_steps):
-            x = plant.inputs(state, target, applied)
-            if clock is not None:
-                x = torch.cat([x, clock.inputs(plant, k * plant.dt, len(pairs))], dim=-1)
-            action, memory = act(x, memory)
-            state, applied = plant.step(state, applied, plant.action_torque(action))
-            states.append(state)
-            actions.append(action)
+    run = step if step is not None else rollout_step(plant, act)
+    for k in range(n_steps):
+        clock_inputs = None if clock is None else clock.inputs(plant, k * plant.dt, len(pairs))
+        state, applied, action, memory = run(state, applied, target, memory, clock_inputs,
+                                             None if noise is None else noise[k])
+        states.append(state)
+        actions.append(action)
     states = torch.stack(states)
     return states, torch.stack(actions), plant.hand(states.reshape(-1, 4)).reshape(len(states), len(pairs), 2)
 
 
+def draw_noise(plant: TorchPlant, n_steps: int, batch: int):
+    """(T, B, 2) N(0, 1) draws for a training batch's motor noise from torch's seeded stream (saved
+    with the training state), or None where [noise] is off."""
+    return torch.randn(n_steps, batch, 2, dtype=DTYPE) if plant.noisy else None
+
+
 def rollout_step(plant: TorchPlant, act):
-    """``simulate``'s step as one function of tensors, the ops of its eager loop in their order:
-    (state, applied, target, memory, clock inputs or None) -> (state, applied, action, memory)."""
-    def step(state, applied, target, memory, clock_inputs):
+    """``simulate``'s step as one function of tensors: (state, applied, target, memory, clock
+    inputs or None, noise draws or None) -> (state, applied, action, memory)."""
+    def step(state, applied, target, memory, clock_inputs, noise):
         x = plant.inputs(state, target, applied)
         if clock_inputs is not None:
             x = torch.cat([x, clock_inputs], dim=-1)
         action, memory = act(x, memory)
-        state, applied = plant.step(state, applied, plant.action_torque(action))
+        torque = plant.action_torque(action)
+        if noise is not None:
+            torque = plant.noisy_torque(torque, noise)
+        state, applied = plant.step(state, applied, torque)
         return state, applied, action, memory
     return step
 
@@ -344,17 +345,18 @@ class CompiledStep:
         n, clock = batch, self.policy.clock
         memory = self.policy.initial(n)
         out = self(torch.zeros(n, 4, dtype=DTYPE), torch.zeros(n, 2, dtype=DTYPE), torch.zeros(n, 2, dtype=DTYPE),
-                   memory, None if clock is None else clock.inputs(self.plant, 0.0, n))
+                   memory, None if clock is None else clock.inputs(self.plant, 0.0, n),
+                   torch.zeros(n, 2, dtype=DTYPE) if self.plant.noisy else None)
         sum(o.sum() for o in out if o is not None).backward()
         for p in self.policy.parameters():
             p.grad = None
 
-    def __call__(self, state, applied, target, memory, clock_inputs):
+    def __call__(self, state, applied, target, memory, clock_inputs, noise=None):
         for x in (state, applied, memory):   # the rollout's start (leaves): as every later step's inputs
             if x is not None and x.is_leaf:
                 x.requires_grad_()
         with torch._dynamo.config.patch(recompile_limit=RECOMPILE_LIMIT, fail_on_recompile_limit_hit=True):
-            return self.fn(state, applied, target, memory, clock_inputs)
+            return self.fn(state, applied, target, memory, clock_inputs, noise)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -379,7 +381,8 @@ def loss_terms(plant: TorchPlant, s: Settings, states, actions, hands, target) -
     begins at its own time (``fitts_hold_from``), and hold_speed is the mean over every reach's
     hold steps."""
     n_steps = actions.shape[0]
-    distance = torch.sqrt(((hands[1:] - target) ** 2).sum(-1) + 1e-12)           # (T, B)
+    gap2 = ((hands[1:] - target) ** 2).sum(-1)                                    # (T, B)
+    distance = torch.sqrt(gap2 + 1e-12) if s.distance == "linear" else gap2
     hold_steps = int(round(s.hold / plant.dt))
     hold_from = n_steps - min(hold_steps, n_steps)
     own_time = s.fitts_slope > 0
@@ -540,7 +543,8 @@ def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=Non
         t0, c0 = time.perf_counter(), time.process_time()
         pairs = sample_pairs(config, s.batch, t.rng)
         target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
-        states, actions, hands = simulate(plant, t.policy, pairs, config, n_steps, t.step_fn)
+        states, actions, hands = simulate(plant, t.policy, pairs, config, n_steps, t.step_fn,
+                                          draw_noise(plant, n_steps, s.batch))
         terms = loss_terms(plant, s, states, actions, hands, target)
         loss = sum(weights[k] * v for k, v in terms.items())
         if not torch.isfinite(loss):

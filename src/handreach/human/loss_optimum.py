@@ -75,6 +75,10 @@ class Problem:
         if config.actuator.activation_time_constant > 0.0:
             raise HandreachError("actuator.activation_time_constant > 0: the gradient controller's plant has no "
                                  "second-order actuator (TorchPlant refuses it), so neither has its loss")
+        if config.noise.signal_dependent > 0 or config.noise.constant > 0:
+            # the optimum of a loss's mean under noise is a stochastic control problem, not this one
+            raise HandreachError("[noise] on: the open-loop optimum here is of the noise-free loss; allowed: "
+                                 "noise.signal_dependent = noise.constant = 0")
         if settings.fitts_slope > 0:
             raise HandreachError("gradient.fitts_slope > 0: each reach's own time is not in the optimum's loss yet; "
                                  "allowed: 0 (every reach's time horizon - hold)")
@@ -154,7 +158,8 @@ class Problem:
         A = ca.SX.sym("A", 2, n)
         hx, hy = symbolic.hand_position(X[0, :], X[1, :], pv)
         H = ca.vertcat(hx, hy)                                                   # (2, T+1)
-        distance = ca.sqrt((hx[1:] - float(target[0])) ** 2 + (hy[1:] - float(target[1])) ** 2 + EPS)
+        gap2 = (hx[1:] - float(target[0])) ** 2 + (hy[1:] - float(target[1])) ** 2
+        distance = ca.sqrt(gap2 + EPS) if self.settings.distance == "linear" else gap2
         w = self.position_weights()
         previous = ca.horzcat(ca.DM.zeros(2, 1), A[:, :-1])
         change = (A - previous) * (0.01 / dt)
@@ -279,14 +284,21 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     # The distance term in epigraph form: d_t >= 0, d_t^2 >= |hand_t - target|^2 + EPS (d_t in cm), so that
     # sum w_t d_t / T is smooth (sqrt(r^2 + 1e-12) bends by 1e6 at the target); at the optimum
     # d_t equals loss_terms' distance wherever w_t > 0 (steps with w_t = 0 carry no d_t).
+    # gradient.distance = 'squared' is smooth as it is: no epigraph, the squared distance summed.
     weights = problem.position_weights()
-    on = np.flatnonzero(weights > 0)
-    D = ca.SX.sym("D", len(on))
+    hand_steps = np.flatnonzero(weights > 0)
     p = problem.config.arm_params()
     pv = type(p)(*(float(v) for v in p))
-    hx, hy = symbolic.hand_position(X[0, 1 + on], X[1, 1 + on], pv)
+    hx, hy = symbolic.hand_position(X[0, 1 + hand_steps], X[1, 1 + hand_steps], pv)
     r2 = (hx - float(pair[2])) ** 2 + (hy - float(pair[3])) ** 2
-    loss = loss + ca.dot(ca.DM(weights[on]), D) / (CM * n)
+    squared = problem.settings.distance == "squared"
+    on = hand_steps[:0] if squared else hand_steps     # the steps that carry an epigraph variable d_t
+    D = ca.SX.sym("D", len(on))
+    if squared:
+        loss = loss + ca.dot(ca.DM(weights[hand_steps]), ca.vec(r2)) / n
+        r2 = r2[:, :0]
+    else:
+        loss = loss + ca.dot(ca.DM(weights[on]), D) / (CM * n)
     x0 = problem.start_state(pair)
     g = ca.vertcat(ca.vec(X[:, 0] - ca.DM(x0)), ca.vec(X[:, 1:] - step(X[:, :-1], A)),
                    D ** 2 - CM ** 2 * (ca.vec(r2) + EPS))
