@@ -145,6 +145,10 @@ class TaskConfig:
     start_high: float = setting(0.39, "m", -0.5, 0.8, "see start_low")
     localization: str = setting("triangle", "-", doc="receptive-field shape coding angles and velocities",
                                 choices=("triangle", "gaussian"))
+    clock_seen: bool = setting(False, "-", doc="the network also sees the time since the trial's start as a "
+                               "fraction of task.max_time, clipped to [0, 1] and localised over [0, 1] after every "
+                               "other input (10 more), in learning, evaluation and HandReach-v0 alike; false: not "
+                               "seen (the paper's inputs)", added=True)
 
 
 @dataclass(frozen=True)
@@ -725,7 +729,8 @@ class Config:
             input_mode=sensor_core.VISUAL if s.input == "visual" else sensor_core.ORACLE,
             localization=sensor_core.TRIANGLE if t.localization == "triangle" else sensor_core.GAUSSIAN,
             velocity_range=t.velocity_limit, torque_input=self.actuator.seen,
-            torque_range1=self.arm.tau_max1, torque_range2=self.arm.tau_max2, held_input=self.stopping.seen)
+            torque_range1=self.arm.tau_max1, torque_range2=self.arm.tau_max2, held_input=self.stopping.seen,
+            clock_input=t.clock_seen)
 
     @property
     def reward_speed_limit(self) -> float:

@@ -48,17 +48,17 @@ def make_arms(n: int, obs_size: int, n_inputs: int) -> Arms:
 
 
 @compiled
-def observe(arms, i, mode, sp, p, held):
+def observe(arms, i, mode, sp, p, held, clock):
     """Arm i's observation into ``arms.obs[i]`` (float32): the network's inputs
-    (``core.sensor.encode_inputs``, the actuator's torques and ``held``, the time held as a
-    fraction of the dwell, included where the sensor sees them; ``sp``: ``SensorParams``)
-    or the raw state."""
+    (``core.sensor.encode_inputs``, the actuator's torques, ``held``, the time held as a
+    fraction of the dwell, and ``clock``, the time since the reset as a fraction of the time
+    limit, included where the sensor sees them; ``sp``: ``SensorParams``) or the raw state."""
     state, obs = arms.states[i], arms.obs[i]
     tx, ty = arms.targets[i, 0], arms.targets[i, 1]
     hx, hy = arm_core.hand_position(state[0], state[1], p)
     if mode == INPUTS:
         x = arms.x
-        sensor_core.encode_inputs(state, hx, hy, tx, ty, sp, x, arms.applied[i], held)
+        sensor_core.encode_inputs(state, hx, hy, tx, ty, sp, x, arms.applied[i], held, clock)
         for k in range(x.shape[0]):
             obs[k] = x[k]
     else:
@@ -76,7 +76,7 @@ def place_arm(arms, i, start_x, start_y, target_x, target_y, mode, sp, p):
     arms.targets[i, 0], arms.targets[i, 1] = target_x, target_y
     task_core.start_reach(arms.applied[i], arms.dwell[i])
     arms.steps[i] = 0
-    observe(arms, i, mode, sp, p, 0.0)
+    observe(arms, i, mode, sp, p, 0.0, 0.0)
 
 
 @compiled
@@ -131,7 +131,8 @@ def step_arm(arms, i, a1, a2, dt, max_steps, mode, params, p, noisy):
     arms.terminated[i] = outcome != task_core.CONTINUE
     arms.truncated[i] = arms.steps[i] >= max_steps
     arms.outcomes[i] = outcome
-    observe(arms, i, mode, params.task.sensor, p, task_core.held_fraction(arms.dwell[i], params.stopping))
+    observe(arms, i, mode, params.task.sensor, p, task_core.held_fraction(arms.dwell[i], params.stopping),
+            task_core.clock_fraction(arms.steps[i], dt, params.task))
 
 
 @compiled

@@ -31,7 +31,7 @@ from . import arm as arm_core
 from . import network
 from . import rng as rng_core
 from . import sensor
-from .task import (CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, held_fraction,
+from .task import (CONTINUE, N_APPLIED, PENALTY, REACHED, TIMEOUT, TaskParams, clock_fraction, held_fraction,
                    motion_to_torque, pays_cost, plant_step, sample_start, sample_target, start_reach)
 
 # The names of the learner state's slots, in order: the checkpoint saves each by its name.
@@ -46,8 +46,10 @@ STATS_NAMES = ("trials", "reached", "penalty", "timeout", "steps", "reach_steps"
 (S_TRIALS, S_REACHED, S_PENALTY, S_TIMEOUT, S_STEPS, S_REACH_STEPS, S_AMPLITUDE) = range(len(STATS_NAMES))
 N_STATS = len(STATS_NAMES)
 
-# Indices into LearnerBuffers.flags.
-HAS_PREV, N_ACTIVE_PREV = 0, 1
+# Indices into LearnerBuffers.flags: a previous step to train, its count of active inputs,
+# and the steps taken since the trial's start (the clock input's count, task.clock_seen).
+HAS_PREV, N_ACTIVE_PREV, TRIAL_STEP = 0, 1, 2
+N_FLAGS = 3
 
 # run_trials status codes.
 RUN_OK, RUN_NO_START, RUN_WRONG_INPUTS = 0, 1, 2
@@ -87,7 +89,7 @@ class LearnerBuffers(NamedTuple):
     delta_hidden: np.ndarray     # back-propagation scratch
     target: np.ndarray           # training targets (3)
     scratch: np.ndarray          # RK4 output (4)
-    flags: np.ndarray            # int64: [HAS_PREV, N_ACTIVE_PREV]
+    flags: np.ndarray            # int64: [HAS_PREV, N_ACTIVE_PREV, TRIAL_STEP]
     hand: np.ndarray             # (theta1, theta2, hand x, hand y) of the last state integrated, so
                                  # the next step does not compute the same hand position again
     applied: np.ndarray          # the actuator's state, its torques on the joints [N m] first (0 at a trial start)
@@ -112,14 +114,15 @@ def make_buffers(n_inputs, n_hidden):
                           np.zeros(n_inputs), np.zeros(n_inputs, np.int64), np.zeros(n_hidden),
                           np.zeros(network.N_OUTPUTS),
                           np.zeros(2), np.zeros(2), np.zeros(n_hidden), np.zeros(network.N_OUTPUTS),
-                          np.zeros(4), np.zeros(2, np.int64), np.full(4, np.nan),
+                          np.zeros(4), np.zeros(N_FLAGS, np.int64), np.full(4, np.nan),
                           np.zeros(N_APPLIED), np.zeros(1), np.zeros(1, np.int64), np.zeros(4), np.zeros(4, np.uint64))
 
 
 @compiled_inline
 def start_trial(buf):
-    """Forget the previous trial: no step to train, the actuator at rest, no dwell."""
+    """Forget the previous trial: no step to train, the actuator at rest, no dwell, the clock at 0."""
     buf.flags[HAS_PREV] = 0
+    buf.flags[TRIAL_STEP] = 0
     start_reach(buf.applied, buf.dwell)
 
 
@@ -169,7 +172,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     else:
         hx, hy = arm_core.hand_position(state[0], state[1], p)
     n_active = sensor.encode_active(state, hx, hy, target_x, target_y, tp.sensor, x, active, buf.applied,
-                                    held_fraction(buf.dwell, sp))
+                                    held_fraction(buf.dwell, sp), clock_fraction(flags[TRIAL_STEP], tp.dt, tp))
     network.forward_active(x, active, n_active, w_in, w_out, buf.hidden, out)
     dv_ideal = (tp.value_max - tp.value_min) / ls[N_MAX]
     with_cost = pays_cost(ef)
@@ -222,6 +225,7 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     outcome, cost, hx, hy = plant_step(state, tau1, tau2, tp.dt, target_x, target_y, params, p, buf.applied,
                                        buf.dwell, buf.scratch, rng, True, ls[TRIALS], mean1, mean2)
     hand[0], hand[1], hand[2], hand[3] = state[0], state[1], hx, hy
+    flags[TRIAL_STEP] += 1
 
     if outcome != CONTINUE:
         final = tp.value_max if outcome == REACHED else tp.value_min

@@ -7,16 +7,18 @@ from . import network
 from . import sensor
 from .compile import compiled
 from .learner import make_buffers
-from .task import CONTINUE, TIMEOUT, curriculum_end, held_fraction, motion_to_torque, plant_step
+from .task import CONTINUE, TIMEOUT, clock_fraction, curriculum_end, held_fraction, motion_to_torque, plant_step
 
 
 @compiled
-def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hidden, out, applied=None, held=0.0):
+def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hidden, out, applied=None, held=0.0,
+                    clock=0.0):
     """Evaluate the network at a state: fills ``out`` with (V, m1, m2); ``sp`` the ``sensor.SensorParams``;
     ``applied`` the actuator's torques [N m] (default: at rest); ``held`` the time held as a
-    fraction of the dwell (default: none)."""
+    fraction of the dwell (default: none); ``clock`` the time since the start as a fraction of
+    the time limit (default: the start, ``task.clock_fraction``)."""
     hx, hy = arm_core.hand_position(state[0], state[1], p)
-    sensor.encode_inputs(state, hx, hy, target_x, target_y, sp, x, applied, held)
+    sensor.encode_inputs(state, hx, hy, target_x, target_y, sp, x, applied, held, clock)
     network.forward(x, w_in, w_out, active, hidden, out)
 
 
@@ -49,8 +51,10 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     states[0, :] = state
     end = curriculum_end(params.stopping)
     for n in range(max_steps):
+        # the state after n steps of dt: the clock the learner's trial shows at the same time
         network_outputs(state, target_x, target_y, w_in, w_out, tp.sensor, p,
-                        buf.x, buf.active, buf.hidden, buf.out, buf.applied, held_fraction(buf.dwell, params.stopping))
+                        buf.x, buf.active, buf.hidden, buf.out, buf.applied, held_fraction(buf.dwell, params.stopping),
+                        clock_fraction(n, dt, tp))
         tau1 = motion_to_torque(buf.out[1], 0.0, p.tau_max1)
         tau2 = motion_to_torque(buf.out[2], 0.0, p.tau_max2)
         torques[n, 0], torques[n, 1] = tau1, tau2

@@ -21,6 +21,9 @@ Network input vector (``n_inputs(sensor)``; 65 by default, ``N_INPUTS``):
   then      (only with ``held_input``, [stopping] seen) the time held on the target so
             far as a fraction of the dwell (``task.held_fraction``) localised over [0, 1]
             (10 more)
+  then      (only with ``clock_input``, task.clock_seen) the time since the trial's start as
+            a fraction of its time limit task.max_time (``task.clock_fraction``), clipped to
+            [0, 1] and localised over [0, 1] (10 more): always the last inputs
 """
 import math
 from typing import NamedTuple
@@ -63,6 +66,7 @@ class SensorParams(NamedTuple):
     torque_range1: float         # N m, joint 1's torque is coded over [-this, this] (tau_max1)
     torque_range2: float         # N m, joint 2's
     held_input: bool = False     # the time held on the target is an input too ([stopping] seen)
+    clock_input: bool = False    # the time since the trial's start is an input too (task.clock_seen)
 
 
 # The paper's sensor (its torque ranges, the paper's tau_max, are unused while torque_input is off).
@@ -74,7 +78,8 @@ SENSOR_PARAMS = SensorParams(N_CELLS, CELL_SIZE, FIELD_SIZE, OBJECT_SIZE, VISUAL
 def n_inputs(sp):
     """The number of network inputs for ``SensorParams`` ``sp`` (65 for the paper's sensor)."""
     first = sp.n_cells * sp.n_cells if sp.input_mode == VISUAL else 4 * N_LOCAL
-    return first + (4 + (2 if sp.torque_input else 0) + (1 if sp.held_input else 0)) * N_LOCAL
+    return first + (4 + (2 if sp.torque_input else 0) + (1 if sp.held_input else 0)
+                    + (1 if sp.clock_input else 0)) * N_LOCAL
 
 
 @compiled_inline
@@ -168,13 +173,16 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
 
 
 @compiled_inline
-def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, applied, held):
+def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, applied, held, clock):
     """The network inputs for a state, sparsely: writes the non-zero inputs into
     ``out`` (other entries are left as they were) and their indices, ascending,
     into ``active``. Returns their count. The learner's path: the network reads
     only the listed inputs. ``sp``: ``SensorParams``; ``applied``: the actuator's
     two torques [N m], read only with ``sp.torque_input``; ``held``: the time held
-    as a fraction of the dwell, read only with ``sp.held_input``."""
+    as a fraction of the dwell, read only with ``sp.held_input``; ``clock``: the time
+    since the trial's start as a fraction of its time limit, read only with
+    ``sp.clock_input``. Both fractions are plain floats, computed by the caller even
+    when unread: one compiled signature whatever the variant."""
     shape = sp.localization
     if sp.input_mode == VISUAL:
         n = _visual_active(hand_x, hand_y, target_x, target_y, out, 0, active, 0, True, sp)
@@ -200,16 +208,20 @@ def encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, active, ap
         first += 2 * N_LOCAL
     if sp.held_input:
         n = _localize_active(held, 0.0, 1.0, N_LOCAL, shape, out, first + 4 * N_LOCAL, active, n)
+        first += N_LOCAL
+    if sp.clock_input:
+        n = _localize_active(clock, 0.0, 1.0, N_LOCAL, shape, out, first + 4 * N_LOCAL, active, n)
     return n
 
 
 @compiled
-def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out, applied=None, held=0.0):
+def encode_inputs(state, hand_x, hand_y, target_x, target_y, sp, out, applied=None, held=0.0, clock=0.0):
     """Fill the ``n_inputs(sp)`` network inputs for a state (layout in the module docstring);
     ``applied``: the actuator's torques [N m] (default: at rest, 0); ``held``: the time held
-    as a fraction of the dwell (default: none)."""
+    as a fraction of the dwell (default: none); ``clock``: the time since the trial's start
+    as a fraction of its time limit (default: the start)."""
     for i in range(n_inputs(sp)):
         out[i] = 0.0
     torques = np.zeros(2) if applied is None else applied
     encode_active(state, hand_x, hand_y, target_x, target_y, sp, out, np.empty(n_inputs(sp), np.int64), torques,
-                  held)
+                  held, clock)

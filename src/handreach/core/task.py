@@ -29,6 +29,7 @@ class TaskParams(NamedTuple):
     config has them; ``Config.task_params`` fills it)."""
     dt: float                    # s, integration step while learning
     max_steps: int               # steps before a trial times out (``step_count(max_time, dt)``)
+    max_time: float              # s, a trial's time limit (task.max_time), at any dt: the clock input's scale
     touch_size: float            # m, hand and target touch when |dx|, |dy| < this
     speed_limit: float           # m/s, the hand must be slower than this to be rewarded
     velocity_limit: float        # rad/s, joint velocities are clipped to +-this (inf: task.velocity_clip off)
@@ -180,6 +181,15 @@ def held_fraction(dwell, sp):
     """The time held on the target so far as a fraction of the dwell ([stopping] ``sp``;
     ``dwell`` its count): what the network sees with stopping.seen. 0 without a dwell."""
     return dwell[0] / sp.dwell_steps if sp.dwell_steps > 0 else 0.0
+
+
+@compiled_inline
+def clock_fraction(steps, dt, tp):
+    """The time since the trial's start, ``steps`` steps of ``dt`` [s], as a fraction of its
+    time limit (``tp.max_time``, [task]), clipped to [0, 1]: what the network sees with
+    task.clock_seen. In seconds, not steps, so that a reach at evaluation's dt sees the same
+    clock at the same time as a learning trial; a reach run past the limit sees 1."""
+    return min(1.0, max(0.0, steps * dt / tp.max_time))
 
 
 @compiled_inline

@@ -44,6 +44,11 @@ class TorchPlant:
             # its reaches run open-ended, with no dwell counted: there is no time held to feed it
             raise HandreachError("stopping.seen = true: the gradient controller's reaches count no dwell, so "
                                  "they cannot feed the time held; allowed: false")
+        if config.task.clock_seen:
+            # its reaches run for gradient.horizon, not task.max_time, and its own clock is gradient.clock
+            raise HandreachError("task.clock_seen = true: the gradient controller's plant does not code the "
+                                 "trial's clock (its reaches run for gradient.horizon; its time input is "
+                                 "gradient.clock); allowed: false")
         self.tau_max = torch.tensor([self.p.tau_max1, self.p.tau_max2], dtype=DTYPE)
         self.n_inputs = sensor_core.n_inputs(self.sp)
 

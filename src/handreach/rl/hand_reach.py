@@ -171,8 +171,9 @@ class HandReachEnv(gym.Env):
 
     ``obs_mode="inputs"`` (default): ``Box(0, 1, (65,), float32)``, the paper's
     network inputs (``core.sensor``; another size with the config's [sensor],
-    ``actuator.seen``, which adds the actuator's torques, or ``stopping.seen``, which
-    adds the time held on the target as a fraction of the dwell, ``Config.n_inputs``):
+    ``actuator.seen``, which adds the actuator's torques, ``stopping.seen``, which
+    adds the time held on the target as a fraction of the dwell, or ``task.clock_seen``,
+    which adds the time since the reset as a fraction of task.max_time, ``Config.n_inputs``):
 
     | index | meaning                                                                 | range |
     |-------|-------------------------------------------------------------------------|-------|
@@ -181,6 +182,9 @@ class HandReachEnv(gym.Env):
     | 35-44 | theta2 localised over [0, pi] rad                                       | 0..1  |
     | 45-54 | dtheta1 localised over [-pi, pi] rad/s                                  | 0..1  |
     | 55-64 | dtheta2 localised over [-pi, pi] rad/s                                  | 0..1  |
+    | then  | with ``actuator.seen``: each joint's applied torque over +-tau_max (20) | 0..1  |
+    | then  | with ``stopping.seen``: the time held over the dwell, over [0, 1] (10)  | 0..1  |
+    | last  | with ``task.clock_seen``: steps * dt / task.max_time over [0, 1] (10)   | 0..1  |
 
     The visual cells are 0.06 m squares over 0 <= x, y <= 0.3 m.
 
