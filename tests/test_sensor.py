@@ -117,12 +117,15 @@ def test_the_sparse_encoder_lists_exactly_the_non_zero_inputs(shape):
              ((-0.2, 0.5), (0.03, 0.03), (0.0, math.pi, -4.0, 4.0))]
     cases += [(tuple(g.uniform(-0.1, 0.4, 2)), tuple(g.uniform(0.03, 0.27, 2)),
                tuple(g.uniform([-0.2, -0.2, -4, -4], [3.4, 3.4, 4, 4]))) for _ in range(300)]
-    for hand, target, state in cases:
-        dense = np.empty(core.N_INPUTS)
-        sp = core.SENSOR_PARAMS._replace(localization=shape)
-        core.encode_inputs(np.array(state), *hand, *target, sp, dense)
-        sparse = np.full(core.N_INPUTS, 7.0)          # stale values must not matter
-        active = np.zeros(core.N_INPUTS, np.int64)
-        n = core.encode_active(np.array(state), *hand, *target, sp, sparse, active, np.zeros(2), 0.0)
+    for i, (hand, target, state) in enumerate(cases):
+        # every other case with the clock seen (task.clock_seen), at a time in or past [0, 1]
+        sp = core.SENSOR_PARAMS._replace(localization=shape, clock_input=i % 2 == 1)
+        clock = float(g.uniform(-0.1, 1.1))
+        n_in = core.n_inputs(sp)
+        dense = np.empty(n_in)
+        core.encode_inputs(np.array(state), *hand, *target, sp, dense, np.zeros(2), 0.0, clock)
+        sparse = np.full(n_in, 7.0)          # stale values must not matter
+        active = np.zeros(n_in, np.int64)
+        n = core.encode_active(np.array(state), *hand, *target, sp, sparse, active, np.zeros(2), 0.0, clock)
         np.testing.assert_array_equal(active[:n], np.flatnonzero(dense))
         np.testing.assert_array_equal(sparse[active[:n]], dense[active[:n]])
