@@ -100,7 +100,8 @@ class Policy(Reacher):
                                  torques[:k - 1].copy(), values[:k - 1].copy(), self.arm_params)
 
     def outputs(self, state, target):
-        """Network outputs (V, m1, m2) at an arm state for a target."""
+        """Network outputs (V, m1, m2) at an arm state for a target, as at a reach's start: the
+        actuator at rest, nothing held, and with task.clock_seen the clock at 0."""
         n_inputs = self.w_in.shape[0] - 1
         x = np.zeros(n_inputs)
         active = np.zeros(n_inputs, np.int64)
