@@ -66,6 +66,9 @@ nav:
       - "E12 torque change on the mean command (screen): comparisons": results/e12/comparisons.md
       - "E13 the time held seen (screen): summary": results/e13/summary.md
       - "E13 the time held seen (screen): comparisons": results/e13/comparisons.md
+      - "E14 the clock seen (screen)": results/e14/README.md
+      - "E14 the clock seen (screen): summary": results/e14/summary.md
+      - "E14 the clock seen (screen): comparisons": results/e14/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
       - "Learners on the human-like objective: PPO / SAC screen": results/learners/ppo_sac_screen.md
       - "PPO against the paper's learner: 10 seeds": results/learners/ppo_confirmation.md
