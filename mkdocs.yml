@@ -66,7 +66,7 @@ nav:
       - "E12 torque change on the mean command (screen): comparisons": results/e12/comparisons.md
       - "E13 the time held seen (screen): summary": results/e13/summary.md
       - "E13 the time held seen (screen): comparisons": results/e13/comparisons.md
-      - "E14 the clock seen (screen)": results/e14/README.md
+      - "E14 the clock seen (screen)": results/e14/index.md
       - "E14 the clock seen (screen): summary": results/e14/summary.md
       - "E14 the clock seen (screen): comparisons": results/e14/comparisons.md
       - "What each objective allows at best": results/objectives/summary.md
@@ -74,6 +74,7 @@ nav:
       - "PPO against the paper's learner: 10 seeds": results/learners/ppo_confirmation.md
       - "The learners as one plan": results/learners/plan/index.md
       - "The learners as one plan: summary": results/learners/plan/summary.md
+      - "The learners as one plan: comparisons": results/learners/plan/comparisons.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
