@@ -23,3 +23,38 @@ def trained_run(tmp_path_factory):
     config = Config().replace("training", trials=100_000, seed=1, log_block=10_000)
     train(out, config, progress=False)
     return out
+
+
+# ---- pytest-xdist (scripts/test.sh runs the suite on two workers, --dist loadgroup) -----------
+
+# The groups that take longest, first (a name stands for every group it begins): a worker takes
+# the next group in this order when it is free, so that the long ones do not start last and
+# leave one core idle at the end. Measured
+# on the 2-core dev machine (benchmarks/README.md, "The test suite's time"); the groups not
+# named here follow in the files' order. Only an order: a missing or renamed group costs time,
+# never a test.
+LONGEST_FIRST = ["test_experiment.py-ray", "test_experiment.py", "test_docs_site.py", "test_cli.py",
+                 "test_interrupts.py", "test_baseline.py", "test_experiment_outputs.py", "test_faults.py",
+                 "test_compile_cache.py"]
+
+
+def _group(item):
+    mark = item.get_closest_marker("xdist_group")
+    return mark.args[0] if mark.args else mark.kwargs.get("name", "default")
+
+
+def pytest_collection_modifyitems(config, items):
+    """With ``--dist loadgroup``: the tests of a file form one group (one worker runs them in
+    order, so its module fixtures are made once), unless a test names a group of its own
+    (``pytest.mark.xdist_group``: a long file is split where its fixtures allow); the longest
+    groups go first."""
+    if not getattr(config.option, "loadgroup", False):     # set by pytest-xdist on its workers
+        return
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0].rsplit("/", 1)[-1]))
+
+    def rank(item):    # a group named in LONGEST_FIRST, or whose name starts with one there
+        group = _group(item)
+        return next((i for i, name in enumerate(LONGEST_FIRST) if group.startswith(name)), len(LONGEST_FIRST))
+    items.sort(key=rank)        # stable: the files' order within a rank

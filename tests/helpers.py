@@ -70,3 +70,28 @@ def sigint_once_under_way(cmd, started_by: str, timeout: float = 120):
     rest = proc.stderr.read()
     code = proc.wait(timeout=timeout)
     return code, rest, [line for line in rest.splitlines() if "interrupted" in line]
+
+
+def shared_folder(tmp_path_factory, name: str, make):
+    """The folder ``name``, made by ``make(folder)`` once per test run: under pytest-xdist the
+    first worker to ask makes it while the others wait on a lock, then all read the same folder
+    (without xdist: once per session). For the runs that tests on several workers compare
+    against; a test that changes such a folder works on a copy of it."""
+    import fcntl
+    import os
+    import shutil
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent          # the run's folder, above each worker's own
+    root = base / "shared"
+    root.mkdir(exist_ok=True)
+    folder, done = root / name, root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)            # released when the file is closed
+        if not done.exists():
+            if folder.exists():                     # left by a worker whose make failed
+                shutil.rmtree(folder)
+            folder.mkdir()
+            make(folder)
+            done.touch()
+    return folder

@@ -14,10 +14,19 @@ import pytest
 
 from handreach.cli import main
 from handreach.experiment.plan import load_plan, plan_from_dict
-from helpers import fails
+from helpers import fails, shared_folder
 
 CMD = [sys.executable, "-m", "handreach.cli", "experiment"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+# Under pytest-xdist (scripts/test.sh) this file's long tests are not all queued for one worker
+# (tests/conftest.py groups a file's unmarked tests together): the Ray tests go together (one
+# head for them all), each test that runs a plan of its own goes alone (the runs they compare
+# with are made once for all workers: shared_folder).
+RAY_GROUP = pytest.mark.xdist_group("test_experiment.py-ray")
+
+
+def ALONE(test):
+    return pytest.mark.xdist_group(f"test_experiment.py-{test.__name__}")(test)
 
 PLAN = """
 [plan]
@@ -174,15 +183,21 @@ def _runs_csv(out):
     return (out / "runs.csv").read_bytes()
 
 
+def _run_undisturbed(tmp):
+    assert main(["experiment", str(_plan(tmp)), "--out", str(tmp / "out"), "--jobs", "2"]) == 0
+
+
 @pytest.fixture(scope="module")
 def undisturbed(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("undisturbed")
-    out = tmp / "out"
-    assert main(["experiment", str(_plan(tmp)), "--out", str(out), "--jobs", "2"]) == 0
-    return out
+    """The plan run without a disturbance, once for all workers (the reference of the local,
+    interrupted and Ray runs); read only: a test that reruns it works on a copy."""
+    return shared_folder(tmp_path_factory, "undisturbed", _run_undisturbed) / "out"
 
 
-def test_outputs_and_reuse(undisturbed, capsys):
+@ALONE
+def test_outputs_and_reuse(undisturbed, tmp_path, capsys):
+    shutil.copytree(undisturbed.parent, tmp_path / "copy")        # the same files, their times kept
+    undisturbed = tmp_path / "copy" / "out"
     rows = (undisturbed / "runs.csv").read_text().splitlines()
     header = rows[0].split(",")
     assert header[:5] == ["condition", "learner.actor_rule", "learner.zeta", "seed", "trials"]
@@ -215,6 +230,7 @@ def _holder_pid(out, timeout=120):
     raise AssertionError("no run got under way")
 
 
+@ALONE
 def test_a_worker_killed_mid_run_is_resumed_and_counted_once(tmp_path, undisturbed):
     out = tmp_path / "out"
     proc = subprocess.Popen(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"], env=ENV,
@@ -326,6 +342,7 @@ def _while_one_trains(proc, out):
     _wait_for(lambda: _training(out, 1), "a run training")
 
 
+@ALONE
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds the plan's processes in /proc")
 @pytest.mark.parametrize("moment", [_at_start_up, _while_both_train], ids=["start-up", "training"])
 def test_no_process_of_the_plan_outlives_a_killed_driver(tmp_path, moment):
@@ -379,6 +396,7 @@ def test_no_process_of_the_plan_outlives_its_driver_killed_at_twenty_moments(tmp
     assert len((tmp_path / f"out{len(moments) - 1}" / "runs.csv").read_text().splitlines()) == 1 + 4 * 2
 
 
+@ALONE
 def test_a_killed_driver_is_finished_by_a_rerun(tmp_path, undisturbed):
     out = tmp_path / "out"
     argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
@@ -391,6 +409,7 @@ def test_a_killed_driver_is_finished_by_a_rerun(tmp_path, undisturbed):
     assert _runs_csv(out) == _runs_csv(undisturbed)
 
 
+@ALONE
 def test_ctrl_c_stops_the_plan_promptly_and_a_rerun_finishes_it(tmp_path, undisturbed):
     out = tmp_path / "out"
     argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
@@ -448,6 +467,7 @@ def ray_cluster(tmp_path_factory):
         head.kill()
 
 
+@RAY_GROUP
 def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturbed, ray_cluster):
     out = tmp_path / "out"
     address, env = ray_cluster
@@ -457,6 +477,7 @@ def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturb
     assert _runs_csv(out) == _runs_csv(undisturbed)
 
 
+@RAY_GROUP
 def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbed, ray_cluster):
     out = tmp_path / "out"
     address, env = ray_cluster
@@ -470,6 +491,7 @@ def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbe
     assert _runs_csv(out) == _runs_csv(undisturbed)
 
 
+@RAY_GROUP
 def test_a_ray_head_passes_the_address_check(ray_cluster):
     from handreach.experiment.engine import _check_ray
     address, env = ray_cluster
@@ -516,6 +538,7 @@ def test_address_without_ray_engine_is_refused(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@ALONE
 def test_partial_outputs_of_a_plan_under_way(tmp_path, undisturbed, capsys):
     """--partial summarises the runs evaluated at every point so far, says so, and trains nothing."""
     out = tmp_path / "out"
@@ -531,6 +554,7 @@ def test_partial_outputs_of_a_plan_under_way(tmp_path, undisturbed, capsys):
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
 
+@ALONE
 def test_partial_without_a_finished_control_is_refused(tmp_path, undisturbed, capsys):
     out = tmp_path / "out"
     shutil.copytree(undisturbed, out)
@@ -668,17 +692,21 @@ n = 4
 """
 
 
-@pytest.fixture(scope="module")
-def learner_plan(tmp_path_factory):
-    pytest.importorskip("stable_baselines3")
-    tmp = tmp_path_factory.mktemp("learners")
+def _run_learner_plan(tmp):
     path = tmp / "learners.toml"
     path.write_text(LEARNER_PLAN)
-    out = tmp / "out"
-    assert main(["experiment", str(path), "--out", str(out), "--jobs", "2"]) == 0
-    return path, out
+    assert main(["experiment", str(path), "--out", str(tmp / "out"), "--jobs", "2"]) == 0
 
 
+@pytest.fixture(scope="module")
+def learner_plan(tmp_path_factory):
+    """The plan of every learner, run once for all workers (read only)."""
+    pytest.importorskip("stable_baselines3")
+    tmp = shared_folder(tmp_path_factory, "learner_plan", _run_learner_plan)
+    return tmp / "learners.toml", tmp / "out"
+
+
+@ALONE
 def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_folder(learner_plan):
     import csv
     import json
@@ -695,6 +723,7 @@ def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_fold
     assert (out / "report.html").is_file()
 
 
+@RAY_GROUP
 def test_a_learner_plan_runs_on_ray_to_the_local_runs_csv_bit_for_bit(tmp_path, learner_plan, ray_cluster):
     path, local = learner_plan
     address, env = ray_cluster
