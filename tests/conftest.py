@@ -33,9 +33,9 @@ def trained_run(tmp_path_factory):
 # on the 2-core dev machine (benchmarks/README.md, "The test suite's time"); the groups not
 # named here follow in the files' order. Only an order: a missing or renamed group costs time,
 # never a test.
-LONGEST_FIRST = ["test_experiment.py-ray", "test_experiment.py", "test_docs_site.py", "test_cli.py",
-                 "test_interrupts.py", "test_baseline.py", "test_experiment_outputs.py", "test_faults.py",
-                 "test_compile_cache.py"]
+LONGEST_FIRST = ["test_experiment.py-ray", "test_experiment.py", "test_figures.py", "test_docs_site.py",
+                 "test_notebook.py", "test_cli.py", "test_learners.py", "test_baseline.py",
+                 "test_experiment_outputs.py", "test_faults.py", "test_compile_cache.py"]
 
 
 def _group(item):
