@@ -33,7 +33,9 @@ def trained_run(tmp_path_factory):
 # (benchmarks/README.md, "The test suite's time"); the groups not named here follow in the
 # files' order. Only an order: a missing or renamed group costs time, never a test.
 LONGEST_FIRST = ["test_report.py", "test_experiment.py-ray", "test_figures.py", "test_notebook.py",
-                 "test_docs_site.py", "test_experiment.py", "test_run_folder.py", "test_cli.py",
+                 "test_docs_site.py", "test_experiment.py", "test_run_folder.py", "test_gradient_controller.py",
+                 "test_sb3_signals.py", "test_sac_resume.py", "test_recurrent_ppo.py", "test_loss_optimum.py",
+                 "test_gradient_noise.py", "test_clock_input.py", "test_cli.py",
                  "test_own_model.py", "test_readme_commands.py", "test_baseline.py", "test_report_browser.py",
                  "test_faults.py", "test_learners.py", "test_compile_cache.py", "test_experiment_outputs.py",
                  "test_reachers.py"]
