@@ -211,7 +211,7 @@ def test_numpy_policy_acts_as_sb3_predict(algo):
         torch.manual_seed(0)
         for weights in model.policy.parameters():
             weights.add_(torch.randn_like(weights) * 0.3)
-    policy = baselines.NumpyPolicy(algo, baselines._state_dict(model))
+    policy = baselines.NumpyPolicy(algo, baselines.policy_arrays(model))
     obs = np.random.default_rng(0).uniform(0, 1, size=(50, 65)).astype(np.float32)
     want = model.predict(obs, deterministic=True)[0]
     assert np.abs(want).max() > 0.5 and (algo == "sac" or (np.abs(want) == 1.0).any())   # PPO's clip is used

@@ -1,6 +1,6 @@
-"""PPO policies that can time a reach: ppo.clock = 'elapsed' (the env's time input, which
-``NumpyPolicy`` feeds itself at evaluation) and ppo.policy = 'lstm' (sb3-contrib's RecurrentPPO,
-its actor LSTM run in numpy). Tiny budgets: a few hundred environment steps."""
+"""PPO policies that can time a reach: task.clock_seen (the task's time input, which the env's
+observation carries in training and at evaluation alike) and ppo.policy = 'lstm' (sb3-contrib's
+RecurrentPPO, its actor LSTM run in numpy). Tiny budgets: a few hundred environment steps."""
 import json
 import os
 import signal
@@ -27,12 +27,14 @@ TINY = dict(n_envs=2, n_steps=64, batch_size=64, n_epochs=2, steps=256, curve_pa
 N_EVAL = 6
 
 
-def sets(**changes):
-    return sum((["--set", f"ppo.{k}={v}"] for k, v in {**TINY, **changes}.items()), ["--set", "training.learner=ppo"])
+def sets(clock=False, **changes):
+    return sum((["--set", f"ppo.{k}={v}"] for k, v in {**TINY, **changes}.items()),
+               ["--set", "training.learner=ppo", "--set", f"task.clock_seen={str(clock).lower()}"])
 
 
-def lstm_config(**ppo):
-    return Config().replace("training", learner="ppo").replace("ppo", **{**TINY, "policy": "lstm", **ppo})
+def lstm_config(clock=False, **ppo):
+    return Config().replace("training", learner="ppo").replace("task", clock_seen=clock) \
+        .replace("ppo", **{**TINY, "policy": "lstm", **ppo})
 
 
 def shaken(model, scale):
@@ -44,19 +46,20 @@ def shaken(model, scale):
     return model
 
 
-@pytest.mark.parametrize("clock", ["none", "elapsed"])
+@pytest.mark.parametrize("clock", [False, True])
 def test_the_numpy_lstm_acts_as_recurrent_ppo_predict_step_by_step(clock):
     """Four episodes in HandReach-v0, SB3's predict carrying its LSTM state and NumpyPolicy its own
-    (and with a clock, coding the time itself from its step count: it sees the observation without it)."""
+    (with task.clock_seen both see the same 75-input observation, the clock in it)."""
     config = lstm_config(n_envs=1, lstm_size=32, clock=clock)
     model = shaken(baselines.make_model("ppo", config, seed=1, settings=dict(baselines.settings_for("ppo"), n_envs=1)),
                    0.15)
     assert type(model).__name__ == "RecurrentPPO"
-    arrays = baselines.policy_arrays(model, config, "ppo")
-    assert ("clock/mode" in arrays) == (clock == "elapsed") and "lstm_actor/weight_ih_l0" in arrays
-    policy = NumpyPolicy("ppo", arrays)
-    assert policy.lstm is not None and policy.memory_width == 64
-    env = HandReachEnv(config, clock=clock)
+    arrays = baselines.policy_arrays(model)
+    assert not any(k.startswith("clock/") for k in arrays) and "lstm_actor/weight_ih_l0" in arrays
+    assert arrays["lstm_actor/weight_ih_l0"].shape == (128, 75 if clock else 65)
+    policy = NumpyPolicy("ppo", arrays, n_inputs=config.n_inputs)
+    assert policy.lstm is not None and policy.memory_width == 64 and policy.clock is None
+    env = HandReachEnv(config)
     actions_seen, worst = [], 0.0
     for episode in range(4):
         obs, _ = env.reset(seed=episode)
@@ -64,7 +67,7 @@ def test_the_numpy_lstm_acts_as_recurrent_ppo_predict_step_by_step(clock):
         act = policy.begin(1, env.dt)
         for _ in range(100):
             want, state = model.predict(obs[None], state=state, episode_start=start, deterministic=True)
-            got = act(obs[None, :65])
+            got = act(obs[None])
             worst = max(worst, float(np.abs(got - want).max()))
             actions_seen.append(want[0])
             # a tenth of the action: the arm moves, slowly enough that the episodes last
@@ -84,7 +87,7 @@ def test_the_memory_makes_the_numpy_actions_differ_from_a_fresh_state():
     config = lstm_config(n_envs=1, lstm_size=8)
     model = shaken(baselines.make_model("ppo", config, seed=2, settings=dict(baselines.settings_for("ppo"), n_envs=1)),
                    0.3)
-    policy = NumpyPolicy("ppo", baselines.policy_arrays(model, config, "ppo"))
+    policy = NumpyPolicy("ppo", baselines.policy_arrays(model))
     obs = np.random.default_rng(0).uniform(0, 1, (1, 65)).astype(np.float32)
     act = policy.begin(1, 0.02)
     first, second = act(obs), act(obs)
@@ -100,30 +103,35 @@ def folders(tmp_path_factory):
     out = {"mlp": root / "mlp", "lstm": root / "lstm"}
     for policy, folder in out.items():
         extra = {} if policy == "mlp" else {"policy": "lstm"}
-        assert main(["train", "--out", str(folder), *sets(clock="elapsed", **extra), "--n-eval", str(N_EVAL),
+        assert main(["train", "--out", str(folder), *sets(clock=True, **extra), "--n-eval", str(N_EVAL),
                      "--quiet"]) == 0
     return out
 
 
 @pytest.mark.parametrize("policy", ["mlp", "lstm"])
 def test_a_timed_folder_evaluates_as_its_sb3_model_in_the_env_with_the_clock(folders, policy):
-    """The folder's evaluation (policy.npz in numpy, clock-less observations, NumpyPolicy's own clock)
-    reaches every pair as the SB3 model does acting in HandReach-v0 with clock='elapsed' at the
-    evaluation's dt. The test loads model.zip with SB3 itself to get that model; handreach never does."""
+    """The folder's evaluation (policy.npz in numpy, in the env of the folder's config, whose
+    observations carry the clock) reaches every pair as the SB3 model does acting in HandReach-v0
+    with task.clock_seen at the evaluation's dt. The test loads model.zip with SB3 itself to get
+    that model; handreach never does."""
     out = folders[policy]
     record = json.loads((out / "baseline.json").read_text())
-    assert record["clock"] == "elapsed" and record.get("policy", "mlp") == policy
+    assert "clock" not in record and record.get("policy", "mlp") == policy
     config = load_config(out)
+    assert config.task.clock_seen and config.n_inputs == 75
     cls = sb3_contrib.RecurrentPPO if policy == "lstm" else __import__("stable_baselines3").PPO
     model = cls.load(out / "model.zip", device="cpu")
     reacher = load_reacher(out)
-    assert reacher.policy.clock is not None and (reacher.policy.lstm is not None) == (policy == "lstm")
+    assert reacher.policy.clock is None and (reacher.policy.lstm is not None) == (policy == "lstm")
+    first = reacher.policy.layers[0][0] if policy == "mlp" else reacher.policy.lstm[0]
+    assert first.shape[0] == 75    # the network's first layer is fed the observation's clock
     pairs = random_pairs(config, N_EVAL, config.evaluation.seed)
     dt = config.task.eval_dt
     steps = round(config.task.max_time / dt)
     outcomes = []
     for start, target in zip(pairs[:, :2], pairs[:, 2:]):
-        env = HandReachEnv(config, clock="elapsed", dt=dt, max_episode_steps=steps, motor_noise=False)
+        env = HandReachEnv(config, dt=dt, max_episode_steps=steps, motor_noise=False)
+        assert env.observation_space.shape == (75,)
         obs, _ = env.reset(options={"start": start, "target": target})
         states, state, begin = [env.state], None, np.array([True])
         outcome = "timeout"
@@ -153,7 +161,8 @@ def test_an_lstm_folder_keeps_the_contract_and_every_reader_reads_it(folders, ca
     record = json.loads((out / "baseline.json").read_text())
     assert record["lstm_size"] == 16 and record["sb3_contrib"] == sb3_contrib.__version__ and record["steps"] == 256
     with np.load(out / "policy.npz", allow_pickle=False) as data:
-        assert data["lstm_actor/weight_hh_l0"].shape == (64, 16) and int(data["clock/mode"]) == 1
+        assert data["lstm_actor/weight_hh_l0"].shape == (64, 16) and data["lstm_actor/weight_ih_l0"].shape == (64, 75)
+        assert not any(k.startswith("clock/") for k in data.files)    # the time is the observation's
     summary = json.loads((out / "evaluation.json").read_text())
     capsys.readouterr()
     again = out.parent / "again.json"
@@ -171,7 +180,7 @@ def test_an_lstm_folder_keeps_the_contract_and_every_reader_reads_it(folders, ca
 def test_bad_lstm_arrays_are_one_line_errors_naming_the_key():
     config = lstm_config(n_envs=1, lstm_size=4)
     model = baselines.make_model("ppo", config, seed=0, settings=dict(baselines.settings_for("ppo"), n_envs=1))
-    arrays = baselines.policy_arrays(model, config, "ppo")
+    arrays = baselines.policy_arrays(model)
     cases = [({**arrays, "lstm_actor/weight_ih_l1": arrays["lstm_actor/weight_ih_l0"]},
               "unknown array 'lstm_actor/weight_ih_l1'"),
              ({k: v for k, v in arrays.items() if k != "lstm_actor/bias_hh_l0"}, "no 'lstm_actor/bias_hh_l0'"),
@@ -189,7 +198,7 @@ def test_bad_lstm_arrays_are_one_line_errors_naming_the_key():
 
 def test_an_lstm_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stopped(tmp_path, monkeypatch, capsys):
     """As PPO's: RecurrentPPO's whole state between two rollouts, the LSTMs' states included."""
-    run = sets(policy="lstm", steps=384, clock="elapsed")
+    run = sets(policy="lstm", steps=384, clock=True)
     whole = tmp_path / "whole"
     assert main(["train", "--out", str(whole), *run, "--n-eval", "0", "--quiet"]) == 0
     real = sb3_contrib.RecurrentPPO.train
@@ -219,28 +228,54 @@ def test_an_lstm_run_stopped_by_a_signal_resumes_to_the_bits_of_one_never_stoppe
                 assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), key
 
 
-def test_evaluate_model_refuses_a_timed_sb3_model_and_evaluates_its_numpy_policy():
+def test_evaluate_model_refuses_an_lstm_and_a_clock_its_config_lacks_and_evaluates_the_rest():
     from handreach.rl.baseline_folder import evaluate_model
-    config = lstm_config(n_envs=1, lstm_size=8, clock="elapsed")
+    config = lstm_config(n_envs=1, lstm_size=8, clock=True)
     model = baselines.make_model("ppo", config, seed=0, settings=dict(baselines.settings_for("ppo"), n_envs=1))
     with pytest.raises(HandreachError, match=r"model: a policy with an LSTM \(RecurrentPPO\) acts on") as info:
         evaluate_model(model, config, n=2)
     assert "\n" not in str(info.value)
-    mlp = lstm_config(n_envs=1, policy="mlp", clock="elapsed")
+    mlp = lstm_config(n_envs=1, policy="mlp", clock=True)
     clocked = baselines.make_model("ppo", mlp, seed=0, settings=dict(baselines.settings_for("ppo"), n_envs=1))
-    with pytest.raises(HandreachError, match="75 inputs, not the config's 65 \\(a clock\\)"):
-        evaluate_model(clocked, mlp, n=2)
-    policy = NumpyPolicy("ppo", baselines.policy_arrays(model, config, "ppo"))
+    # with the config it trained with, the env's observation carries the clock: predict evaluates it
+    assert evaluate_model(clocked, mlp, n=2).summary["n"] == 2
+    # with one without the clock it would see 65 inputs, not its 75
+    with pytest.raises(HandreachError, match="observes 75 inputs, not the config's 65 .*task.clock_seen") as info:
+        evaluate_model(clocked, Config(), n=2)
+    assert "\n" not in str(info.value)
+    policy = NumpyPolicy("ppo", baselines.policy_arrays(model), n_inputs=config.n_inputs)
     assert evaluate_model(policy, config, n=2).summary["n"] == 2
 
 
 def test_the_policy_and_the_clock_are_plan_factors():
     from handreach.experiment.plan import plan_from_dict
     plan = plan_from_dict({"plan": {"seeds": [0], "trials": 10}, "base": {"training.learner": "ppo", "ppo.steps": 256},
-                           "factors": {"ppo.policy": ["mlp", "lstm"], "ppo.clock": ["none", "elapsed"]}})
-    got = sorted((r.config.ppo.policy, r.config.ppo.clock) for r in plan.runs)
-    assert got == [("lstm", "elapsed"), ("lstm", "none"), ("mlp", "elapsed"), ("mlp", "none")]
+                           "factors": {"ppo.policy": ["mlp", "lstm"], "task.clock_seen": [False, True]}})
+    got = sorted((r.config.ppo.policy, r.config.task.clock_seen, r.config.n_inputs) for r in plan.runs)
+    assert got == [("lstm", False, 65), ("lstm", True, 75), ("mlp", False, 65), ("mlp", True, 75)]
     assert all(r.config.training.learner == "ppo" and r.config.ppo.steps == 256 for r in plan.runs)
     with pytest.raises(HandreachError, match="ppo.policy") as info:
         plan_from_dict({"plan": {"seeds": [0], "trials": 10}, "factors": {"ppo.policy": ["mlp", "gru"]}})
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_an_sb3_learner_with_the_clock_sees_it_in_its_envs_and_numpy_runs_it(algo):
+    """task.clock_seen is the SB3 learners' time input too: their training envs observe 75 inputs,
+    and NumpyPolicy, built as the folder builds it, acts as predict on an observation with the clock."""
+    config = Config().replace("task", clock_seen=True)
+    settings = dict(baselines.settings_for(algo), n_envs=1)
+    model = shaken(baselines.make_model(algo, config, seed=0, settings=settings), 0.1)   # inside the clip
+    assert model.observation_space.shape == (75,) and model.get_env().observation_space.shape == (75,)
+    policy = NumpyPolicy(algo, baselines.policy_arrays(model), n_inputs=config.n_inputs)
+    env = HandReachEnv(config)
+    obs, _ = env.reset(seed=4)
+    for _ in range(20):
+        obs, *_ = env.step(np.zeros(2))
+    want, _ = model.predict(obs[None], deterministic=True)
+    np.testing.assert_allclose(policy(obs[None]), want, atol=1e-5)
+    assert np.abs(want).max() < 1    # not clipped: the comparison below can see the clock
+    # the clock's inputs move the action: without them the check would not see a missing clock
+    later = obs.copy()
+    later[65:] = np.eye(10, dtype=np.float32)[9]
+    assert np.abs(policy(later[None]) - policy(obs[None])).max() > 1e-4

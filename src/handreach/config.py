@@ -413,10 +413,6 @@ class PPOConfig:
                           "the critic has an LSTM of its own)", choices=("mlp", "lstm"), added=True)
     lstm_size: int = setting(256, "units", 1, 4096, "the LSTM's hidden units (ppo.policy = 'lstm'; "
                              "sb3-contrib's default)", added=True)
-    clock: str = setting("none", "-", doc="a time input of the policy: 'none'; 'elapsed', the time since the "
-                         "episode began, localised over [0, task.max_time] like a joint angle (10 fields after "
-                         "the sensor's inputs; HandReach-v0's clock option)", choices=("none", "elapsed"),
-                         added=True)
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,9 @@ names (``training.learner``), into a run folder every command reads.
 | 'ppo'      | [ppo]        | ppo.steps, environment steps      | ``rl.learner_folder`` + baseline folder  |
 | 'sac'      | [sac]        | sac.steps, environment steps      | ``rl.learner_folder`` + baseline folder  |
 
-'ppo' with ppo.policy = 'lstm' is sb3-contrib's RecurrentPPO, with ppo.clock = 'elapsed' its
-environments append the time (``rl.baselines.make_model``); the same section, budget and folder.
+'ppo' with ppo.policy = 'lstm' is sb3-contrib's RecurrentPPO (``rl.baselines.make_model``); the
+same section, budget and folder. A time input is the task's, task.clock_seen, for every learner
+that sees the sensor's inputs (its environments' observations then carry it).
 
 Each is resumed with ``resume=True`` from where Ctrl-C, SIGTERM or a kill left it; each ends
 with an evaluation on ``evaluation.n`` random pairs (``n_eval``; 0: none) whose success and

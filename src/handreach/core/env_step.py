@@ -52,7 +52,8 @@ def observe(arms, i, mode, sp, p, held, clock):
     """Arm i's observation into ``arms.obs[i]`` (float32): the network's inputs
     (``core.sensor.encode_inputs``, the actuator's torques, ``held``, the time held as a
     fraction of the dwell, and ``clock``, the time since the reset as a fraction of the time
-    limit, included where the sensor sees them; ``sp``: ``SensorParams``) or the raw state."""
+    limit, included where the sensor sees them; ``sp``: ``SensorParams``) or the raw state
+    (with ``sp.clock_input``, task.clock_seen, followed by the same 10 clock fields)."""
     state, obs = arms.states[i], arms.obs[i]
     tx, ty = arms.targets[i, 0], arms.targets[i, 1]
     hx, hy = arm_core.hand_position(state[0], state[1], p)
@@ -64,6 +65,10 @@ def observe(arms, i, mode, sp, p, held, clock):
     else:
         obs[0], obs[1], obs[2], obs[3] = state[0], state[1], state[2], state[3]
         obs[4], obs[5], obs[6], obs[7] = hx, hy, tx, ty
+        if sp.clock_input:
+            # The time is no part of the arm's state, so a raw policy could not tell it otherwise:
+            # task.clock_seen gives it the inputs' own clock fields (same fraction, same code).
+            sensor_core.localize_into(clock, 0.0, 1.0, sensor_core.N_LOCAL, sp.localization, obs, RAW_SIZE)
 
 
 @compiled
@@ -164,12 +169,3 @@ def hand_positions(states, mask, p, out):
             out[i, 0], out[i, 1] = arm_core.hand_position(states[i, 0], states[i, 1], p)
         else:
             out[i, 0] = out[i, 1] = 0.0
-
-
-@compiled
-def observe_clock(arms, dt, horizon, shape, offset):
-    """Every arm's clock after the first ``offset`` values of its observation: the time since its
-    reset, steps x dt [s], localised over [0, horizon] into ``sensor.N_LOCAL`` fields by the
-    sensor's own ``localize_into`` (the code of a joint angle; past the horizon, its last field)."""
-    for i in range(arms.states.shape[0]):
-        sensor_core.localize_into(arms.steps[i] * dt, 0.0, horizon, sensor_core.N_LOCAL, shape, arms.obs[i], offset)

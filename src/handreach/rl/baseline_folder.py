@@ -185,10 +185,10 @@ class NumpyPolicy:
     ``begin(n, dt)``, which keeps each arm's step count (the time is step x dt) and hidden
     state; calling it on bare observations is an error.
 
-    A PPO policy may have the same clock arrays (ppo.clock = 'elapsed': the environment
-    appended the time to every observation it trained on, ``HandReach-v0``'s ``clock``; here
-    the policy appends it, from its step count, to the clock-less observations of
-    ``reach_pairs``) and a memory (ppo.policy = 'lstm', sb3-contrib's ``MlpLstmPolicy``):
+    A PPO or SAC policy has no clock arrays: its time input is the task's (task.clock_seen),
+    which the observations of ``reach_pairs`` carry as they did in training (the env is made
+    from the run's config, ``n_inputs`` wide). A PPO policy may have a memory (ppo.policy =
+    'lstm', sb3-contrib's ``MlpLstmPolicy``):
     ``lstm_actor/weight_ih_l0``, ``weight_hh_l0``, ``bias_ih_l0``, ``bias_hh_l0`` (torch's
     ``nn.LSTM`` of one layer, rows i, f, g, o), run on the observation before the hidden
     layers, its hidden and cell states zero at the reach's start; ``lstm_critic/...`` is
@@ -216,7 +216,7 @@ class NumpyPolicy:
         self.squash = algo != "ppo"
         arrays = {key: self._numbers(key, value) for key, value in weights.items()}
         self.clock = self.gru = self.lstm = None
-        if algo in ("gradient", "ppo"):     # the learners that may give a policy a clock
+        if algo == "gradient":     # the one learner whose policy codes a time of its own (gradient.clock)
             self.clock = self._clock(arrays)
             arrays = {k: v for k, v in arrays.items() if not k.startswith(CLOCK_PREFIX)}
         if algo == "gradient":
@@ -666,20 +666,22 @@ def evaluate_model(model, config: Config, pairs=None, dt: float | None = None, *
 
 
 def _refuse_timed(model, config: Config):
-    """An SB3 model with a memory (sb3-contrib's RecurrentPPO) or a clock (ppo.clock: more inputs than
-    the config's) cannot be evaluated by ``predict`` on bare observations (its state would start
-    anew at every step, the clock would be missing): a one-line error saying what does evaluate it."""
+    """An SB3 model with a memory (sb3-contrib's RecurrentPPO) cannot be evaluated by ``predict`` on
+    bare observations (its state would start anew at every step), nor one trained on observations
+    of another width than the config's (another config: e.g. task.clock_seen's clock, which the
+    env of the config it is evaluated with would not give it): a one-line error saying what does."""
     policy = getattr(model, "policy", None)
     space = getattr(model, "observation_space", None)
     width = getattr(space, "shape", None)
-    memory = getattr(policy, "lstm_actor", None) is not None
-    clocked = width is not None and len(width) == 1 and width[0] != config.n_inputs
-    if memory or clocked:
-        what = "an LSTM (RecurrentPPO)" if memory else f"{width[0]} inputs, not the config's {config.n_inputs} (a clock)"
-        raise HandreachError(f"model: a policy with {what} acts on a reach's steps in order, which predict on "
-                             f"bare observations does not; evaluate NumpyPolicy('ppo', "
-                             f"baselines.policy_arrays(model, config, 'ppo')) instead, or its folder "
-                             f"(handreach evaluate DIR)")
+    if getattr(policy, "lstm_actor", None) is not None:
+        raise HandreachError("model: a policy with an LSTM (RecurrentPPO) acts on a reach's steps in order, "
+                             "which predict on bare observations does not; evaluate NumpyPolicy('ppo', "
+                             "baselines.policy_arrays(model), config.n_inputs) instead, or its folder "
+                             "(handreach evaluate DIR)")
+    if width is not None and len(width) == 1 and width[0] != config.n_inputs:
+        raise HandreachError(f"model: observes {width[0]} inputs, not the config's {config.n_inputs} "
+                             f"(task.clock_seen, actuator.seen, stopping.seen and [sensor] set them); "
+                             f"evaluate it with the config it trained with")
 
 
 # ---- the learning curve ----------------------------------------------------------

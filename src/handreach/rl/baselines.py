@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from .baseline_folder import (ALGOS, CLOCKS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
+from .baseline_folder import (ALGOS, EVALUATION_FILE, MODEL_FILE, WEIGHTS_FILE, BaselineReacher,  # noqa: F401
                               NumpyPolicy, PolicyReacher, evaluate_model, is_baseline, load_reacher,
                               paper_env_steps, reach_pairs, check_out, curve_csv_text, write_folder)
 from ..config import Config, parse_assignment
@@ -182,10 +182,10 @@ def check_tensorboard(folder):
         raise HandreachError(f"--tensorboard {folder}: exists and is not a folder")
 
 
-def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None = None, clock: str = "none"):
+def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None = None):
     """SB3's ``make_vec_env`` over ``gymnasium.make("HandReach-v0")``, with the step limit
-    of this config's task.max_time (``TimeLimit``) and SB3's ``Monitor``; ``clock``: the
-    env's time input (``HandReachEnv``'s, the config's ppo.clock for PPO)."""
+    of this config's task.max_time (``TimeLimit``) and SB3's ``Monitor``; the observation is
+    the config's (with task.clock_seen, the time since the reset included)."""
     import gymnasium
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -196,18 +196,15 @@ def make_env(config: Config, n_envs: int, seed: int, start_radius: float | None 
     def make(**kwargs):
         return gymnasium.make(ENV_ID, max_episode_steps=limit, **kwargs)
 
-    kwargs = dict(config=config, start_radius=start_radius)
-    if clock != "none":    # a default env is made with the arguments it always was
-        kwargs["clock"] = clock
-    return make_vec_env(make, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
+    return make_vec_env(make, n_envs=n_envs, seed=seed, env_kwargs=dict(config=config, start_radius=start_radius))
 
 
-def network(config: Config, algo: str) -> tuple[str, int, str]:
-    """(policy, lstm_size, clock) of ``algo``'s policy: the config's ppo.policy, ppo.lstm_size and
-    ppo.clock for PPO; SAC has neither memory nor clock."""
+def network(config: Config, algo: str) -> tuple[str, int]:
+    """(policy, lstm_size) of ``algo``'s policy: the config's ppo.policy and ppo.lstm_size for PPO;
+    SAC has no memory."""
     if algo != "ppo":
-        return "mlp", 0, "none"
-    return config.ppo.policy, config.ppo.lstm_size, config.ppo.clock
+        return "mlp", 0
+    return config.ppo.policy, config.ppo.lstm_size
 
 
 def make_model(algo: str, config: Config, seed: int, start_radius: float | None = None, threads: int = 1,
@@ -217,8 +214,8 @@ def make_model(algo: str, config: Config, seed: int, start_radius: float | None 
     small networks. A setting SB3 refuses is a one-line HandreachError. PPO with
     ppo.policy = 'lstm' is sb3-contrib's RecurrentPPO (``MlpLstmPolicy``, one LSTM layer of
     ppo.lstm_size units for the actor and one for the critic: the layout ``NumpyPolicy``
-    reads); with ppo.clock the environments append the time (``HandReachEnv``'s ``clock``)."""
-    policy, lstm_size, clock = network(config, algo)
+    reads); with task.clock_seen the environments' observations carry the time (``HandReachEnv``)."""
+    policy, lstm_size = network(config, algo)
     cls = algo_class(algo)
     _, torch = import_sb3()
     extra = {}
@@ -228,7 +225,7 @@ def make_model(algo: str, config: Config, seed: int, start_radius: float | None 
                                         enable_critic_lstm=True))
     settings = dict(settings_for(algo) if settings is None else settings)
     torch.set_num_threads(threads)
-    env = make_env(config, settings.pop("n_envs"), seed, start_radius, clock)
+    env = make_env(config, settings.pop("n_envs"), seed, start_radius)
     try:
         return cls("MlpLstmPolicy" if policy == "lstm" else "MlpPolicy", env, seed=seed, verbose=0, device="cpu",
                    tensorboard_log=None if tensorboard is None else str(tensorboard), **extra, **settings)
@@ -329,14 +326,14 @@ def _curve_callback(evaluate, every: int, say=None, boundary=None, resume=None):
 
 
 # ---- handreach baseline ------------------------------------------------------------
-def save_model(model, out: Path, config: Config | None = None, algo: str = "ppo"):
-    """The SB3 zip (SB3's own format) and the policy's weights, with its clock's arrays where it has
-    one (``policy_arrays``), as a plain npz (no pickle)."""
+def save_model(model, out: Path):
+    """The SB3 zip (SB3's own format) and the policy's weights (``policy_arrays``), as a plain npz
+    (no pickle)."""
     import io
     buffer = io.BytesIO()
     model.save(buffer)
     atomic_write_bytes(out / MODEL_FILE, buffer.getvalue())
-    atomic_savez(out / WEIGHTS_FILE, **(_state_dict(model) if config is None else policy_arrays(model, config, algo)))
+    atomic_savez(out / WEIGHTS_FILE, **policy_arrays(model))
 
 
 def _whole(name, value, low=1):
@@ -383,9 +380,9 @@ def config_settings(config: Config, algo: str) -> dict:
     key but the budget and the learning curve's."""
     from dataclasses import asdict
     section = asdict(getattr(config, algo))
-    # The network's own settings (ppo.policy, lstm_size, clock) are make_model's, not the constructor's.
+    # The network's own settings (ppo.policy, lstm_size) are make_model's, not the constructor's.
     return {k: v for k, v in section.items() if k not in ("steps", "start_radius", "eval_every", "curve_pairs",
-                                                       "checkpoint_seconds", "policy", "lstm_size", "clock")}
+                                                       "checkpoint_seconds", "policy", "lstm_size")}
 
 
 def train_folder(out, config: Config, resume: bool = False, n_eval: int | None = None, progress: bool = True):
@@ -454,7 +451,7 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
         # The current weights in numpy (as the final evaluation; ~50x faster than SB3's predict
         # per step), all pairs at once, at the training dt so that mean_steps counts the paper
         # learner's steps (all reaches).
-        reaches = reach_pairs(NumpyPolicy(algo, policy_arrays(model, config, algo), n_inputs=config.n_inputs),
+        reaches = reach_pairs(NumpyPolicy(algo, policy_arrays(model), n_inputs=config.n_inputs),
                               config, curve_at, config.task.dt)
         n = len(reaches)
         return (sum(r.outcome == "reached" for r in reaches) / n, sum(r.outcome == "penalty" for r in reaches) / n,
@@ -472,7 +469,7 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
     t0 = time.perf_counter()
     summary = rows = None
     if pairs is not None:
-        reacher = BaselineReacher(config, NumpyPolicy(algo, policy_arrays(model, config, algo),
+        reacher = BaselineReacher(config, NumpyPolicy(algo, policy_arrays(model),
                                                       n_inputs=config.n_inputs), algo, out)
         summary, rows = reacher.evaluate_rows(pairs, config.task.eval_dt, progress=progress or log)
         summary["pairs"] = str(pairs_path) if pairs_path else f"random (seed {config.evaluation.seed})"
@@ -494,7 +491,7 @@ def _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path,
     # once would skip write_folder's own cleanup and leave half a folder that blocks a rerun.
     with interrupts.deferred():
         write_folder(out, config, record, curve_csv_text(curve.rows, CURVE_COLUMNS), summary, rows,
-                     lambda folder: save_model(model, folder, config, algo), (MODEL_FILE, WEIGHTS_FILE),
+                     lambda folder: save_model(model, folder), (MODEL_FILE, WEIGHTS_FILE),
                      keep_folder=keep_folder)
     return record, summary
 
@@ -517,39 +514,17 @@ class _TrainingLines:
                   f"on {self.curve_pairs} pairs without exploration", file=sys.stderr, flush=True)
 
 
-def _state_dict(model) -> dict:
-    """The policy's weights under the names ``save_model`` gives them in policy.npz."""
+def policy_arrays(model) -> dict:
+    """What ``NumpyPolicy`` needs of the model: the policy's weights under the names ``save_model``
+    gives them in policy.npz (a time input is the observation's, task.clock_seen: no arrays of its own)."""
     return {name.replace(".", "/"): t.detach().cpu().numpy() for name, t in model.policy.state_dict().items()}
 
 
-def clock_arrays(config: Config) -> dict:
-    """policy.npz's clock arrays (``NumpyPolicy.CLOCK_KEYS``) of ppo.clock = 'elapsed', read off the
-    clock the training env made (``hand_reach.make_clock``: its horizon and shape), which
-    ``NumpyPolicy`` appends to the observation at evaluation as the env did in training."""
-    from ..core import env_step
-    from .hand_reach import make_clock
-    clock = make_clock(config.ppo.clock, config, config.task.dt, env_step.INPUTS)
-    return {"clock/mode": np.array(CLOCKS.index(config.ppo.clock), np.int64),
-            "clock/horizon": np.array(clock.horizon),
-            "clock/reach_time": np.array(clock.horizon),   # read only by 'elapsed+left'
-            "clock/shape": np.array(clock.shape, np.int64)}
-
-
-def policy_arrays(model, config: Config, algo: str) -> dict:
-    """What ``NumpyPolicy`` needs of the model: its weights (``_state_dict``) and, with a clock, its arrays."""
-    arrays = _state_dict(model)
-    if network(config, algo)[2] != "none":
-        arrays.update(clock_arrays(config))
-    return arrays
-
-
 def _network_record(config: Config, algo: str) -> dict:
-    """baseline.json's words on a policy other than the MlpPolicy without clock (nothing for that one,
-    so a default run's record is what it always was)."""
-    policy, lstm_size, clock = network(config, algo)
+    """baseline.json's words on a policy other than the MlpPolicy (nothing for that one, so a default
+    run's record is what it always was)."""
+    policy, lstm_size = network(config, algo)
     record = {}
-    if clock != "none":
-        record["clock"] = clock
     if policy == "lstm":
         import sb3_contrib
         record.update(policy=policy, lstm_size=lstm_size, sb3_contrib=sb3_contrib.__version__)

@@ -17,9 +17,6 @@ from ..model.pairs import check_start_target
 from ..core import env_step
 
 OBS_MODES = ("inputs", "raw")
-# The time inputs an env may append to its observation (``clock``): none, or the time since the
-# episode began (the config's ppo.clock, which the PPO learners pass).
-CLOCKS = ("none", "elapsed")
 
 
 RENDER_MODES = ("rgb_array", "human")
@@ -77,42 +74,11 @@ def check_motor_noise(motor_noise) -> bool:
     return bool(motor_noise)
 
 
-def check_clock(clock) -> str:
-    if clock not in CLOCKS:
-        raise HandreachError(f"clock = {clock!r} is not allowed; allowed: {', '.join(map(repr, CLOCKS))}")
-    return clock
-
-
-def clock_width(clock: str) -> int:
-    """Observation values the clock appends: ``sensor.N_LOCAL`` fields for 'elapsed', else none."""
-    return 0 if clock == "none" else sensor_core.N_LOCAL
-
-
-class Clock:
-    """An env's time input: the time since each arm's reset, steps x dt, localised over [0, horizon]
-    (horizon = task.max_time, the longest episode of learning and of evaluation) into the last
-    ``clock_width`` values of the observation, after the ``offset`` the sensor (or the raw state)
-    fills. The fields are the sensor's own code of a joint angle (``env_step.observe_clock``)."""
-
-    def __init__(self, config: Config, dt: float, offset: int):
-        self.dt, self.offset = float(dt), int(offset)
-        self.horizon = float(config.task.max_time)
-        self.shape = int(config.sensor_params().localization)
-
-    def write(self, arms):
-        env_step.observe_clock(arms, self.dt, self.horizon, self.shape, self.offset)
-
-
-def make_clock(clock: str, config: Config, dt: float, mode: int) -> Clock | None:
-    if check_clock(clock) == "none":
-        return None
-    return Clock(config, dt, config.n_inputs if mode == env_step.INPUTS else env_step.RAW_SIZE)
-
-
-def observation_space(config: Config, mode: int, clock: str = "none") -> spaces.Box:
-    extra = clock_width(clock)
+def observation_space(config: Config, mode: int) -> spaces.Box:
     if mode == env_step.INPUTS:
-        return spaces.Box(0.0, 1.0, shape=(config.n_inputs + extra,), dtype=np.float32)
+        return spaces.Box(0.0, 1.0, shape=(config.n_inputs,), dtype=np.float32)
+    # task.clock_seen: the raw state is followed by the inputs' 10 clock fields (env_step.observe).
+    extra = sensor_core.N_LOCAL if config.task.clock_seen else 0
     # Angles can leave [0, pi] by one step before the penalty ends the episode,
     # so the raw box is wide enough for that last observation. Joint speeds are
     # unbounded without task.velocity_clip.
@@ -233,7 +199,8 @@ class HandReachEnv(gym.Env):
     network inputs (``core.sensor``; another size with the config's [sensor],
     ``actuator.seen``, which adds the actuator's torques, ``stopping.seen``, which
     adds the time held on the target as a fraction of the dwell, or ``task.clock_seen``,
-    which adds the time since the reset as a fraction of task.max_time, ``Config.n_inputs``):
+    which adds the time since the reset as a fraction of task.max_time, ``Config.n_inputs``;
+    ``Box(0, 1, (75,), float32)`` with the clock alone):
 
     | index | meaning                                                                 | range |
     |-------|-------------------------------------------------------------------------|-------|
@@ -248,22 +215,18 @@ class HandReachEnv(gym.Env):
 
     The visual cells are 0.06 m squares over 0 <= x, y <= 0.3 m.
 
-    ``clock="elapsed"`` (off by default; the PPO learners pass ``ppo.clock``) appends a
-    time input after the table's inputs (or after the raw state), coded by the
-    sensor's own ``core.sensor.localize_into`` as a joint angle is: 10 more
-    values, ``Box(0, 1, (75,), float32)`` by default:
-
-    | index | meaning                                                                 | range |
-    |-------|-------------------------------------------------------------------------|-------|
-    | 65-74 | t = elapsed_steps x dt [s], the time since reset, localised over [0, task.max_time] (4 s); past it the last field | 0..1 |
-
-    At reset (t = 0) the first field is 1 and the others 0; at t = task.max_time
-    the last is 1. The time counts the env's steps at its own dt, so a policy
-    evaluated at another dt (``handreach evaluate``'s task.eval_dt) sees the same
-    seconds; ``NumpyPolicy`` codes the same fields from its step count.
+    The clock (``task.clock_seen``) codes t = elapsed_steps x dt [s] as t / task.max_time,
+    clipped to [0, 1] (``core.task.clock_fraction``), over [0, 1]: at reset the first field
+    is 1 and the others 0, at t = task.max_time (4 s) and after it the last is 1. It counts
+    the env's steps at its own dt, so a policy evaluated at another dt (``handreach
+    evaluate``'s task.eval_dt) sees the same seconds. It is the one time input of every
+    learner: the paper's learner and its greedy rollouts code the same fields, and the PPO
+    and SAC learners see it here (a policy trained on it is evaluated in this env with the
+    run's config, so it sees the clock there too).
 
     ``obs_mode="raw"``: ``Box((8,), float32)``, the arm's state (the actuator's
-    torques, state too under [actuator], are not in it):
+    torques, state too under [actuator], are not in it), and with ``task.clock_seen``
+    the clock's 10 fields after it, indices 8-17, as above (``Box((18,), float32)``):
 
     | index | name        | unit  | note                                                             |
     |-------|-------------|-------|------------------------------------------------------------------|
@@ -364,7 +327,6 @@ class HandReachEnv(gym.Env):
     - ``motor_noise``: True (default) draws the config's [noise] in every step, as
       in learning; False steps without it (as evaluation without noise.in_evaluation).
     - ``render_mode``: None, "rgb_array" or "human".
-    - ``clock``: "none" (default) or "elapsed", the time input of the Observation Space.
 
     ```python
     import gymnasium, handreach
@@ -379,7 +341,7 @@ class HandReachEnv(gym.Env):
       ``max_episode_steps`` (200) and its ``TimeLimit`` the one step limit
       (before: the env's own task.max_time / dt, which a longer ``TimeLimit``
       could not lengthen); reset options with unknown keys or a start equal
-      to the target refused; the ``clock`` option (off by default).
+      to the target refused; ``task.clock_seen``'s clock in the observation (off by default).
     """
 
     # render_fps: 1 / task.dt of the default config here; each instance has 1 / its own dt.
@@ -387,7 +349,7 @@ class HandReachEnv(gym.Env):
 
     def __init__(self, config=None, *, obs_mode: str = "inputs", start_radius: float | None = None,
                  dt: float | None = None, max_episode_steps: int | None = None, motor_noise: bool = True,
-                 render_mode: str | None = None, clock: str = "none"):
+                 render_mode: str | None = None):
         check_render_mode(render_mode, RENDER_MODES)
         self.config, self._mode, self.start_radius = resolve_settings(config, obs_mode, start_radius, dt)
         self.obs_mode = obs_mode
@@ -402,9 +364,7 @@ class HandReachEnv(gym.Env):
             self._window = HumanWindow(self.metadata["render_fps"])
         self._params = self.config.rollout_params(self.dt)
         self._p = self.config.arm_params()
-        self.clock = clock
-        self._clock = make_clock(clock, self.config, self.dt, self._mode)
-        self.observation_space = observation_space(self.config, self._mode, clock)
+        self.observation_space = observation_space(self.config, self._mode)
         self.action_space = action_space()
         self._arms = env_step.make_arms(1, self.observation_space.shape[0], self.config.n_inputs)
         self._stepping = np.zeros(1, np.bool_)     # step_arms' autoreset mask: never set here
@@ -477,8 +437,6 @@ class HandReachEnv(gym.Env):
         elif not env_step.reset_arm(arms, 0, self.start_radius, self._mode, tp, self._p):
             raise HandreachError(NO_START.format(radius=self.start_radius))
         self._ended = None
-        if self._clock is not None:
-            self._clock.write(arms)
         if self.render_mode == "human":
             self.render()
         return arms.obs[0].copy(), {"start": np.array(self.hand), "target": arms.targets[0].copy()}
@@ -494,8 +452,6 @@ class HandReachEnv(gym.Env):
         limit = NO_LIMIT if self.max_episode_steps is None else self.max_episode_steps
         env_step.step_arms(a.reshape(1, 2), self._stepping, arms, self.start_radius, self.dt,
                            limit, self._mode, self._params, self._p, self.motor_noise)
-        if self._clock is not None:
-            self._clock.write(arms)
         terminated, truncated = bool(arms.terminated[0]), bool(arms.truncated[0])
         outcome = int(arms.outcomes[0])
         if terminated or truncated:

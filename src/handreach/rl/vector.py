@@ -13,7 +13,7 @@ from ..core import task as task_core
 from ..errors import HandreachError
 from ..core import env_step
 from .hand_reach import (NO_START, RESET_OPTIONS, action_space, check_motor_noise, check_render_mode, episode_limit,
-                         given_pair, make_clock, observation_space, reset_options, resolve_settings, seed_stream)
+                         given_pair, observation_space, reset_options, resolve_settings, seed_stream)
 
 VECTOR_RESET_OPTIONS = ("reset_mask",) + RESET_OPTIONS
 
@@ -47,7 +47,8 @@ class HandReachVectorEnv(VectorEnv):
     "start", "target" for the arms autoreset on this step. ``torques`` are the
     commanded torques [N m] of the last step.
 
-    ``clock="elapsed"`` appends each arm's time since its reset, as ``HandReachEnv`` does.
+    With ``task.clock_seen`` each arm's observation carries its own time since its reset, as
+    ``HandReachEnv``'s does.
 
     ``render_mode="rgb_array"``: ``render()`` returns one frame per arm (a tuple,
     as ``SyncVectorEnv`` does), each as ``HandReachEnv.render`` draws it.
@@ -58,8 +59,7 @@ class HandReachVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, config=None, *, obs_mode: str = "inputs",
                  start_radius: float | None = None, dt: float | None = None,
-                 max_episode_steps: int | None = None, motor_noise: bool = True, render_mode=None,
-                 clock: str = "none"):
+                 max_episode_steps: int | None = None, motor_noise: bool = True, render_mode=None):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise HandreachError(f"num_envs = {num_envs!r}: must be a whole number of at least 1")
         check_render_mode(render_mode, self.metadata["render_modes"])
@@ -73,9 +73,7 @@ class HandReachVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
         self._params = self.config.rollout_params(self.dt)
         self._p = self.config.arm_params()
-        self.clock = clock
-        self._clock = make_clock(clock, self.config, self.dt, self._mode)
-        self.single_observation_space = observation_space(self.config, self._mode, clock)
+        self.single_observation_space = observation_space(self.config, self._mode)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -156,8 +154,6 @@ class HandReachVectorEnv(VectorEnv):
         self._arms.terminated[mask] = False
         self._arms.truncated[mask] = False
         self._autoreset[mask] = False
-        if self._clock is not None:
-            self._clock.write(self._arms)
         return self._arms.obs.copy(), self._reset_infos(mask, {})
 
     def step(self, actions):
@@ -174,8 +170,6 @@ class HandReachVectorEnv(VectorEnv):
         if not env_step.step_arms(a, self._autoreset, arms, self.start_radius, self.dt, self.max_steps, self._mode,
                                   self._params, self._p, self.motor_noise):
             raise HandreachError(NO_START.format(radius=self.start_radius))
-        if self._clock is not None:
-            self._clock.write(arms)
         infos = {}
         stepped = ~self._autoreset
         if stepped.any():
