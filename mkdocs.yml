@@ -83,6 +83,7 @@ nav:
       - "The optimum of the gradient loss: torque seen, 100 random": results/loss_optimum/torque-seen-random100/table.md
       - "The optimum of the gradient loss: human-like, 100 random": results/loss_optimum/human-like-random100/table.md
       - "The optimum of the gradient loss: hand jerk, 100 random": results/loss_optimum/hand-jerk-random100/table.md
+      - "The optimum of the gradient loss: GRU, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed0-random100/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
