@@ -75,6 +75,9 @@ nav:
       - "The learners as one plan": results/learners/plan/index.md
       - "The learners as one plan: summary": results/learners/plan/summary.md
       - "The learners as one plan: comparisons": results/learners/plan/comparisons.md
+      - "The learners' screens as one plan": results/learners/screens/index.md
+      - "The learners' screens as one plan: summary": results/learners/screens/summary.md
+      - "The learners' screens as one plan: comparisons": results/learners/screens/comparisons.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
