@@ -335,60 +335,40 @@ class NumpyPolicy:
     def _gru(self, arrays: dict, width: int):
         """(weight_ih.T, bias_ih, weight_hh.T, bias_hh as float64 copies of the float32 numbers, units)
         of the GRU arrays, or None where there are none."""
-        present = [k for k in arrays if k.startswith(GRU_PREFIX)]
-        if not present:
-            return None
-        names = [f"{GRU_PREFIX}{n}" for n in GRU_NAMES]
-        for key in present:
-            if key not in names:
-                raise HandreachError(f"{self.source}: unknown array '{key}' (a GRU's arrays are {', '.join(names)})")
-        missing = [k for k in names if k not in arrays]
-        if missing:
-            raise HandreachError(f"{self.source}: corrupt GRU (has '{present[0]}' but no '{missing[0]}'; "
-                                 f"expected all of {', '.join(names)})")
-        w_ih, w_hh, b_ih, b_hh = (arrays[k] for k in names)
-        units = w_hh.shape[1] if w_hh.ndim == 2 else 0
-        want = {names[0]: (3 * units, width), names[1]: (3 * units, units), names[2]: (3 * units,),
-                names[3]: (3 * units,)}
-        for key, shape in want.items():
-            if units < 1 or arrays[key].shape != shape:
-                raise HandreachError(f"{self.source}: corrupt GRU ('{key}' is {list(arrays[key].shape)}, expected "
-                                     f"{list(shape) if units else '[3 x units, units]'}: rows r, z, n of "
-                                     f"{units or 'its'} units, fed by {width} inputs)")
-            if not np.all(np.isfinite(arrays[key])):
-                raise HandreachError(f"{self.source}: corrupt GRU ('{key}' holds NaN or infinity, expected finite "
-                                     f"numbers)")
-
-        def exact(a):   # float64 copies of the float32 numbers: each product is exact in float64
-            return np.ascontiguousarray(a.astype(np.float32), dtype=np.float64)
-        return exact(w_ih.T), exact(b_ih), exact(w_hh.T), exact(b_hh), units
+        return self._recurrent(arrays, width, GRU_PREFIX, GRU_NAMES, "a GRU", "r, z, n", "")
 
     def _lstm(self, arrays: dict, width: int):
         """(weight_ih.T, bias_ih, weight_hh.T, bias_hh as float64 copies of the float32 numbers, units)
         of the actor LSTM's arrays, or None where there are none."""
-        present = [k for k in arrays if k.startswith(LSTM_PREFIX)]
+        return self._recurrent(arrays, width, LSTM_PREFIX, LSTM_NAMES, "an LSTM", "i, f, g, o", ": one layer")
+
+    def _recurrent(self, arrays: dict, width: int, prefix: str, suffixes, kind: str, rows: str, layers: str):
+        """The checked arrays of one recurrent cell (torch's names and gate rows ``rows``), as ``_gru``."""
+        present = [k for k in arrays if k.startswith(prefix)]
         if not present:
             return None
-        names = [f"{LSTM_PREFIX}{n}" for n in LSTM_NAMES]
+        name = kind.split()[1]
+        names = [f"{prefix}{n}" for n in suffixes]
         for key in present:
             if key not in names:
-                raise HandreachError(f"{self.source}: unknown array '{key}' (an LSTM's arrays are {', '.join(names)}: "
-                                     f"one layer)")
+                raise HandreachError(f"{self.source}: unknown array '{key}' ({kind}'s arrays are {', '.join(names)}"
+                                     f"{layers})")
         missing = [k for k in names if k not in arrays]
         if missing:
-            raise HandreachError(f"{self.source}: corrupt LSTM (has '{present[0]}' but no '{missing[0]}'; "
+            raise HandreachError(f"{self.source}: corrupt {name} (has '{present[0]}' but no '{missing[0]}'; "
                                  f"expected all of {', '.join(names)})")
         w_ih, w_hh, b_ih, b_hh = (arrays[k] for k in names)
+        gates = len(rows.split(", "))
         units = w_hh.shape[1] if w_hh.ndim == 2 else 0
-        want = {names[0]: (4 * units, width), names[1]: (4 * units, units), names[2]: (4 * units,),
-                names[3]: (4 * units,)}
+        want = {names[0]: (gates * units, width), names[1]: (gates * units, units), names[2]: (gates * units,),
+                names[3]: (gates * units,)}
         for key, shape in want.items():
             if units < 1 or arrays[key].shape != shape:
-                raise HandreachError(f"{self.source}: corrupt LSTM ('{key}' is {list(arrays[key].shape)}, expected "
-                                     f"{list(shape) if units else '[4 x units, units]'}: rows i, f, g, o of "
+                raise HandreachError(f"{self.source}: corrupt {name} ('{key}' is {list(arrays[key].shape)}, expected "
+                                     f"{list(shape) if units else f'[{gates} x units, units]'}: rows {rows} of "
                                      f"{units or 'its'} units, fed by {width} inputs)")
             if not np.all(np.isfinite(arrays[key])):
-                raise HandreachError(f"{self.source}: corrupt LSTM ('{key}' holds NaN or infinity, expected finite "
+                raise HandreachError(f"{self.source}: corrupt {name} ('{key}' holds NaN or infinity, expected finite "
                                      f"numbers)")
 
         def exact(a):   # float64 copies of the float32 numbers: each product is exact in float64
