@@ -219,11 +219,10 @@ class NumpyPolicy:
         if algo == "gradient":     # the one learner whose policy codes a time of its own (gradient.clock)
             self.clock = self._clock(arrays)
             arrays = {k: v for k, v in arrays.items() if not k.startswith(CLOCK_PREFIX)}
-        if algo == "gradient":
             self.gru = self._gru(arrays, n_inputs + self.clock_width)
             arrays = {k: v for k, v in arrays.items() if not k.startswith(GRU_PREFIX)}
-        if algo == "ppo":
-            self.lstm = self._lstm(arrays, n_inputs + self.clock_width)
+        if algo == "ppo":   # no clock of its own: its time input is in the observation (task.clock_seen)
+            self.lstm = self._lstm(arrays, n_inputs)
             arrays = {k: v for k, v in arrays.items() if not k.startswith(LSTM_PREFIX)}
         hidden = {}     # index -> {"weight", "bias"}
         head = {}
