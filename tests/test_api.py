@@ -52,7 +52,7 @@ def test_public_names_import_from_the_package():
 def test_dir_of_the_package_shows_its_names_and_no_helpers():
     code = "import handreach; print(dir(handreach))"
     names = eval(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
-    assert names == ["Config", "Evaluation", "Policy", "Run", "Table", "__version__", "evaluate", "rl", "train"]
+    assert names == ["Config", "Evaluation", "Policy", "Run", "Table", "__version__", "evaluate", "rl", "runtime", "train"]
 
 
 def test_import_handreach_loads_neither_numba_nor_the_core():

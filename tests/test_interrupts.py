@@ -62,6 +62,41 @@ def test_a_signal_inside_a_write_exits_when_the_write_is_whole(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]   # no temporary left
 
 
+def _gymnasium_that_signals(tmp_path, signum) -> dict:
+    """An environment whose first path holds a ``gymnasium`` that signals its own process and
+    waits: the signal then lands, every time, while ``import handreach`` imports Gymnasium (about
+    half a second of a real start, before ``cli.main`` runs)."""
+    fake = tmp_path / "fake" / "gymnasium"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text(f"import os, time\nos.kill(os.getpid(), {int(signum)})\ntime.sleep(30)\n")
+    return dict(ENV, PYTHONPATH=os.pathsep.join([str(tmp_path / "fake"), os.environ.get("PYTHONPATH", "")]))
+
+
+@pytest.mark.parametrize("launch", ["module", "script"])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_import_handreach_loads_gymnasium_gives_the_one_line(tmp_path, launch, signum):
+    command = {"module": [sys.executable, "-m", "handreach"],
+               "script": [os.path.join(os.path.dirname(sys.executable), "handreach")]}[launch]
+    if launch == "script" and not os.path.exists(command[0]):
+        pytest.fail(f"no console script beside {sys.executable}: the package is not installed in this environment")
+    out = tmp_path / "run"
+    done = subprocess.run([*command, "train", "--trials", "200", "--out", str(out)], env=_gymnasium_that_signals(tmp_path, signum),
+                          capture_output=True, text=True, timeout=60)
+    name = signal.Signals(signum).name
+    assert done.returncode == 128 + signum, done.stderr
+    assert done.stderr == f"handreach train: interrupted by {name}\n"
+    assert not out.exists()
+
+
+def test_import_handreach_elsewhere_keeps_the_callers_handlers(tmp_path):
+    # a script, a notebook or pytest that imports handreach: Ctrl-C stays Python's KeyboardInterrupt
+    done = _python("import signal\n"
+                   "before = [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)]\n"
+                   "import handreach\n"
+                   "assert [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)] == before\n")
+    assert done.returncode == 0, done.stderr
+
+
 def test_a_signal_acted_on_inside_deferred_does_not_exit_again():
     done = _python("import signal; from handreach.runtime import interrupts\n"
                    "interrupts.install('demo')\n"

@@ -15,7 +15,11 @@ from typing import TYPE_CHECKING
 
 from ._version import __version__
 
-from .rl import register_envs as _register_envs
+from .runtime.interrupts import install_for_command_line as _install_for_command_line
+
+_install_for_command_line()  # the command line's Ctrl-C handler, before the Gymnasium import below
+
+from .rl import register_envs as _register_envs  # noqa: E402
 
 _register_envs()  # HandReach-v0 for gymnasium.make; only imports Gymnasium
 

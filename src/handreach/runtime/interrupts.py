@@ -73,14 +73,41 @@ def _on_main_thread() -> bool:
 def install(command: str):
     """For ``handreach COMMAND``, from its first line: a signal exits at once with
     ``handreach COMMAND: interrupted by SIGNAL``, except inside ``deferred()``.
-    ``uninstall()`` puts the previous handlers back."""
+    ``uninstall()`` puts the previous handlers back (those from before the first
+    ``install``, where ``install_for_command_line`` came first)."""
     if not _on_main_thread():
         return
     previous = {s: signal.signal(s, _handle) for s in SIGNALS}
+    if _state.cli:
+        previous = _state.previous
     _state.__init__()
     _state.installed = _state.cli = True
     _state.previous = previous
     _state.exit_line = lambda name: f"handreach {command}: interrupted by {name}"
+
+
+def _command_line_argv() -> list[str] | None:
+    """The arguments after the command's name where this process is the ``handreach`` command
+    line (its console script, ``python -m handreach`` or ``python -m handreach.cli``), else None."""
+    argv, orig = sys.argv, getattr(sys, "orig_argv", [])
+    if argv and os.path.basename(argv[0]).removesuffix(".exe") == "handreach":
+        return argv[1:]
+    if argv and argv[0] == "-m":   # runpy imports the package before it finds __main__
+        for i, arg in enumerate(orig[:-1]):
+            if arg == "-m":
+                return argv[1:] if orig[i + 1] in ("handreach", "handreach.cli") else None
+    return None
+
+
+def install_for_command_line():
+    """Called by ``import handreach`` before anything heavy: where this process is the
+    ``handreach`` command line, ``install`` at once, so a Ctrl-C during the half second of
+    importing Gymnasium gives the command's one line, not a ``KeyboardInterrupt`` traceback.
+    Any other process that imports handreach (a notebook, pytest, a user's script) keeps
+    its own handlers."""
+    argv = _command_line_argv()
+    if argv is not None:
+        install(next((a for a in argv if not a.startswith("-")), "").strip())
 
 
 def uninstall():
