@@ -645,6 +645,26 @@ def test_progress_off_a_terminal_is_bounded_whatever_the_plan_size(tmp_path):
     assert lines[-1].startswith("100 % of the trials (50,000 of 50,000), 500/500 runs complete")
 
 
+def test_progress_of_a_plan_with_another_learner_counts_runs(tmp_path):
+    """A gradient run's learning.csv counts environment steps, not trials: a plan with another
+    learner counts runs, the paper's run by its share of trials, the other when complete."""
+    from handreach.experiment.engine import PlanProgress
+    specs = _progress_specs(tmp_path, 2, 1000)
+    specs[1]["learner"] = "gradient"
+    (Path(specs[1]["run_dir"]) / "learning.csv").write_text("env_steps,success\n6912000,0.98\n")
+    now, lines = [0.0], []
+    progress = PlanProgress(specs, specs, lines.append, clock=lambda: now[0])
+    assert progress.done() == 0                  # the gradient run's 6,912,000 steps are not trials
+    now[0] = 10.0
+    _learned(specs[0], 500)
+    progress.update(specs)                       # half the paper run: a quarter of the plan
+    assert lines == [" 25 % of the plan, 0/2 runs complete, 10 s so far, about 30 s left"]
+    _finish(specs[1])
+    progress.finished(specs[1])
+    progress.update([specs[0]])
+    assert lines[1:] == [" 75 % of the plan, 1/2 runs complete, 10 s so far, about 3 s left"]
+
+
 def test_progress_on_a_terminal_rewrites_one_line(tmp_path, capsys):
     from handreach.experiment.engine import PlanProgress
     specs = _progress_specs(tmp_path, 1, 1000)

@@ -58,7 +58,7 @@ def job_spec(plan: Plan, run, out: Path, pairs: list) -> dict:
     """Everything a worker needs, as plain data (a Ray worker on another machine sees only this);
     ``pairs``: the evaluation pairs as a list, one object shared by every job of the plan."""
     return dict(run_dir=str(out / run.folder), config=run.config.to_toml(), points=plan.points,
-                pairs=pairs, dt=plan.eval_dt)
+                pairs=pairs, dt=plan.eval_dt, learner=run.config.training.learner)
 
 
 def run_job(spec: dict) -> dict:
@@ -345,41 +345,61 @@ def duration_text(seconds: float) -> str:
 
 
 class PlanProgress:
-    """What the driver shows while runs go: the share of the plan's trials learned (the runs
-    under way read from their folders), the runs complete, and an estimate of the time left
-    from the trials this session has learned per second of wall time (so from finished and
-    running runs alike, their evaluations included). Off a terminal one line per tenth of the
-    plan, each printed once (as ``train`` does): a bounded number whatever the plan's size; on
-    a terminal (``live``) one line rewritten in place, every ``REFRESH_S``."""
+    """What the driver shows while runs go: the share of the plan done (the runs under way read
+    from their folders), the runs complete, and an estimate of the time left from the work this
+    session has done per second of wall time (so from finished and running runs alike, their
+    evaluations included). Off a terminal one line per tenth of the plan, each printed once (as
+    ``train`` does): a bounded number whatever the plan's size; on a terminal (``live``) one line
+    rewritten in place, every ``REFRESH_S``.
+
+    A plan of the paper's learner alone counts trials. A plan with another learner (whose budget
+    is in its own unit: gradient steps, environment steps) counts runs: a run of the paper's
+    learner by the share of its trials learned, any other run as 0 until it is complete."""
 
     REFRESH_S = 1.0
+    RUN = 1_000_000   # a run's worth of work where runs are counted (integer, like trials)
 
     def __init__(self, specs: list, todo: list, echo=print, live: bool = False, clock=time.perf_counter):
         self.echo, self.live, self.clock = echo, live, clock
         self.n_runs = len(specs)
-        self.total = sum(s["points"][-1] for s in specs)
+        self.by_trials = all(s.get("learner", "paper") == "paper" for s in specs)
+        self.total = sum(self._worth(s) for s in specs)
         todo_dirs = {s["run_dir"] for s in todo}
-        self.complete = sum(s["points"][-1] for s in specs if s["run_dir"] not in todo_dirs)
+        self.complete = sum(self._worth(s) for s in specs if s["run_dir"] not in todo_dirs)
         self.n_complete = len(specs) - len(todo)
-        self.learned = {s["run_dir"]: trials_on_disk(s) for s in todo}   # runs not complete
+        self.learned = {s["run_dir"]: self._on_disk(s) for s in todo}   # runs not complete
         self.at_start = self.done()
         self.t0 = clock()
         self.printed_tenth = (10 * self.at_start) // self.total
         self.last_refresh = -math.inf
         self.shown = False
 
+    def _worth(self, spec: dict) -> int:
+        return spec["points"][-1] if self.by_trials else self.RUN
+
+    def _on_disk(self, spec: dict) -> int:
+        if self.by_trials:
+            return trials_on_disk(spec)
+        if spec.get("learner", "paper") == "paper":
+            return self.RUN * trials_on_disk(spec) // spec["points"][-1]
+        return 0   # counted when complete: its learning.csv is in its own unit
+
     def done(self) -> int:
         return self.complete + sum(self.learned.values())
 
     def finished(self, spec: dict):
         self.learned.pop(spec["run_dir"], None)
-        self.complete += spec["points"][-1]
+        self.complete += self._worth(spec)
         self.n_complete += 1
 
     def line(self) -> str:
         done, elapsed = self.done(), self.clock() - self.t0
-        text = (f"{100 * done / self.total:3.0f} % of the trials ({done:,} of {self.total:,}), "
-                f"{self.n_complete}/{self.n_runs} runs complete, {duration_text(elapsed)} so far")
+        if self.by_trials:
+            text = (f"{100 * done / self.total:3.0f} % of the trials ({done:,} of {self.total:,}), "
+                    f"{self.n_complete}/{self.n_runs} runs complete, {duration_text(elapsed)} so far")
+        else:
+            text = (f"{100 * done / self.total:3.0f} % of the plan, "
+                    f"{self.n_complete}/{self.n_runs} runs complete, {duration_text(elapsed)} so far")
         gained = done - self.at_start
         if gained > 0 and done < self.total:
             text += f", about {duration_text((self.total - done) * elapsed / gained)} left"
@@ -389,7 +409,7 @@ class PlanProgress:
         """Called every half second or so by the driver with the specs of the runs under way
         (after ``finished`` for those that have just finished)."""
         for spec in running:
-            self.learned[spec["run_dir"]] = trials_on_disk(spec)
+            self.learned[spec["run_dir"]] = self._on_disk(spec)
         if self.live:
             now = self.clock()
             if now - self.last_refresh >= self.REFRESH_S:
