@@ -13,6 +13,12 @@ gradient controller (through the environment at the evaluation step, the trial e
 task's touch; for the optimum, its actions replayed, 0 after the horizon). The optimum is also
 measured over its whole horizon ('horizon'). With --controller and no --config, the folder's
 config.toml. --out writes table.md, pairs.csv and run.json there.
+
+``--optima DIR`` takes the optima from an earlier --out folder instead of solving them again
+(an hour of IPOPT for 100 pairs): the same plant, loss settings and pairs, or a one-line
+refusal naming what differs. Each learner of the same loss (another seed) then costs seconds.
+Its optima were started from zero and from that run's learner, the better kept, so they are an
+upper bound of the true optimum; a gap below 1 says the new learner found a better local one.
 """
 import argparse
 import csv
@@ -55,6 +61,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", metavar="DIR", help="write table.md, pairs.csv, run.json here")
     p.add_argument("--label", default="", help="the loss's name in the table")
     p.add_argument("--tol", type=float, default=1e-8, help="IPOPT's tolerance")
+    p.add_argument("--optima", metavar="DIR", help="reuse the optima of an earlier --out folder (same plant, "
+                   "loss and pairs) instead of solving them")
     args = p.parse_args(argv)
     try:
         from handreach.analysis.evaluation import random_pairs, reach_row
@@ -86,10 +94,20 @@ def main(argv=None) -> int:
         cpu_start = time.process_time()
         rows = []
         optima = []
+        reused = read_optima(args.optima, config, settings, pairs) if args.optima else None
         for i, pair in enumerate(pairs):
             learner = learner_actions = None
             if policy is not None:
                 learner, learner_actions = lo.torch_loss_terms(problem, pair, policy=policy)
+            if reused is not None:
+                # the earlier run's columns in their order, its learner's (if any) replaced by this one's
+                row = {k: v for k, v in reused[i].items()
+                       if learner is not None or not (k.startswith("learner_") or k == "gap")}
+                if learner is not None:
+                    row.update(learner_loss=learner["loss"], gap=learner["loss"] / row["optimum_loss"],
+                               **{f"learner_{k}": learner[k] for k in lo.TERMS if k in learner})
+                rows.append(row)
+                continue
             best = lo.solve_pair(problem, pair, learner_actions, tol=args.tol)
             optima.append(best)
             others = {start: loss for start, _, loss in best.others}
@@ -108,14 +126,15 @@ def main(argv=None) -> int:
                   f"{best.solve_s:.1f} s, resim {best.resim_error:.1e})"
                   + ("" if learner is None else f"; learner {learner['loss']:.5f}, gap {row['gap']:.3f}"),
                   file=sys.stderr, flush=True)
-        measured = lo.measure(problem, pairs, np.stack([o.actions for o in optima], axis=1))
+        measured = (None if reused is not None else
+                    lo.measure(problem, pairs, np.stack([o.actions for o in optima], axis=1)))
         learner_rows = None
         if args.controller:
             reacher = load_reacher(args.controller)
             learner_rows = [reach_row(i, r) for i, r in enumerate(
                 reach_pairs(reacher.predict, config, pairs, config.task.eval_dt))]
         for i, row in enumerate(rows):
-            for kind in ("trial", "horizon"):
+            for kind in ("trial", "horizon") if measured is not None else ():
                 m = measured[i][kind]
                 row.update({f"optimum_{kind}_human_like": lo.human_like(m), f"optimum_{kind}_outcome": m["outcome"],
                             f"optimum_{kind}_T": m["time_s"], f"optimum_{kind}_Tm": m["movement_time_s"],
@@ -149,8 +168,68 @@ def main(argv=None) -> int:
         (out / "run.json").write_text(json.dumps(dict(
             command=command, wall_s=wall, cpu_s=cpu, machine=machine(), python=platform.python_version(),
             settings=settings.__dict__, dt=problem.dt, n_steps=problem.n_steps, pairs=args.pairs, n=len(rows),
-            controller=args.controller, config=args.config), indent=1, default=str), encoding="utf-8")
+            controller=args.controller, config=args.config, plant=plant_of(config), optima=args.optima),
+            indent=1, default=str), encoding="utf-8")
     return 0
+
+
+# The loss settings an optimum depends on (controller.loss_terms, Problem.of); the others
+# (steps, lr, policy, ...) shape only the learner.
+LOSS_SETTINGS = ("horizon", "dt", "hold", "position", "hold_position", "distance", "effort", "torque_change",
+                 "joint_limit", "hand_jerk", "hold_speed", "fitts_slope", "fitts_intercept")
+# The config sections the plant and the trial's end depend on.
+PLANT_SECTIONS = ("arm", "task", "actuator", "noise", "stopping")
+
+
+def plant_of(config) -> dict:
+    return {name: config.to_dict()[name] for name in PLANT_SECTIONS}
+
+
+def _cell(text: str):
+    if text in ("True", "False"):
+        return text == "True"
+    if text == "":
+        return None
+    try:
+        return float(text) if any(c in text for c in ".eE") or text.lower() in ("nan", "inf", "-inf") else int(text)
+    except ValueError:
+        return text
+
+
+def read_optima(folder, config, settings, pairs) -> list:
+    """The rows of ``folder``/pairs.csv (the optimum's columns, and its learner's), after checking that ``folder`` solved
+    the same loss through the same plant on the same pairs (HandreachError naming what differs)."""
+    from handreach.errors import HandreachError
+    from handreach.learning.runs import load_config
+    folder = Path(folder)
+    try:
+        run = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        with open(folder / "pairs.csv", newline="", encoding="utf-8") as fh:
+            rows = [{k: _cell(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    except (OSError, ValueError) as exc:
+        raise HandreachError(f"--optima {folder}: not a loss_optimum --out folder ({exc})") from None
+    defaults = type(settings)()
+    for name in LOSS_SETTINGS:
+        theirs = run.get("settings", {}).get(name, getattr(defaults, name))
+        if str(theirs) != str(getattr(settings, name)):
+            raise HandreachError(f"--optima {folder}: its loss has {name} = {theirs}, this one "
+                                 f"{getattr(settings, name)}; the optima must be of the same loss")
+    plant = run.get("plant")
+    if plant is None and run.get("controller") and (Path(run["controller"]) / "config.toml").is_file():
+        plant = plant_of(load_config(run["controller"]))   # a folder from before run.json recorded its plant
+    if plant is None:
+        raise HandreachError(f"--optima {folder}: its run.json records no plant and its controller folder "
+                             f"{run.get('controller')} is not here to read it from")
+    ours = plant_of(config)
+    for section in PLANT_SECTIONS:
+        if plant.get(section) != ours[section]:
+            diff = sorted(k for k in ours[section] if plant.get(section, {}).get(k) != ours[section][k])
+            raise HandreachError(f"--optima {folder}: its plant differs in [{section}] {', '.join(diff)}")
+    theirs = np.array([[r["hand_x"], r["hand_y"], r["target_x"], r["target_y"]] for r in rows], float)
+    if theirs.shape != np.shape(pairs) or not np.allclose(theirs, pairs, rtol=0, atol=1e-12):
+        raise HandreachError(f"--optima {folder}: its {len(rows)} pairs are not these {len(pairs)} "
+                             f"(use its --pairs, --n and --seed: {run.get('pairs')}, {run.get('n')})")
+    return rows
 
 
 def table(rows, args, settings, problem, command, wall, cpu) -> str:
@@ -166,7 +245,9 @@ def table(rows, args, settings, problem, command, wall, cpu) -> str:
                      "horizon", "hold", "position", "hold_position", "effort", "torque_change", "joint_limit",
                      "hand_jerk", "hold_speed")) + f"; dt {problem.dt:g} s, {problem.n_steps} steps. "
              f"Learner: {args.controller or 'none'}. Pairs: {args.pairs}, {len(rows)}. "
-             f"Wall {wall:.0f} s, CPU {cpu:.0f} s, {machine()}.", "",
+             f"Wall {wall:.0f} s, CPU {cpu:.0f} s, {machine()}."
+             + (f" Optima: those of {args.optima} (not solved again; its run.json gives their solve time)."
+                if args.optima else ""), "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r["index"], fmt(r["distance_m"], 3), fmt(r["optimum_loss"], 5), r["optimum_from"],

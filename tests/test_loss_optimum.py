@@ -128,3 +128,27 @@ def test_load_weights_names_a_missing_or_misshapen_array():
                                 {k: v for k, v in weights.items() if k != "gru/weight_hh"})
     with pytest.raises(HandreachError, match=r"'action/bias' has shape \(3,\), expected \(2,\)"):
         controller.load_weights(controller.make_policy(settings, plant), weights | {"action/bias": np.zeros(3)})
+
+
+def test_the_script_reuses_its_optima_for_another_learner_of_the_same_loss(tmp_path):
+    """experiments/loss_optimum.py --optima: the optima of an earlier --out folder give the same
+    table without IPOPT; another loss, plant or set of pairs is refused in one line."""
+    import importlib.util
+    import json
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "experiments" / "loss_optimum.py"
+    spec = importlib.util.spec_from_file_location("loss_optimum_script", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    config = HUMAN_LIKE.replace("training", learner="gradient").replace(gradient=dict(
+        steps=2, batch=3, horizon=0.2, hold=0.05, curve_rows=0))
+    controller.train_folder(tmp_path / "run", config, n_eval=0, progress=False)
+    common = ["--pairs", "fig3", "--n", "1", "--controller", str(tmp_path / "run")]
+    assert script.main([*common, "--out", str(tmp_path / "solved")]) == 0
+    assert script.main([*common, "--optima", str(tmp_path / "solved"), "--out", str(tmp_path / "reused")]) == 0
+    solved, reused = ((tmp_path / d / "pairs.csv").read_text() for d in ("solved", "reused"))
+    assert reused == solved
+    assert json.loads((tmp_path / "reused" / "run.json").read_text())["plant"]["actuator"]["time_constant"] == 0.04
+    assert script.main([*common, "--set", "hand_jerk=1e-5", "--optima", str(tmp_path / "solved")]) == 2
+    assert script.main(["--pairs", "fig3", "--n", "2", "--controller", str(tmp_path / "run"),
+                        "--optima", str(tmp_path / "solved")]) == 2
