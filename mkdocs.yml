@@ -87,6 +87,8 @@ nav:
       - "The optimum of the gradient loss: human-like, 100 random": results/loss_optimum/human-like-random100/table.md
       - "The optimum of the gradient loss: hand jerk, 100 random": results/loss_optimum/hand-jerk-random100/table.md
       - "The optimum of the gradient loss: GRU, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed0-random100/table.md
+      - "The optimum of the gradient loss: GRU seed 1, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed1-random100/table.md
+      - "The optimum of the gradient loss: GRU seed 2, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed2-random100/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
