@@ -142,4 +142,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except HandreachError as exc:   # a folder not evaluated, or not of one set of pairs: one line
+        raise SystemExit(f"learner_screen.py: error: {exc}") from None
