@@ -38,3 +38,12 @@ def test_every_committed_plan_loads_and_e10_controls_with_the_human_like_config(
     control = next(r for r in e10.runs if r.condition == "human_like" and r.seed == 0)
     shipped = Config.load(ROOT / "configs" / "human-like.toml")
     assert control.config == shipped.replace("training", seed=0)
+
+
+def test_the_gru_config_is_the_goal_1_confirmations_fixed_time_condition():
+    """configs/gru-hand-jerk.toml equals experiments/gru_goal1.toml's fixed_time condition at
+    seed 10, so docs/results/gradient/goal1's numbers are this config's."""
+    shipped = Config.load(ROOT / "configs" / "gru-hand-jerk.toml")
+    plan = load_plan(ROOT / "experiments" / "gru_goal1.toml")
+    run = next(r for r in plan.runs if r.condition == "fixed_time" and r.seed == 10)
+    assert run.config == shipped.replace("training", seed=10)

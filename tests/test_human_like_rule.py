@@ -285,9 +285,13 @@ def test_summaries_of_every_version_get_both_fractions():
     assert upgraded["human_like_t0_fraction"] == 0.5 and upgraded["human_like_fraction"] is None
     assert metrics.with_flag_fractions(older)["human_like_t0_fraction"] is None   # no rows at hand
     # Written now: unchanged.
-    new = dict(old, human_like_fraction=0.1, human_like_t0_fraction=0.3)
+    new = dict(old, human_like_fraction=0.1, human_like_t0_fraction=0.3, ended_at_rest_fraction=0.5)
     assert metrics.with_flag_fractions(new, rows) == new
-    with pytest.raises(HandreachError, match="'curved'.*allowed straight, bell_shaped, human_like, human_like_t0"):
+    # Written before 'ended_at_rest': computed from the rows' movement_end_speed_ratio (1 of 2 below 0.05).
+    ended = [dict(movement_end_speed_ratio="0.01"), dict(movement_end_speed_ratio="0.3")]
+    del new["ended_at_rest_fraction"]
+    assert metrics.with_flag_fractions(new, ended)["ended_at_rest_fraction"] == 0.5
+    with pytest.raises(HandreachError, match="'curved'.*allowed straight, bell_shaped, human_like, human_like_t0, ended_at_rest"):
         metrics.flag({}, "curved")
 
 

@@ -51,6 +51,19 @@ def test_a_reach_cut_off_while_moving_still_fits_its_bell():
     assert metrics.time_to_peak_ratio(t[keep], speed[keep]) == pytest.approx(0.5 / 0.7)
 
 
+def test_ended_at_rest_is_a_whole_bell_and_not_one_cut_off_while_moving():
+    t, hand, speed = minimum_jerk((0.0, 0.0), (0.2, 0.0), 1.0)
+    assert metrics.movement_metrics(t, hand, speed)["ended_at_rest"]        # its speed ends at 0
+    # cut at 0.8 of the bell: the speed there is 30 * 0.8^2 * 0.2^2 / 1.875 = 0.41 of the peak
+    keep = t <= 0.8 + 1e-12
+    m = metrics.movement_metrics(t[keep], hand[keep], speed[keep])
+    assert m["movement_end_speed_ratio"] == pytest.approx(30 * 0.8**2 * 0.2**2 / 1.875, rel=1e-9)
+    assert not m["ended_at_rest"]
+    # cut at 0.97, where the bell is at 30 * 0.97^2 * 0.03^2 / 1.875 = 1.35 % of its peak: at rest
+    keep = t <= 0.97 + 1e-12
+    assert metrics.movement_metrics(t[keep], hand[keep], speed[keep])["ended_at_rest"]
+
+
 def test_the_bell_is_the_minimum_jerk_velocity_over_its_peak():
     from handreach.human.minimum_jerk import PEAK_FACTOR, profile
     s = np.linspace(0, 1, 57)

@@ -75,7 +75,9 @@ HUMAN_RULE_COLUMNS = {
 }
 
 METRIC_NAMES = kernels.MovementMetrics._fields   # every continuous metric, the per-reach CSV's order
-FLAG_NAMES = ("straight", "bell_shaped", "human_like", "human_like_t0")   # the classes of ``classify``
+# the classes of ``classify``; 'ended_at_rest': the hand slower than MOVEMENT_ONSET_FRACTION of its
+# peak speed when the trial ended (the movement's own offset reached, not cut off in motion)
+FLAG_NAMES = ("straight", "bell_shaped", "human_like", "human_like_t0", "ended_at_rest")
 
 
 def _floats(x) -> np.ndarray:
@@ -202,6 +204,7 @@ FLAG_COLUMNS = {
     "bell_shaped": ("n_peaks", "bell_rmse", "accel_to_speed_peak_time_ratio"),
     "human_like": HUMAN_RULE_COLUMNS["movement"],
     "human_like_t0": HUMAN_RULE_COLUMNS["t0"],
+    "ended_at_rest": ("movement_end_speed_ratio",),
 }
 
 
@@ -217,11 +220,13 @@ def flag(m: dict, name: str):
     if name in ("human_like", "human_like_t0"):
         rule = "movement" if name == "human_like" else "t0"
         return np.logical_and.reduce(list(human_like_criteria(m, rule).values()))
+    if name == "ended_at_rest":
+        return np.asarray(m["movement_end_speed_ratio"], dtype=float) < MOVEMENT_ONSET_FRACTION
     raise HandreachError(f"flag {name!r}: allowed {', '.join(FLAG_NAMES)}")
 
 
 def classify(m: dict) -> dict:
-    """The FLAG_NAMES flags ('straight', 'bell_shaped', 'human_like', 'human_like_t0') of
+    """The FLAG_NAMES flags ('straight', 'bell_shaped', 'human_like', 'human_like_t0', 'ended_at_rest') of
     METRIC_NAMES -> value (floats or arrays of them, elementwise); NaN is none of them."""
     return {name: flag(m, name) for name in FLAG_NAMES}
 

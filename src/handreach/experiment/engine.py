@@ -598,7 +598,8 @@ def _write_timings(out: Path, timings: dict):
 # per-reach metrics of the successful reaches their median over the pairs
 # (docs/metrics.md). The 12 Fig. 3 pairs add their own few.
 RATE_METRICS = ("success_rate", "penalty_rate", "timeout_rate", "mean_time_s", "single_peak_fraction",
-                "straight_fraction", "bell_shaped_fraction", "human_like_fraction", "human_like_t0_fraction")
+                "straight_fraction", "bell_shaped_fraction", "human_like_fraction", "human_like_t0_fraction",
+                "ended_at_rest_fraction")
 MEDIAN_METRICS = ("path_length_ratio", "time_to_peak_accel_ratio", "time_to_peak_ratio",
                   "peak_to_mean_speed_ratio", "accel_decel_time_ratio", "speed_skewness", "speed_kurtosis",
                   "ldlj", "sparc", "initial_direction_error_deg", "endpoint_error_m", "peak_speed",
