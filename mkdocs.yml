@@ -79,6 +79,12 @@ nav:
       - "The learners' screens as one plan: summary": results/learners/screens/summary.md
       - "The learners' screens as one plan: comparisons": results/learners/screens/comparisons.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
+      - "The gradient controller on the minimum-jerk loss: six tuning runs as a plan": results/gradient/minjerk-tuning/index.md
+      - "The minimum-jerk tuning runs: summary": results/gradient/minjerk-tuning/summary.md
+      - "The minimum-jerk tuning runs: comparisons": results/gradient/minjerk-tuning/comparisons.md
+      - "Goal 1: the GRU 10-seed confirmation": results/gradient/goal1/index.md
+      - "Goal 1: summary": results/gradient/goal1/summary.md
+      - "Goal 1: comparisons": results/gradient/goal1/comparisons.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
       - "The optimum of the gradient loss: human-like, Fig. 3": results/loss_optimum/human-like-fig3/table.md
