@@ -4,7 +4,7 @@
 # Extra arguments go to pytest (e.g. scripts/test.sh -m slow for the long tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-HANDREACH_SETUP_CALLER=test scripts/setup-venv.sh test,sb3,human,ray,docs,tutorial -c scripts/constraints.txt
+HANDREACH_SETUP_CALLER=test scripts/setup-venv.sh test,sb3,human,ray,docs,tutorial,peer -c scripts/constraints.txt
 bash scripts/install-browser.sh
 # pytest -q prints nothing until the first test ends, and the first ones wait for numba.
 # Two workers (pytest-xdist): each takes a file's tests at a time, or a group a file names

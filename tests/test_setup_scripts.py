@@ -157,4 +157,4 @@ def test_test_sh_lists_skip_reasons_and_installs_the_tutorial_extra():
     text = (ROOT / "scripts/test.sh").read_text()
     assert "pytest -q -rs" in text
     assert text.index("test: running pytest") < text.index("exec .venv/bin/python -m pytest")
-    assert "setup-venv.sh test,sb3,human,ray,docs,tutorial " in text
+    assert "setup-venv.sh test,sb3,human,ray,docs,tutorial,peer " in text
