@@ -12,8 +12,8 @@ The setup is MotorNet's standard one, built from its own classes (motornet 0.3.0
   links 0.309 and 0.333 m) with ``RigidTendonHillMuscleThelen``, the Hill muscle of its
   effector tutorial; Euler steps of dt = 0.01 s (its defaults);
 - environment: ``RandomTargetReach`` with ``max_ep_duration`` 1 s, no noise and no added delay
-  (its defaults): the policy sees the target, the fingertip (one step old) and the muscles'
-  lengths and velocities;
+  (its defaults): the policy sees the target, the fingertip and the muscles' lengths and
+  velocities, each as of the last step;
 - policy: ``motornet.policy.PolicyGRU``, one layer of 32 GRUs and a sigmoid readout to the six
   muscles, as its PyTorch training tutorial (``examples/4-train-net.ipynb``) builds it;
 - loss: the L1 position error of that tutorial (mean over reaches and steps of |x - x*| + |y - y*|)
@@ -53,8 +53,8 @@ read it with that in mind.
 Files in ``--out`` (a new or empty folder): ``learning.csv`` (the loss per batch and the
 time used), ``evaluation.reaches.csv`` (one row per reach, handreach's per-reach columns and a
 few of this script's), ``evaluation.json`` (the summary ``handreach evaluate`` writes, so that
-``python experiments/learner_screen.py motornet=runs/motornet/seed*`` tabulates the seeds with
-their BCa intervals) and ``peer.json`` (settings, versions, times, success, human-like shares,
+``python experiments/learner_screen.py motornet=runs/motornet/seed0 motornet=runs/motornet/seed1 ...``
+tabulates the seeds with their BCa intervals) and ``peer.json`` (settings, versions, times, success, human-like shares,
 medians; written last).
 """
 from __future__ import annotations
