@@ -79,6 +79,7 @@ nav:
       - "The learners' screens as one plan: summary": results/learners/screens/summary.md
       - "The learners' screens as one plan: comparisons": results/learners/screens/comparisons.md
       - "Gradient-trained controller: screen": results/gradient/summary.md
+      - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
       - "The optimum of the gradient loss: human-like, Fig. 3": results/loss_optimum/human-like-fig3/table.md
