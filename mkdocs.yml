@@ -85,6 +85,7 @@ nav:
       - "Goal 1: the GRU 10-seed confirmation": results/gradient/goal1/index.md
       - "Goal 1: summary": results/gradient/goal1/summary.md
       - "Goal 1: comparisons": results/gradient/goal1/comparisons.md
+      - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
       - "The optimum of the gradient loss: human-like, Fig. 3": results/loss_optimum/human-like-fig3/table.md
