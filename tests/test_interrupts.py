@@ -23,6 +23,16 @@ def _python(code: str):
 
 # ---- the mechanism ------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("arguments, name", [
+    (["train", "--trials", "200"], "train"),
+    (["--quiet", "evaluate", "RUN"], "evaluate"),
+    (["--version"], ""),
+    ([], ""),
+])
+def test_the_command_name_is_the_first_argument_not_an_option(arguments, name):
+    assert interrupts.command_name(arguments) == name
+
+
 def test_from_the_api_a_signal_is_recorded_and_raises_nothing():
     before = signal.getsignal(signal.SIGINT)
     with interrupts.watching():

@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     own_process = argv is None   # the command itself, not a call in a Python session (tests do that)
     argv = sys.argv[1:] if argv is None else list(argv)
     # From the first line on, Ctrl-C and SIGTERM never raise inside a compile (``interrupts``).
-    interrupts.install(next((a for a in argv if not a.startswith("-")), "").strip() or "")
+    interrupts.install(interrupts.command_name(argv))
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

@@ -86,6 +86,12 @@ def install(command: str):
     _state.exit_line = lambda name: f"handreach {command}: interrupted by {name}"
 
 
+def command_name(arguments) -> str:
+    """The command's name in ``handreach``'s arguments: the first one not starting with '-'
+    ('' where there is none, as for ``handreach --version``)."""
+    return next((a for a in arguments if not a.startswith("-")), "").strip()
+
+
 def _command_line_argv() -> list[str] | None:
     """The arguments after the command's name where this process is the ``handreach`` command
     line (its console script, ``python -m handreach`` or ``python -m handreach.cli``), else None."""
@@ -107,7 +113,7 @@ def install_for_command_line():
     its own handlers."""
     argv = _command_line_argv()
     if argv is not None:
-        install(next((a for a in argv if not a.startswith("-")), "").strip())
+        install(command_name(argv))
 
 
 def uninstall():
