@@ -279,3 +279,16 @@ def test_an_sb3_learner_with_the_clock_sees_it_in_its_envs_and_numpy_runs_it(alg
     later = obs.copy()
     later[65:] = np.eye(10, dtype=np.float32)[9]
     assert np.abs(policy(later[None]) - policy(obs[None])).max() > 1e-4
+
+
+
+def test_a_recurrent_ppos_settings_are_checked_against_recurrent_ppos_constructor():
+    import inspect
+    assert baselines.algo_class("ppo", "lstm") is sb3_contrib.RecurrentPPO
+    own = [n for n in inspect.signature(sb3_contrib.RecurrentPPO.__init__).parameters
+           if n not in baselines.FIXED_ARGUMENTS]
+    assert baselines.allowed_settings("ppo", "lstm") == ["n_envs"] + own
+    with pytest.raises(HandreachError, match=r"^--set lstm_layers=2: unknown RecurrentPPO setting "
+                                             r"'lstm_layers'; allowed: n_envs, learning_rate, "):
+        baselines.settings_for("ppo", ["lstm_layers=2"], "lstm")
+    assert baselines.settings_for("ppo", ["n_steps=64"], "lstm")["n_steps"] == 64

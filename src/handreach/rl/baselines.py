@@ -88,33 +88,40 @@ def import_recurrent_ppo():
     return RecurrentPPO
 
 
-def algo_class(algo: str):
+def algo_class(algo: str, policy: str = "mlp"):
+    """The SB3 class that trains ``algo`` with the network ``policy`` ('lstm': sb3-contrib's
+    RecurrentPPO, ``network``'s reading of ppo.policy)."""
     if algo not in ALGOS:
         raise HandreachError(f"algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
     sb3, _ = import_sb3()
+    if algo == "ppo" and policy == "lstm":
+        return import_recurrent_ppo()
     return sb3.PPO if algo == "ppo" else sb3.SAC
 
 
-def allowed_settings(algo: str) -> list[str]:
-    """Names --set may give for ``algo``: n_envs and SB3's own constructor arguments
-    (read from SB3, so they follow its version), less ``FIXED_ARGUMENTS``."""
-    names = [n for n in inspect.signature(algo_class(algo).__init__).parameters if n not in FIXED_ARGUMENTS]
+def allowed_settings(algo: str, policy: str = "mlp") -> list[str]:
+    """Names --set may give for ``algo`` with the network ``policy``: n_envs and the constructor
+    arguments of the class that trains it (read from SB3 or sb3-contrib, so they follow its
+    version), less ``FIXED_ARGUMENTS``."""
+    names = [n for n in inspect.signature(algo_class(algo, policy).__init__).parameters if n not in FIXED_ARGUMENTS]
     return ["n_envs"] + names
 
 
-def settings_for(algo: str, assignments=()) -> dict:
+def settings_for(algo: str, assignments=(), policy: str = "mlp") -> dict:
     """The settings of ``algo`` (``PPO_SETTINGS`` / ``SAC_SETTINGS``) with ``name=value``
-    assignments applied (values parsed as TOML, e.g. ``learning_rate=3e-4``)."""
+    assignments applied (values parsed as TOML, e.g. ``learning_rate=3e-4``), checked against
+    the constructor of the class that trains the network ``policy``."""
     if algo not in ALGOS:
         raise HandreachError(f"algo {algo!r} is not allowed; allowed: {', '.join(ALGOS)}")
     settings = dict(PPO_SETTINGS if algo == "ppo" else SAC_SETTINGS)
     if assignments:
-        allowed = allowed_settings(algo)
-        defaults = {n: p.default for n, p in inspect.signature(algo_class(algo).__init__).parameters.items()}
+        cls = algo_class(algo, policy)
+        allowed = allowed_settings(algo, policy)
+        defaults = {n: p.default for n, p in inspect.signature(cls.__init__).parameters.items()}
         for text in assignments:
             name, value = _parse_setting(text)
             if name not in allowed:
-                raise HandreachError(f"--set {text}: unknown {algo.upper()} setting '{name}'; "
+                raise HandreachError(f"--set {text}: unknown {cls.__name__} setting '{name}'; "
                                      f"allowed: {', '.join(allowed)}")
             _check_kind(text, value, settings.get(name, defaults.get(name)))
             settings[name] = value
@@ -216,11 +223,10 @@ def make_model(algo: str, config: Config, seed: int, start_radius: float | None 
     ppo.lstm_size units for the actor and one for the critic: the layout ``NumpyPolicy``
     reads); with task.clock_seen the environments' observations carry the time (``HandReachEnv``)."""
     policy, lstm_size = network(config, algo)
-    cls = algo_class(algo)
+    cls = algo_class(algo, policy)
     _, torch = import_sb3()
     extra = {}
     if policy == "lstm":
-        cls = import_recurrent_ppo()
         extra = dict(policy_kwargs=dict(lstm_hidden_size=lstm_size, n_lstm_layers=1, shared_lstm=False,
                                         enable_critic_lstm=True))
     settings = dict(settings_for(algo) if settings is None else settings)
@@ -370,7 +376,7 @@ def run_baseline(out, algo: str, steps: int, config: Config | None = None, seed:
         eval_every = _whole("--eval-every", eval_every)
     check_out(out)
     sb3, torch = import_sb3()
-    chosen = settings_for(algo, settings)
+    chosen = settings_for(algo, settings, network(config, algo)[0])
     return _train_and_write(out, algo, steps, config, seed, chosen, n_eval, pairs_path, start_radius, progress,
                             tensorboard, eval_every, curve_pairs, log)
 
