@@ -9,14 +9,17 @@ reaches of the movement rule's measures and the path-length ratio, and the share
 end at rest (``movement_end_speed_ratio`` < 0.05: the hand slower than 5 % of its peak speed when the
 trial ended, docs/metrics.md). Per condition, the seed as the unit: the mean and its 95 % BCa bootstrap
 CI (``handreach.experiment.stats.describe``), and each condition against the first (difference of
-means, its CI, Welch's and Mann-Whitney's p; ``stats.compare``). Prints markdown.
+means, its CI, Welch's and Mann-Whitney's p; ``stats.compare``). Prints markdown; ``--csv FILE``
+also writes the per-folder table as CSV (fractions as fractions, every digit), the table a
+results page commits.
 
-    python experiments/learner_screen.py ppo=runs/screen/ppo-s* sac=runs/screen/sac-s*
+    python experiments/learner_screen.py ppo=runs/screen/ppo-s* sac=runs/screen/sac-s* [--csv FILE]
 """
 from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 from pathlib import Path
@@ -89,9 +92,22 @@ def condition_of(arg: str) -> tuple[str, Path]:
     return folder.name.rsplit("-", 1)[0], folder
 
 
+def write_csv(path, groups: dict):
+    """One row per folder: condition, folder, then every column of COLUMNS (empty where undefined)."""
+    from handreach.runtime.files import atomic_write_text
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["condition", "folder", *[c for c, _, _ in COLUMNS]])
+    for name, rows in groups.items():
+        for folder, m in rows:
+            writer.writerow([name, folder.as_posix(), *[repr(m[c]) if math.isfinite(m[c]) else "" for c, _, _ in COLUMNS]])
+    atomic_write_text(path, out.getvalue())
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", help="FOLDER or NAME=FOLDER (evaluated folders)")
+    parser.add_argument("--csv", metavar="FILE", help="also write the per-folder measures to FILE (CSV)")
     args = parser.parse_args(argv)
     groups: dict[str, list[tuple[Path, dict]]] = {}
     for arg in args.folders:
@@ -101,6 +117,8 @@ def main(argv=None) -> None:
     if len(pairs) != 1:
         raise HandreachError("the folders were evaluated on different pairs (n, dt or source differ)")
 
+    if args.csv:
+        write_csv(args.csv, groups)
     headings = [h for _, h, _ in COLUMNS]
     print("| condition | folder | " + " | ".join(headings) + " |")
     print("|---|---|" + "---:|" * len(headings))

@@ -114,6 +114,15 @@ def test_summary_md_shows_mean_and_ci_and_why_a_cell_has_none(written):
     assert "With as few as 2 seeds a bootstrap interval is too narrow" in text
 
 
+
+def test_a_one_seed_cell_is_its_value_and_a_lacking_seed_is_counted():
+    from handreach.experiment.stats import Summary
+    nan = math.nan
+    one_seed = Summary("c", 0, "success_rate", n=1, n_missing=0, mean=0.965, sd=nan, ci_low=nan, ci_high=nan)
+    one_of_two = Summary("c", 0, "mean_time_s", n=1, n_missing=1, mean=0.5, sd=nan, ci_low=nan, ci_high=nan)
+    none = Summary("c", 0, "mean_time_s", n=0, n_missing=1, mean=nan, sd=nan, ci_low=nan, ci_high=nan)
+    assert [tables.summary_cell(s) for s in (one_seed, one_of_two, none)] == ["0.965", "0.5 (n = 1)", "— (n = 0)"]
+
 def test_comparisons_have_difference_ci_p_values_holm_and_verdict(written):
     out, _ = written
     rows = list(csv.DictReader(io.StringIO((out / "comparisons.csv").read_text())))

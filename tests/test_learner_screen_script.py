@@ -56,3 +56,14 @@ def test_a_folder_without_an_evaluation_names_the_command(tmp_path):
     (tmp_path / "x").mkdir()
     with pytest.raises(HandreachError, match="handreach evaluate"):
         _main()([str(tmp_path / "x")])
+
+
+def test_csv_holds_every_folder_with_fractions_as_fractions(tmp_path, capsys):
+    a = _folder(tmp_path, "a-s0", 0.5, [("reached", 0.01), ("reached", 0.2), ("timeout", 0.0)])
+    b = _folder(tmp_path, "b-s0", 0.0, [("timeout", 0.0)] * 3)    # no reached reach: at rest undefined
+    out = tmp_path / "screen.csv"
+    _main()([str(a), str(b), "--csv", str(out)])
+    rows = list(csv.DictReader(out.open()))
+    assert [(r["condition"], r["folder"]) for r in rows] == [("a", a.as_posix()), ("b", b.as_posix())]
+    assert (rows[0]["success_rate"], rows[0]["at_rest"], rows[0]["movement_bell_rmse"]) == ("0.5", "0.5", "0.5")
+    assert rows[1]["at_rest"] == ""

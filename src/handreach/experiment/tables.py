@@ -129,11 +129,12 @@ def summary_csv(results: stats.Results) -> str:
 
 
 def summary_cell(s: stats.Summary) -> str:
-    """'mean [low, high]', or the mean with the reason it has no CI; '(n = k)' when seeds lack a value."""
+    """'mean [low, high]', or the mean with the reason it has no CI (one seed: the value alone); '(n = k)'
+    when seeds lack a value."""
     if s.n == 0:
         return "— (n = 0)"
-    if s.n == 1:
-        return f"{number_text(s.mean)} (n = 1)"
+    if s.n == 1:   # one seed has no CI; "(n = 1)" only where other seeds lack the value
+        return number_text(s.mean) + (" (n = 1)" if s.n_missing else "")
     if math.isnan(s.ci_low):
         reason = f"all {s.n} equal" if s.note == stats.ALL_EQUAL else "no CI"
         return f"{number_text(s.mean)} ({reason})"
@@ -166,6 +167,7 @@ def method_text(results: stats.Results) -> str:
             f"{100 * stats.CONFIDENCE:.0f} % {stats.BOOTSTRAP_METHOD} bootstrap CI ({stats.N_RESAMPLES:,} "
             f"resamples, scipy.stats.bootstrap, a fixed random stream per cell; SDs in `{SUMMARY_CSV}`). "
             f"\"(n = k)\": only k seeds have a value (e.g. no mean time without a successful reach); "
+            f"a condition of one seed gives its value alone, with no CI; "
             f"\"(all k equal)\": no spread to resample, so no CI."
             + (f" With as few as {fewest} seeds a bootstrap interval is too narrow (it cannot see beyond the "
                f"spread of the few values): read it with the p-values of the comparisons." if fewest < 10 else ""))
