@@ -249,14 +249,15 @@ def with_flag_fractions(summary: dict, reached_rows=None) -> dict:
         if not reached_rows or not all(c in reached_rows[0] for c in columns):
             summary[key] = None
         else:
-            values = {c: np.array([_number(r[c]) for r in reached_rows]) for c in columns}
-            summary[key] = float(np.mean(flag(values, name)))
+            summary[key] = float(np.mean(flag(reach_values(reached_rows, columns), name)))
     return summary
 
 
-def _number(cell) -> float:
-    """A per-reach CSV cell as a float ('' and 'nan' are NaN)."""
-    return float(cell) if cell not in ("", None) else math.nan
+def reach_values(rows, columns) -> dict:
+    """{column: float array} of per-reach CSV rows (as csv.DictReader gives them); '' and 'nan'
+    are NaN. The arrays ``flag`` and ``classify`` read."""
+    return {c: np.array([float(r[c]) if r[c] not in ("", None) else math.nan for r in rows], dtype=np.float64)
+            for c in columns}
 
 
 def _within(x, band) -> np.ndarray:
