@@ -40,6 +40,21 @@ def test_every_committed_plan_loads_and_e10_controls_with_the_human_like_config(
     assert control.config == shipped.replace("training", seed=0)
 
 
+def test_the_converged_gru_config_is_its_confirmation_and_its_screens_fixed_time_condition():
+    """configs/gru-hand-jerk-converged.toml is gru-hand-jerk.toml trained to a plateau (4,000 steps at
+    most, blocks of 400), and equals every run of experiments/gru_goal1_converged.toml and the
+    fixed_time condition of the screen it was chosen on, so their numbers are this config's."""
+    shipped = Config.load(ROOT / "configs" / "gru-hand-jerk-converged.toml")
+    assert shipped == Config.load(ROOT / "configs" / "gru-hand-jerk.toml").replace(
+        "gradient", steps=4000, plateau_steps=400)
+    plan = load_plan(ROOT / "experiments" / "gru_goal1_converged.toml")
+    assert [r.seed for r in plan.runs] == list(range(20, 30))
+    assert all(r.config == shipped.replace("training", seed=r.seed) for r in plan.runs)
+    screen = load_plan(ROOT / "experiments" / "gru_convergence_screen.toml")
+    run = next(r for r in screen.runs if r.condition == "fixed_time" and r.seed == 0)
+    assert run.config == shipped.replace("training", seed=0)
+
+
 def test_the_gru_config_is_the_goal_1_confirmations_fixed_time_condition():
     """configs/gru-hand-jerk.toml equals experiments/gru_goal1.toml's fixed_time condition at
     seed 10, so docs/results/gradient/goal1's numbers are this config's."""
