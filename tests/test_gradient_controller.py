@@ -137,6 +137,46 @@ def test_seen_actuator_is_read_with_its_85_inputs(tmp_path):
     assert reacher.reach((0.05, 0.2), (0.2, 0.1)).outcome in ("reached", "penalty", "timeout")
 
 
+def test_a_controller_trained_through_the_second_order_actuator_is_evaluated_on_it(tmp_path, capsys):
+    """``handreach train --config configs/gru-hand-jerk.toml --set actuator.activation_time_constant=0.03``
+    (the 30 + 40 ms cascade, its torques seen; a tiny eager budget): trained, saved with the cascade
+    in config.toml, evaluated by the core. The core's reach of the saved GRU acts step for step as
+    the torch rollout of its weights through ``TorchPlant`` does (to float32 rounding), and not as
+    the same weights do on the first-order plant: the evaluation runs the plant it was trained on."""
+    from handreach.cli import main
+    from handreach.rl.baseline_folder import reach_pairs
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "cascade"
+    tiny = dict(steps=2, batch=4, gru_size=8, horizon=0.1, hold=0.05, curve_rows=1, curve_pairs=2, plateau_steps=0,
+                compile="false")
+    assert main(["train", "--config", str(root / "configs" / "gru-hand-jerk.toml"), "--out", str(out), "--seed", "1",
+                 "--set", "actuator.activation_time_constant=0.03", *sum((["--set", f"gradient.{k}={v}"]
+                                                                           for k, v in tiny.items()), []),
+                 "--n-eval", "2", "--quiet"]) == 0
+    assert "trained the gradient learner: 2 gradient steps" in capsys.readouterr().out
+    reacher = load_any(out)
+    a = reacher.config.actuator
+    assert (a.activation_time_constant, a.time_constant, a.seen) == (0.03, 0.04, True)
+    assert reacher.config.gradient.policy == "gru" and reacher.config.n_inputs == 85
+    assert json.loads((out / "evaluation.json").read_text())["n"] == 2
+    with np.load(out / "policy.npz") as saved:
+        weights = {k: saved[k] for k in saved.files}
+    config, s = reacher.config, reacher.config.gradient
+    plant = controller.TorchPlant(config, config.task.eval_dt)
+    policy = controller.load_weights(controller.make_policy(s, plant), weights)
+    pairs = np.array([[0.05, 0.2, 0.2, 0.1], [0.2, 0.05, 0.1, 0.25]])
+    with torch.no_grad():
+        _, actions, _ = controller.simulate(plant, policy, pairs, config, 8)
+    tau_max = np.array([config.arm.tau_max1, config.arm.tau_max2])
+    reaches = reach_pairs(reacher.policy, config, pairs, config.task.eval_dt, 8)
+    first_order = reach_pairs(NumpyPolicy("gradient", weights, n_inputs=85),
+                              config.replace("actuator", activation_time_constant=0.0), pairs, config.task.eval_dt, 8)
+    for i, (reach, other) in enumerate(zip(reaches, first_order)):
+        assert len(reach.torques) == 8
+        np.testing.assert_allclose(reach.torques / tau_max, actions[:, i].numpy(), rtol=0, atol=1e-5)
+        assert np.abs(other.torques / tau_max - actions[:, i].numpy()).max() > 1e-3
+
+
 def test_missing_or_corrupt_policy_is_a_one_line_error(tmp_path):
     out = tmp_path / "g"
     controller.run_gradient(out, Config(), 0, tiny_settings(steps=1), n_eval=0)

@@ -1,15 +1,19 @@
 """A differentiable float64 torch copy of one physical step of the core, batched over reaches.
 
 It mirrors, operation for operation where it matters, ``core.arm`` (the two-link
-dynamics and RK4), ``core.task.actuate`` (the first-order actuator lag, exact for a
-command held over the step, sampled at the RK4 stage times), the joint-speed clip,
-``core.task.action_torque`` and ``core.sensor.encode_inputs`` (visual cells or oracle
-coordinates, localised joint angles and speeds, and the actuator's torques when
-[actuator] is seen), and [noise]'s motor noise given its draws (``noisy_torque``). Effort cost and the trial's outcome are not here:
-the trainer has its own loss, and the reaches it is judged by are run by the core.
+dynamics and RK4), ``core.task.actuate`` (the first-order actuator lag, or with
+actuator.activation_time_constant > 0 the second-order actuator, ``core.task.actuate_cascade``:
+each exact for a command held over the step, sampled at the RK4 stage times), the
+joint-speed clip, ``core.task.action_torque`` and ``core.sensor.encode_inputs`` (visual cells
+or oracle coordinates, localised joint angles and speeds, and the actuator's torques on the
+joints when [actuator] is seen), and [noise]'s motor noise given its draws (``noisy_torque``).
+Effort cost and the trial's outcome are not here: the trainer has its own loss, and the
+reaches it is judged by are run by the core.
 
 Shapes: states (B, 4) = (theta1, theta2, dtheta1, dtheta2); torques, commands,
-actions, hands and targets (B, 2). Everything is torch.float64.
+actions, hands and targets (B, 2); the actuator's state ``applied`` (B, ``n_applied``): its
+torques on the joints, then, for the second-order actuator, its two activations (the core's
+``applied[:N_ACTUATOR]``). Everything is torch.float64.
 """
 from __future__ import annotations
 
@@ -23,6 +27,22 @@ from ..errors import HandreachError
 DTYPE = torch.float64
 
 
+def _cascade_coefficients(s: float, ta: float, tm: float):
+    """(exp(-s / ta), exp(-s / tm), g(s)) of ``core.task.lag_cascade``, in its form, for ta > 0:
+    g(s) = ta / (ta - tm) (exp(-s / ta) - exp(-s / tm)) written as ta / |ta - tm|
+    exp(-s / max(ta, tm)) (1 - exp(-s |ta - tm| / (ta tm))), and its limit (s / tm) exp(-s / tm)
+    for equal constants; tm = 0 (no force stage): (exp(-s / ta), nan, nan), unread."""
+    e_act = math.exp(-s / ta)
+    if tm <= 0.0:
+        return e_act, math.nan, math.nan
+    e_force = math.exp(-s / tm)
+    if ta == tm:
+        g = s / tm * e_force
+    else:
+        g = ta / abs(ta - tm) * (e_act if ta > tm else e_force) * -math.expm1(-s * abs(ta - tm) / (ta * tm))
+    return e_act, e_force, g
+
+
 class TorchPlant:
     """The arm, actuator, speed clip and sensor of a ``Config``, at step ``dt`` [s]."""
 
@@ -33,13 +53,18 @@ class TorchPlant:
         self.dt = float(dt)
         self.velocity_limit = float(tp.velocity_limit)
         self.touch_size = float(tp.touch_size)
-        self.time_constant = float(config.params().actuator.time_constant)
-        if config.actuator.activation_time_constant > 0.0:
-            # the torch copy steps the first-order lag only; a controller trained on another plant
-            # would be evaluated on the core's cascade, which it never saw
-            raise HandreachError(f"actuator.activation_time_constant = {config.actuator.activation_time_constant!r}: "
-                                 f"the gradient controller's differentiable arm has no second-order actuator; "
-                                 f"allowed: 0 (a first-order actuator.time_constant is simulated)")
+        ap = config.params().actuator
+        self.time_constant = float(ap.time_constant)
+        self.activation_time_constant = float(ap.activation_time_constant)
+        # The second-order actuator (``core.task.actuate_cascade``): its state is the torques,
+        # then the activations; the first-order lag's (or none's) the torques alone.
+        self.cascade = self.activation_time_constant > 0.0
+        self.n_applied = 4 if self.cascade else 2
+        if self.cascade:
+            # The response's coefficients at the RK4 stage times dt / 2 and dt, each computed as
+            # ``core.task.lag_cascade`` computes it (the same floats): (e_act, e_force, g).
+            self._mid = _cascade_coefficients(0.5 * self.dt, self.activation_time_constant, self.time_constant)
+            self._end = _cascade_coefficients(self.dt, self.activation_time_constant, self.time_constant)
         if config.stopping.seen:
             # its reaches run open-ended, with no dwell counted: there is no time held to feed it
             raise HandreachError("stopping.seen = true: the gradient controller's reaches count no dwell, so "
@@ -92,11 +117,17 @@ class TorchPlant:
                             w1 + sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
                             w2 + sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])], dim=-1)
 
+    def rest(self, n: int):
+        """(n, n_applied) the actuator at rest, as a reach starts (``core.task.start_reach``)."""
+        return torch.zeros(n, self.n_applied, dtype=DTYPE)
+
     def step(self, state, applied, command):
         """``core.task.actuate``: the command (B, 2) [N m] held for dt through the actuator
-        (``applied``, its torques, (B, 2)), RK4, then the joint speeds clipped.
-        Returns (state, applied) after the step; without a lag ``applied`` is the command."""
-        if self.time_constant <= 0.0:
+        (``applied``, its state (B, n_applied)), RK4, then the joint speeds clipped.
+        Returns (state, applied) after the step; without an actuator ``applied`` is the command."""
+        if self.cascade:
+            new, applied = self._cascade_step(state, applied, command)
+        elif self.time_constant <= 0.0:
             new = self.rk4(state, command, command, command)
             applied = command
         else:
@@ -110,6 +141,25 @@ class TorchPlant:
         if math.isinf(v):
             return new, applied
         return torch.cat([new[:, :2], new[:, 2:].clamp(-v, v)], dim=-1), applied
+
+    def _cascade_step(self, state, applied, command):
+        """``core.task.actuate_cascade`` before its clip: the cascade's exact response
+        (``core.task.lag_cascade``) at the RK4 stage times, the RK4 step under it.
+        Returns (the RK4 result, the actuator's state (torques, activations) at dt)."""
+        torque, activation = applied[:, :2], applied[:, 2:]
+        mid, _ = self._lag_cascade(torque, activation, command, self._mid)
+        end, activation = self._lag_cascade(torque, activation, command, self._end)
+        return self.rk4(state, torque, mid, end), torch.cat([end, activation], dim=-1)
+
+    def _lag_cascade(self, torque, activation, command, coefficients):
+        """``core.task.lag_cascade``'s (torque, activation) a time s after (torque, activation)
+        under the command held, its coefficients at s given (``_cascade_coefficients``)."""
+        e_act, e_force, g = coefficients
+        e = activation - command
+        if self.time_constant <= 0.0:   # no force stage: the torque is the activation
+            a = command + e * e_act
+            return a, a
+        return command + (torque - command) * e_force + e * g, command + e * e_act
 
     def noisy_torque(self, torque, xi):
         """``core.task.noisy_torque`` with its N(0, 1) draws ``xi`` (B, 2) given: tau + sd xi,
@@ -171,7 +221,9 @@ class TorchPlant:
 
     def inputs(self, state, target, applied=None):
         """``core.sensor.encode_inputs``: the network inputs (B, n_inputs) for states (B, 4),
-        targets (B, 2) [m] and the actuator's torques (B, 2) [N m] (default: at rest)."""
+        targets (B, 2) [m] and the actuator's state (B, n_applied) (default: at rest), of which
+        its torques on the joints [N m], the first two columns, are seen with [actuator] seen:
+        the second-order actuator's activations are not, as in the core."""
         sp = self.sp
         hand = self.hand(state)
         if sp.input_mode == sensor_core.VISUAL:

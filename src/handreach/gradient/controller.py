@@ -1,7 +1,8 @@
 """An MLP or GRU policy trained by backprop through time through the torch copy of the arm.
 
 The policy sees what the paper's network sees (``core.sensor.encode_inputs``, the
-65 inputs of HandReach-v0's obs_mode 'inputs'; 85 with [actuator] seen) and acts
+65 inputs of HandReach-v0's obs_mode 'inputs'; 85 with [actuator] seen: the torques on the
+joints, which through the second-order actuator are its output, its activations unseen) and acts
 with an action in [-1, 1] per joint (``core.task.action_torque``): tanh hidden
 layers, a tanh head. Every reach of a batch starts at rest (actuator at rest too)
 at a start/target pair drawn as the paper's learner draws them at the end of its
@@ -271,7 +272,7 @@ def simulate(plant: TorchPlant, policy, pairs: np.ndarray, config: Config, n_ste
     [noise]'s motor noise (``draw_noise``), or None: no noise."""
     state = torch.tensor(start_states(config, pairs), dtype=DTYPE)
     target = torch.tensor(pairs[:, 2:], dtype=DTYPE)
-    applied = torch.zeros(len(pairs), 2, dtype=DTYPE)
+    applied = plant.rest(len(pairs))   # the actuator at rest: its torques (and activations)
     states, actions = [state], []
     if hasattr(policy, "act"):
         memory, clock, act = policy.initial(len(pairs)), policy.clock, policy.act
@@ -344,7 +345,7 @@ class CompiledStep:
     def _warm_up(self, batch: int):
         n, clock = batch, self.policy.clock
         memory = self.policy.initial(n)
-        out = self(torch.zeros(n, 4, dtype=DTYPE), torch.zeros(n, 2, dtype=DTYPE), torch.zeros(n, 2, dtype=DTYPE),
+        out = self(torch.zeros(n, 4, dtype=DTYPE), self.plant.rest(n), torch.zeros(n, 2, dtype=DTYPE),
                    memory, None if clock is None else clock.inputs(self.plant, 0.0, n),
                    torch.zeros(n, 2, dtype=DTYPE) if self.plant.noisy else None)
         sum(o.sum() for o in out if o is not None).backward()
