@@ -5,7 +5,8 @@
 
 For each start/target pair: IPOPT's optimum of exactly ``controller.loss_terms`` (the
 settings of ``--set``, else those of the ``--controller`` folder's baseline.json, else the
-defaults) over an action sequence through the config's plant (``handreach.human.loss_optimum``),
+config's [gradient], the defaults where it has none) over an action sequence through the config's
+plant (``handreach.human.loss_optimum``),
 started from zero and from the learner's own actions (the ``--controller`` folder's rollout on
 the pair), the better kept; the learner's loss on the same pair; the gap learner / optimum;
 and whether each is human-like by the movement rule, both measured as the project measures the
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
         policy = learner_settings = None
         if args.controller:
             policy, learner_settings = lo.load_controller(args.controller, config)
-        base = learner_settings or controller.Settings()
+        base = learner_settings or config.gradient   # a config's own loss (controller.Settings() without one)
         settings = controller.check_settings(controller.settings_from(assignments, **{
             k: v for k, v in base.__dict__.items() if not any(a.split("=")[0].strip() == k for a in assignments)}))
         problem = lo.Problem.of(config, settings)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("casadi")
-pytest.importorskip("torch")
+torch = pytest.importorskip("torch")
 
 from handreach.config import Config  # noqa: E402
 from handreach.gradient import controller  # noqa: E402
@@ -12,6 +12,10 @@ from handreach.model.pairs import fig3_pairs  # noqa: E402
 
 HUMAN_LIKE = Config().replace("actuator", time_constant=0.04).replace("task", velocity_clip=False)
 PAPER = Config()   # no lag, joint speeds clipped at pi rad/s
+# the second-order actuator (30 ms activation, then the 40 ms force lag) of the human-like plant;
+# and with equal constants (the response's limit) on the paper's clipped plant
+CASCADE = HUMAN_LIKE.replace("actuator", activation_time_constant=0.03)
+CASCADE_EQUAL_CLIPPED = PAPER.replace("actuator", activation_time_constant=0.04, time_constant=0.04)
 EVERY_TERM = dict(horizon=0.3, hold=0.1, hand_jerk=1e-5, hold_speed=10.0)
 
 
@@ -22,10 +26,15 @@ def random_actions(n, seed=0):
     return np.clip(0.5 * rng.uniform(-1, 1, (n, 2)) + 0.8, -1.0, 1.0)
 
 
-@pytest.mark.parametrize("config", [HUMAN_LIKE, PAPER], ids=["lag", "clip"])
+@pytest.mark.parametrize("config", [HUMAN_LIKE, PAPER, CASCADE, CASCADE_EQUAL_CLIPPED],
+                         ids=["lag", "clip", "cascade", "cascade-equal-clip"])
 def test_the_casadi_loss_is_the_torch_loss(config):
-    problem = lo.Problem.of(config, controller.settings_from(**EVERY_TERM))
+    # through the cascade the arm takes longer to pass a joint limit: a longer horizon
+    cascade = config.actuator.activation_time_constant > 0
+    problem = lo.Problem.of(config, controller.settings_from(**EVERY_TERM | (dict(horizon=0.5) if cascade else {})))
     assert problem.active == lo.TERMS
+    assert problem.nx == (8 if config.actuator.activation_time_constant > 0 else 6 if config.actuator.time_constant
+                          else 4)
     pair = fig3_pairs()[0]
     actions = random_actions(problem.n_steps)
     ours = problem.loss_terms(pair, actions)
@@ -89,11 +98,66 @@ def test_replay_returns_the_actions_then_zero():
     np.testing.assert_array_equal(predict(obs), np.zeros((2, 2)))
 
 
-def test_a_plant_the_controller_cannot_have_is_refused():
+def pd_actions(problem, pair, kp=1.0, kd=0.3):
+    """A feasible open-loop sequence that moves the arm toward the target: joint-space PD on the
+    target's joint angles, a = clip(kp (theta* - theta) - kd dtheta, -1, 1), rolled out in the core."""
+    from handreach.core import arm as arm_core
+    from handreach.core import task as task_core
+    config = problem.config
+    p, hp, ap = config.arm_params(), config.task_params(), config.params().actuator
+    goal = np.array(arm_core.joint_angles(pair[2], pair[3], p))
+    state, applied = problem.start_state(pair)[:4].copy(), np.zeros(task_core.N_APPLIED)
+    actions = []
+    for _ in range(problem.n_steps):
+        a = np.clip(kp * (goal - state[:2]) - kd * state[2:], -1.0, 1.0)
+        actions.append(a)
+        task_core.actuate(state, a[0] * p.tau_max1, a[1] * p.tau_max2, problem.dt, hp, ap, p, applied, np.zeros(4))
+    return np.array(actions)
+
+
+@pytest.mark.parametrize("loss", ["effort", "torque_change"])
+def test_the_optimum_through_the_second_order_actuator_is_the_cores_and_beats_feasible_reaches(loss):
+    """A fixed-time loss through the 30 + 40 ms cascade (0.2 s to go 3 cm, then 0.1 s of hold at
+    rest; effort alone, as configs/gru-effort-cascade.toml's, or with the torque change), 30
+    nodes, IPOPT from zero. The core's re-simulation of its actions, scored by the controller's own
+    ``loss_terms``, is the optimum's loss to 1e-9, and so is the torch plant's rollout; the solver's
+    states are the core's (to IPOPT's bound relaxation, 1e-8 of an action at +-1). It is no worse
+    than staying at rest, than a PD reach, or than the first-order lag's optimum replayed through
+    the cascade."""
+    settings = controller.settings_from(horizon=0.3, hold=0.1, position=0.0, hold_position=3.0, effort=1e-3,
+                                        hold_speed=100.0, torque_change=1.0 if loss == "torque_change" else 0.0)
+    problem = lo.Problem.of(CASCADE, settings)
+    assert (problem.nx, problem.n_steps, problem.active) == (8, 30, ("position", "effort", "torque_change",
+                                                                     "joint_limit", "hold_speed"))
+    pair = np.array([0.12, 0.15, 0.15, 0.15])
+    best = lo.solve(problem, pair)
+    assert best.ok, best.status
+    states, applied = lo.resimulate(problem, pair, best.actions)
+    assert states.shape == (problem.n_steps + 1, 8) and np.abs(applied).max() > 0.1
+    np.testing.assert_array_equal(applied, states[:, 4:6])
+    assert best.resim_error < 1e-6
+    np.testing.assert_allclose(best.states, states, rtol=0, atol=1e-6)
+    plant = controller.TorchPlant(CASCADE, problem.dt)
+    core_states = torch.tensor(states[:, None, :4])
+    hands = plant.hand(core_states.reshape(-1, 4)).reshape(-1, 1, 2)
+    terms = controller.loss_terms(plant, settings, core_states, torch.tensor(best.actions[:, None, :]), hands,
+                                  torch.tensor(pair[None, 2:]))
+    assert set(terms) == set(problem.active)
+    core_loss = sum(problem.weights[k] * float(v) for k, v in terms.items())
+    assert abs(core_loss - best.loss) <= 1e-9
+    assert abs(lo.torch_loss_terms(problem, pair, best.actions)[0]["loss"] - best.loss) <= 1e-9
+    first_order = lo.solve(lo.Problem.of(HUMAN_LIKE, settings), pair)
+    rivals = dict(rest=np.zeros((problem.n_steps, 2)), pd=pd_actions(problem, pair), first_order=first_order.actions)
+    for name, actions in rivals.items():
+        assert best.loss <= problem.loss_terms(pair, actions)["loss"] + 1e-12, name
+    measured = lo.measure(problem, pair[None], best.actions[:, None, :])[0]
+    assert measured["horizon"]["outcome"] == "horizon" and measured["horizon"]["endpoint_error_m"] < 0.02
+
+
+def test_a_loss_the_optimum_does_not_solve_is_refused():
     from handreach.errors import HandreachError
-    cascade = Config().replace("actuator", time_constant=0.04, activation_time_constant=0.03)
-    with pytest.raises(HandreachError, match="activation_time_constant"):
-        lo.Problem.of(cascade, controller.Settings())
+    with pytest.raises(HandreachError, match=r"^\[noise\] on: .*allowed: noise.signal_dependent = noise.constant = 0$"):
+        lo.Problem.of(HUMAN_LIKE.replace("noise", signal_dependent=0.1), controller.Settings())
 
 
 def test_a_gru_folder_loads_as_the_policy_it_saved(tmp_path):

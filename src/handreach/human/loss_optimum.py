@@ -9,8 +9,9 @@ minimised over an open-loop action sequence instead of a policy's weights:
     over       a_t in [-1, 1]^2    (the controller's action; torque = a_t * tau_max,
                                     ``core.task.action_torque``), T = step_count(horizon, dt)
     subject to x_{t+1} = the plant's step (``TorchPlant.step`` = ``core.task.actuate``: the
-               first-order actuator lag sampled at the RK4 stage times, RK4, the joint-speed
-               clip where the config clips), x_0 at rest at the pair's start, no torque applied.
+               first-order actuator lag, or the second-order actuator (activation then force,
+               ``core.task.actuate_cascade``), sampled at the RK4 stage times, RK4, the joint-speed
+               clip where the config clips), x_0 at rest at the pair's start, the actuator at rest.
 
 Every term in the same units and normalisation as the torch loss (means over the T steps;
 hold_speed a mean over the hold's steps), so ``result.loss`` and the learner's loss on the
@@ -22,7 +23,9 @@ symbolic arm of ``human.symbolic``, IPOPT through CasADi with its exact Hessian.
 local optimum; ``solve_pair`` starts it from zero actions and, when given, from the learner's
 own actions, and keeps the better. Each solution is re-simulated by the core
 (``trajectory.simulate_commands``: ``core.task.actuate``) under the same commands, and
-``resim_error`` is the largest difference from the solver's states (tests: below 1e-9).
+``resim_error`` is the largest difference from the solver's states (tests: below 1e-9; about
+1e-8 where an action presses against +-1, IPOPT's bounds being relaxed by 1e-8: the loss is
+always that of the clipped actions' own rollout).
 
 ``measure`` scores the optimum's reach by the movement rule (``analysis.metrics``, 'human_like')
 twice: 'trial', the way the project measures the gradient controller (``rl.baseline_folder
@@ -39,7 +42,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ..analysis.evaluation import reach_row
-from ..config import ActuatorParams, Config
+from ..config import Config
 from ..core import arm as arm_core
 from ..core import task as task_core
 from ..errors import HandreachError
@@ -72,9 +75,6 @@ class Problem:
 
     @classmethod
     def of(cls, config: Config, settings) -> "Problem":
-        if config.actuator.activation_time_constant > 0.0:
-            raise HandreachError("actuator.activation_time_constant > 0: the gradient controller's plant has no "
-                                 "second-order actuator (TorchPlant refuses it), so neither has its loss")
         if config.noise.signal_dependent > 0 or config.noise.constant > 0:
             # the optimum of a loss's mean under noise is a stochastic control problem, not this one
             raise HandreachError("[noise] on: the open-loop optimum here is of the noise-free loss; allowed: "
@@ -113,11 +113,17 @@ class Problem:
         return float(self.config.params().actuator.time_constant)
 
     @property
+    def activation_time_constant(self) -> float:
+        return float(self.config.params().actuator.activation_time_constant)
+
+    @property
     def nx(self) -> int:
-        return 6 if self.time_constant > 0 else 4
+        """The arm's 4 floats, then the actuator's state as the core keeps it: its two torques
+        (the first-order lag), then its two activations (the second-order actuator)."""
+        return 8 if self.activation_time_constant > 0 else 6 if self.time_constant > 0 else 4
 
     def start_state(self, pair) -> np.ndarray:
-        """(nx,) at rest with the hand at the pair's start, no torque applied."""
+        """(nx,) at rest with the hand at the pair's start, the actuator at rest."""
         th = arm_core.joint_angles(float(pair[0]), float(pair[1]), self.config.arm_params())
         if np.isnan(th).any():
             raise HandreachError(f"start {tuple(pair[:2])}: out of the arm's reach")
@@ -138,7 +144,10 @@ class Problem:
             return ca.vertcat(xx[2], xx[3], a1, a2)
 
         command = a * tau_max
-        if self.time_constant > 0:
+        if self.activation_time_constant > 0:
+            new = symbolic.cascade_interval(f, x, command, self.dt, 1, self.activation_time_constant,
+                                            self.time_constant)
+        elif self.time_constant > 0:
             new = symbolic.lagged_interval(f, x, command, self.dt, 1, self.time_constant)
         else:
             new = symbolic.rk4_interval(f, x, command, self.dt, 1)
@@ -346,16 +355,18 @@ def solve_pair(problem: Problem, pair, learner_actions=None, **kwargs) -> Optimu
 # ---- the core's re-simulation and the movement rule ------------------------------------------
 def resimulate(problem: Problem, pair, actions):
     """(states (T+1, nx), applied (T+1, 2)) of the core's physical step (``core.task.actuate``,
-    the config's actuator and velocity clip) under the commands actions * tau_max."""
+    the config's actuator and velocity clip) under the commands actions * tau_max: the arm's
+    state and the actuator's (torques, then activations for the second-order actuator), and the
+    torques on the joints."""
     p = problem.config.arm_params()
     tau_max = np.array([p.tau_max1, p.tau_max2])
     commands = np.ascontiguousarray(np.clip(np.asarray(actions, float), -1.0, 1.0) * tau_max)
-    ap = ActuatorParams(time_constant=problem.time_constant, activation_time_constant=0.0)
+    ap = problem.config.params().actuator   # the config's own actuator, as the core's reaches run it
     x0 = problem.start_state(pair)
-    states, applied = simulate_commands(np.ascontiguousarray(x0[:4]), commands, problem.dt,
-                                        problem.config.task_params(), ap, p)
-    full = np.column_stack([states, applied])[:, :problem.nx]
-    return full, applied
+    states, actuator = simulate_commands(np.ascontiguousarray(x0[:4]), commands, problem.dt,
+                                         problem.config.task_params(), ap, p, full=True)
+    full = np.column_stack([states, actuator])[:, :problem.nx]
+    return full, actuator[:, :2]
 
 
 def replay_predictor(actions):
