@@ -47,3 +47,19 @@ def test_the_gru_config_is_the_goal_1_confirmations_fixed_time_condition():
     plan = load_plan(ROOT / "experiments" / "gru_goal1.toml")
     run = next(r for r in plan.runs if r.condition == "fixed_time" and r.seed == 10)
     assert run.config == shipped.replace("training", seed=10)
+
+
+def test_the_effort_cascade_config_is_the_gru_config_with_the_cascade_and_effort_alone():
+    """configs/gru-effort-cascade.toml (goal 2's first try) is configs/gru-hand-jerk.toml with the
+    30 ms activation before its 40 ms lag and the hand-jerk term off: the same GRU-64, fixed time,
+    hold and stop at rest, the effort the only term priced during the reach."""
+    shipped = Config.load(ROOT / "configs" / "gru-effort-cascade.toml")
+    jerk = Config.load(ROOT / "configs" / "gru-hand-jerk.toml")
+    assert shipped == jerk.replace("actuator", activation_time_constant=0.03).replace("gradient", hand_jerk=0.0)
+    a, g = shipped.actuator, shipped.gradient
+    assert (a.activation_time_constant, a.time_constant, a.seen) == (0.03, 0.04, True)
+    assert (shipped.training.learner, g.policy, g.gru_size, g.clock) == ("gradient", "gru", 64, "none")
+    assert (g.position, g.hold_position, g.hold_speed, g.hand_jerk, g.torque_change, g.effort) == \
+        (0.0, 3.0, 100.0, 0.0, 0.0, 1e-3)
+    assert (g.horizon, g.hold, g.fitts_slope) == (0.9, 0.3, 0.0)
+    assert shipped.n_inputs == 85
