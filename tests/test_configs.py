@@ -78,3 +78,13 @@ def test_the_effort_cascade_config_is_the_gru_config_with_the_cascade_and_effort
         (0.0, 3.0, 100.0, 0.0, 0.0, 1e-3)
     assert (g.horizon, g.hold, g.fitts_slope) == (0.9, 0.3, 0.0)
     assert shipped.n_inputs == 85
+
+
+def test_the_goal_2_screen_is_the_effort_cascade_config_trained_to_a_plateau():
+    """experiments/gru_goal2_screen.toml's runs are configs/gru-effort-cascade.toml trained as
+    gru-hand-jerk-converged.toml is (4,000 steps at most, plateau blocks of 400)."""
+    shipped = Config.load(ROOT / "configs" / "gru-effort-cascade.toml")
+    plan = load_plan(ROOT / "experiments" / "gru_goal2_screen.toml")
+    assert [r.seed for r in plan.runs] == [0, 1, 2]
+    assert all(r.config == shipped.replace("gradient", steps=4000, plateau_steps=400).replace("training", seed=r.seed)
+               for r in plan.runs)
