@@ -96,6 +96,8 @@ nav:
       - "The optimum of the gradient loss: GRU, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed0-random100/table.md
       - "The optimum of the gradient loss: GRU seed 1, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed1-random100/table.md
       - "The optimum of the gradient loss: GRU seed 2, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed2-random100/table.md
+      - "The optimum of the gradient loss: effort through the 30 + 40 ms actuator, 100 random": results/loss_optimum/effort-cascade-random100/table.md
+      - "The optimum of the gradient loss: effort through the 40 ms lag, 100 random": results/loss_optimum/effort-lag-random100/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
