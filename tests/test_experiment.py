@@ -735,6 +735,8 @@ def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_fold
     assert [(r["condition"], r["seed"]) for r in rows] == [
         (f"training.learner={name}", str(seed)) for name in ("paper", "ppo", "gradient") for seed in (0, 1)]
     assert all(r["trials"] == "1000" and r["success_rate"] != "" for r in rows)
+    # a gradient run says where it stopped (its 2-step budget here); other learners leave it empty
+    assert [(r["gradient_steps_trained"], r["stopped_on_plateau"]) for r in rows] == [("nan", "nan")] * 4 + [("2.0", "0.0")] * 2
     for name, algo_file in (("ppo", "baseline.json"), ("gradient", "baseline.json"), ("paper", "train.json")):
         folder = out / "runs" / f"training.learner={name}" / "seed0"
         assert (folder / algo_file).is_file()
@@ -761,3 +763,28 @@ def test_a_learner_plan_with_evaluation_points_is_refused(tmp_path):
     from handreach.errors import HandreachError
     with pytest.raises(HandreachError, match="a learner other than the paper's is evaluated once"):
         load_plan(path)
+
+
+def test_a_gradient_runs_stop_is_read_from_its_baseline_json_or_refused_in_one_line(tmp_path):
+    import json
+    from handreach.config import Config
+    from handreach.errors import HandreachError
+    from handreach.experiment.engine import gradient_stop
+    gradient = Config().replace("training", learner="gradient")
+    assert gradient_stop(tmp_path, Config()) == {}                       # the paper's learner: none
+    with pytest.raises(HandreachError, match=r"baseline.json: cannot read baseline"):
+        gradient_stop(tmp_path, gradient)
+    (tmp_path / "baseline.json").write_text(json.dumps({"stopped_at": 3200, "reason": "plateau"}))
+    assert gradient_stop(tmp_path, gradient) == dict(gradient_steps_trained=3200, stopped_on_plateau=1.0)
+    (tmp_path / "baseline.json").write_text(json.dumps({"stopped_at": 4000}))
+    with pytest.raises(HandreachError, match=r"baseline.json: no readable stop of the gradient run \(KeyError"):
+        gradient_stop(tmp_path, gradient)
+
+
+def test_a_dry_run_lists_the_runs_and_counts_in_words(tmp_path, capsys):
+    plan = Path(__file__).resolve().parents[1] / "experiments" / "gru_goal1_converged.toml"
+    assert main(["experiment", str(plan), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "runs/fixed_time/seed20  gradient: 4,000 gradient steps"
+    assert lines[-1] == "10 runs; 1 condition x 10 seeds; control fixed_time"
+    assert not (tmp_path / "out").exists()

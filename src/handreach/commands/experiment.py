@@ -40,8 +40,10 @@ def run(args) -> int:
             else:   # its own budget, in its own unit, evaluated once at its end
                 from ..rl.learner_folder import budget, budget_unit
                 print(f"{r.folder}  {r.config.training.learner}: {budget(r.config):,} {budget_unit(r.config)}s")
-        print(f"{len(plan.runs)} runs; {len(plan.conditions)} conditions x {len(plan.seeds)} seeds; "
-              f"control {plan.control}")
+        def count(n, word):
+            return f"{n:,} {word}" + ("" if n == 1 else "s")
+        print(f"{count(len(plan.runs), 'run')}; {count(len(plan.conditions), 'condition')} x "
+              f"{count(len(plan.seeds), 'seed')}; control {plan.control}")
         return 0
     if args.partial:
         write_partial(plan, args.out, echo=echo_stderr)

@@ -650,6 +650,23 @@ def _number(value) -> float:
     return math.nan if value is None else float(value)
 
 
+def gradient_stop(folder: Path, config: Config) -> dict:
+    """A gradient run's stop, from its baseline.json: ``gradient_steps_trained`` (the steps it
+    took) and ``stopped_on_plateau`` (1 where the plateau rule ended it, 0 at its budget), so
+    that a summary says over seeds whether the runs were trained to a plateau. Other learners:
+    none. (Its CPU time is not here: runs.csv holds what a rerun repeats bit for bit.)"""
+    if config.training.learner != "gradient":
+        return {}
+    from ..learning.runs import BASELINE_FILE
+    try:
+        record = json.loads(read_limited(folder / BASELINE_FILE, "baseline", JSON_LIMIT))
+        steps, reason = int(record["stopped_at"]), record["reason"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise HandreachError(f"{folder / BASELINE_FILE}: no readable stop of the gradient run "
+                             f"({type(exc).__name__}: {exc})") from None
+    return dict(gradient_steps_trained=steps, stopped_on_plateau=1.0 if reason == "plateau" else 0.0)
+
+
 def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
     """The rows of runs.csv and the learning curves, from the files of the plan's runs;
     ``partial``: only the runs evaluated at every point so far (a plan under way)."""
@@ -669,6 +686,7 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
             if "pairs" in result:
                 row.update(summary_metrics(_with_late_flags(result["pairs"], path.with_suffix(".csv"))))
             row.update(summary_metrics(result["fig3"], FIG3_RATES, FIG3_MEDIANS, prefix="fig3_"))
+            row.update(gradient_stop(folder, run.config))
             ends = curve.get("trial_end")
             if ends is not None and len(ends):
                 at = [i for i, e in enumerate(ends) if e <= trials]
