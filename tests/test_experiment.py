@@ -735,7 +735,7 @@ def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_fold
     assert [(r["condition"], r["seed"]) for r in rows] == [
         (f"training.learner={name}", str(seed)) for name in ("paper", "ppo", "gradient") for seed in (0, 1)]
     assert all(r["trials"] == "1000" and r["success_rate"] != "" for r in rows)
-    # a gradient run says where it stopped (its 2-step budget here); other learners leave it empty
+    # a gradient run says where it stopped (its 2-step budget here); the other learners have no such value (nan)
     assert [(r["gradient_steps_trained"], r["stopped_on_plateau"]) for r in rows] == [("nan", "nan")] * 4 + [("2.0", "0.0")] * 2
     for name, algo_file in (("ppo", "baseline.json"), ("gradient", "baseline.json"), ("paper", "train.json")):
         folder = out / "runs" / f"training.learner={name}" / "seed0"
