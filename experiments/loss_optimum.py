@@ -13,11 +13,14 @@ and whether each is human-like by the movement rule, both measured as the projec
 gradient controller (through the environment at the evaluation step, the trial ending on the
 task's touch; for the optimum, its actions replayed, 0 after the horizon). The optimum is also
 measured over its whole horizon ('horizon'). With --controller and no --config, the folder's
-config.toml. --out writes table.md, pairs.csv and run.json there.
+config.toml. --out writes table.md, pairs.csv and run.json there. A loss with each reach's own
+time (gradient.fitts_slope > 0, as a folder trained with Fitts timing has it in its baseline.json)
+is solved with each pair's hold from its own time (``Problem.hold_start``; pairs.csv's hold_from).
 
 ``--optima DIR`` takes the optima from an earlier --out folder instead of solving them again
-(an hour of IPOPT for 100 pairs): the same plant, loss settings and pairs, or a one-line
-refusal naming what differs. Each learner of the same loss (another seed) then costs seconds.
+(an hour of IPOPT for 100 pairs): the same plant, loss settings (``LOSS_SETTINGS``, the
+Fitts law's slope and intercept among them) and pairs, or a one-line refusal naming what
+differs. Each learner of the same loss (another seed) then costs seconds.
 Its optima were started from zero and from that run's learner, the better kept, so they are an
 upper bound of the true optimum; a gap below 1 says the new learner found a better local one.
 """
@@ -114,6 +117,7 @@ def main(argv=None) -> int:
             others = {start: loss for start, _, loss in best.others}
             row = dict(index=i, hand_x=pair[0], hand_y=pair[1], target_x=pair[2], target_y=pair[3],
                        distance_m=float(np.hypot(*(pair[2:] - pair[:2]))),
+                       **(dict(hold_from=problem.hold_start(pair)) if problem.own_time else {}),
                        optimum_loss=best.loss, optimum_from=best.start, status=best.status,
                        iterations=best.iterations, solve_s=best.solve_s, resim_error=best.resim_error,
                        from_zero_loss=best.loss if best.start == "zero" else others.get("zero"),
@@ -235,8 +239,9 @@ def read_optima(folder, config, settings, pairs) -> list:
 
 def table(rows, args, settings, problem, command, wall, cpu) -> str:
     has_learner = rows and rows[0].get("learner_loss") is not None
-    head = ["pair", "D [m]", "optimum loss", "from", "IPOPT", "resim err", "opt. human-like (trial)",
-            "opt. human-like (horizon)", "opt. peak t / T_m", "opt. bell rmse"]
+    own_time = rows and rows[0].get("hold_from") is not None
+    head = ["pair", "D [m]", *(["hold from"] if own_time else []), "optimum loss", "from", "IPOPT", "resim err",
+            "opt. human-like (trial)", "opt. human-like (horizon)", "opt. peak t / T_m", "opt. bell rmse"]
     if has_learner:
         head += ["learner loss", "gap", "learner human-like", "learner peak t / T_m", "learner bell rmse"]
     lines = [f"# {args.label or 'loss'}: the open-loop optimum of the gradient loss", "",
@@ -244,14 +249,18 @@ def table(rows, args, settings, problem, command, wall, cpu) -> str:
              f"Plant: {args.config or args.controller or 'the paper'}; settings: " + ", ".join(
                  f"{k} {v:g}" for k, v in settings.__dict__.items() if k in (
                      "horizon", "hold", "position", "hold_position", "effort", "torque_change", "joint_limit",
-                     "hand_jerk", "hold_speed")) + f"; dt {problem.dt:g} s, {problem.n_steps} steps. "
+                     "hand_jerk", "hold_speed") + (("fitts_slope", "fitts_intercept") if problem.own_time else ()))
+             + (" (each pair's hold from its own time T = fitts_intercept + fitts_slope log2(1 + D / W), "
+                "step 'hold from')" if problem.own_time else "")
+             + f"; dt {problem.dt:g} s, {problem.n_steps} steps. "
              f"Learner: {args.controller or 'none'}. Pairs: {args.pairs}, {len(rows)}. "
              f"Wall {wall:.0f} s, CPU {cpu:.0f} s, {machine()}."
              + (f" Optima: those of {args.optima} (not solved again; its run.json gives their solve time)."
                 if args.optima else ""), "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [r["index"], fmt(r["distance_m"], 3), fmt(r["optimum_loss"], 5), r["optimum_from"],
+        cells = [r["index"], fmt(r["distance_m"], 3), *([r["hold_from"]] if own_time else []),
+                 fmt(r["optimum_loss"], 5), r["optimum_from"],
                  r["status"].replace("Solve_Succeeded", "ok").replace("Solved_To_Acceptable_Level", "acceptable"),
                  fmt(r["resim_error"], 2), "yes" if r["optimum_trial_human_like"] else
                  f"no ({r['optimum_trial_outcome']})" if r["optimum_trial_outcome"] != "reached" else "no",

@@ -158,6 +158,10 @@ def test_a_loss_the_optimum_does_not_solve_is_refused():
     from handreach.errors import HandreachError
     with pytest.raises(HandreachError, match=r"^\[noise\] on: .*allowed: noise.signal_dependent = noise.constant = 0$"):
         lo.Problem.of(HUMAN_LIKE.replace("noise", signal_dependent=0.1), controller.Settings())
+    own_time = lo.Problem.of(HUMAN_LIKE, controller.settings_from(fitts_slope=0.1))
+    with pytest.raises(HandreachError, match=r"^gradient.fitts_slope > 0: each pair's hold begins at its own time; "
+                                             r"allowed: the hold's start of a given pair$"):
+        own_time.position_weights()
 
 
 def test_a_gru_folder_loads_as_the_policy_it_saved(tmp_path):
@@ -216,3 +220,131 @@ def test_the_script_reuses_its_optima_for_another_learner_of_the_same_loss(tmp_p
     assert script.main([*common, "--set", "hand_jerk=1e-5", "--optima", str(tmp_path / "solved")]) == 2
     assert script.main(["--pairs", "fig3", "--n", "2", "--controller", str(tmp_path / "run"),
                         "--optima", str(tmp_path / "solved")]) == 2
+
+
+# ---- each reach's own time (gradient.fitts_slope) ----------------------------------------------
+W = 2 * HUMAN_LIKE.task.touch_size   # 0.12 m: the target's width
+FITTS = dict(fitts_slope=0.1, fitts_intercept=0.1)
+# 3 cm, 18 cm and 25.5 cm: holds from 0.1 + 0.1 log2(1 + D / W) s = steps 13, 23 and 26 (of at most 30)
+FITTS_PAIRS = np.array([[0.12, 0.15, 0.15, 0.15], fig3_pairs()[0], fig3_pairs()[2]])
+
+
+def test_a_pairs_hold_begins_at_its_own_time_by_hand():
+    """a = 0.1 s, b = 0.1 s/bit, dt 0.01 s, horizon 0.4 s, hold 0.1 s (so at most step 30). A 6 cm
+    reach: D / W = 0.5, log2(1.5) = 0.58496 bits, T = 0.1 + 0.058496 = 0.158496 s, step 16; a
+    25.46 cm one with a = 0.2 s: log2(1 + 2.1213) = 1.6421 bits, T = 0.3642 s, capped at step 30;
+    the fixed-time loss: every pair's hold from step 30."""
+    settings = controller.settings_from(horizon=0.4, hold=0.1, **FITTS)
+    problem = lo.Problem.of(HUMAN_LIKE, settings)
+    assert (problem.n_steps, problem.hold_from, problem.own_time) == (40, 30, True)
+    six = np.array([0.12, 0.15, 0.18, 0.15])
+    assert problem.hold_start(six) == 16
+    w = problem.position_weights(six)
+    np.testing.assert_array_equal(w, np.r_[np.ones(16), np.full(24, 3.0)])
+    far = lo.Problem.of(HUMAN_LIKE, controller.settings_from(horizon=0.4, hold=0.1, fitts_slope=0.1,
+                                                             fitts_intercept=0.2))
+    assert far.hold_start(fig3_pairs()[2]) == 30
+    fixed = lo.Problem.of(HUMAN_LIKE, controller.settings_from(horizon=0.4, hold=0.1))
+    assert not fixed.own_time and fixed.hold_start(six) == fixed.hold_start() == 30
+
+
+@pytest.mark.parametrize("config", [HUMAN_LIKE, CASCADE], ids=["lag", "cascade"])
+def test_the_casadi_loss_is_the_torch_loss_with_each_pairs_own_time(config):
+    """Every term on, each of three pairs of different distances with its own hold (steps 13, 23,
+    26): the CasADi terms are the torch ``loss_terms`` of a batch of that pair alone to 1e-12; and
+    the trainer's batch of the three is their mean (position) and their mean weighted by each
+    pair's hold steps (hold_speed), so the per-pair loss is the trainer's own, decomposed."""
+    settings = controller.settings_from(**EVERY_TERM | dict(horizon=0.4), **FITTS)
+    problem = lo.Problem.of(config, settings)
+    assert problem.active == lo.TERMS
+    starts = [problem.hold_start(pair) for pair in FITTS_PAIRS]
+    assert starts == [13, 23, 26]
+    actions = random_actions(problem.n_steps)
+    ours = [problem.loss_terms(pair, actions) for pair in FITTS_PAIRS]
+    worst = 0.0
+    for pair, mine in zip(FITTS_PAIRS, ours):
+        theirs, replayed = lo.torch_loss_terms(problem, pair, actions)
+        np.testing.assert_array_equal(replayed, actions)
+        assert set(mine) == set(theirs) == {*lo.TERMS, "loss"}
+        for name in mine:
+            assert mine[name] > 0, name
+            worst = max(worst, abs(mine[name] - theirs[name]) / max(1.0, abs(theirs[name])))
+    assert worst <= 1e-12
+    assert len({round(o["position"], 12) for o in ours}) == 3
+    plant = controller.TorchPlant(config, problem.dt)
+    fixed = iter(torch.tensor(np.repeat(actions[:, None, :], 3, axis=1)))
+    with torch.no_grad():
+        states, acts, hands = controller.simulate(plant, lambda _inputs: next(fixed), FITTS_PAIRS, config,
+                                                  problem.n_steps)
+        batch = controller.loss_terms(plant, settings, states, acts, hands, torch.tensor(FITTS_PAIRS[:, 2:]))
+    holds = np.array([problem.n_steps - k for k in starts], float)
+    assert float(batch["position"]) == pytest.approx(np.mean([o["position"] for o in ours]), rel=1e-12)
+    assert float(batch["hold_speed"]) == pytest.approx(
+        np.dot(holds, [o["hold_speed"] for o in ours]) / holds.sum(), rel=1e-12)
+
+
+def test_the_optimum_with_its_own_time_is_the_controllers_loss_and_beats_rest():
+    """A 3 cm pair in 0.25 s, its hold from its own time (0.1 + 0.1 log2(1.25) s: step 13 of at
+    most 20), only the hold's distance and speed and the effort on; IPOPT from zero. The
+    controller's ``loss_terms`` of the core's re-simulation of its actions is its loss to 1e-9, and
+    it is no worse than rest or than the fixed-time loss's optimum, which is in turn the better
+    under its own loss: the hold's start is in the problem."""
+    base = dict(horizon=0.25, hold=0.05, position=0.0, hold_position=3.0, effort=1e-3, torque_change=0.0,
+                hold_speed=10.0)
+    settings = controller.settings_from(**base, **FITTS)
+    problem = lo.Problem.of(HUMAN_LIKE, settings)
+    pair = FITTS_PAIRS[0]
+    assert (problem.n_steps, problem.hold_from, problem.hold_start(pair)) == (25, 20, 13)
+    best = lo.solve(problem, pair)
+    assert best.ok, best.status
+    states, _ = lo.resimulate(problem, pair, best.actions)
+    plant = controller.TorchPlant(HUMAN_LIKE, problem.dt)
+    core_states = torch.tensor(states[:, None, :4])
+    hands = plant.hand(core_states.reshape(-1, 4)).reshape(-1, 1, 2)
+    terms = controller.loss_terms(plant, settings, core_states, torch.tensor(best.actions[:, None, :]), hands,
+                                  torch.tensor(pair[None, 2:]))
+    assert set(terms) == set(problem.active)
+    assert abs(sum(problem.weights[k] * float(v) for k, v in terms.items()) - best.loss) <= 1e-9
+    assert abs(lo.torch_loss_terms(problem, pair, best.actions)[0]["loss"] - best.loss) <= 1e-9
+    rest = problem.loss_terms(pair, np.zeros((problem.n_steps, 2)))["loss"]
+    # at rest 3 cm away: weight 3 from step 13, 12 of 25 steps
+    assert rest == pytest.approx(0.03 * 3.0 * 12 / 25, rel=1e-6)
+    assert best.loss <= rest + 1e-12
+    fixed_problem = lo.Problem.of(HUMAN_LIKE, controller.settings_from(**base))
+    fixed = lo.solve(fixed_problem, pair)
+    assert best.loss <= problem.loss_terms(pair, fixed.actions)["loss"] + 1e-12
+    assert fixed.loss <= fixed_problem.loss_terms(pair, best.actions)["loss"] + 1e-12
+
+
+def test_the_script_solves_a_fitts_timed_learners_loss_and_reuses_it_only_for_the_same_law(tmp_path, capsys):
+    """experiments/loss_optimum.py on a folder trained with each reach's own time: the loss is its
+    baseline.json's (fitts_slope, fitts_intercept), pairs.csv names the pair's hold start (0.05 +
+    0.1 log2(1 + 0.18 / 0.12) s: step 18 of at most 25), and --optima refuses another law in one line."""
+    import csv
+    import importlib.util
+    import json
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "experiments" / "loss_optimum.py"
+    spec = importlib.util.spec_from_file_location("loss_optimum_script", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    config = HUMAN_LIKE.replace("training", learner="gradient").replace(gradient=dict(
+        steps=2, batch=3, horizon=0.3, hold=0.05, curve_rows=0, fitts_slope=0.1, fitts_intercept=0.05))
+    controller.train_folder(tmp_path / "run", config, n_eval=0, progress=False)
+    common = ["--pairs", "fig3", "--n", "1", "--controller", str(tmp_path / "run")]
+    assert script.main([*common, "--out", str(tmp_path / "solved")]) == 0
+    run = json.loads((tmp_path / "solved" / "run.json").read_text())
+    assert (run["settings"]["fitts_slope"], run["settings"]["fitts_intercept"]) == (0.1, 0.05)
+    with open(tmp_path / "solved" / "pairs.csv", newline="") as fh:
+        row = next(csv.DictReader(fh))
+    assert int(row["hold_from"]) == 18
+    assert float(row["optimum_loss"]) <= float(row["learner_loss"]) + 1e-12
+    assert "fitts_slope 0.1, fitts_intercept 0.05" in (tmp_path / "solved" / "table.md").read_text()
+    assert script.main([*common, "--optima", str(tmp_path / "solved"), "--out", str(tmp_path / "reused")]) == 0
+    assert (tmp_path / "reused" / "pairs.csv").read_text() == (tmp_path / "solved" / "pairs.csv").read_text()
+    capsys.readouterr()
+    for name, value, theirs in (("fitts_slope", 0.2, 0.1), ("fitts_intercept", 0.1, 0.05)):
+        assert script.main([*common, "--set", f"{name}={value}", "--optima", str(tmp_path / "solved")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: --optima ") and "\n" not in err
+        assert err.endswith(f"its loss has {name} = {theirs}, this one {value}; the optima must be of the same loss")

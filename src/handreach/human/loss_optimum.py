@@ -8,6 +8,9 @@ minimised over an open-loop action sequence instead of a policy's weights:
                                     weighted as ``controller._train`` weights them
     over       a_t in [-1, 1]^2    (the controller's action; torque = a_t * tau_max,
                                     ``core.task.action_torque``), T = step_count(horizon, dt)
+    with       the hold (position weighted position + hold_position, and hold_speed) from step
+               horizon - hold, or under gradient.fitts_slope from the pair's own time
+               (``Problem.hold_start``: ``controller.fitts_hold_from`` of its start-to-target distance)
     subject to x_{t+1} = the plant's step (``TorchPlant.step`` = ``core.task.actuate``: the
                first-order actuator lag, or the second-order actuator (activation then force,
                ``core.task.actuate_cascade``), sampled at the RK4 stage times, RK4, the joint-speed
@@ -65,7 +68,9 @@ def _controller():
 
 @dataclass(frozen=True)
 class Problem:
-    """The loss of ``settings`` (``controller.Settings``) on the plant of ``config``, at its step."""
+    """The loss of ``settings`` (``controller.Settings``) on the plant of ``config``, at its step.
+    ``hold_from``: the step at which the hold begins, horizon - hold; under gradient.fitts_slope
+    each pair's hold begins at its own step (``hold_start``), at most this one."""
     config: Config
     settings: object
     dt: float
@@ -79,9 +84,6 @@ class Problem:
             # the optimum of a loss's mean under noise is a stochastic control problem, not this one
             raise HandreachError("[noise] on: the open-loop optimum here is of the noise-free loss; allowed: "
                                  "noise.signal_dependent = noise.constant = 0")
-        if settings.fitts_slope > 0:
-            raise HandreachError("gradient.fitts_slope > 0: each reach's own time is not in the optimum's loss yet; "
-                                 "allowed: 0 (every reach's time horizon - hold)")
         dt = float(settings.dt or config.task.eval_dt)
         n_steps = task_core.step_count(settings.horizon, dt)
         hold_steps = int(round(settings.hold / dt))
@@ -95,17 +97,44 @@ class Problem:
                     hand_jerk=s.hand_jerk, hold_speed=s.hold_speed)
 
     @property
-    def active(self) -> tuple:
-        """The terms ``loss_terms`` computes for these settings."""
-        s = self.settings
-        return tuple(k for k in TERMS if not ((k == "hand_jerk" and s.hand_jerk <= 0)
-                                             or (k == "hold_speed" and not (s.hold_speed > 0 and self.hold_steps > 0))))
+    def own_time(self) -> bool:
+        """gradient.fitts_slope > 0: each pair's hold begins at its own time (``hold_start``)."""
+        return self.settings.fitts_slope > 0
 
-    def position_weights(self) -> np.ndarray:
-        """(T,) w_t: position, plus hold_position in the last ``hold`` s (as loss_terms)."""
+    @property
+    def active(self) -> tuple:
+        """The terms ``loss_terms`` computes for these settings (under an own time, hold_speed
+        whenever its weight is on: 0 where a pair's hold is empty)."""
+        s = self.settings
+        hold_speed = s.hold_speed > 0 and (self.own_time or self.hold_steps > 0)
+        return tuple(k for k in TERMS if not ((k == "hand_jerk" and s.hand_jerk <= 0)
+                                             or (k == "hold_speed" and not hold_speed)))
+
+    def hold_start(self, pair=None) -> int:
+        """The step at which the pair's hold begins: ``hold_from`` (horizon - hold), or under
+        gradient.fitts_slope the pair's own, ``controller.fitts_hold_from`` (T = fitts_intercept +
+        fitts_slope * log2(1 + D / W) in steps of dt, at most ``hold_from``) of the distance D from
+        the hand of the pair's start state to its target, as ``loss_terms`` takes it from hands[0]."""
+        if not self.own_time:
+            return self.hold_from
+        if pair is None:
+            raise HandreachError("gradient.fitts_slope > 0: each pair's hold begins at its own time; "
+                                 "allowed: the hold's start of a given pair")
+        c = _controller()   # a one-line error where torch is missing
+        import torch
+        plant = c.TorchPlant(self.config, self.dt)
+        pair = np.asarray(pair, float)
+        state = torch.tensor(self.start_state(pair)[None, :4], dtype=c.DTYPE)
+        target = torch.tensor(pair[None, 2:], dtype=c.DTYPE)
+        distance = torch.sqrt(((plant.hand(state) - target) ** 2).sum(-1))
+        return int(c.fitts_hold_from(plant, self.settings, distance)[0])
+
+    def position_weights(self, pair=None) -> np.ndarray:
+        """(T,) w_t: position, plus hold_position from the pair's hold start (``hold_start``: the
+        last ``hold`` s, or under gradient.fitts_slope from the pair's own time), as loss_terms."""
         w = np.full(self.n_steps, float(self.settings.position))
-        if self.hold_steps > 0:
-            w[self.hold_from:] += float(self.settings.hold_position)
+        if self.own_time or self.hold_steps > 0:
+            w[self.hold_start(pair):] += float(self.settings.hold_position)
         return w
 
     @property
@@ -156,11 +185,18 @@ class Problem:
             new = ca.vertcat(new[:2], ca.fmin(ca.fmax(new[2:4], -v), v), new[4:])
         return ca.Function("step", [x, a], [new])
 
-    def terms_function(self, target):
-        """CasADi Function (X (nx, T+1), A (2, T)) -> the unweighted terms of ``active``, each
-        as ``controller.loss_terms`` computes it (position with its weights over time)."""
+    def terms_function(self, pair):
+        """CasADi Function (X (nx, T+1), A (2, T)) -> the unweighted terms of ``active`` on the
+        pair (start x, y, target x, y), each as ``controller.loss_terms`` computes it for a batch
+        of that pair alone (position with its weights over time; hold_speed the mean over the
+        pair's hold steps, from ``hold_start``)."""
         ca = symbolic.casadi()
+        pair = np.asarray(pair, float)
+        if pair.shape != (4,):
+            raise HandreachError(f"a pair of shape {pair.shape}: expected (4,), start x, y then target x, y")
+        target = pair[2:]
         dt, n = self.dt, self.n_steps
+        hold_from = self.hold_start(pair)
         p = self.config.arm_params()
         pv = type(p)(*(float(v) for v in p))
         X = ca.SX.sym("X", self.nx, n + 1)
@@ -169,7 +205,7 @@ class Problem:
         H = ca.vertcat(hx, hy)                                                   # (2, T+1)
         gap2 = (hx[1:] - float(target[0])) ** 2 + (hy[1:] - float(target[1])) ** 2
         distance = ca.sqrt(gap2 + EPS) if self.settings.distance == "linear" else gap2
-        w = self.position_weights()
+        w = self.position_weights(pair)
         previous = ca.horzcat(ca.DM.zeros(2, 1), A[:, :-1])
         change = (A - previous) * (0.01 / dt)
         th = X[:2, 1:]
@@ -181,8 +217,8 @@ class Problem:
             jerk = (h[:, 3:] - 3.0 * h[:, 2:-1] + 3.0 * h[:, 1:-2] - h[:, :-3]) / dt ** 3
             out["hand_jerk"] = ca.sumsqr(jerk) / n
         if "hold_speed" in self.active:
-            velocity = (H[:, 1:] - H[:, :-1])[:, self.hold_from:] / dt
-            out["hold_speed"] = ca.sumsqr(velocity) / (n - self.hold_from)
+            velocity = (H[:, 1:] - H[:, :-1])[:, hold_from:] / dt
+            out["hold_speed"] = ca.sumsqr(velocity) / max(n - hold_from, 1)   # an empty hold: 0, as loss_terms
         names = list(self.active)
         return ca.Function("terms", [X, A], [out[k] for k in names], ["X", "A"], names)
 
@@ -203,7 +239,7 @@ class Problem:
         if actions.shape != (self.n_steps, 2):
             raise HandreachError(f"actions of shape {actions.shape}: expected ({self.n_steps}, 2)")
         xs = self.rollout(pair, actions)
-        values = self.terms_function(pair[2:])(X=xs.T, A=actions.T)
+        values = self.terms_function(pair)(X=xs.T, A=actions.T)
         terms = {k: float(values[k]) for k in self.active}
         terms["loss"] = sum(self.weights[k] * terms[k] for k in self.active)
         return terms
@@ -288,13 +324,13 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     X = ca.SX.sym("X", nx, n + 1)
     A = ca.SX.sym("A", 2, n)
     step = problem.step_function().map(n)
-    values = problem.terms_function(pair[2:])(X=X, A=A)
+    values = problem.terms_function(pair)(X=X, A=A)
     loss = sum(problem.weights[k] * values[k] for k in problem.active if k != "position")
     # The distance term in epigraph form: d_t >= 0, d_t^2 >= |hand_t - target|^2 + EPS (d_t in cm), so that
     # sum w_t d_t / T is smooth (sqrt(r^2 + 1e-12) bends by 1e6 at the target); at the optimum
     # d_t equals loss_terms' distance wherever w_t > 0 (steps with w_t = 0 carry no d_t).
     # gradient.distance = 'squared' is smooth as it is: no epigraph, the squared distance summed.
-    weights = problem.position_weights()
+    weights = problem.position_weights(pair)
     hand_steps = np.flatnonzero(weights > 0)
     p = problem.config.arm_params()
     pv = type(p)(*(float(v) for v in p))
