@@ -98,6 +98,7 @@ nav:
       - "The optimum of the gradient loss: GRU seed 2, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed2-random100/table.md
       - "The optimum of the gradient loss: effort through the 30 + 40 ms actuator, 100 random": results/loss_optimum/effort-cascade-random100/table.md
       - "The optimum of the gradient loss: effort through the 40 ms lag, 100 random": results/loss_optimum/effort-lag-random100/table.md
+      - "The optimum of the gradient loss: GRU goal-1 Fitts seed 10": results/loss_optimum/gru-goal1-fitts-time/seed10/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
