@@ -119,3 +119,29 @@ def test_backprop_lowers_the_error():
         active, n, hidden, out = run_forward(x, w_in, w_out)
         network.backprop(x, active, n, hidden, out, target, 0.5, w_in, w_out, np.zeros(N_HID))
     assert error(x, target, w_in, w_out) < 0.01 * before
+
+
+def test_initial_weights_in_python_are_the_compiled_draws():
+    """``init_weights`` runs once per run in plain Python (``rng_core.uniforms``): the same
+    doubles, and the same random state after, as the compiled loop of
+    ``uniform_range`` draws it replaced, for many seeds, sizes and ranges."""
+    import numba
+
+    @numba.njit
+    def compiled_init(n_inputs, n_hidden, init_range, rng):
+        w_in = np.empty((n_inputs + 1, n_hidden))
+        for i in range(n_inputs + 1):
+            for j in range(n_hidden):
+                w_in[i, j] = rng_core.uniform_range(rng, -init_range, init_range)
+        return w_in
+
+    rng = np.random.default_rng(3)
+    for k in range(60):
+        seed, n_in, n_hid = int(rng.integers(0, 2 ** 63)), int(rng.integers(1, 120)), int(rng.integers(1, 60))
+        init_range = [1.0, 0.7, 0.1, 2.5, 1][k % 5] if k < 50 else float(rng.uniform(0.0, 3.0))
+        a, b = rng_core.seed_state(seed), rng_core.seed_state(seed)
+        w_in, w_out = network.init_weights(n_in, n_hid, init_range, a)
+        expected = compiled_init(n_in, n_hid, init_range, b)
+        np.testing.assert_array_equal(w_in.view(np.uint64), expected.view(np.uint64))
+        np.testing.assert_array_equal(a, b)
+        assert w_in.flags.c_contiguous and w_out.shape == (n_hid + 1, 3) and not w_out.any()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 import math
 import numbers
 import os
@@ -760,8 +761,9 @@ class Config:
 
     @property
     def n_inputs(self) -> int:
-        """Network inputs of this config (``core.sensor.n_inputs``): 65 for the paper's sensor."""
-        return int(sensor_core.n_inputs(self.sensor_params()))
+        """Network inputs of this config (``core.sensor.n_inputs``): 65 for the paper's sensor.
+        Its Python body (integer arithmetic on the record): a count needs no compile."""
+        return int(sensor_core.n_inputs.py_func(self.sensor_params()))
 
     def params(self) -> learner_core.Params:
         """Every group the learning loop reads (``core.learner.Params``)."""
@@ -849,17 +851,18 @@ class Config:
         first trials) and radius_max (the last, and evaluation) must hold enough
         valid starts for ``core.task.sample_start`` to find one in a few draws
         (a deterministic grid estimate of its acceptance rate, at least
-        MIN_START_FRACTION). One compiled pass of a few thousand points."""
-        hp, p = self.task_params(), self.arm_params()
+        MIN_START_FRACTION). A few thousand points in numpy (``core.task``'s
+        predicates, point for point), once per geometry (``_geometry``)."""
         t, c = self.task, self.curriculum
-        unreachable, x, y = task_core.unreachable_target(CHECK_TARGETS, hp, p)
+        (unreachable, x, y), fractions = _geometry(self.task_params(), self.arm_params(),
+                                                   (c.radius_start, c.radius_max))
         if unreachable:
             raise HandreachError(
                 f"{source}: the target range {t.target_low}..{t.target_high} m is not all within the hand's reach: "
                 f"({x:.3f}, {y:.3f}) cannot be reached with both joints in 0..pi; change task.target_low/"
                 f"target_high or the arm (arm.base_x/base_y, arm.length1/length2)")
-        for key, radius in (("radius_start", c.radius_start), ("radius_max", c.radius_max)):
-            fraction, x, y = task_core.worst_start_fraction(radius, CHECK_TARGETS, CHECK_STARTS, hp, p)
+        for key, radius, (fraction, x, y) in zip(("radius_start", "radius_max"), (c.radius_start, c.radius_max),
+                                                 fractions):
             if fraction < MIN_START_FRACTION:
                 raise HandreachError(
                     f"{source}: around the target ({x:.3f}, {y:.3f}) only {100 * fraction:.1f} % of the start square "
@@ -867,6 +870,18 @@ class Config:
                     f"task.start_low..start_high = {t.start_low}..{t.start_high} m) are valid starts "
                     f"(reachable, joints inside 0..pi, not touching the target); at least "
                     f"{100 * MIN_START_FRACTION:.0f} % are needed: widen the start range or move it within reach")
+
+
+@functools.lru_cache(maxsize=64)
+def _geometry(hp, p, radii):
+    """The geometry check's grids for the [task] record ``hp``, the arm ``p`` and the start
+    radii: (``task.unreachable_target``, one ``task.worst_start_fraction`` per radius).
+    Remembered: a config is checked each time one is made from another (``replace``)."""
+    unreachable = task_core.unreachable_target(CHECK_TARGETS, hp, p)
+    if unreachable[0]:
+        return unreachable, ()
+    return unreachable, tuple(task_core.worst_start_fraction(radius, CHECK_TARGETS, CHECK_STARTS, hp, p)
+                              for radius in radii)
 
 
 def added_settings() -> dict:

@@ -27,17 +27,19 @@ def sigmoid(u):
     return 1.0 / (1.0 + exp(-u)) - 0.5   # libm.exp: math.exp's value, without its errno wrapper
 
 
-@compiled
 def init_weights(n_inputs, n_hidden, init_range, rng):
     """Input->hidden weights uniform in +-init_range; hidden->output weights zero.
 
     Zero output weights make the first critic and motion outputs exactly 0, so
     the agent starts unbiased.
+
+    Run once per run, so in plain Python and numpy (nothing to compile): the draws
+    of ``rng_core.uniform_range(rng, -init_range, init_range)`` row by row, the same
+    doubles as the compiled loop (``low + (high - low) * u`` in float64 either way).
     """
-    w_in = np.empty((n_inputs + 1, n_hidden))
-    for i in range(n_inputs + 1):
-        for j in range(n_hidden):
-            w_in[i, j] = rng_core.uniform_range(rng, -init_range, init_range)
+    low, high = -float(init_range), float(init_range)
+    u = rng_core.uniforms(rng, (n_inputs + 1) * n_hidden).reshape(n_inputs + 1, n_hidden)
+    w_in = low + (high - low) * u
     w_out = np.zeros((n_hidden + 1, N_OUTPUTS))
     return w_in, w_out
 

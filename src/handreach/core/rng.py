@@ -39,6 +39,31 @@ def uniform_range(s, low, high):
     return low + (high - low) * uniform(s)
 
 
+_MASK = (1 << 64) - 1
+
+
+def uniforms(s, n):
+    """``n`` draws of ``uniform``, in order, as a float64 array, in plain Python:
+    the same doubles and the same state ``s`` after (updated in place) as ``n``
+    compiled calls, for code run once per command (the initial weights), which
+    then needs no compile."""
+    s0, s1, s2, s3 = (int(w) for w in s)
+    out = np.empty(n)
+    for k in range(n):
+        r = (s1 * 5) & _MASK
+        r = (((r << 7) | (r >> 57)) & _MASK) * 9 & _MASK
+        t = (s1 << 17) & _MASK
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = ((s3 << 45) | (s3 >> 19)) & _MASK
+        out[k] = float(r >> 11) * (1.0 / 9007199254740992.0)   # exact: a 53-bit integer times 2**-53
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+    return out
+
+
 def seed_state(seed):
     """Expand an integer seed into the 4-word state with splitmix64 (as the xoshiro authors advise)."""
     mask = (1 << 64) - 1

@@ -14,6 +14,8 @@ and the records of the other sections from the sections themselves.
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from .compile import compiled, compiled_inline, kernel
 
 from . import arm as arm_core
@@ -408,58 +410,101 @@ def sample_start(target_x, target_y, radius, rng, hp, p):
     return math.nan, math.nan, False
 
 
-@compiled_inline
-def valid_start_fraction(target_x, target_y, radius, n, hp, p):
-    """Fraction of an n x n grid of cell centres over the start square of
-    ``sample_start`` (half-width ``radius`` around the target, clipped to the
-    start range) that are valid starts; 0 when the square misses the range.
-
-    A deterministic estimate of the sampler's acceptance rate, for checking
-    settings once at load time.
-    """
-    lo_x = max(hp.start_low, target_x - radius)
-    hi_x = min(hp.start_high, target_x + radius)
-    lo_y = max(hp.start_low, target_y - radius)
-    hi_y = min(hp.start_high, target_y + radius)
-    if not (lo_x <= hi_x and lo_y <= hi_y):
-        return 0.0
-    valid = 0
-    for i in range(n):
-        x = lo_x + (i + 0.5) / n * (hi_x - lo_x)
-        for j in range(n):
-            y = lo_y + (j + 0.5) / n * (hi_y - lo_y)
-            if valid_start(x, y, target_x, target_y, hp, p):
-                valid += 1
-    return valid / (n * n)
+# The config's geometry check (``Config._check_geometry``): the predicates above
+# (``reachable_start``, ``valid_start``) on grids of a few thousand points, once per
+# config, so in numpy rather than compiled (nothing to compile at load). The float
+# arithmetic is numpy's, element by element in the compiled functions' order (IEEE
+# double either way, no fused operations), and the angles are the C library's
+# (``math``, which numba's compiled code calls too), so each point's answer is the
+# compiled predicate's to the bit (tests/test_samplers.py compares them).
 
 
-@compiled
-def worst_start_fraction(radius, n_targets, n_starts, hp, p):
-    """The smallest ``valid_start_fraction`` over an n_targets x n_targets grid
-    spanning the closed target range (corners included), and the target where
-    it occurs: (fraction, target_x, target_y)."""
-    worst, worst_x, worst_y = 2.0, math.nan, math.nan
+def _c_library(func, *arrays):
+    """``func`` (a ``math`` function) of the arrays' elements, as a float64 array."""
+    n = arrays[0].size
+    return np.fromiter(map(func, *(a.tolist() for a in arrays)), float, n)
+
+
+def reachable_points(x, y, p):
+    """``reachable_start`` of each point of the float64 arrays ``x``, ``y`` (same shape)."""
+    dx = x - p.base_x
+    dy = y - p.base_y
+    d2 = dx * dx + dy * dy
+    l1, l2 = p.l1, p.l2
+    c2 = (d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    ok = ~((c2 > 1.0) | (c2 < -1.0)) & ~np.isnan(c2)   # joint_angles: NaN (out of reach) otherwise
+    out = np.zeros(x.shape, dtype=bool)
+    c2, dx, dy = c2[ok], dx[ok], dy[ok]
+    th2 = _c_library(math.acos, c2)
+    th1 = _c_library(math.atan2, dy, dx) + _c_library(math.atan2, l2 * _c_library(math.sin, th2),
+                                                      l1 + l2 * _c_library(math.cos, th2))
+    out[ok] = (0.0 <= th1) & (th1 <= math.pi) & (0.0 <= th2) & (th2 <= math.pi)   # within_joint_limits
+    return out
+
+
+def valid_points(x, y, target_x, target_y, hp, p):
+    """``valid_start`` of each point of the arrays ``x``, ``y`` for the target (arrays of
+    the same shape, or floats)."""
+    inside = ~((x < hp.start_low) | (x > hp.start_high) | (y < hp.start_low) | (y > hp.start_high))
+    touching = (np.abs(x - target_x) < hp.touch_size) & (np.abs(y - target_y) < hp.touch_size)
+    valid = inside & ~touching
+    valid[valid] = reachable_points(x[valid], y[valid], p)
+    return valid
+
+
+def _target_grid(n_targets, hp):
+    """The n_targets x n_targets grid over the closed target range, row by row
+    (x_i, then y_j): lists of floats, computed as the compiled loops did."""
     span = hp.target_high - hp.target_low
-    for i in range(n_targets):
-        tx = hp.target_low + span * i / (n_targets - 1)
-        for j in range(n_targets):
-            ty = hp.target_low + span * j / (n_targets - 1)
-            f = valid_start_fraction(tx, ty, radius, n_starts, hp, p)
-            if f < worst:
-                worst, worst_x, worst_y = f, tx, ty
-    return worst, worst_x, worst_y
+    ticks = [hp.target_low + span * i / (n_targets - 1) for i in range(n_targets)]
+    return [tx for tx in ticks for _ in ticks], [ty for _ in ticks for ty in ticks]
 
 
-@compiled
+def worst_start_fraction(radius, n_targets, n_starts, hp, p):
+    """The smallest fraction of valid starts (``valid_start``) on an n_starts x n_starts
+    grid of cell centres over the start square of ``sample_start`` (half-width
+    ``radius`` around the target, clipped to the start range; 0 where the square
+    misses the range), over an n_targets x n_targets grid of targets spanning the
+    closed target range (corners included), and the first target where it occurs:
+    (fraction, target_x, target_y). A deterministic estimate of the sampler's
+    acceptance rate, for checking settings once at load time."""
+    txs, tys = _target_grid(n_targets, hp)
+    n = n_starts
+    cells = (np.arange(n) + 0.5) / n
+    xs, ys, tx_all, ty_all, rows = [], [], [], [], []
+    for k, (tx, ty) in enumerate(zip(txs, tys)):
+        lo_x = max(hp.start_low, tx - radius)
+        hi_x = min(hp.start_high, tx + radius)
+        lo_y = max(hp.start_low, ty - radius)
+        hi_y = min(hp.start_high, ty + radius)
+        if not (lo_x <= hi_x and lo_y <= hi_y):   # also catches a NaN radius
+            continue
+        gx = lo_x + cells * (hi_x - lo_x)
+        gy = lo_y + cells * (hi_y - lo_y)
+        xs.append(np.repeat(gx, n))
+        ys.append(np.tile(gy, n))
+        tx_all.append(tx)
+        ty_all.append(ty)
+        rows.append(k)
+    fractions = np.zeros(len(txs))
+    if rows:
+        x, y = np.concatenate(xs), np.concatenate(ys)
+        tx = np.repeat(np.array(tx_all), n * n)
+        ty = np.repeat(np.array(ty_all), n * n)
+        counts = valid_points(x, y, tx, ty, hp, p).reshape(len(rows), n * n).sum(axis=1)
+        for k, c in zip(rows, counts.tolist()):
+            fractions[k] = c / (n * n)
+    k = int(np.argmin(fractions))   # the first of equal minima, as a scan keeping strict improvements
+    return float(fractions[k]), txs[k], tys[k]
+
+
 def unreachable_target(n_targets, hp, p):
     """The first point of an n_targets x n_targets grid spanning the closed
     target range (corners included) that the hand cannot reach within its joint
     limits (``reachable_start``): (found, x, y)."""
-    span = hp.target_high - hp.target_low
-    for i in range(n_targets):
-        tx = hp.target_low + span * i / (n_targets - 1)
-        for j in range(n_targets):
-            ty = hp.target_low + span * j / (n_targets - 1)
-            if not reachable_start(tx, ty, p):
-                return True, tx, ty
-    return False, math.nan, math.nan
+    txs, tys = _target_grid(n_targets, hp)
+    reachable = reachable_points(np.array(txs), np.array(tys), p)
+    if reachable.all():
+        return False, math.nan, math.nan
+    k = int(np.argmin(reachable))
+    return True, txs[k], tys[k]
