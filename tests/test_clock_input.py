@@ -115,11 +115,11 @@ def learner_inputs_at(k, w_in, w_out):
     state = np.array([th1, th2, 0.0, 0.0])
     learner.start_trial(buf)
     for _ in range(k):
-        assert learner.learning_step(state, *TARGET, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)[0] \
+        assert learner.call_learning_step(state, *TARGET, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)[0] \
             == task.CONTINUE
     assert buf.flags[learner.TRIAL_STEP] == k
     before = state.copy()
-    learner.learning_step(state, *TARGET, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    learner.call_learning_step(state, *TARGET, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
     # after a step that continues, x_prev holds this step's inputs at the indices active_prev lists
     n = buf.flags[learner.N_ACTIVE_PREV]
     dense = np.zeros(CLOCK.n_inputs)
@@ -174,7 +174,7 @@ def test_a_new_trial_starts_the_learners_clock_again():
     ls = learner.initial_learner_state(50.0, 0.1)
     state = np.array([*arm.joint_angles(*START), 0.0, 0.0])
     for _ in range(3):
-        learner.learning_step(state, *TARGET, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+        learner.call_learning_step(state, *TARGET, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
     assert buf.flags[learner.TRIAL_STEP] == 3
     learner.start_trial(buf)
     assert buf.flags[learner.TRIAL_STEP] == 0

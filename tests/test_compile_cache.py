@@ -83,6 +83,26 @@ def test_the_learning_step_is_compiled_without_reference_counting():
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__
 
 
+def test_what_only_compiled_code_calls_has_no_python_wrapper():
+    """The cold compile lowers no code it never runs: the kernels only compiled code calls
+    have no CPython wrapper (Python calls them through a ``compiled`` twin), no core
+    function has a C-callable (first-class function) wrapper, and the hot loop, which
+    Python calls, keeps its CPython wrapper."""
+    import numba
+
+    from handreach.core import arm, env_step, learner, metrics, network, rng, rollout, sensor, task
+
+    for f in (learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
+              arm.rk4_step_varying):
+        assert f.targetoptions.get("no_cpython_wrapper") is True, f.py_func.__name__
+    assert not learner.trials.targetoptions.get("no_cpython_wrapper")
+    dispatchers = [f for m in (arm, env_step, learner, metrics, network, rng, rollout, sensor, task)
+                   for f in vars(m).values() if isinstance(f, numba.core.registry.CPUDispatcher)]
+    assert len(dispatchers) > 50
+    for f in dispatchers:
+        assert f.targetoptions.get("no_cfunc_wrapper") is True, f.py_func.__name__
+
+
 def test_the_learning_loop_compiles_one_specialisation_of_each_kernel(tmp_path):
     """The cold compile of ``handreach train`` stays small: each function the learning
     loop compiles on its own is compiled for one type signature (a constant argument

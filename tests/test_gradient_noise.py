@@ -36,7 +36,7 @@ def test_the_torch_noise_is_the_cores_for_the_same_draw():
     for tau in (0.0, 1.5, -3.0):
         stream = rng_core.seed_state(7)
         copy = stream.copy()
-        core = task_core.noisy_torque(tau, NOISY.arm_params().tau_max1, params.noise, stream)
+        core = task_core.call_noisy_torque(tau, NOISY.arm_params().tau_max1, params.noise, stream)
         xi = task_core.standard_normal(copy)
         ours = plant.noisy_torque(torch.tensor([[tau, 0.0]], dtype=torch.float64),
                                   torch.tensor([[xi, 0.0]], dtype=torch.float64))[0, 0].item()

@@ -55,7 +55,7 @@ def test_ts_update_of_the_previous_step(rule):
     # Step 1: nothing to train yet; act with m + rnd.
     o0 = outputs(s0, target, w_in, w_out)
     w_in1, w_out1 = w_in.copy(), w_out.copy()
-    result, amplitude = learner.learning_step(state, *target, 0.9, 0.3, w_in1, w_out1, ls, hp, P, buf, RNG)
+    result, amplitude = learner.call_learning_step(state, *target, 0.9, 0.3, w_in1, w_out1, ls, hp, P, buf, RNG)
     assert result == task.CONTINUE
     assert amplitude == pytest.approx(0.6, abs=1e-15)                # 1.0 (1 - 0.4)
     np.testing.assert_array_equal(w_in1, w_in)
@@ -68,7 +68,7 @@ def test_ts_update_of_the_previous_step(rule):
     # Step 2: the previous step is trained toward eq. (5) and (6).
     s1 = state.copy()
     o1 = outputs(s1, target, w_in, w_out)
-    result, amplitude = learner.learning_step(state, *target, 0.5, 0.5, w_in1, w_out1, ls, hp, P, buf, RNG)
+    result, amplitude = learner.call_learning_step(state, *target, 0.5, 0.5, w_in1, w_out1, ls, hp, P, buf, RNG)
     assert result == task.CONTINUE
     dv_ideal = (0.4 - -0.4) / 50.0
     dv = o1[0] - o0[0]
@@ -94,9 +94,9 @@ def test_critic_signal_is_kept_within_the_value_limits(clip):
     state = at_rest(0.08, 0.1)
     o0 = outputs(state, target, w_in, w_out)
     w_out1 = w_out.copy()
-    learner.learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, hp, P, buf, RNG)
+    learner.call_learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, hp, P, buf, RNG)
     o1 = outputs(state, target, w_in, w_out)
-    learner.learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, hp, P, buf, RNG)
+    learner.call_learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, hp, P, buf, RNG)
     raw = o0[0] - 10.0 * (0.8 / 2.0 - (o1[0] - o0[0]))
     assert abs(raw) > 0.4
     want = min(0.4, max(-0.4, raw)) if clip else raw
@@ -113,7 +113,7 @@ def test_terminal_training_on_reaching(rule):
     state = at_rest(*target)
     o = outputs(state, target, w_in, w_out)
     w_out1 = w_out.copy()
-    result, _ = learner.learning_step(state, *target, 0.6, 0.45, w_in.copy(), w_out1, ls, hp, P, buf, RNG)
+    result, _ = learner.call_learning_step(state, *target, 0.6, 0.45, w_in.copy(), w_out1, ls, hp, P, buf, RNG)
     assert result == task.REACHED
     rnd = 0.6 * np.array([0.2, -0.1]) ** 3
     signal = 0.4 - o[0] if rule == "printed" else 0.4 - o[0] - 0.8 / 40.0
@@ -133,20 +133,20 @@ def test_terminal_training_on_a_joint_limit_and_no_carry_over():
     o = outputs(state, target, w_in1, w_out1)
     before = w_out1.copy()
     w_in2 = w_in1.copy()
-    result, amplitude = learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf, RNG)
+    result, amplitude = learner.call_learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf, RNG)
     assert result == task.PENALTY and state[1] < 0.0
     assert amplitude == 1.0                    # gain 0 -> A_max; rnd = 0 at draw 0.5
     np.testing.assert_allclose(read_targets(before, w_out1, o, hp), [-0.4, o[1], o[2]], rtol=0, atol=1e-10)
     # After a terminal step nothing is remembered: the next step trains nothing.
     state = at_rest(0.1, 0.1)
-    learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf, RNG)
+    learner.call_learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf, RNG)
     assert buf.flags[HAS_PREV] == 1
     state[:] = (1.0, 0.01, 0.0, -math.pi)
-    result, _ = learner.learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf, RNG)
+    result, _ = learner.call_learning_step(state, *target, 0.5, 0.5, w_in2, w_out1, ls, hp, P, buf, RNG)
     assert result == task.PENALTY and buf.flags[HAS_PREV] == 0
     w_in3, w_out3 = w_in2.copy(), w_out1.copy()
     state = at_rest(0.1, 0.1)
-    learner.learning_step(state, *target, 0.5, 0.5, w_in3, w_out3, ls, hp, P, buf, RNG)
+    learner.call_learning_step(state, *target, 0.5, 0.5, w_in3, w_out3, ls, hp, P, buf, RNG)
     np.testing.assert_array_equal(w_in3, w_in2)
     np.testing.assert_array_equal(w_out3, w_out1)
 

@@ -76,7 +76,7 @@ def run_both(cfg, n_steps, resync, tol):
     steps = 0
     for i in range(n_steps):
         u1, u2 = g.random(2)
-        got = learner.learning_step(core["state"], tx, ty, u1, u2, core["w_in"], core["w_out"],
+        got = learner.call_learning_step(core["state"], tx, ty, u1, u2, core["w_in"], core["w_out"],
                                     core["ls"], hp, p, buf, RNG)
         want = reference.learning_step(ref["state"], tx, ty, u1, u2, ref["w_in"], ref["w_out"],
                                        ref["ls"], hp, p, memory)

@@ -67,7 +67,7 @@ def learner_reach(config, start, target, exploring, noise):
     rng = noise.copy()
     states, actions, inputs, costs, outcome = [state.copy()], [], [], [], task.TIMEOUT
     for u1, u2 in draws:
-        result, _ = learner.learning_step(state, *target, u1, u2, w_in, w_out, ls, params, p, buf, rng)
+        result, _ = learner.call_learning_step(state, *target, u1, u2, w_in, w_out, ls, params, p, buf, rng)
         states.append(state.copy())
         actions.append([task.motion_to_torque(buf.out[1], buf.rnd[0], 1.0),
                         task.motion_to_torque(buf.out[2], buf.rnd[1], 1.0)])

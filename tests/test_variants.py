@@ -41,12 +41,12 @@ def two_steps(params):
     state = s0.copy()
     o0 = outputs(s0, target, w_in, w_out)
     w_out1 = w_out.copy()
-    learner.learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, params, P, buf, NO_RNG)
+    learner.call_learning_step(state, *target, 0.9, 0.3, w_in.copy(), w_out1, ls, params, P, buf, NO_RNG)
     amplitude = min(1.0, max(0.05, 1.0 - 0.4))
     rnd0 = amplitude * (2.0 * np.array([0.9, 0.3]) - 1.0) ** 3
     tau0 = np.array([8.0, 4.0]) * 2.0 * np.clip(o0[1:] + rnd0, -0.5, 0.5)
     o1 = outputs(state, target, w_in, w_out)
-    learner.learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, params, P, buf, NO_RNG)
+    learner.call_learning_step(state, *target, 0.5, 0.5, w_in.copy(), w_out1, ls, params, P, buf, NO_RNG)
     delta = w_out1[N_HID] - w_out[N_HID]
     got = o0 + delta / (params.learner.learning_rate * (0.25 - o0 * o0))
     return o0, o1, rnd0, tau0, got
@@ -238,7 +238,7 @@ def test_noise_sd_follows_the_formula():
     nz = NoiseParams(signal_dependent=0.2, constant=0.05)
     rng = rng_core.seed_state(7)
     n = 200_000
-    draws = np.array([task.noisy_torque(5.0, 8.0, nz, rng) for _ in range(n)])
+    draws = np.array([task.call_noisy_torque(5.0, 8.0, nz, rng) for _ in range(n)])
     sd = math.sqrt(1.16)
     var_ci = stats.chi2.ppf([0.0005, 0.9995], n - 1) / (n - 1) * sd ** 2
     assert var_ci[0] < draws.var(ddof=1) < var_ci[1]
@@ -249,7 +249,7 @@ def test_noise_sd_follows_the_formula():
 def test_zero_torque_keeps_the_constant_floor():
     nz = NoiseParams(signal_dependent=0.5, constant=0.1)
     rng = rng_core.seed_state(8)
-    draws = np.array([task.noisy_torque(0.0, 4.0, nz, rng) for _ in range(50_000)])
+    draws = np.array([task.call_noisy_torque(0.0, 4.0, nz, rng) for _ in range(50_000)])
     ci = stats.chi2.ppf([0.0005, 0.9995], len(draws) - 1) / (len(draws) - 1) * 0.4 ** 2
     assert ci[0] < draws.var(ddof=1) < ci[1]
 
@@ -260,7 +260,7 @@ def test_noise_draws_only_when_on():
         rng = rng_core.seed_state(9)
         before = rng.copy()
         w_in, w_out = net(0, 0.5)
-        learner.learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out,
+        learner.call_learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out,
                               learner.initial_learner_state(50.0, 0.1), params, P,
                               learner.make_buffers(N_IN, N_HID), rng)
         assert (not np.array_equal(rng, before)) is moved
@@ -522,7 +522,7 @@ def test_the_learner_sees_the_time_held_before_its_step():
     ls = learner.initial_learner_state(50.0, 0.1)
     buf = learner.make_buffers(75, N_HID)
     buf.dwell[0] = 2
-    learner.learning_step(at_rest(0.15, 0.15), 0.15, 0.15, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    learner.call_learning_step(at_rest(0.15, 0.15), 0.15, 0.15, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
     np.testing.assert_allclose(buf.x[65:75], [0, 0, 0, 0.4, 0.6, 0, 0, 0, 0, 0], rtol=0, atol=1e-12)
 
 
@@ -629,7 +629,7 @@ def test_from_the_schedules_trial_the_amplitude_is_the_floor_whatever_the_gain(t
     ls = learner.initial_learner_state(50.0, 0.1)
     ls[GAIN], ls[learner.TRIALS] = gain, trials
     buf = learner.make_buffers(N_IN, N_HID)
-    _, amplitude = learner.learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out, ls, params, P,
+    _, amplitude = learner.call_learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out, ls, params, P,
                                          buf, NO_RNG)
     assert amplitude == pytest.approx(want, rel=1e-15)
 
@@ -638,7 +638,7 @@ def test_without_the_schedule_the_amplitude_follows_the_gain():
     w_in, w_out = net(0, 0.5)
     ls = learner.initial_learner_state(50.0, 0.1)
     ls[GAIN], ls[learner.TRIALS] = 0.4, 10**6
-    _, amplitude = learner.learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out, ls, BASE.params(), P,
+    _, amplitude = learner.call_learning_step(at_rest(0.08, 0.1), 0.22, 0.2, 0.9, 0.3, w_in, w_out, ls, BASE.params(), P,
                                          learner.make_buffers(N_IN, N_HID), NO_RNG)
     assert amplitude == pytest.approx(0.6, rel=1e-15)
 
@@ -660,11 +660,11 @@ def _hold_step(config, dwell):
     target = (0.15, 0.15)
     state = at_rest(*target)
     o0 = outputs(state, target, w_in, w_out)
-    learner.learning_step(state, *target, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    learner.call_learning_step(state, *target, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
     buf.dwell[0] = dwell
     before, gain = w_out.copy(), ls[GAIN]
     o1 = outputs(state, target, w_in, w_out)
-    learner.learning_step(state, *target, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
+    learner.call_learning_step(state, *target, 0.5, 0.5, w_in, w_out, ls, params, P, buf, NO_RNG)
     delta = w_out[N_HID] - before[N_HID]
     got = o0 + delta / (params.learner.learning_rate * (0.25 - o0 * o0))
     return delta, ls[GAIN] - gain, got, o0, o1

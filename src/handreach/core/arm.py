@@ -16,7 +16,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from .compile import compiled_inline, kernel
+from .compile import compiled_inline, kernel_callee
 
 
 class ArmParams(NamedTuple):
@@ -88,7 +88,7 @@ def rk4_step(state, tau1, tau2, dt, p, out):
     rk4_step_varying(state, tau1, tau2, tau1, tau2, tau1, tau2, dt, p, out)
 
 
-@kernel
+@kernel_callee
 def rk4_step_varying(state, tau1_start, tau2_start, tau1_mid, tau2_mid, tau1_end, tau2_end, dt, p, out):
     """One RK4 step under a torque known at the step's start, middle and end
     (the RK4 stage times; an actuator's filtered torque), written into ``out``."""

@@ -45,11 +45,17 @@ def cache_dir() -> Path:
 
 
 def _cached(**options):
-    """``njit(cache=True, error_model="numpy", **options)`` whose disk cache is
-    ``cache_dir()``. numba fixes a function's cache folder when it is decorated, from
-    ``numba.config.CACHE_DIR``; that setting is changed only for the decoration, so
-    that other libraries' cached functions stay where their users expect them."""
-    jit = njit(cache=True, error_model="numpy", **options)
+    """``njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, **options)`` whose
+    disk cache is ``cache_dir()``. numba fixes a function's cache folder when it is
+    decorated, from ``numba.config.CACHE_DIR``; that setting is changed only for the
+    decoration, so that other libraries' cached functions stay where their users
+    expect them.
+
+    ``no_cfunc_wrapper``: numba otherwise adds to every compiled function a C-callable
+    wrapper, used only where a compiled function is handed to compiled code as a
+    first-class function value, which the core never does; without it each function
+    has less code to lower, optimise and emit on a cold start."""
+    jit = njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, **options)
 
     def decorate(func):
         saved = numba.config.CACHE_DIR
@@ -80,7 +86,8 @@ compiled_inline = _cached(inline="always")
 
 # For the learner's hot loop (``learner.trials``) and every function it calls
 # with an array argument that is not inlined into it at numba's level (the step,
-# the RK4 step, the motor noise, the second-order actuator): compiled without numba's reference counting (NRT). With it,
+# the RK4 step, the motor noise, the second-order actuator: ``kernel_callee``,
+# ``kernel_inline``): compiled without numba's reference counting (NRT). With it,
 # every array handed to an inlined helper or read from a record of arrays
 # (``LearnerBuffers``) costs an atomic increment and decrement, some 70 a learning
 # step, which numba's pruning pass cannot remove across the step's branches: about
@@ -101,9 +108,19 @@ compiled_inline = _cached(inline="always")
 # for big functions called from the hot loop (the learning step) and for helpers
 # called at several places (the localisation): compiled once, in one signature, and
 # not copied at numba's level, which costs more than LLVM's inlining.
+#
+# ``kernel_callee`` and ``kernel_inline`` are called by compiled code only: they have
+# no CPython wrapper (``no_cpython_wrapper``), the code that unboxes every argument
+# from Python objects (for the step: each array of ``LearnerBuffers`` and each field
+# of the ``Params`` records), which a cold start would otherwise lower, optimise and
+# emit for nothing. Python (a test) calls them through a ``compiled`` twin that
+# forwards its arguments (``learner.call_learning_step``, ``task.call_noisy_torque``),
+# compiled only where it is called.
 if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt"):
     kernel = _cached(_nrt=False)
-    kernel_inline = _cached(_nrt=False, forceinline=True)
+    kernel_callee = _cached(_nrt=False, no_cpython_wrapper=True)
+    kernel_inline = _cached(_nrt=False, forceinline=True, no_cpython_wrapper=True)
 else:  # pragma: no cover - a numba without the option
     kernel = compiled
-    kernel_inline = _cached(forceinline=True)
+    kernel_callee = _cached(no_cpython_wrapper=True)
+    kernel_inline = _cached(forceinline=True, no_cpython_wrapper=True)

@@ -263,6 +263,12 @@ def learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p,
     return outcome, amplitude
 
 
+@compiled
+def call_learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf, rng):
+    """``learning_step`` called from Python (it has no CPython wrapper: ``compile.kernel_inline``)."""
+    return learning_step(state, target_x, target_y, u1, u2, w_in, w_out, ls, params, p, buf, rng)
+
+
 @compiled_inline
 def choose_trial(ls, rng, params, p):
     """Set START_*/TARGET_* for the next trial; returns False, leaving ``ls``

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compile import compiled, compiled_inline, kernel
+from .compile import compiled, compiled_inline, kernel_callee
 
 from . import arm as arm_core
 from . import rng as rng_core
@@ -220,7 +220,7 @@ def standard_normal(rng):
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@kernel
+@kernel_callee
 def noisy_torque(tau, tau_max, nz, rng):
     """tau + sd xi, sd = sqrt((signal_dependent tau)^2 + (constant tau_max)^2), ``nz`` the
     [noise] record, xi ~ N(0, 1) from the run's xoshiro stream: an SD proportional to
@@ -228,6 +228,12 @@ def noisy_torque(tau, tau_max, nz, rng):
     a = nz.signal_dependent * tau
     b = nz.constant * tau_max
     return tau + math.sqrt(a * a + b * b) * standard_normal(rng)
+
+
+@compiled
+def call_noisy_torque(tau, tau_max, nz, rng):
+    """``noisy_torque`` called from Python (it has no CPython wrapper: ``compile.kernel_callee``)."""
+    return noisy_torque(tau, tau_max, nz, rng)
 
 
 @compiled_inline
@@ -253,7 +259,7 @@ def lag_cascade(torque, activation, command, s, ta, tm):
     return command + (torque - command) * e_force + e * g, command + e * e_act
 
 
-@kernel
+@kernel_callee
 def actuate_cascade(state, command1, command2, dt, velocity_limit, ta, tm, p, applied, scratch):
     """``actuate`` through the second-order actuator: the cascade's exact response
     (``lag_cascade``) sampled at the RK4 stage times 0, dt / 2 and dt, as the
