@@ -79,7 +79,7 @@ def test_the_learning_step_is_compiled_without_reference_counting():
     for f in (learner.trial_steps, learner.choose_trial, learner.finish_trial, task.plant_step, task.act,
               task.actuate, task.advance, task.clip_velocities, task.outcome_with_stopping, task.outcome_at,
               task.standard_normal, sensor.encode_active, sensor._visual_active, network.forward_active,
-              network.backprop, arm.rk4_step, arm.accelerations, rng.uniform, rng.next_uint64):
+              network.backprop, arm.rk4_step, arm.accelerations, rng.uniform, rng.uniform_range):
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__
 
 

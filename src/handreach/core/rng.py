@@ -11,27 +11,22 @@ from .compile import compiled_inline
 
 
 @compiled_inline
-def _rotl(x, k):
-    return (x << uint64(k)) | (x >> uint64(64 - k))
+def uniform(s):
+    """A double uniform on [0, 1) from the top 53 bits of the generator's next output.
 
-
-@compiled_inline
-def next_uint64(s):
-    result = _rotl(s[1] * uint64(5), 7) * uint64(9)
+    The xoshiro256** step is written out here, rotations included, rather than called:
+    numba copies an inlined function's code per call site, and the helpers it calls
+    once more each time (some ten call sites, three helpers each, on a cold start)."""
+    x = s[1] * uint64(5)
+    result = ((x << uint64(7)) | (x >> uint64(57))) * uint64(9)     # rotl(s1 * 5, 7) * 9
     t = s[1] << uint64(17)
     s[2] ^= s[0]
     s[3] ^= s[1]
     s[1] ^= s[2]
     s[0] ^= s[3]
     s[2] ^= t
-    s[3] = _rotl(s[3], 45)
-    return result
-
-
-@compiled_inline
-def uniform(s):
-    """A double uniform on [0, 1) from the top 53 bits."""
-    return float(next_uint64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)
+    s[3] = (s[3] << uint64(45)) | (s[3] >> uint64(19))              # rotl(s3, 45)
+    return float(result >> uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @compiled_inline
