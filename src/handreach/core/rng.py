@@ -10,6 +10,11 @@ from numba import uint64
 from .compile import compiled_inline
 
 
+# The generator's constants as uint64 globals, which numba reads as constants (a call
+# ``uint64(5)`` in the code is typed and lowered again at every inlined call site).
+_5, _7, _9, _11, _17, _19, _45, _57 = (np.uint64(k) for k in (5, 7, 9, 11, 17, 19, 45, 57))
+
+
 @compiled_inline
 def uniform(s):
     """A double uniform on [0, 1) from the top 53 bits of the generator's next output.
@@ -17,16 +22,16 @@ def uniform(s):
     The xoshiro256** step is written out here, rotations included, rather than called:
     numba copies an inlined function's code per call site, and the helpers it calls
     once more each time (some ten call sites, three helpers each, on a cold start)."""
-    x = s[1] * uint64(5)
-    result = ((x << uint64(7)) | (x >> uint64(57))) * uint64(9)     # rotl(s1 * 5, 7) * 9
-    t = s[1] << uint64(17)
+    x = s[1] * _5
+    result = ((x << _7) | (x >> _57)) * _9     # rotl(s1 * 5, 7) * 9
+    t = s[1] << _17
     s[2] ^= s[0]
     s[3] ^= s[1]
     s[1] ^= s[2]
     s[0] ^= s[3]
     s[2] ^= t
-    s[3] = (s[3] << uint64(45)) | (s[3] >> uint64(19))              # rotl(s3, 45)
-    return float(result >> uint64(11)) * (1.0 / 9007199254740992.0)
+    s[3] = (s[3] << _45) | (s[3] >> _19)              # rotl(s3, 45)
+    return float(result >> _11) * (1.0 / 9007199254740992.0)
 
 
 @compiled_inline
