@@ -72,9 +72,9 @@ def test_the_learning_step_is_compiled_without_reference_counting():
     from handreach.core import arm, learner, network, rng, sensor, task
 
     for f in (learner.trials, learner.learning_step, sensor._localize_active, task.noisy_torque,
-              task.actuate_cascade, arm.rk4_step_varying):
+              task.actuate_cascade, arm.rk4_step_varying, rng.uniform_once):
         assert f.targetoptions.get("_nrt") is False, f.py_func.__name__
-    for f in (learner.learning_step, sensor._localize_active):
+    for f in (learner.learning_step, sensor._localize_active, rng.uniform_once):
         assert f.targetoptions.get("forceinline") is True, f.py_func.__name__
     for f in (learner.trial_steps, learner.choose_trial, learner.finish_trial, task.plant_step, task.act,
               task.actuate, task.advance, task.clip_velocities, task.outcome_with_stopping, task.outcome_at,
@@ -93,7 +93,7 @@ def test_what_only_compiled_code_calls_has_no_python_wrapper():
     from handreach.core import arm, env_step, learner, metrics, network, rng, rollout, sensor, task
 
     for f in (learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
-              arm.rk4_step_varying):
+              arm.rk4_step_varying, rng.uniform_once):
         assert f.targetoptions.get("no_cpython_wrapper") is True, f.py_func.__name__
     assert not learner.trials.targetoptions.get("no_cpython_wrapper")
     dispatchers = [f for m in (arm, env_step, learner, metrics, network, rng, rollout, sensor, task)
@@ -117,7 +117,7 @@ w_in, w_out = network.init_weights(65, cfg.learner.hidden, cfg.learner.init_rang
 ls = learner.initial_learner_state(cfg.learner.n_max_start, cfg.curriculum.radius_start)
 learner.run_trials(2, w_in, w_out, ls, rng, hp, p, np.zeros(learner.N_STATS))
 for f in (learner.trials, learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
-          arm.rk4_step_varying):
+          arm.rk4_step_varying, rng_core.uniform_once):
     print(f.py_func.__name__, len(f.signatures))
 """
     out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),

@@ -106,8 +106,9 @@ compiled_inline = _cached(inline="always")
 #
 # ``kernel_inline``: a ``kernel`` that LLVM inlines into its callers (``forceinline``),
 # for big functions called from the hot loop (the learning step) and for helpers
-# called at several places (the localisation): compiled once, in one signature, and
-# not copied at numba's level, which costs more than LLVM's inlining.
+# called at several places (the localisation, the random draws outside the step):
+# compiled once, in one signature, and not copied at numba's level, which costs more
+# than LLVM's inlining.
 #
 # ``kernel_callee`` and ``kernel_inline`` are called by compiled code only: they have
 # no CPython wrapper (``no_cpython_wrapper``), the code that unboxes every argument

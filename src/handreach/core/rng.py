@@ -7,7 +7,7 @@ numba's internal generator.
 import numpy as np
 from numba import uint64
 
-from .compile import compiled_inline
+from .compile import compiled_inline, kernel_inline
 
 
 # The generator's constants as uint64 globals, which numba reads as constants (a call
@@ -34,9 +34,18 @@ def uniform(s):
     return float(result >> _11) * (1.0 / 9007199254740992.0)
 
 
+@kernel_inline
+def uniform_once(s):
+    """``uniform`` compiled once and inlined by LLVM (``compile.kernel_inline``), for the
+    draws outside the learning step (the start and target sampler, the motor noise):
+    their call sites then cost a call to type, not the generator's code to type and
+    lower again each. The learning step's own two draws per step stay ``uniform``."""
+    return uniform(s)
+
+
 @compiled_inline
 def uniform_range(s, low, high):
-    return low + (high - low) * uniform(s)
+    return low + (high - low) * uniform_once(s)
 
 
 _MASK = (1 << 64) - 1

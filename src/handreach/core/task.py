@@ -215,8 +215,8 @@ def torque_change_cost(tau1, tau2, previous1, previous2, dt, ef, p):
 @compiled_inline
 def standard_normal(rng):
     """One N(0, 1) draw from the xoshiro stream (Box-Muller, two uniforms, cosine branch)."""
-    u1 = rng_core.uniform(rng)
-    u2 = rng_core.uniform(rng)
+    u1 = rng_core.uniform_once(rng)
+    u2 = rng_core.uniform_once(rng)
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
 
 
