@@ -3,9 +3,9 @@ cache lives in a folder named after a digest of every compiled module: an edit
 of a callee in another module must start a fresh cache, not load stale code."""
 import os
 import subprocess
+import sys
 
 import pytest
-import sys
 
 from handreach.core import compile as compile_core
 
@@ -90,7 +90,17 @@ def test_what_only_compiled_code_calls_has_no_python_wrapper():
     Python calls, keeps its CPython wrapper."""
     import numba
 
-    from handreach.core import arm, env_step, learner, metrics, network, rng, rollout, sensor, task
+    from handreach.core import (
+        arm,
+        env_step,
+        learner,
+        metrics,
+        network,
+        rng,
+        rollout,
+        sensor,
+        task,
+    )
 
     for f in (learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
               arm.rk4_step_varying, rng.uniform_once):

@@ -5,10 +5,8 @@ saved in a checkpoint and resumed exactly, with no pickle and no dependence on
 numba's internal generator.
 """
 import numpy as np
-from numba import uint64
 
 from .compile import compiled_inline, kernel_inline
-
 
 # The generator's constants as uint64 globals, which numba reads as constants (a call
 # ``uint64(5)`` in the code is typed and lowered again at every inlined call site).
