@@ -18,8 +18,8 @@ def uniform(s):
     """A double uniform on [0, 1) from the top 53 bits of the generator's next output.
 
     The xoshiro256** step is written out here, rotations included, rather than called:
-    numba copies an inlined function's code per call site, and the helpers it calls
-    once more each time (some ten call sites, three helpers each, on a cold start)."""
+    numba copies an inlined function's code per call site, and the functions it calls
+    once more each time (some ten call sites, three functions each, on a cold start)."""
     x = s[1] * _5
     result = ((x << _7) | (x >> _57)) * _9     # rotl(s1 * 5, 7) * 9
     t = s[1] << _17
