@@ -3,9 +3,9 @@ cache lives in a folder named after a digest of every compiled module: an edit
 of a callee in another module must start a fresh cache, not load stale code."""
 import os
 import subprocess
+import sys
 
 import pytest
-import sys
 
 from handreach.core import compile as compile_core
 
@@ -72,15 +72,45 @@ def test_the_learning_step_is_compiled_without_reference_counting():
     from handreach.core import arm, learner, network, rng, sensor, task
 
     for f in (learner.trials, learner.learning_step, sensor._localize_active, task.noisy_torque,
-              task.actuate_cascade, arm.rk4_step_varying):
+              task.actuate_cascade, arm.rk4_step_varying, rng.uniform_once):
         assert f.targetoptions.get("_nrt") is False, f.py_func.__name__
-    for f in (learner.learning_step, sensor._localize_active):
+    for f in (learner.learning_step, sensor._localize_active, rng.uniform_once):
         assert f.targetoptions.get("forceinline") is True, f.py_func.__name__
     for f in (learner.trial_steps, learner.choose_trial, learner.finish_trial, task.plant_step, task.act,
               task.actuate, task.advance, task.clip_velocities, task.outcome_with_stopping, task.outcome_at,
               task.standard_normal, sensor.encode_active, sensor._visual_active, network.forward_active,
-              network.backprop, arm.rk4_step, arm.accelerations, rng.uniform, rng.next_uint64):
+              network.backprop, arm.rk4_step, arm.accelerations, rng.uniform, rng.uniform_range):
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__
+
+
+def test_what_only_compiled_code_calls_has_no_python_wrapper():
+    """The cold compile lowers no code it never runs: the kernels only compiled code calls
+    have no CPython wrapper (Python calls them through a ``compiled`` twin), no core
+    function has a C-callable (first-class function) wrapper, and the hot loop, which
+    Python calls, keeps its CPython wrapper."""
+    import numba
+
+    from handreach.core import (
+        arm,
+        env_step,
+        learner,
+        metrics,
+        network,
+        rng,
+        rollout,
+        sensor,
+        task,
+    )
+
+    for f in (learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
+              arm.rk4_step_varying, rng.uniform_once):
+        assert f.targetoptions.get("no_cpython_wrapper") is True, f.py_func.__name__
+    assert not learner.trials.targetoptions.get("no_cpython_wrapper")
+    dispatchers = [f for m in (arm, env_step, learner, metrics, network, rng, rollout, sensor, task)
+                   for f in vars(m).values() if isinstance(f, numba.core.registry.CPUDispatcher)]
+    assert len(dispatchers) > 50
+    for f in dispatchers:
+        assert f.targetoptions.get("no_cfunc_wrapper") is True, f.py_func.__name__
 
 
 def test_the_learning_loop_compiles_one_specialisation_of_each_kernel(tmp_path):
@@ -97,7 +127,7 @@ w_in, w_out = network.init_weights(65, cfg.learner.hidden, cfg.learner.init_rang
 ls = learner.initial_learner_state(cfg.learner.n_max_start, cfg.curriculum.radius_start)
 learner.run_trials(2, w_in, w_out, ls, rng, hp, p, np.zeros(learner.N_STATS))
 for f in (learner.trials, learner.learning_step, sensor._localize_active, task.noisy_torque, task.actuate_cascade,
-          arm.rk4_step_varying):
+          arm.rk4_step_varying, rng_core.uniform_once):
     print(f.py_func.__name__, len(f.signatures))
 """
     out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),

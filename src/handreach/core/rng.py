@@ -5,38 +5,70 @@ saved in a checkpoint and resumed exactly, with no pickle and no dependence on
 numba's internal generator.
 """
 import numpy as np
-from numba import uint64
 
-from .compile import compiled_inline
+from .compile import compiled_inline, kernel_inline
 
-
-@compiled_inline
-def _rotl(x, k):
-    return (x << uint64(k)) | (x >> uint64(64 - k))
+# The generator's constants as uint64 globals, which numba reads as constants (a call
+# ``uint64(5)`` in the code is typed and lowered again at every inlined call site).
+_5, _7, _9, _11, _17, _19, _45, _57 = (np.uint64(k) for k in (5, 7, 9, 11, 17, 19, 45, 57))
 
 
 @compiled_inline
-def next_uint64(s):
-    result = _rotl(s[1] * uint64(5), 7) * uint64(9)
-    t = s[1] << uint64(17)
+def uniform(s):
+    """A double uniform on [0, 1) from the top 53 bits of the generator's next output.
+
+    The xoshiro256** step is written out here, rotations included, rather than called:
+    numba copies an inlined function's code per call site, and the functions it calls
+    once more each time (some ten call sites, three functions each, on a cold start)."""
+    x = s[1] * _5
+    result = ((x << _7) | (x >> _57)) * _9     # rotl(s1 * 5, 7) * 9
+    t = s[1] << _17
     s[2] ^= s[0]
     s[3] ^= s[1]
     s[1] ^= s[2]
     s[0] ^= s[3]
     s[2] ^= t
-    s[3] = _rotl(s[3], 45)
-    return result
+    s[3] = (s[3] << _45) | (s[3] >> _19)              # rotl(s3, 45)
+    return float(result >> _11) * (1.0 / 9007199254740992.0)
 
 
-@compiled_inline
-def uniform(s):
-    """A double uniform on [0, 1) from the top 53 bits."""
-    return float(next_uint64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)
+@kernel_inline
+def uniform_once(s):
+    """``uniform`` compiled once and inlined by LLVM (``compile.kernel_inline``), for the
+    draws outside the learning step (the start and target sampler, the motor noise):
+    their call sites then cost a call to type, not the generator's code to type and
+    lower again each. The learning step's own two draws per step stay ``uniform``."""
+    return uniform(s)
 
 
 @compiled_inline
 def uniform_range(s, low, high):
-    return low + (high - low) * uniform(s)
+    return low + (high - low) * uniform_once(s)
+
+
+_MASK = (1 << 64) - 1
+
+
+def uniforms(s, n):
+    """``n`` draws of ``uniform``, in order, as a float64 array, in plain Python:
+    the same doubles and the same state ``s`` after (updated in place) as ``n``
+    compiled calls, for code run once per command (the initial weights), which
+    then needs no compile."""
+    s0, s1, s2, s3 = (int(w) for w in s)
+    out = np.empty(n)
+    for k in range(n):
+        r = (s1 * 5) & _MASK
+        r = (((r << 7) | (r >> 57)) & _MASK) * 9 & _MASK
+        t = (s1 << 17) & _MASK
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = ((s3 << 45) | (s3 >> 19)) & _MASK
+        out[k] = float(r >> 11) * (1.0 / 9007199254740992.0)   # exact: a 53-bit integer times 2**-53
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+    return out
 
 
 def seed_state(seed):
