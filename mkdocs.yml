@@ -85,6 +85,9 @@ nav:
       - "Goal 1: the GRU 10-seed confirmation": results/gradient/goal1/index.md
       - "Goal 1: summary": results/gradient/goal1/summary.md
       - "Goal 1: comparisons": results/gradient/goal1/comparisons.md
+      - "Goal 2: a first screen (effort through the second-order actuator)": results/gradient/goal2-screen/index.md
+      - "Goal 2 screen: summary": results/gradient/goal2-screen/summary.md
+      - "Goal 2 screen: comparisons": results/gradient/goal2-screen/comparisons.md
       - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
@@ -99,6 +102,7 @@ nav:
       - "The optimum of the gradient loss: effort through the 30 + 40 ms actuator, 100 random": results/loss_optimum/effort-cascade-random100/table.md
       - "The optimum of the gradient loss: effort through the 40 ms lag, 100 random": results/loss_optimum/effort-lag-random100/table.md
       - "The optimum of the gradient loss: GRU goal-1 Fitts seed 10": results/loss_optimum/gru-goal1-fitts-time/seed10/table.md
+      - "The optimum of the gradient loss: GRU goal-2 screen seed 0": results/loss_optimum/gru-goal2-screen/seed0/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
