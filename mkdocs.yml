@@ -85,6 +85,9 @@ nav:
       - "Goal 1: the GRU 10-seed confirmation": results/gradient/goal1/index.md
       - "Goal 1: summary": results/gradient/goal1/summary.md
       - "Goal 1: comparisons": results/gradient/goal1/comparisons.md
+      - "Goal 1 reached: the GRU trained to a plateau, 10 seeds": results/gradient/goal1-converged/index.md
+      - "Goal 1 reached: summary": results/gradient/goal1-converged/summary.md
+      - "Goal 1 reached: comparisons": results/gradient/goal1-converged/comparisons.md
       - "Goal 2: a first screen (effort through the second-order actuator)": results/gradient/goal2-screen/index.md
       - "Goal 2 screen: summary": results/gradient/goal2-screen/summary.md
       - "Goal 2 screen: comparisons": results/gradient/goal2-screen/comparisons.md
@@ -103,6 +106,7 @@ nav:
       - "The optimum of the gradient loss: effort through the 40 ms lag, 100 random": results/loss_optimum/effort-lag-random100/table.md
       - "The optimum of the gradient loss: GRU goal-1 Fitts seed 10": results/loss_optimum/gru-goal1-fitts-time/seed10/table.md
       - "The optimum of the gradient loss: GRU goal-2 screen seed 0": results/loss_optimum/gru-goal2-screen/seed0/table.md
+      - "The optimum of the gradient loss: GRU goal 1 trained to a plateau, seed 20": results/loss_optimum/gru-goal1-converged/seed20/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
