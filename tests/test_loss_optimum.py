@@ -115,6 +115,18 @@ def pd_actions(problem, pair, kp=1.0, kd=0.3):
     return np.array(actions)
 
 
+def _core_loss(config, problem, settings, pair, states, actions) -> float:
+    """``controller.loss_terms`` (weighted, summed) of the core's re-simulated states of one pair:
+    the loss the learner would be charged for the optimum's reach."""
+    plant = controller.TorchPlant(config, problem.dt)
+    core_states = torch.tensor(states[:, None, :4])
+    hands = plant.hand(core_states.reshape(-1, 4)).reshape(-1, 1, 2)
+    terms = controller.loss_terms(plant, settings, core_states, torch.tensor(actions[:, None, :]), hands,
+                                  torch.tensor(pair[None, 2:]))
+    assert set(terms) == set(problem.active)
+    return sum(problem.weights[k] * float(v) for k, v in terms.items())
+
+
 @pytest.mark.parametrize("loss", ["effort", "torque_change"])
 def test_the_optimum_through_the_second_order_actuator_is_the_cores_and_beats_feasible_reaches(loss):
     """A fixed-time loss through the 30 + 40 ms cascade (0.2 s to go 3 cm, then 0.1 s of hold at
@@ -137,14 +149,7 @@ def test_the_optimum_through_the_second_order_actuator_is_the_cores_and_beats_fe
     np.testing.assert_array_equal(applied, states[:, 4:6])
     assert best.resim_error < 1e-6
     np.testing.assert_allclose(best.states, states, rtol=0, atol=1e-6)
-    plant = controller.TorchPlant(CASCADE, problem.dt)
-    core_states = torch.tensor(states[:, None, :4])
-    hands = plant.hand(core_states.reshape(-1, 4)).reshape(-1, 1, 2)
-    terms = controller.loss_terms(plant, settings, core_states, torch.tensor(best.actions[:, None, :]), hands,
-                                  torch.tensor(pair[None, 2:]))
-    assert set(terms) == set(problem.active)
-    core_loss = sum(problem.weights[k] * float(v) for k, v in terms.items())
-    assert abs(core_loss - best.loss) <= 1e-9
+    assert abs(_core_loss(CASCADE, problem, settings, pair, states, best.actions) - best.loss) <= 1e-9
     assert abs(lo.torch_loss_terms(problem, pair, best.actions)[0]["loss"] - best.loss) <= 1e-9
     first_order = lo.solve(lo.Problem.of(HUMAN_LIKE, settings), pair)
     rivals = dict(rest=np.zeros((problem.n_steps, 2)), pd=pd_actions(problem, pair), first_order=first_order.actions)
@@ -298,13 +303,7 @@ def test_the_optimum_with_its_own_time_is_the_controllers_loss_and_beats_rest():
     best = lo.solve(problem, pair)
     assert best.ok, best.status
     states, _ = lo.resimulate(problem, pair, best.actions)
-    plant = controller.TorchPlant(HUMAN_LIKE, problem.dt)
-    core_states = torch.tensor(states[:, None, :4])
-    hands = plant.hand(core_states.reshape(-1, 4)).reshape(-1, 1, 2)
-    terms = controller.loss_terms(plant, settings, core_states, torch.tensor(best.actions[:, None, :]), hands,
-                                  torch.tensor(pair[None, 2:]))
-    assert set(terms) == set(problem.active)
-    assert abs(sum(problem.weights[k] * float(v) for k, v in terms.items()) - best.loss) <= 1e-9
+    assert abs(_core_loss(HUMAN_LIKE, problem, settings, pair, states, best.actions) - best.loss) <= 1e-9
     assert abs(lo.torch_loss_terms(problem, pair, best.actions)[0]["loss"] - best.loss) <= 1e-9
     rest = problem.loss_terms(pair, np.zeros((problem.n_steps, 2)))["loss"]
     # at rest 3 cm away: weight 3 from step 13, 12 of 25 steps
