@@ -88,6 +88,9 @@ nav:
       - "Goal 1 reached: the GRU trained to a plateau, 10 seeds": results/gradient/goal1-converged/index.md
       - "Goal 1 reached: summary": results/gradient/goal1-converged/summary.md
       - "Goal 1 reached: comparisons": results/gradient/goal1-converged/comparisons.md
+      - "The GRU trained to a plateau: tuning screen (partial)": results/gradient/convergence/index.md
+      - "Tuning screen: summary": results/gradient/convergence/summary.md
+      - "Tuning screen: comparisons": results/gradient/convergence/comparisons.md
       - "Goal 2: a first screen (effort through the second-order actuator)": results/gradient/goal2-screen/index.md
       - "Goal 2 screen: summary": results/gradient/goal2-screen/summary.md
       - "Goal 2 screen: comparisons": results/gradient/goal2-screen/comparisons.md
