@@ -132,9 +132,13 @@ class Problem:
     def position_weights(self, pair=None) -> np.ndarray:
         """(T,) w_t: position, plus hold_position from the pair's hold start (``hold_start``: the
         last ``hold`` s, or under gradient.fitts_slope from the pair's own time), as loss_terms."""
+        return self._position_weights(self.hold_start(pair))
+
+    def _position_weights(self, hold_from: int) -> np.ndarray:
+        """``position_weights`` of a hold that begins at step ``hold_from``."""
         w = np.full(self.n_steps, float(self.settings.position))
         if self.own_time or self.hold_steps > 0:
-            w[self.hold_start(pair):] += float(self.settings.hold_position)
+            w[hold_from:] += float(self.settings.hold_position)
         return w
 
     @property
@@ -205,7 +209,7 @@ class Problem:
         H = ca.vertcat(hx, hy)                                                   # (2, T+1)
         gap2 = (hx[1:] - float(target[0])) ** 2 + (hy[1:] - float(target[1])) ** 2
         distance = ca.sqrt(gap2 + EPS) if self.settings.distance == "linear" else gap2
-        w = self.position_weights(pair)
+        w = self._position_weights(hold_from)   # the pair's hold start, found once above
         previous = ca.horzcat(ca.DM.zeros(2, 1), A[:, :-1])
         change = (A - previous) * (0.01 / dt)
         th = X[:2, 1:]
