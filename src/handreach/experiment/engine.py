@@ -661,7 +661,7 @@ def gradient_stop(folder: Path, config: Config) -> dict:
     try:
         record = json.loads(read_limited(folder / BASELINE_FILE, "baseline", JSON_LIMIT))
         steps, reason = int(record["stopped_at"]), record["reason"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError) as exc:   # read_limited names an unreadable file itself
         raise HandreachError(f"{folder / BASELINE_FILE}: no readable stop of the gradient run "
                              f"({type(exc).__name__}: {exc})") from None
     return dict(gradient_steps_trained=steps, stopped_on_plateau=1.0 if reason == "plateau" else 0.0)
@@ -678,6 +678,7 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
         curve = read_learning(folder)
         if run.config.training.learner == "paper":   # the others' curves count environment or gradient steps
             curves[(run.condition, run.seed)] = curve
+        stop = gradient_stop(folder, run.config)
         for trials in plan.points:
             path = point_file(folder, trials)
             result = _read_result(path)
@@ -686,7 +687,7 @@ def collect(plan: Plan, out: Path, partial: bool = False) -> tuple[list, dict]:
             if "pairs" in result:
                 row.update(summary_metrics(_with_late_flags(result["pairs"], path.with_suffix(".csv"))))
             row.update(summary_metrics(result["fig3"], FIG3_RATES, FIG3_MEDIANS, prefix="fig3_"))
-            row.update(gradient_stop(folder, run.config))
+            row.update(stop)
             ends = curve.get("trial_end")
             if ends is not None and len(ends):
                 at = [i for i, e in enumerate(ends) if e <= trials]
