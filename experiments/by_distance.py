@@ -100,9 +100,9 @@ def markdown(rows: list) -> str:
         values = [v for v in values if not math.isnan(v)]
         if not values:
             return "–"
-        scale, unit, digits = (100, " %", 1) if percent else (100, " cm", 1)
-        mean, low, high = (scale * x for x in (np.mean(values), min(values), max(values)))
-        return f"{mean:.{digits}f}{unit} [{low:.{digits}f}, {high:.{digits}f}]"
+        unit = " %" if percent else " cm"   # a fraction in %, a distance in m in cm: both times 100
+        mean, low, high = (100 * x for x in (np.mean(values), min(values), max(values)))
+        return f"{mean:.1f}{unit} [{low:.1f}, {high:.1f}]"
 
     keys = [("success", True), *[(f"{f}_of_reached", True) for f in FLAGS], ("miss_end_distance_median_m", False)]
     lines = ["| condition | band [m] | seeds | pairs per seed | " + " | ".join(k for k, _ in keys) + " |",

@@ -20,15 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from handreach.analysis import metrics
 from handreach.errors import HandreachError
 from handreach.experiment import stats
 
 COLUMNS = ("folder", "pairs", "gap_median", "gap_below_1_fraction", "learner_human_like_fraction",
            "optimum_human_like_fraction", "hold_distance_ratio_median")
-
-
-def _floats(rows, key) -> np.ndarray:
-    return np.array([float(r[key]) if r[key] not in ("", None) else math.nan for r in rows])
 
 
 def folder_row(folder: Path) -> dict:
@@ -43,13 +40,13 @@ def folder_row(folder: Path) -> dict:
     missing = [k for k in needed if not rows or k not in rows[0]]
     if missing:
         raise HandreachError(f"{path}: no column {', '.join(missing)} (not a loss_optimum.py table with a learner)")
-    gap = _floats(rows, "gap")
+    values = metrics.reach_values(rows, ("gap", "learner_position", "optimum_position"))
+    gap = values["gap"]
     return dict(folder=folder.as_posix(), pairs=len(rows), gap_median=float(np.nanmedian(gap)),
                 gap_below_1_fraction=float(np.mean(gap < 1.0)),
                 learner_human_like_fraction=float(np.mean([r["learner_human_like"] == "True" for r in rows])),
                 optimum_human_like_fraction=float(np.mean([r["optimum_trial_human_like"] == "True" for r in rows])),
-                hold_distance_ratio_median=float(np.nanmedian(_floats(rows, "learner_position")
-                                                              / _floats(rows, "optimum_position"))))
+                hold_distance_ratio_median=float(np.nanmedian(values["learner_position"] / values["optimum_position"])))
 
 
 def markdown(rows: list) -> str:
