@@ -107,6 +107,7 @@ nav:
       - "The optimum of the gradient loss: GRU seed 2, hand jerk, 100 random": results/loss_optimum/gru-hand-jerk-seed2-random100/table.md
       - "The optimum of the gradient loss: effort through the 30 + 40 ms actuator, 100 random": results/loss_optimum/effort-cascade-random100/table.md
       - "The optimum of the gradient loss: effort through the 40 ms lag, 100 random": results/loss_optimum/effort-lag-random100/table.md
+      - "The optimum of the gradient loss: torque change through the 30 + 40 ms actuator, 100 random": results/loss_optimum/torque-change-cascade-w1-random100/table.md
       - "The optimum of the gradient loss: GRU goal-1 Fitts seed 10": results/loss_optimum/gru-goal1-fitts-time/seed10/table.md
       - "The optimum of the gradient loss: GRU goal-2 screen seed 0": results/loss_optimum/gru-goal2-screen/seed0/table.md
       - "The optimum of the gradient loss: GRU goal 1 trained to a plateau, seed 20": results/loss_optimum/gru-goal1-converged/seed20/table.md

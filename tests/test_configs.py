@@ -88,3 +88,25 @@ def test_the_goal_2_screen_is_the_effort_cascade_config_trained_to_a_plateau():
     assert [r.seed for r in plan.runs] == [0, 1, 2]
     assert all(r.config == shipped.replace("gradient", steps=4000, plateau_steps=400).replace("training", seed=r.seed)
                for r in plan.runs)
+
+
+def test_the_goal_2_torque_change_screen_is_the_effort_cascade_config_with_the_command_change_priced():
+    """experiments/gru_goal2_torque_change_screen.toml's runs are configs/gru-effort-cascade.toml
+    with the effort off and the torque change (the change of the command) priced at 1 or 10,
+    trained as the first goal-2 screen is: the same GRU, plant, fixed time, hold and stop."""
+    shipped = Config.load(ROOT / "configs" / "gru-effort-cascade.toml")
+    plan = load_plan(ROOT / "experiments" / "gru_goal2_torque_change_screen.toml")
+    weights = {"torque_change_1": 1.0, "torque_change_10": 10.0}
+    assert sorted((r.condition, r.seed) for r in plan.runs) == sorted((c, s) for c in weights for s in (0, 1, 2))
+    for r in plan.runs:
+        assert r.config == shipped.replace("gradient", steps=4000, plateau_steps=400, effort=0.0,
+                                           torque_change=weights[r.condition]).replace("training", seed=r.seed)
+
+
+def test_the_long_goal_2_screen_is_the_torque_change_screens_weight_10_trained_three_times_as_long():
+    screen = load_plan(ROOT / "experiments" / "gru_goal2_torque_change_screen.toml")
+    long = load_plan(ROOT / "experiments" / "gru_goal2_long_screen.toml")
+    assert [r.seed for r in long.runs] == [0, 1, 2]
+    for r in long.runs:
+        short = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
+        assert r.config == short.config.replace("gradient", steps=12000)
