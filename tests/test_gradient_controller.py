@@ -456,3 +456,28 @@ def test_compile_without_a_compiler_is_a_one_line_error(monkeypatch):
     with pytest.raises(HandreachError, match=r"^gradient.compile = true: no C\+\+ compiler .*gradient.compile = "
                                              r"false$"):
         controller.new_trainer(config)
+
+
+def test_the_learning_curve_reaches_at_the_step_the_policy_is_trained_and_evaluated_at(tmp_path):
+    """A GRU counts steps, so its learning curve must run it at its own step (the plant's,
+    task.eval_dt here), not at task.dt (0.02 s, the paper's learner's): the curve's last row,
+    taken with the final weights, is the saved policy reaching the curve's pairs at eval_dt,
+    and differs from the same reaches at task.dt."""
+    import csv
+    from handreach.analysis.evaluation import random_pairs
+    from handreach.rl.baseline_folder import reach_pairs
+    config = Config.load(Path(__file__).resolve().parents[1] / "configs" / "gru-hand-jerk.toml")
+    settings = dict(steps=40, batch=8, gru_size=8, horizon=0.3, hold=0.1, curve_rows=1, curve_pairs=6,
+                    plateau_steps=0, compile=False, lr=3e-2, lr_final=3e-2)
+    config = config.replace("gradient", **settings)
+    out = tmp_path / "g"
+    controller.run_gradient(out, config, 3, config.gradient, n_eval=0)
+    with open(out / "learning.csv") as f:
+        last = list(csv.DictReader(f))[-1]
+    reacher = load_any(out)
+    pairs = random_pairs(reacher.config, 6, reacher.config.evaluation.seed)
+    own = reach_pairs(reacher.policy, reacher.config, pairs, config.task.eval_dt)
+    coarse = reach_pairs(reacher.policy, reacher.config, pairs, config.task.dt)
+    assert float(last["mean_steps"]) == pytest.approx(np.mean([len(r.torques) for r in own]), abs=0)
+    assert float(last["success"]) == sum(r.outcome == "reached" for r in own) / 6
+    assert [len(r.torques) for r in own] != [len(r.torques) for r in coarse]

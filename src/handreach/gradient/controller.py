@@ -576,7 +576,7 @@ def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=Non
             if say:
                 say(f"gradient: step {step:,}/{s.steps:,}, {t.seconds:.0f} s; loss {t.loss:.4f} "
                     f"({', '.join(f'{k} {v.item():.4g}' for k, v in terms.items())}); success "
-                    f"{100 * row['success']:.0f}% on {len(t.curve_at)} pairs (core, dt {config.task.dt} s)")
+                    f"{100 * row['success']:.0f}% on {len(t.curve_at)} pairs (core, dt {t.plant.dt} s)")
         if say and t.stopped:
             say(f"gradient: the loss's plateau at step {step:,}: its mean over the last {s.plateau_steps:,} steps "
                 f"fell by no more than {s.plateau_tol:g} of the block before's")
@@ -586,10 +586,12 @@ def advance(trainer: Trainer, until: int, say=None, stop=lambda: False, tick=Non
 
 
 def curve_row(t: Trainer, env_steps: int) -> dict:
-    """A learning-curve row: the current weights reaching the curve's pairs in the core."""
+    """A learning-curve row: the current weights reaching the curve's pairs in the core, at the
+    step they are trained at and evaluated at (the plant's dt): a GRU or a clock counts steps,
+    so at another step its timing would be another policy's."""
     config = t.config
     reaches = reach_pairs(NumpyPolicy(ALGO, t.policy.weights(), n_inputs=config.n_inputs), config, t.curve_at,
-                          config.task.dt)
+                          t.plant.dt)
     n = len(reaches)
     return dict(env_steps=env_steps, success=sum(r.outcome == "reached" for r in reaches) / n,
                 penalty=sum(r.outcome == "penalty" for r in reaches) / n,
