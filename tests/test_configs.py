@@ -110,3 +110,12 @@ def test_the_long_goal_2_screen_is_the_torque_change_screens_weight_10_trained_t
     for r in long.runs:
         short = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
         assert r.config == short.config.replace("gradient", steps=12000)
+
+
+def test_the_weight_100_goal_2_screen_is_the_torque_change_screen_at_weight_100():
+    screen = load_plan(ROOT / "experiments" / "gru_goal2_torque_change_screen.toml")
+    heavy = load_plan(ROOT / "experiments" / "gru_goal2_w100_screen.toml")
+    assert [r.seed for r in heavy.runs] == [0, 1, 2]
+    for r in heavy.runs:
+        light = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
+        assert r.config == light.config.replace("gradient", torque_change=100.0)
