@@ -119,3 +119,16 @@ def test_the_weight_100_goal_2_screen_is_the_torque_change_screen_at_weight_100(
     for r in heavy.runs:
         light = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
         assert r.config == light.config.replace("gradient", torque_change=100.0)
+
+
+def test_the_torque_change_config_is_its_screens_condition_and_its_confirmation():
+    """configs/gru-torque-change-cascade.toml (goal 2's candidate) equals every run of
+    experiments/gru_goal2_w100_screen.toml (the tuning seeds) and of experiments/gru_goal2_confirm.toml
+    (seeds 40-49, untouched), so their numbers are this config's; a loss that names no shape."""
+    shipped = Config.load(ROOT / "configs" / "gru-torque-change-cascade.toml")
+    g = shipped.gradient
+    assert (g.hand_jerk, g.effort, g.torque_change) == (0.0, 0.0, 100.0)
+    for name, seeds in (("gru_goal2_w100_screen.toml", [0, 1, 2]), ("gru_goal2_confirm.toml", list(range(40, 50)))):
+        plan = load_plan(ROOT / "experiments" / name)
+        assert [r.seed for r in plan.runs] == seeds
+        assert all(r.config == shipped.replace("training", seed=r.seed) for r in plan.runs)
