@@ -18,6 +18,17 @@ from helpers import fails, shared_folder
 
 CMD = [sys.executable, "-m", "handreach.cli", "experiment"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+# A plan's figures (one PNG per metric, about 30, and the learning curves) are most of the time
+# of its outputs: ~45 s of CPU, more than its 8 small runs. The plans whose outputs the tests
+# read draw them (the undisturbed plan, the plan of every learner; test_experiment_outputs.py
+# draws every figure of an experiment's outputs and checks them); the tests of reuse,
+# interruptions, --partial and the Ray engine compare runs.csv and the runs' folders, so their
+# commands write the same outputs without the figures: `handreach experiment` with
+# figures.figure_files answering "no figure" (CMD_NO_FIGURES in a subprocess, the no_figures
+# fixture in this process). Everything else of the command is the real one.
+NO_FIGURES = "from handreach.experiment import figures; figures.figure_files = lambda results, curves=None: {}"
+CMD_NO_FIGURES = [sys.executable, "-c", NO_FIGURES + "; import sys; from handreach.cli import main; sys.exit(main())",
+                  "experiment"]
 # Under pytest-xdist (scripts/test.sh) this file's long tests are not all queued for one worker
 # (tests/conftest.py groups a file's unmarked tests together): the Ray tests go together (one
 # head for them all), each test that runs a plan of its own goes alone (the runs they compare
@@ -46,7 +57,7 @@ n = 4
 """
 
 
-def _plan(tmp_path, seeds="[0, 1, 2]", trials=1500, first=500, name="plan.toml"):
+def _plan(tmp_path, seeds="[0, 1]", trials=1500, first=500, name="plan.toml"):
     path = tmp_path / name
     path.write_text(PLAN.format(seeds=seeds, trials=trials, first=first))
     return path
@@ -57,7 +68,7 @@ def _plan(tmp_path, seeds="[0, 1, 2]", trials=1500, first=500, name="plan.toml")
 # ---- plans -------------------------------------------------------------------------------
 
 def test_a_grid_plan_expands_to_conditions_and_runs(tmp_path):
-    plan = load_plan(_plan(tmp_path))
+    plan = load_plan(_plan(tmp_path, seeds="[0, 1, 2]"))
     assert list(plan.conditions) == ["learner.actor_rule=printed,learner.zeta=1.0",
                                      "learner.actor_rule=printed,learner.zeta=2.0",
                                      "learner.actor_rule=td,learner.zeta=1.0",
@@ -160,7 +171,14 @@ def test_a_plan_of_many_seeds_validates_each_condition_once(monkeypatch, tmp_pat
     assert specs[0]["pairs"] is specs[-1]["pairs"]       # one list of the pairs, not one per run
 
 
-def test_a_folder_holding_another_plan_is_refused(tmp_path, capsys):
+@pytest.fixture
+def no_figures(monkeypatch):
+    """``handreach experiment`` in this process writes its outputs without the figures (NO_FIGURES)."""
+    from handreach.experiment import figures
+    monkeypatch.setattr(figures, "figure_files", lambda results, curves=None: {})
+
+
+def test_a_folder_holding_another_plan_is_refused(tmp_path, capsys, no_figures):
     out = str(tmp_path / "out")
     assert main(["experiment", str(_plan(tmp_path, seeds="[0]", trials=200, first=100)), "--out", out]) == 0
     capsys.readouterr()
@@ -195,7 +213,9 @@ def undisturbed(tmp_path_factory):
 
 
 @ALONE
-def test_outputs_and_reuse(undisturbed, tmp_path, capsys):
+def test_outputs_and_reuse(undisturbed, tmp_path, capsys, no_figures):
+    """The plan's outputs (its figures drawn: the undisturbed plan is the real command); a rerun
+    reuses every run and writes the same runs.csv (the figures are not drawn again: NO_FIGURES)."""
     shutil.copytree(undisturbed.parent, tmp_path / "copy")        # the same files, their times kept
     undisturbed = tmp_path / "copy" / "out"
     rows = (undisturbed / "runs.csv").read_text().splitlines()
@@ -203,14 +223,15 @@ def test_outputs_and_reuse(undisturbed, tmp_path, capsys):
     assert header[:5] == ["condition", "learner.actor_rule", "learner.zeta", "seed", "trials"]
     for column in ("success_rate", "time_to_peak_ratio_median", "fig3_success_rate", "final_block_success"):
         assert column in header
-    assert len(rows) == 1 + 12 * 2          # 12 runs, each at 500 and 1500 trials
+    assert len(rows) == 1 + 8 * 2           # 8 runs, each at 500 and 1500 trials
     for name in ("summary.csv", "summary.md", "comparisons.md", "report.html", "plan.toml"):
         assert (undisturbed / name).is_file(), name
+    assert (undisturbed / "figures" / "learning_curves.png").is_file() and list((undisturbed / "figures").glob("metric_*.png"))
     stamps = {p: p.stat().st_mtime_ns for p in undisturbed.glob("runs/*/*/checkpoint.npz")}
-    assert len(stamps) == 12
+    assert len(stamps) == 8
     before = _runs_csv(undisturbed)
     assert main(["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(undisturbed)]) == 0
-    assert "12 complete, 0 to do" in capsys.readouterr().err
+    assert "8 complete, 0 to do" in capsys.readouterr().err
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps      # reused, not retrained
     assert _runs_csv(undisturbed) == before
 
@@ -233,7 +254,7 @@ def _holder_pid(out, timeout=120):
 @ALONE
 def test_a_worker_killed_mid_run_is_resumed_and_counted_once(tmp_path, undisturbed):
     out = tmp_path / "out"
-    proc = subprocess.Popen(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"], env=ENV,
+    proc = subprocess.Popen(CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"], env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     pid, _ = _holder_pid(out)
     os.kill(pid, signal.SIGKILL)
@@ -399,7 +420,7 @@ def test_no_process_of_the_plan_outlives_its_driver_killed_at_twenty_moments(tmp
 @ALONE
 def test_a_killed_driver_is_finished_by_a_rerun(tmp_path, undisturbed):
     out = tmp_path / "out"
-    argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
+    argv = CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _wait_for(lambda: list(out.glob("runs/*/*/evaluations/trials-500.json")), "a first evaluation")
     proc.kill()
@@ -412,7 +433,7 @@ def test_a_killed_driver_is_finished_by_a_rerun(tmp_path, undisturbed):
 @ALONE
 def test_ctrl_c_stops_the_plan_promptly_and_a_rerun_finishes_it(tmp_path, undisturbed):
     out = tmp_path / "out"
-    argv = CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
+    argv = CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     _holder_pid(out)
@@ -422,7 +443,7 @@ def test_ctrl_c_stops_the_plan_promptly_and_a_rerun_finishes_it(tmp_path, undist
     assert proc.returncode == 130, err
     assert time.time() - t0 < 30
     assert "run the same command again" in err
-    assert len(list(out.glob("runs/*/*/evaluations/trials-1500.json"))) < 12
+    assert len(list(out.glob("runs/*/*/evaluations/trials-1500.json"))) < 8
     rerun = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     assert _runs_csv(out) == _runs_csv(undisturbed)
@@ -471,7 +492,7 @@ def ray_cluster(tmp_path_factory):
 def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturbed, ray_cluster):
     out = tmp_path / "out"
     address, env = ray_cluster
-    result = subprocess.run(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
+    result = subprocess.run(CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
                                    "--address", address], env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     assert _runs_csv(out) == _runs_csv(undisturbed)
@@ -481,7 +502,7 @@ def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturb
 def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbed, ray_cluster):
     out = tmp_path / "out"
     address, env = ray_cluster
-    proc = subprocess.Popen(CMD + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
+    proc = subprocess.Popen(CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
                                    "--address", address], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     pid, _ = _holder_pid(out)
@@ -539,17 +560,17 @@ def test_address_without_ray_engine_is_refused(tmp_path, capsys):
 
 
 @ALONE
-def test_partial_outputs_of_a_plan_under_way(tmp_path, undisturbed, capsys):
+def test_partial_outputs_of_a_plan_under_way(tmp_path, undisturbed, capsys, no_figures):
     """--partial summarises the runs evaluated at every point so far, says so, and trains nothing."""
     out = tmp_path / "out"
     shutil.copytree(undisturbed, out)
-    for path in (out / "runs" / "learner.actor_rule=td,learner.zeta=2.0" / "seed2" / "evaluations").glob("trials-1500*"):
+    for path in (out / "runs" / "learner.actor_rule=td,learner.zeta=2.0" / "seed1" / "evaluations").glob("trials-1500*"):
         path.unlink()                                   # one run not finished yet
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/checkpoint.npz")}
     assert main(["experiment", str(undisturbed.parent / "plan.toml"), "--out", str(out), "--partial"]) == 0
     rows = (out / "partial" / "runs.csv").read_text().splitlines()
-    assert len(rows) == 1 + 11 * 2                       # 11 complete runs at two points
-    assert "PARTIAL: 11 of 12 runs" in (out / "partial" / "report.md").read_text()
+    assert len(rows) == 1 + 7 * 2                        # 7 complete runs at two points
+    assert "PARTIAL: 7 of 8 runs" in (out / "partial" / "report.md").read_text()
     assert (out / "runs.csv").read_bytes() == (undisturbed / "runs.csv").read_bytes()   # the plan's own, untouched
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
@@ -750,7 +771,7 @@ def test_a_learner_plan_runs_on_ray_to_the_local_runs_csv_bit_for_bit(tmp_path, 
     path, local = learner_plan
     address, env = ray_cluster
     out = tmp_path / "ray"
-    result = subprocess.run(CMD + [str(path), "--out", str(out), "--jobs", "2", "--engine", "ray",
+    result = subprocess.run(CMD_NO_FIGURES + [str(path), "--out", str(out), "--jobs", "2", "--engine", "ray",
                                    "--address", address], env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
     assert _runs_csv(out) == _runs_csv(local)
