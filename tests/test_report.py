@@ -240,10 +240,13 @@ def _comparison(policy):
 
 
 @pytest.fixture(scope="module")
-def compared(tiny_run, tmp_path_factory):
+def compared(reported, tmp_path_factory):
+    """The tiny run with a comparison on disk, reported; a copy of ``reported``'s folder, so that
+    its figures, already drawn, are kept (only Fig. 8, searched among other random pairs, is
+    drawn again: test_report_keeps_the_figures_just_drawn_and_redraws_after_the_run_changes)."""
     from handreach.learning.policy import Policy
     run = tmp_path_factory.mktemp("compared") / "run"
-    shutil.copytree(tiny_run, run)
+    shutil.copytree(reported[0], run)
     data = _comparison(Policy.load(run))
     (run / "compare").mkdir()
     (run / "compare" / "compare.json").write_text(json.dumps(data))
@@ -271,11 +274,12 @@ def test_comparison_is_read_as_data_not_from_the_markdown(compared):
     assert "<th>RMSE_v MJ</th>" in html
 
 
-def test_evaluation_json_and_a_comparison_passed_in(tiny_run, tmp_path):
-    """The summary box reads RUN/evaluation.json; a comparison passed in is shown instead of any on disk."""
+def test_evaluation_json_and_a_comparison_passed_in(reported, tmp_path):
+    """The summary box reads RUN/evaluation.json; a comparison passed in is shown instead of any on disk.
+    (The tiny run as ``reported`` left it: its figures are kept, as in ``compared``.)"""
     from handreach.learning.policy import Policy
     run = tmp_path / "run"
-    shutil.copytree(tiny_run, run)
+    shutil.copytree(reported[0], run)
     (run / "evaluation.json").write_text(json.dumps(SUMMARY))
     (run / "compare").mkdir()
     (run / "compare" / "compare.json").write_text("{corrupt")   # not read: the data is passed in
