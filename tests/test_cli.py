@@ -56,20 +56,34 @@ def test_same_pairs_every_time(tiny_run, tmp_path):
     assert (tmp_path / "a.reaches.csv").read_text() == (tmp_path / "b.reaches.csv").read_text()
 
 
-def test_reproduce_on_a_tiny_budget(tmp_path, capsys):
-    out = tmp_path / "rep"
-    assert main(["reproduce", "--out", str(out), "--trials", "1000", "--quiet"]) == 0
-    text = capsys.readouterr().out
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """``handreach reproduce`` on a tiny budget into a new folder, then again with a larger one
+    (it resumes its run): one run folder for the tests of both (each reproduce evaluates 1,000
+    pairs and draws every figure of its report); (folder, [(stdout, evaluation.json, train.json)
+    after each])."""
+    import contextlib
+    import io
+    out = tmp_path_factory.mktemp("reproduce") / "rep"
+    seen = []
+    for trials in ("300", "600"):
+        with contextlib.redirect_stdout(io.StringIO()) as text:
+            assert main(["reproduce", "--out", str(out), "--trials", trials, "--quiet"]) == 0
+        seen.append((text.getvalue(), json.loads((out / "evaluation.json").read_text()),
+                     json.loads((out / "train.json").read_text())))
+    return out, seen
+
+
+def test_reproduce_on_a_tiny_budget(reproduced):
+    _, [(text, evaluation, info), _] = reproduced          # the first reproduce, into a new folder
     assert "success" in text and "reproduce took" in text
-    assert (out / "evaluation.json").is_file()
-    assert json.loads((out / "evaluation.json").read_text())["n"] == 1000
+    assert info["trials"] == 300
+    assert evaluation["n"] == 1000
 
 
-def test_reproduce_resumes_its_own_run_and_refuses_another_seed(tmp_path, capsys):
-    out = tmp_path / "rep"
-    assert main(["reproduce", "--out", str(out), "--trials", "300", "--quiet"]) == 0
-    assert main(["reproduce", "--out", str(out), "--trials", "600", "--quiet"]) == 0
-    assert json.loads((out / "train.json").read_text())["trials"] == 600
+def test_reproduce_resumes_its_own_run_and_refuses_another_seed(reproduced, capsys):
+    out, [_, (_, _, info)] = reproduced                     # the second: 300 trials on disk, to 600
+    assert info["trials"] == 600
     capsys.readouterr()
     assert main(["reproduce", "--out", str(out), "--trials", "900", "--seed", "5", "--quiet"]) == 2
     err = capsys.readouterr().err
