@@ -140,7 +140,11 @@ def test_reading_a_baseline_folder_imports_no_training_code():
     assert out.strip() == "[]"
 
 
+@pytest.mark.slow
 def test_a_baseline_report_says_it_is_a_baseline_in_its_title(baseline, tmp_path):
+    """Slow (every figure of a baseline's report drawn, ~25 s) and covered in the default run by
+    test_report.py::test_report_of_a_baseline_folder, which asserts these two titles (and more)
+    of the report of such a folder (make_baseline_folder, 8 hidden units instead of 16)."""
     import shutil
 
     from handreach.outputs.report import write_report
