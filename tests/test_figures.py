@@ -483,10 +483,12 @@ def drawn_texts(fig) -> list:
     return [t for t in texts if t.get_visible() and t.get_text().strip()]
 
 
-def overlapping_texts(fig) -> list:
+def overlapping_texts(fig, redraw=True) -> list:
     """Pairs of texts of ``fig`` (tick labels, axis labels, titles, legend entries) whose boxes on the
-    rendered page overlap: labels that run together."""
-    fig.canvas.draw()
+    rendered page overlap: labels that run together. ``redraw=False``: ``fig`` is drawn already
+    (``fig.canvas.draw()``), as it is on the page (the three checks of a figure need one draw)."""
+    if redraw:
+        fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     texts = [t for t in drawn_texts(fig) if t is not fig._suptitle]
     boxes = [t.get_window_extent(renderer) for t in texts]
@@ -525,11 +527,12 @@ def panel_points(ax) -> list:
     return found
 
 
-def legend_covered_points(fig, tolerance=1.0) -> list:
+def legend_covered_points(fig, tolerance=1.0, redraw=True) -> list:
     """Labels of what ``fig`` draws (lines, patch outlines: ``panel_points``) that passes under one of
     its legends, inside the panel: a point of it in page pixels, within the panel, more than
-    ``tolerance`` px inside a legend's box."""
-    fig.canvas.draw()
+    ``tolerance`` px inside a legend's box (``redraw``: as in ``overlapping_texts``)."""
+    if redraw:
+        fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     covered = []
     for ax in fig.axes:
@@ -547,10 +550,12 @@ def legend_covered_points(fig, tolerance=1.0) -> list:
     return covered
 
 
-def lines_outside_their_axes(fig, tolerance=0.5) -> list:
+def lines_outside_their_axes(fig, tolerance=0.5, redraw=True) -> list:
     """(panel title or y label, line label) of every line of ``fig`` with a point outside its panel's
-    view (the axes' limits, in page px, ``tolerance`` px of slack): a curve cut off by its axis."""
-    fig.canvas.draw()
+    view (the axes' limits, in page px, ``tolerance`` px of slack): a curve cut off by its axis
+    (``redraw``: as in ``overlapping_texts``)."""
+    if redraw:
+        fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     outside = []
     for ax in fig.axes:
@@ -618,8 +623,9 @@ def test_learning_figure_tick_labels_stay_apart_and_legends_cover_no_curve(style
         with draw.style(style):
             fig = draw.draw_learning(long_learning_data(), width=WIDTHS.get(width),
                                      log_x=log_x)
-            assert overlapping_texts(fig) == [], (style, width, log_x)
-            assert legend_covered_points(fig) == [], (style, width, log_x)
+            fig.canvas.draw()                   # once, for both checks
+            assert overlapping_texts(fig, redraw=False) == [], (style, width, log_x)
+            assert legend_covered_points(fig, redraw=False) == [], (style, width, log_x)
         ticks = [t.get_text() for t in _in_view(fig.axes[4].xaxis)]
         if not log_x:
             assert ticks[-1] == "300k" and all(t.endswith("k") or t == "0" for t in ticks), ticks
@@ -646,9 +652,10 @@ def test_figures_of_a_run_keep_labels_apart_curves_inside_and_legends_off_the_da
     with draw.style(style):
         for name, values in data.items():
             fig = getattr(draw, f"draw_{name}")(values, width=WIDTHS.get(width))
-            assert overlapping_texts(fig) == [], (name, style, width)
-            assert lines_outside_their_axes(fig) == [], (name, style, width)
-            assert legend_covered_points(fig) == [], (name, style, width)
+            fig.canvas.draw()                   # once, for the three checks
+            assert overlapping_texts(fig, redraw=False) == [], (name, style, width)
+            assert lines_outside_their_axes(fig, redraw=False) == [], (name, style, width)
+            assert legend_covered_points(fig, redraw=False) == [], (name, style, width)
             draw.plt.close(fig)
 
 
