@@ -30,15 +30,15 @@ def trained_run(tmp_path_factory):
 # The groups that take longest, first (a name stands for every group it begins): a worker takes
 # the next group in this order when it is free, so that the long ones do not start last and
 # leave one core idle at the end. From the files' times in one run on the 2-core dev machine
-# (benchmarks/README.md, "The test suite's time"); the groups not named here follow in the
-# files' order. Only an order: a missing or renamed group costs time, never a test.
-LONGEST_FIRST = ["test_report.py", "test_experiment.py-ray", "test_figures.py", "test_notebook.py",
-                 "test_docs_site.py", "test_experiment.py", "test_run_folder.py", "test_gradient_controller.py",
-                 "test_sb3_signals.py", "test_sac_resume.py", "test_recurrent_ppo.py", "test_loss_optimum.py",
-                 "test_gradient_noise.py", "test_clock_input.py", "test_cli.py",
-                 "test_own_model.py", "test_readme_commands.py", "test_baseline.py", "test_report_browser.py",
-                 "test_faults.py", "test_learners.py", "test_compile_cache.py", "test_experiment_outputs.py",
-                 "test_reachers.py"]
+# (benchmarks/README.md, "The test suite's time"): the Ray group first (it makes the undisturbed
+# plan the other test_experiment.py groups wait for); the groups not named here (each under
+# ~30 s) follow in the files' order. Only an order: a missing or renamed group costs time, never a test.
+LONGEST_FIRST = ["test_experiment.py-ray", "test_docs_site.py", "test_figures.py", "test_report.py",
+                 "test_experiment.py", "test_motornet_peer.py", "test_learners.py", "test_readme_commands.py",
+                 "test_own_model.py", "test_experiment_outputs.py", "test_faults.py", "test_baseline.py",
+                 "test_report_browser.py", "test_run_folder.py", "test_compile_cache.py", "test_notebook.py",
+                 "test_cli.py", "test_interrupts.py", "test_compare.py", "test_resume.py", "test_evaluate.py",
+                 "test_reachers.py", "test_gradient_controller.py", "test_ppo_resume.py", "test_recurrent_ppo.py"]
 
 
 def _group(item):
