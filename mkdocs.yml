@@ -94,6 +94,10 @@ nav:
       - "Goal 2: a first screen (effort through the second-order actuator)": results/gradient/goal2-screen/index.md
       - "Goal 2 screen: summary": results/gradient/goal2-screen/summary.md
       - "Goal 2 screen: comparisons": results/gradient/goal2-screen/comparisons.md
+      - "Goal 2: torque change through the second-order actuator (screens)": results/gradient/goal2-torque-change/index.md
+      - "Goal 2 torque change screen: summary": results/gradient/goal2-torque-change/summary.md
+      - "Goal 2 torque change screen: comparisons": results/gradient/goal2-torque-change/comparisons.md
+      - "Goal 2 torque change 100 screen: summary": results/gradient/goal2-torque-change/w100/summary.md
       - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
@@ -111,6 +115,7 @@ nav:
       - "The optimum of the gradient loss: GRU goal-1 Fitts seed 10": results/loss_optimum/gru-goal1-fitts-time/seed10/table.md
       - "The optimum of the gradient loss: GRU goal-2 screen seed 0": results/loss_optimum/gru-goal2-screen/seed0/table.md
       - "The optimum of the gradient loss: GRU goal 1 trained to a plateau, seed 20": results/loss_optimum/gru-goal1-converged/seed20/table.md
+      - "The optimum of the gradient loss: GRU goal-2 torque change 100, seed 0": results/loss_optimum/gru-goal2-torque-change/w100-seed0/table.md
   - Baselines (Stable-Baselines3): baselines.md
   - "Gradient through the arm": gradient.md
   - "Results: seed 0":
