@@ -1,6 +1,8 @@
 """The shipped configs: they load, and each experiment that measured one ran it key for key."""
 from pathlib import Path
 
+import pytest
+
 from handreach.config import Config
 from handreach.experiment.plan import load_plan
 
@@ -103,22 +105,17 @@ def test_the_goal_2_torque_change_screen_is_the_effort_cascade_config_with_the_c
                                            torque_change=weights[r.condition]).replace("training", seed=r.seed)
 
 
-def test_the_long_goal_2_screen_is_the_torque_change_screens_weight_10_trained_three_times_as_long():
+@pytest.mark.parametrize("name, change", [("gru_goal2_long_screen.toml", dict(steps=12000)),
+                                          ("gru_goal2_w100_screen.toml", dict(torque_change=100.0))])
+def test_the_later_goal_2_screens_are_the_torque_change_screens_weight_10_with_one_change(name, change):
+    """The 12,000-step screen and the weight-100 screen each change one setting of the torque
+    change screen's weight-10 condition, seed for seed."""
     screen = load_plan(ROOT / "experiments" / "gru_goal2_torque_change_screen.toml")
-    long = load_plan(ROOT / "experiments" / "gru_goal2_long_screen.toml")
-    assert [r.seed for r in long.runs] == [0, 1, 2]
-    for r in long.runs:
-        short = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
-        assert r.config == short.config.replace("gradient", steps=12000)
-
-
-def test_the_weight_100_goal_2_screen_is_the_torque_change_screen_at_weight_100():
-    screen = load_plan(ROOT / "experiments" / "gru_goal2_torque_change_screen.toml")
-    heavy = load_plan(ROOT / "experiments" / "gru_goal2_w100_screen.toml")
-    assert [r.seed for r in heavy.runs] == [0, 1, 2]
-    for r in heavy.runs:
-        light = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
-        assert r.config == light.config.replace("gradient", torque_change=100.0)
+    later = load_plan(ROOT / "experiments" / name)
+    assert [r.seed for r in later.runs] == [0, 1, 2]
+    for r in later.runs:
+        base = next(s for s in screen.runs if s.condition == "torque_change_10" and s.seed == r.seed)
+        assert r.config == base.config.replace("gradient", **change)
 
 
 def test_the_torque_change_config_is_its_screens_condition_and_its_confirmation():
