@@ -98,6 +98,9 @@ nav:
       - "Goal 2 torque change screen: summary": results/gradient/goal2-torque-change/summary.md
       - "Goal 2 torque change screen: comparisons": results/gradient/goal2-torque-change/comparisons.md
       - "Goal 2 torque change 100 screen: summary": results/gradient/goal2-torque-change/w100/summary.md
+      - "Goal 2: the torque-change GRU on 10 untouched seeds": results/gradient/goal2-confirm/index.md
+      - "Goal 2 confirmation: summary": results/gradient/goal2-confirm/summary.md
+      - "Goal 2 confirmation: comparisons": results/gradient/goal2-confirm/comparisons.md
       - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
