@@ -16,6 +16,11 @@ measured over its whole horizon ('horizon'). With --controller and no --config, 
 config.toml. --out writes table.md, pairs.csv and run.json there. A loss with each reach's own
 time (gradient.fitts_slope > 0, as a folder trained with Fitts timing has it in its baseline.json)
 is solved with each pair's hold from its own time (``Problem.hold_start``; pairs.csv's hold_from).
+A config with [noise] on (and gradient.distance = 'squared') is solved for the loss's first-order
+expectation under its motor noise (Harris & Wolpert's minimum endpoint variance;
+``loss_optimum.expected_loss_terms``): pairs.csv's optimum_position_variance and
+optimum_hold_speed_variance are the variance parts of its position and hold_speed terms.
+There, --controller is refused (its loss is a noisy closed-loop rollout's, not this expectation).
 
 ``--optima DIR`` takes the optima from an earlier --out folder instead of solving them again
 (an hour of IPOPT for 100 pairs): the same plant, loss settings (``LOSS_SETTINGS``, the

@@ -78,14 +78,16 @@ def test_the_squared_distance_by_hand():
     assert squared["position"].item() == pytest.approx(1.25e-3, rel=1e-12)
 
 
-def test_the_optimum_refuses_noise_and_solves_the_squared_distance():
+def test_the_optimum_takes_noise_with_the_squared_distance_and_solves_it():
     pytest.importorskip("casadi")
     from handreach.human import loss_optimum as lo
     from handreach.model.pairs import fig3_pairs
     settings = controller.settings_from(horizon=0.2, hold=0.05, distance="squared", hidden="8")
-    with pytest.raises(HandreachError, match=r"^\[noise\] on: .*allowed: noise.signal_dependent = "
-                                             r"noise.constant = 0$"):
-        lo.Problem.of(NOISY, settings)
+    # under noise, the squared distance's expectation (tests/test_loss_optimum_noise.py); the linear one refused
+    assert lo.Problem.of(NOISY, settings).noisy
+    with pytest.raises(HandreachError, match=r"^\[noise\] on with gradient.distance = 'linear': .*allowed: "
+                                             r"gradient.distance = 'squared'$"):
+        lo.Problem.of(NOISY, controller.settings_from(horizon=0.2, hold=0.05, hidden="8"))
     problem = lo.Problem.of(Config(), settings)
     pair = fig3_pairs()[0]
     best = lo.solve_pair(problem, pair)

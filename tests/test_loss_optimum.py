@@ -161,7 +161,9 @@ def test_the_optimum_through_the_second_order_actuator_is_the_cores_and_beats_fe
 
 def test_a_loss_the_optimum_does_not_solve_is_refused():
     from handreach.errors import HandreachError
-    with pytest.raises(HandreachError, match=r"^\[noise\] on: .*allowed: noise.signal_dependent = noise.constant = 0$"):
+    # [noise] with the linear distance (tests/test_loss_optimum_noise.py has the others)
+    with pytest.raises(HandreachError, match=r"^\[noise\] on with gradient.distance = 'linear': .*allowed: "
+                                             r"gradient.distance = 'squared'$"):
         lo.Problem.of(HUMAN_LIKE.replace("noise", signal_dependent=0.1), controller.Settings())
     own_time = lo.Problem.of(HUMAN_LIKE, controller.settings_from(fitts_slope=0.1))
     with pytest.raises(HandreachError, match=r"^gradient.fitts_slope > 0: each pair's hold begins at its own time; "

@@ -30,6 +30,22 @@ own actions, and keeps the better. Each solution is re-simulated by the core
 1e-8 where an action presses against +-1, IPOPT's bounds being relaxed by 1e-8: the loss is
 always that of the clipped actions' own rollout).
 
+Under [noise] (``noise.signal_dependent`` k or ``noise.constant`` c > 0, with gradient.distance =
+'squared'), the loss minimised is its expectation over the motor noise to first order, Harris &
+Wolpert's (1998) minimum endpoint variance: the mean trajectory is the noise-free step's, the
+state covariance propagates along it (Sigma_0 = 0, Sigma_{t+1} = A_t Sigma_t A_t^T + G_t S_t G_t^T,
+``Problem.covariance_step``: A and G the step's Jacobians in the state and the commanded torque,
+S_t the noise's variances of ``TorchPlant.noisy_torque`` at the commanded torque), and
+E|h - target|^2 = |h(mean) - target|^2 + tr(Hp Sigma Hp^T), E|v|^2 likewise for hold_speed's
+finite-difference velocity with the steps' cross-covariance (``Problem.variance_function``).
+First order: the mean's own shift under noise (O(sd^2) times the mean's distance from the target)
+and the O(sd^4) rest are neglected. Effort and torque change are of the commanded actions, not
+noisy; the joint-limit term is charged on the mean trajectory only. The covariances (their lower
+triangles) are solver variables, each step's propagation a constraint, as the states are.
+``expected_loss_terms`` scores any open-loop sequence so. Refused under noise: the linear distance
+(E|d| has no closed form), gradient.hand_jerk > 0 (not built), and the torch loss of one
+noise-free rollout (``torch_loss_terms``), which is not the expectation.
+
 ``measure`` scores the optimum's reach by the movement rule (``analysis.metrics``, 'human_like')
 twice: 'trial', the way the project measures the gradient controller (``rl.baseline_folder
 .reach_pairs``: the actions replayed through the environment at the evaluation step, the trial
@@ -81,9 +97,14 @@ class Problem:
     @classmethod
     def of(cls, config: Config, settings) -> "Problem":
         if config.noise.signal_dependent > 0 or config.noise.constant > 0:
-            # the optimum of a loss's mean under noise is a stochastic control problem, not this one
-            raise HandreachError("[noise] on: the open-loop optimum here is of the noise-free loss; allowed: "
-                                 "noise.signal_dependent = noise.constant = 0")
+            # the first-order expectation (``covariance_step``) is closed-form for the squared distance
+            # only: E|d| of a Gaussian d has none; the jerk's covariance of three steps is not built
+            if settings.distance != "squared":
+                raise HandreachError(f"[noise] on with gradient.distance = {settings.distance!r}: the expected "
+                                     "loss has no closed form; allowed: gradient.distance = 'squared'")
+            if settings.hand_jerk > 0:
+                raise HandreachError(f"[noise] on with gradient.hand_jerk = {settings.hand_jerk:g}: its expected "
+                                     "value is not built; allowed: gradient.hand_jerk = 0")
         dt = float(settings.dt or config.task.eval_dt)
         n_steps = task_core.step_count(settings.horizon, dt)
         hold_steps = int(round(settings.hold / dt))
@@ -189,6 +210,108 @@ class Problem:
             new = ca.vertcat(new[:2], ca.fmin(ca.fmax(new[2:4], -v), v), new[4:])
         return ca.Function("step", [x, a], [new])
 
+    @property
+    def noisy(self) -> bool:
+        """[noise] on: the loss is its first-order expectation under the motor noise (``covariance_step``)."""
+        return self.config.noise.signal_dependent > 0 or self.config.noise.constant > 0
+
+    @property
+    def n_cov(self) -> int:
+        """The state covariance's free entries, its lower triangle (row by row)."""
+        return self.nx * (self.nx + 1) // 2
+
+    def _unvech(self, v):
+        """The symmetric (nx, nx) matrix of its lower triangle ``v`` (n_cov): a covariance kept by its
+        free entries only, so that the solver's constraints on it are independent."""
+        ca = symbolic.casadi()
+        m = ca.SX(self.nx, self.nx)
+        k = 0
+        for i in range(self.nx):
+            for j in range(i + 1):
+                m[i, j] = v[k]
+                m[j, i] = v[k]
+                k += 1
+        return m
+
+    def _vech(self, m):
+        """The lower triangle (n_cov) of a symmetric (nx, nx) matrix, ``_unvech``'s order (np.tril_indices')."""
+        ca = symbolic.casadi()
+        return ca.vertcat(*[m[i, j] for i in range(self.nx) for j in range(i + 1)])
+
+    def covariance_step(self):
+        """CasADi Function (x (nx), action (2), Sigma (n_cov, lower triangle)) -> (Sigma after the step,
+        A = d step / d x): the linearised propagation of [noise]'s motor noise (Harris & Wolpert 1998),
+        Sigma' = A Sigma A^T + G S G^T along the mean (noise-free) trajectory, G = d step / d command
+        (= d step / d action / tau_max: the noise adds to the commanded torque a tau_max before the
+        actuator, ``TorchPlant.noisy_torque``) and S = diag(sd^2), sd^2 = (k a tau_max)^2 + (c tau_max)^2
+        of the commanded torque, as ``noisy_torque`` draws it. The step is ``step_function``'s."""
+        ca = symbolic.casadi()
+        p = self.config.arm_params()
+        tau_max = np.array([p.tau_max1, p.tau_max2], float)
+        k, c = float(self.config.noise.signal_dependent), float(self.config.noise.constant)
+        x = ca.SX.sym("x", self.nx)
+        a = ca.SX.sym("a", 2)
+        v = ca.SX.sym("sigma", self.n_cov)
+        new = self.step_function()(x, a)
+        jx = ca.jacobian(new, x)
+        g = ca.jacobian(new, a) @ ca.diag(ca.DM(1.0 / tau_max))
+        sd2 = (k * a * ca.DM(tau_max)) ** 2 + (c * ca.DM(tau_max)) ** 2
+        sigma = self._unvech(v)
+        out = jx @ sigma @ jx.T + g @ ca.diag(sd2) @ g.T
+        return ca.Function("covariance_step", [x, a, v], [self._vech(out), jx])
+
+    def variance_function(self, pair):
+        """CasADi Function (X (nx, T+1), A (2, T), P (n_cov, T): Sigma_1 .. Sigma_T) -> the variance
+        parts of the expected position and hold_speed terms, unweighted and normalised as
+        ``terms_function``'s (to first order, E|h - target|^2 = |h(mean) - target|^2 + tr(Hp Sigma Hp^T),
+        Hp = d hand / d state). hold_speed's velocity is the loss's finite difference (h_{t+1} - h_t) / dt,
+        so its covariance is Hp' Sigma' Hp'^T + Hp Sigma Hp^T - Hp' A_t Sigma Hp^T - (its transpose): the
+        noise of step t is independent of x_t, so Cov(x_{t+1}, x_t) = A_t Sigma_t, exact to first order."""
+        ca = symbolic.casadi()
+        pair = np.asarray(pair, float)
+        dt, n, nx = self.dt, self.n_steps, self.nx
+        hold_from = self.hold_start(pair)
+        p = self.config.arm_params()
+        pv = type(p)(*(float(v) for v in p))
+        X = ca.SX.sym("X", nx, n + 1)
+        A = ca.SX.sym("A", 2, n)
+        P = ca.SX.sym("P", self.n_cov, n)
+        x = ca.SX.sym("x", nx)
+        hand = ca.vertcat(*symbolic.hand_position(x[0], x[1], pv))
+        jac_hand = ca.Function("jac_hand", [x], [ca.jacobian(hand, x)])
+        cov = self.covariance_step()
+        sig = [ca.SX.zeros(nx, nx)] + [self._unvech(P[:, t]) for t in range(n)]
+        hp = [jac_hand(X[:, t]) for t in range(n + 1)]
+        w = self._position_weights(hold_from)
+        position = sum(float(w[t]) * ca.trace(hp[t + 1] @ sig[t + 1] @ hp[t + 1].T) for t in range(n) if w[t] != 0)
+        out = dict(position_variance=position / n if not isinstance(position, int) else ca.SX(0))
+        if "hold_speed" in self.active:
+            total = ca.SX(0)
+            for t in range(hold_from, n):
+                jx = cov(X[:, t], A[:, t], ca.SX.zeros(self.n_cov))[1]
+                cross = hp[t + 1] @ jx @ sig[t] @ hp[t].T
+                total = total + ca.trace(hp[t + 1] @ sig[t + 1] @ hp[t + 1].T + hp[t] @ sig[t] @ hp[t].T
+                                         - cross - cross.T)
+            out["hold_speed_variance"] = total / dt ** 2 / max(n - hold_from, 1)
+        names = list(out)
+        return ca.Function("variances", [X, A, P], [out[k] for k in names], ["X", "A", "P"], names)
+
+    def covariances(self, pair, actions) -> np.ndarray:
+        """(T+1, nx, nx) the state covariances Sigma_0 = 0 .. Sigma_T of an action sequence (T, 2)
+        along its noise-free rollout (``covariance_step``)."""
+        xs = self.rollout(pair, actions)
+        cov = self.covariance_step()
+        v = np.zeros(self.n_cov)
+        out = [np.zeros((self.nx, self.nx))]
+        rows, cols = np.tril_indices(self.nx)
+        for t, a in enumerate(np.asarray(actions, float)):
+            v = np.array(cov(xs[t], a, v)[0]).ravel()
+            m = np.zeros((self.nx, self.nx))
+            m[rows, cols] = v
+            m[cols, rows] = v
+            out.append(m)
+        return np.array(out)
+
     def terms_function(self, pair):
         """CasADi Function (X (nx, T+1), A (2, T)) -> the unweighted terms of ``active`` on the
         pair (start x, y, target x, y), each as ``controller.loss_terms`` computes it for a batch
@@ -238,15 +361,33 @@ class Problem:
 
     def loss_terms(self, pair, actions) -> dict:
         """The terms (unweighted, as ``controller.loss_terms``) and 'loss' (weighted sum) of an
-        action sequence (T, 2) on one pair, by the CasADi step and loss."""
+        action sequence (T, 2) on one pair, by the CasADi step and loss. Under [noise], the loss's
+        first-order expectation (``expected_loss_terms``): position and hold_speed each the mean
+        trajectory's plus its variance part, which is also given alone ('position_variance',
+        'hold_speed_variance', unweighted)."""
         actions = np.asarray(actions, float)
         if actions.shape != (self.n_steps, 2):
             raise HandreachError(f"actions of shape {actions.shape}: expected ({self.n_steps}, 2)")
         xs = self.rollout(pair, actions)
         values = self.terms_function(pair)(X=xs.T, A=actions.T)
         terms = {k: float(values[k]) for k in self.active}
+        if self.noisy:
+            rows, cols = np.tril_indices(self.nx)
+            sig = self.covariances(pair, actions)
+            var = self.variance_function(pair)(X=xs.T, A=actions.T, P=sig[1:, rows, cols].T)
+            for name in ("position", "hold_speed"):
+                if f"{name}_variance" in var.keys():
+                    terms[f"{name}_variance"] = float(var[f"{name}_variance"])
+                    terms[name] += terms[f"{name}_variance"]
         terms["loss"] = sum(self.weights[k] * terms[k] for k in self.active)
         return terms
+
+
+def expected_loss_terms(problem: Problem, pair, actions) -> dict:
+    """The loss of an open-loop action sequence (T, 2) on one pair under [noise]'s motor noise, to
+    first order (``Problem.loss_terms``; without noise, the loss itself): the score of any open-loop
+    sequence, an optimum's or a learner's replayed actions, in the units of ``solve``'s."""
+    return problem.loss_terms(pair, np.clip(np.asarray(actions, float), -1.0, 1.0))
 
 
 # ---- the learner's side (torch) ----------------------------------------------------------
@@ -278,6 +419,10 @@ def torch_loss_terms(problem: Problem, pair, actions=None, policy=None) -> tuple
     """The torch loss (``controller.loss_terms``, weighted as ``_train``) on one pair, of an open-loop
     action sequence (T, 2) or of a policy's closed-loop rollout (``controller.simulate``).
     Returns (terms with 'loss', the actions (T, 2))."""
+    if problem.noisy:
+        # one noise-free rollout is not the expected loss the optimum minimises under [noise]
+        raise HandreachError("[noise] on: the torch loss of one noise-free rollout is not the expected loss; "
+                             "allowed: expected_loss_terms (open-loop actions), or noise off")
     import torch
     c = _controller()
     plant = c.TorchPlant(problem.config, problem.dt)
@@ -349,21 +494,36 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     else:
         loss = loss + ca.dot(ca.DM(weights[on]), D) / (CM * n)
     x0 = problem.start_state(pair)
-    g = ca.vertcat(ca.vec(X[:, 0] - ca.DM(x0)), ca.vec(X[:, 1:] - step(X[:, :-1], A)),
+    # Under [noise], the state covariances Sigma_1 .. Sigma_T (lower triangles) are variables too,
+    # each step's propagation an equality constraint, as the states are: the Jacobian and Hessian
+    # stay banded in time (Sigma as nested expressions couples every step with every other).
+    m = problem.n_cov if problem.noisy else 0
+    P = ca.SX.sym("P", m, n if m else 0)
+    cov_g = ca.SX(0, 1)
+    if m:
+        cov = problem.covariance_step().map(n)
+        previous = ca.horzcat(ca.SX.zeros(m, 1), P[:, :-1])
+        cov_g = ca.vec(P - cov(X[:, :-1], A, previous)[0])
+        var = problem.variance_function(pair)(X=X, A=A, P=P)
+        loss = loss + sum(problem.weights[k] * var[f"{k}_variance"] for k in ("position", "hold_speed")
+                          if f"{k}_variance" in var.keys())
+    g = ca.vertcat(ca.vec(X[:, 0] - ca.DM(x0)), ca.vec(X[:, 1:] - step(X[:, :-1], A)), cov_g,
                    D ** 2 - CM ** 2 * (ca.vec(r2) + EPS))
-    n_eq = nx * (n + 1)
-    w = ca.vertcat(ca.vec(X), ca.vec(A), D)
+    n_eq = nx * (n + 1) + m * n
+    w = ca.vertcat(ca.vec(X), ca.vec(A), ca.vec(P), D)
     nlp = ca.nlpsol("loss_optimum", "ipopt", dict(x=w, f=loss, g=g),
                     {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": tol,
                      "ipopt.max_iter": int(max_iter)})
-    lbx = np.r_[np.full(nx * (n + 1), -np.inf), np.full(2 * n, -1.0), np.zeros(len(on))]
-    ubx = np.r_[np.full(nx * (n + 1), np.inf), np.full(2 * n, 1.0), np.full(len(on), np.inf)]
+    lbx = np.r_[np.full(nx * (n + 1), -np.inf), np.full(2 * n, -1.0), np.full(m * n, -np.inf), np.zeros(len(on))]
+    ubx = np.r_[np.full(nx * (n + 1), np.inf), np.full(2 * n, 1.0), np.full(m * n, np.inf), np.full(len(on), np.inf)]
     lbg = np.r_[np.zeros(n_eq), np.zeros(len(on))]
     ubg = np.r_[np.zeros(n_eq), np.full(len(on), np.inf)]
     hand0 = np.array([arm_core.hand_position(xx[0], xx[1], p) for xx in x_init[1 + on]]).reshape(-1, 2)
     d_init = CM * np.sqrt(np.sum((hand0 - pair[2:]) ** 2, axis=1) + EPS) * (1.0 + 1e-6) if len(on) else np.zeros(0)
     t0 = time.perf_counter()
-    sol = nlp(x0=np.r_[x_init.ravel(), a0.ravel(), d_init], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    rows, cols = np.tril_indices(nx)
+    p_init = problem.covariances(pair, a0)[1:, rows, cols].T.ravel(order="F") if m else np.zeros(0)
+    sol = nlp(x0=np.r_[x_init.ravel(), a0.ravel(), p_init, d_init], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     solve_s = time.perf_counter() - t0
     stats = nlp.stats()
     wv = np.array(sol["x"]).ravel()
@@ -448,5 +608,5 @@ def human_like(row) -> bool:
     return bool(row.get("human_like")) and row.get("outcome") in ("reached", "horizon")
 
 
-__all__ = ["Problem", "Optimum", "solve", "solve_pair", "resimulate", "measure", "torch_loss_terms",
+__all__ = ["Problem", "Optimum", "solve", "solve_pair", "resimulate", "measure", "torch_loss_terms", "expected_loss_terms",
            "load_controller", "replay_predictor", "human_like", "TERMS"]
