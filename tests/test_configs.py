@@ -129,3 +129,45 @@ def test_the_torque_change_config_is_its_screens_condition_and_its_confirmation(
         plan = load_plan(ROOT / "experiments" / name)
         assert [r.seed for r in plan.runs] == seeds
         assert all(r.config == shipped.replace("training", seed=r.seed) for r in plan.runs)
+
+
+@pytest.mark.parametrize("name, changes", [
+    ("gru_goal2_precision_screen.toml", {"lr_final_2e-5": dict(lr_final=2e-5), "batch_128": dict(batch=128)}),
+    ("gru_goal2_precision2_screen.toml", {"gru_128": dict(gru_size=128), "plateau_2e-3": dict(plateau_tol=2e-3)})])
+def test_the_end_point_screens_change_one_setting_of_the_torque_change_config(name, changes):
+    """Each end-point precision screen's control is configs/gru-torque-change-cascade.toml (so its
+    runs are the weight-100 screen's), and each other condition changes one [gradient] setting."""
+    shipped = Config.load(ROOT / "configs" / "gru-torque-change-cascade.toml")
+    plan = load_plan(ROOT / "experiments" / name)
+    assert sorted({r.condition for r in plan.runs}) == sorted(["torque_change_100", *changes])
+    for r in plan.runs:
+        expected = shipped.replace("gradient", **changes.get(r.condition, {})).replace("training", seed=r.seed)
+        assert r.config == expected, (r.condition, r.seed)
+
+
+def test_the_128_unit_torque_change_config_is_its_screens_condition_and_its_confirmation():
+    """configs/gru128-torque-change-cascade.toml is the 64-unit candidate with 128 units, and equals
+    the gru_128 runs of the second precision screen and every run of its confirmation (seeds 50-59)."""
+    shipped = Config.load(ROOT / "configs" / "gru128-torque-change-cascade.toml")
+    assert shipped == Config.load(ROOT / "configs" / "gru-torque-change-cascade.toml").replace("gradient", gru_size=128)
+    screen = load_plan(ROOT / "experiments" / "gru_goal2_precision2_screen.toml")
+    confirm = load_plan(ROOT / "experiments" / "gru_goal2_confirm128.toml")
+    assert [r.seed for r in confirm.runs] == list(range(50, 60))
+    runs = [r for r in screen.runs if r.condition == "gru_128"] + list(confirm.runs)
+    assert all(r.config == shipped.replace("training", seed=r.seed) for r in runs)
+
+
+def test_the_minimum_variance_screen_is_the_torque_change_config_with_noise_and_the_squared_hold():
+    """experiments/gru_goal2_noise_screen.toml: the 64-unit torque-change config with the torque
+    change off, signal-dependent noise 0.1 and the hold's squared distance weighted 1000 per m^2,
+    the loss of docs/results/loss_optimum/noise-min-variance-cascade-random30 (its config's [gradient])."""
+    shipped = Config.load(ROOT / "configs" / "gru-torque-change-cascade.toml")
+    plan = load_plan(ROOT / "experiments" / "gru_goal2_noise_screen.toml")
+    expected = shipped.replace("gradient", torque_change=0.0, hold_position=1000.0, distance="squared") \
+        .replace("noise", signal_dependent=0.1)
+    assert [r.seed for r in plan.runs] == [0, 1, 2]
+    assert all(r.config == expected.replace("training", seed=r.seed) for r in plan.runs)
+    optimum = Config.load(ROOT / "docs" / "results" / "loss_optimum" / "noise-min-variance-cascade-random30" / "config.toml")
+    same = ("hold_position", "distance", "effort", "torque_change", "hand_jerk", "hold_speed", "horizon", "hold", "position")
+    assert {k: getattr(optimum.gradient, k) for k in same} == {k: getattr(expected.gradient, k) for k in same}
+    assert (optimum.noise, optimum.actuator, optimum.arm) == (expected.noise, expected.actuator, expected.arm)
