@@ -101,6 +101,9 @@ nav:
       - "Goal 2: the torque-change GRU on 10 untouched seeds": results/gradient/goal2-confirm/index.md
       - "Goal 2 confirmation: summary": results/gradient/goal2-confirm/summary.md
       - "Goal 2 confirmation: comparisons": results/gradient/goal2-confirm/comparisons.md
+      - "Goal 2: the end point's precision (screens)": results/gradient/goal2-precision/index.md
+      - "Goal 2 precision screen: summary": results/gradient/goal2-precision/summary.md
+      - "Goal 2 precision screen: comparisons": results/gradient/goal2-precision/comparisons.md
       - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
