@@ -104,6 +104,9 @@ nav:
       - "Goal 2: the end point's precision (screens)": results/gradient/goal2-precision/index.md
       - "Goal 2 precision screen: summary": results/gradient/goal2-precision/summary.md
       - "Goal 2 precision screen: comparisons": results/gradient/goal2-precision/comparisons.md
+      - "Goal 2: minimum endpoint variance, the learner (screen)": results/gradient/goal2-noise/index.md
+      - "Goal 2 minimum-variance screen: summary": results/gradient/goal2-noise/summary.md
+      - "Goal 2 minimum-variance screen: comparisons": results/gradient/goal2-noise/comparisons.md
       - "MotorNet as a peer: screen": results/motornet/index.md
       - "The optimum of the gradient loss": results/loss_optimum/summary.md
       - "The optimum of the gradient loss: torque seen, Fig. 3": results/loss_optimum/torque-seen-fig3/table.md
