@@ -296,10 +296,11 @@ class Problem:
         names = list(out)
         return ca.Function("variances", [X, A, P], [out[k] for k in names], ["X", "A", "P"], names)
 
-    def covariances(self, pair, actions) -> np.ndarray:
+    def covariances(self, pair, actions, states=None) -> np.ndarray:
         """(T+1, nx, nx) the state covariances Sigma_0 = 0 .. Sigma_T of an action sequence (T, 2)
-        along its noise-free rollout (``covariance_step``)."""
-        xs = self.rollout(pair, actions)
+        along its noise-free rollout (``covariance_step``); ``states``: that rollout where the
+        caller has it (``rollout``'s), so that it is not simulated twice."""
+        xs = self.rollout(pair, actions) if states is None else states
         cov = self.covariance_step()
         v = np.zeros(self.n_cov)
         out = [np.zeros((self.nx, self.nx))]
@@ -373,7 +374,7 @@ class Problem:
         terms = {k: float(values[k]) for k in self.active}
         if self.noisy:
             rows, cols = np.tril_indices(self.nx)
-            sig = self.covariances(pair, actions)
+            sig = self.covariances(pair, actions, xs)
             var = self.variance_function(pair)(X=xs.T, A=actions.T, P=sig[1:, rows, cols].T)
             for name in ("position", "hold_speed"):
                 if f"{name}_variance" in var.keys():
@@ -522,7 +523,7 @@ def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_ite
     d_init = CM * np.sqrt(np.sum((hand0 - pair[2:]) ** 2, axis=1) + EPS) * (1.0 + 1e-6) if len(on) else np.zeros(0)
     t0 = time.perf_counter()
     rows, cols = np.tril_indices(nx)
-    p_init = problem.covariances(pair, a0)[1:, rows, cols].T.ravel(order="F") if m else np.zeros(0)
+    p_init = problem.covariances(pair, a0, x_init)[1:, rows, cols].T.ravel(order="F") if m else np.zeros(0)
     sol = nlp(x0=np.r_[x_init.ravel(), a0.ravel(), p_init, d_init], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     solve_s = time.perf_counter() - t0
     stats = nlp.stats()
