@@ -243,6 +243,7 @@ def read_optima(folder, config, settings, pairs) -> list:
 
 
 def table(rows, args, settings, problem, command, wall, cpu) -> str:
+    from handreach.human import loss_optimum as lo
     has_learner = rows and rows[0].get("learner_loss") is not None
     own_time = rows and rows[0].get("hold_from") is not None
     head = ["pair", "D [m]", *(["hold from"] if own_time else []), "optimum loss", "from", "IPOPT", "resim err",
@@ -283,7 +284,7 @@ def table(rows, args, settings, problem, command, wall, cpu) -> str:
     lines += ["", f"Optimum human-like: {opt_trial}/{n} ({100 * opt_trial / n:.0f} %) under the trial end, "
               f"{opt_horizon}/{n} ({100 * opt_horizon / n:.0f} %) over the whole horizon; "
               f"median optimum loss {np.median([r['optimum_loss'] for r in rows]):.5f}; IPOPT converged on "
-              f"{sum(r['status'] in ('Solve_Succeeded', 'Solved_To_Acceptable_Level') for r in rows)}/{n}; "
+              f"{sum(r['status'] in lo.CONVERGED for r in rows)}/{n}; "
               f"largest re-simulation error {max(r['resim_error'] for r in rows):.1e}."]
     if has_learner:
         gaps = np.array([r["gap"] for r in rows])

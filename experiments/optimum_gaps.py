@@ -31,6 +31,7 @@ import numpy as np
 from handreach.analysis import metrics
 from handreach.errors import HandreachError
 from handreach.experiment import stats
+from handreach.human.loss_optimum import CONVERGED
 
 COLUMNS = ("folder", "pairs", "gap_median", "gap_below_1_fraction", "learner_human_like_fraction",
            "optimum_human_like_fraction", "hold_distance_ratio_median")
@@ -39,7 +40,6 @@ COLUMNS = ("folder", "pairs", "gap_median", "gap_below_1_fraction", "learner_hum
 OPTIMA_COLUMNS = ("folder", "pairs", "converged", "optimum_loss_median", "effort_share_median",
                   "torque_change_share_median", "optimum_human_like_trial", "optimum_human_like_horizon",
                   "peak_time_median", "accel_time_median", "bell_rmse_median", "path_median", "resim_error_max")
-CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def read_pairs(folder: Path) -> list:

@@ -71,6 +71,7 @@ from .trajectory import simulate_commands
 TERMS = ("position", "effort", "torque_change", "joint_limit", "hand_jerk", "hold_speed")
 EPS = 1e-12   # inside the distance's square root, as loss_terms has it
 CM = 100.0    # the solver's distance variables are in cm (better scaled than m)
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")   # IPOPT's return statuses of a solution
 
 
 def _controller():
@@ -461,7 +462,7 @@ class Optimum:
 
     @property
     def ok(self) -> bool:
-        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        return self.status in CONVERGED
 
 
 def solve(problem: Problem, pair, initial=None, start="zero", tol=1e-10, max_iter=3000) -> Optimum:
@@ -609,5 +610,5 @@ def human_like(row) -> bool:
     return bool(row.get("human_like")) and row.get("outcome") in ("reached", "horizon")
 
 
-__all__ = ["Problem", "Optimum", "solve", "solve_pair", "resimulate", "measure", "torch_loss_terms", "expected_loss_terms",
+__all__ = ["CONVERGED", "Problem", "Optimum", "solve", "solve_pair", "resimulate", "measure", "torch_loss_terms", "expected_loss_terms",
            "load_controller", "replay_predictor", "human_like", "TERMS"]
