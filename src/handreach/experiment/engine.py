@@ -277,6 +277,65 @@ def prepare(plan: Plan, out) -> tuple[Path, list]:
     return out, [job_spec(plan, run, out, pairs) for run in plan.runs]
 
 
+REUSING = ".reusing-"   # a run folder being copied in by --reuse-runs; renamed into place when whole
+
+
+def reusable_runs(plan: Plan, out: Path, sources) -> list:
+    """The finished runs of other experiment folders (``--reuse-runs``) that this plan would make
+    the same, as (run folder here, run folder there, the folder there), for the runs DIR does not
+    have yet.
+
+    The same means: the same config, seed included (compared whole, defaults and all), the same
+    evaluation points, the same evaluation pairs and time step. Anything else is refused with
+    one line before anything is copied: a run there made with other settings is simply not
+    reused, but a folder whose evaluation differs holds no run that can be."""
+    from .plan import load_plan
+    ours = evaluation_pairs(plan, next(r.config for r in plan.runs if r.condition == plan.control))
+    found, taken = [], set()
+    for source in map(Path, sources):
+        if not (source / PLAN_TEXT).is_file() or not (source / PLAN_JSON).is_file():
+            raise HandreachError(f"--reuse-runs {source}: not an experiment folder (no {PLAN_TEXT} and {PLAN_JSON})")
+        try:
+            other = load_plan(source / PLAN_TEXT)
+        except HandreachError as e:
+            raise HandreachError(f"--reuse-runs {source}: its plan cannot be read ({e})") from None
+        check_folder(other, source)   # its plan.json and its run folders are what its plan.toml says
+        if other.points != plan.points:
+            raise HandreachError(f"--reuse-runs {source}: its evaluation points {other.points} are not this "
+                                 f"plan's {plan.points}; only runs evaluated at the same points can be reused")
+        theirs = evaluation_pairs(other, next(r.config for r in other.runs if r.condition == other.control))
+        if theirs.shape != ours.shape or not (theirs == ours).all():
+            raise HandreachError(f"--reuse-runs {source}: its evaluation pairs are not this plan's "
+                                 f"([evaluation] n, pairs or the control's geometry differ); nothing reused")
+        by_config = {r.config.to_toml(): r for r in other.runs}
+        for run in plan.runs:
+            there = by_config.get(run.config.to_toml())
+            if (there is None or run.folder in taken or (out / run.folder).exists()
+                    or (plan.eval_dt or run.config.task.eval_dt) != (other.eval_dt or there.config.task.eval_dt)
+                    or not _job_done(dict(run_dir=str(source / there.folder), points=other.points))):
+                continue
+            found.append((run.folder, source / there.folder, source))
+            taken.add(run.folder)
+    return found
+
+
+def copy_runs(out: Path, runs: list, echo=print):
+    """Copy each run of ``reusable_runs`` into DIR: to a hidden sibling first,
+    renamed into place once whole, so that a copy cut short leaves no run folder that looks finished."""
+    import shutil
+    for folder, source, _ in runs:
+        target = out / folder
+        partial = target.with_name(REUSING + target.name)
+        if partial.exists():
+            shutil.rmtree(partial)             # a copy cut short by an earlier kill
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(source, partial, ignore=shutil.ignore_patterns(".lock"))
+        os.rename(partial, target)
+    if runs:
+        echo(f"reused {len(runs)} finished run{'s' if len(runs) != 1 else ''} from "
+             f"{', '.join(sorted({str(source) for _, _, source in runs}))}")
+
+
 def check_run(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None):
     """Everything ``run_plan`` checks before it writes (``--dry-run`` does only this);
     returns (DIR, job specs) as ``prepare`` does."""
@@ -292,11 +351,13 @@ def check_run(plan: Plan, out, engine: str = "local", jobs: int = 1, address: st
 
 
 def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str | None = None,
-             echo=print, live: bool = False) -> list:
+             echo=print, live: bool = False, reuse=()) -> list:
     """Run every missing job of the plan and write the outputs; returns the written paths.
     ``echo`` takes the lines of progress (``PlanProgress``; ``live``: one line rewritten in
-    place on a terminal, stderr)."""
+    place on a terminal, stderr). ``reuse``: other experiment folders whose finished runs this
+    plan would make the same are copied in first (``reusable_runs``)."""
     out, specs = check_run(plan, out, engine, jobs, address)
+    reused = reusable_runs(plan, out, reuse) if reuse else []
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -305,6 +366,7 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
         atomic_write_text(out / PLAN_TEXT, plan.text or json.dumps(plan.source))
         atomic_write_text(out / PLAN_JSON, json.dumps(dict(fingerprint=plan.fingerprint(), source=plan.source),
                                                       indent=1) + "\n")
+        copy_runs(out, reused, echo)
         todo = [s for s in specs if not _job_done(s)]
         echo(f"{len(specs)} runs in the plan, {len(specs) - len(todo)} complete, {len(todo)} to do "
              f"({engine} engine, {jobs} at a time)")
