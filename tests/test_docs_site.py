@@ -187,40 +187,68 @@ SITE_LAYOUT_JS = """(() => {
 })()"""
 
 
-def site_layout(site: Path, pages, width: int, profile: Path) -> dict:
-    """{page: SITE_LAYOUT_JS's answer} for each page loaded in a ``width`` px wide headless Chromium."""
+WIDTHS = (1200, 1700)     # px: a laptop's, a wide screen's
+# After a resize: two animation frames, so that the page's own resize handlers (and what they
+# schedule for the next frame) have run before SITE_LAYOUT_JS reads the layout.
+NEXT_FRAMES = "new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))"
+
+
+def site_layouts(site: Path, pages, profile: Path) -> dict:
+    """{width: {page: SITE_LAYOUT_JS's answer}} for each width of WIDTHS and each page, in one headless
+    Chromium. Loading a page is most of the time, so each page is loaded once and measured at both
+    widths, the viewport resized in between, and the next page is loaded at the width this one ended
+    at (one resize a page). A page's answers do not depend on the width it was loaded at: for each of
+    the site's 108 pages when this was written, they were those of a page loaded at that width, with
+    either width first (benchmarks/README.md, "Third pass")."""
     from test_report_browser import Browser
     browser = Browser(profile)
-    seen = {}
+    seen = {width: {} for width in WIDTHS}
+    order = list(WIDTHS)
+
+    def resize(width):
+        browser.call("Emulation.setDeviceMetricsOverride", width=width, height=900, deviceScaleFactor=1, mobile=False)
+
     try:
         browser.call("Page.enable")
-        browser.call("Emulation.setDeviceMetricsOverride", width=width, height=900, deviceScaleFactor=1, mobile=False)
+        resize(order[0])
         for page in pages:
             browser.events.clear()
             browser.call("Page.navigate", url=(site / page).resolve().as_uri())
             browser.wait_for("Page.loadEventFired")
-            answer = browser.call("Runtime.evaluate", expression=SITE_LAYOUT_JS, returnByValue=True)
-            seen[page] = json.loads(answer["result"]["value"])
+            for i, width in enumerate(order):
+                if i:
+                    resize(width)
+                    browser.call("Runtime.evaluate", expression=NEXT_FRAMES, awaitPromise=True)
+                answer = browser.call("Runtime.evaluate", expression=SITE_LAYOUT_JS, returnByValue=True)
+                seen[width][page] = json.loads(answer["result"]["value"])
+            order.reverse()
     finally:
         browser.quit()
     return seen
+
+
+@pytest.fixture(scope="module")
+def layouts(site, tmp_path_factory):
+    """Every page of the built site measured at each width of WIDTHS (site_layouts), for the two
+    tests below."""
+    from test_report_browser import _need_chromium
+    _need_chromium()
+    pages = sorted(str(p.relative_to(site)) for p in site.rglob("index.html")
+                   if p.parent.name not in ("404", "search"))
+    return site_layouts(site, pages, tmp_path_factory.mktemp("chromium") / "profile")
 
 
 PPO_TABLE = "results/learners/ppo_confirmation/index.html"
 BASELINES = "baselines/index.html"
 
 
-@pytest.mark.parametrize("width", [1200, 1700])
-def test_no_table_or_code_block_is_cut_at_a_laptop_s_or_a_wide_screen_s_width(site, width, tmp_path):
+@pytest.mark.parametrize("width", WIDTHS)
+def test_no_table_or_code_block_is_cut_at_a_laptop_s_or_a_wide_screen_s_width(layouts, width):
     """In headless Chromium, on every page: the page never scrolls sideways, and a table wider than its
     container scrolls inside a box of its own (none is cut), a code block likewise; no folder name in a
     table breaks over two lines. The two pages the review saw cut: the PPO confirmation's table fits
     whole at 1200 px, and the Baselines page's first code block at 1700 px."""
-    from test_report_browser import _need_chromium
-    _need_chromium()
-    pages = sorted(str(p.relative_to(site)) for p in site.rglob("index.html")
-                   if p.parent.name not in ("404", "search"))
-    seen = site_layout(site, pages, width, tmp_path / "profile")
+    seen = layouts[width]
     for page, layout in seen.items():
         assert layout["page"] <= layout["view"], (page, width)
         for table in layout["tables"]:
