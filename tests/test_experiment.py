@@ -19,13 +19,14 @@ from helpers import fails, shared_folder
 CMD = [sys.executable, "-m", "handreach.cli", "experiment"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 # A plan's figures (one PNG per metric, about 30, and the learning curves) are most of the time
-# of its outputs: ~45 s of CPU, more than its 8 small runs. The plans whose outputs the tests
-# read draw them (the undisturbed plan, the plan of every learner; test_experiment_outputs.py
-# draws every figure of an experiment's outputs and checks them); the tests of reuse,
-# interruptions, --partial and the Ray engine compare runs.csv and the runs' folders, so their
-# commands write the same outputs without the figures: `handreach experiment` with
-# figures.figure_files answering "no figure" (CMD_NO_FIGURES in a subprocess, the no_figures
-# fixture in this process). Everything else of the command is the real one.
+# of its outputs: ~45 s of CPU, more than its 8 small runs. One plan here draws them, the plan
+# of every learner (test_a_plan_takes_the_learner_as_a_factor_... checks its figures;
+# test_experiment_outputs.py draws every figure of an experiment's outputs and checks them). The
+# undisturbed plan and the tests of reuse, interruptions, --partial and the Ray engine compare
+# runs.csv, the runs' folders and the tables, so their commands write the same outputs without
+# the figures: `handreach experiment` with figures.figure_files answering "no figure"
+# (CMD_NO_FIGURES in a subprocess, without_figures in this process). Everything else of the
+# command is the real one.
 NO_FIGURES = "from handreach.experiment import figures; figures.figure_files = lambda results, curves=None: {}"
 CMD_NO_FIGURES = [sys.executable, "-c", NO_FIGURES + "; import sys; from handreach.cli import main; sys.exit(main())",
                   "experiment"]
@@ -171,11 +172,15 @@ def test_a_plan_of_many_seeds_validates_each_condition_once(monkeypatch, tmp_pat
     assert specs[0]["pairs"] is specs[-1]["pairs"]       # one list of the pairs, not one per run
 
 
-@pytest.fixture
-def no_figures(monkeypatch):
+def without_figures(patch: pytest.MonkeyPatch):
     """``handreach experiment`` in this process writes its outputs without the figures (NO_FIGURES)."""
     from handreach.experiment import figures
-    monkeypatch.setattr(figures, "figure_files", lambda results, curves=None: {})
+    patch.setattr(figures, "figure_files", lambda results, curves=None: {})
+
+
+@pytest.fixture
+def no_figures(monkeypatch):
+    without_figures(monkeypatch)
 
 
 def test_a_folder_holding_another_plan_is_refused(tmp_path, capsys, no_figures):
@@ -202,20 +207,24 @@ def _runs_csv(out):
 
 
 def _run_undisturbed(tmp):
-    assert main(["experiment", str(_plan(tmp)), "--out", str(tmp / "out"), "--jobs", "2"]) == 0
+    with pytest.MonkeyPatch.context() as patch:
+        without_figures(patch)
+        assert main(["experiment", str(_plan(tmp)), "--out", str(tmp / "out"), "--jobs", "2"]) == 0
 
 
 @pytest.fixture(scope="module")
 def undisturbed(tmp_path_factory):
     """The plan run without a disturbance, once for all workers (the reference of the local,
-    interrupted and Ray runs); read only: a test that reruns it works on a copy."""
+    interrupted and Ray runs), its outputs without the figures (without_figures); read only: a test
+    that reruns it works on a copy."""
     return shared_folder(tmp_path_factory, "undisturbed", _run_undisturbed) / "out"
 
 
 @ALONE
 def test_outputs_and_reuse(undisturbed, tmp_path, capsys, no_figures):
-    """The plan's outputs (its figures drawn: the undisturbed plan is the real command); a rerun
-    reuses every run and writes the same runs.csv (the figures are not drawn again: NO_FIGURES)."""
+    """The plan's outputs (their figures: the plan of every learner, the one plan here that draws
+    them, test_a_plan_takes_the_learner_as_a_factor_...); a rerun reuses every run and writes the
+    same runs.csv."""
     shutil.copytree(undisturbed.parent, tmp_path / "copy")        # the same files, their times kept
     undisturbed = tmp_path / "copy" / "out"
     rows = (undisturbed / "runs.csv").read_text().splitlines()
@@ -226,7 +235,6 @@ def test_outputs_and_reuse(undisturbed, tmp_path, capsys, no_figures):
     assert len(rows) == 1 + 8 * 2           # 8 runs, each at 500 and 1500 trials
     for name in ("summary.csv", "summary.md", "comparisons.md", "report.html", "plan.toml"):
         assert (undisturbed / name).is_file(), name
-    assert (undisturbed / "figures" / "learning_curves.png").is_file() and list((undisturbed / "figures").glob("metric_*.png"))
     stamps = {p: p.stat().st_mtime_ns for p in undisturbed.glob("runs/*/*/checkpoint.npz")}
     assert len(stamps) == 8
     before = _runs_csv(undisturbed)
@@ -741,7 +749,8 @@ def _run_learner_plan(tmp):
 
 @pytest.fixture(scope="module")
 def learner_plan(tmp_path_factory):
-    """The plan of every learner, run once for all workers (read only)."""
+    """The plan of every learner, run once for all workers (read only): the real command, its
+    figures drawn."""
     pytest.importorskip("stable_baselines3")
     tmp = shared_folder(tmp_path_factory, "learner_plan", _run_learner_plan)
     return tmp / "learners.toml", tmp / "out"
@@ -764,6 +773,8 @@ def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_fold
         if name != "paper":
             assert json.loads((folder / "baseline.json").read_text())["learner"] == name
     assert (out / "report.html").is_file()
+    # the plan's figures, drawn by the real command (the one plan in this file that draws them)
+    assert (out / "figures" / "learning_curves.png").is_file() and list((out / "figures").glob("metric_*.png"))
 
 
 @RAY_GROUP
