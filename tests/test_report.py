@@ -14,10 +14,46 @@ METRIC_TITLES = ("time [s]", "path ratio", "deviation / chord", "speed peaks", "
                  "time to peak / time", "bell RMSE")
 
 
+def count_drawing(patch: pytest.MonkeyPatch) -> list:
+    """The names of the figure files saved from now on, while ``patch`` holds (every PNG and the
+    GIF go through ``draw.save`` / ``draw.save_animation``)."""
+    from handreach.outputs.figures import draw
+    saved = []
+    save, save_animation = draw.save, draw.save_animation
+
+    def counting_save(fig, path, *args, **kwargs):
+        saved.append(path.name)
+        return save(fig, path, *args, **kwargs)
+
+    def counting_animation(data, path, *args, **kwargs):
+        saved.append(path.name)
+        return save_animation(data, path, *args, **kwargs)
+    patch.setattr(draw, "save", counting_save)
+    patch.setattr(draw, "save_animation", counting_animation)
+    return saved
+
+
 @pytest.fixture(scope="module")
-def reported(tiny_run, tmp_path_factory):
-    run = tmp_path_factory.mktemp("report") / "run"
+def figured(tiny_run, tmp_path_factory):
+    """The tiny run with its figures just drawn by ``handreach figures``, and the names of the
+    files that command saved. Every figure of a run is drawn once here for the tests below:
+    ``reported`` and test_report_keeps_the_figures_just_drawn_... start from copies (their times
+    kept, so the figures stay newer than the checkpoint)."""
+    run = tmp_path_factory.mktemp("figured") / "run"
     shutil.copytree(tiny_run, run)
+    with pytest.MonkeyPatch.context() as patch:
+        saved = count_drawing(patch)
+        assert main(["figures", str(run)]) == 0
+    return run, saved
+
+
+@pytest.fixture(scope="module")
+def reported(figured, tmp_path_factory):
+    """The tiny run reported on 20 random pairs: a copy of ``figured``, so the report keeps its
+    figures and draws Fig. 8 again, searched among those pairs (that only Fig. 8 is drawn is
+    test_report_keeps_the_figures_just_drawn_and_redraws_after_the_run_changes's)."""
+    run = tmp_path_factory.mktemp("report") / "run"
+    shutil.copytree(figured[0], run)
     md, html = write_report(run, n=20)
     return run, md.read_text(), html.read_text()
 
@@ -320,36 +356,20 @@ def test_report_of_a_baseline_folder(tiny_run, tmp_path):
 
 @pytest.fixture
 def drawing_counter(monkeypatch):
-    """The names of the figure files saved while the test runs (every PNG and the GIF go through
-    ``draw.save`` / ``draw.save_animation``)."""
-    from handreach.outputs.figures import draw
-    saved = []
-    save, save_animation = draw.save, draw.save_animation
-
-    def counting_save(fig, path, *args, **kwargs):
-        saved.append(path.name)
-        return save(fig, path, *args, **kwargs)
-
-    def counting_animation(data, path, *args, **kwargs):
-        saved.append(path.name)
-        return save_animation(data, path, *args, **kwargs)
-    monkeypatch.setattr(draw, "save", counting_save)
-    monkeypatch.setattr(draw, "save_animation", counting_animation)
-    return saved
+    """The names of the figure files saved while the test runs (count_drawing)."""
+    return count_drawing(monkeypatch)
 
 
 def _captions(md: str) -> list:
     return re.findall(r"^\*([^*].*[^*])\*$", md, re.M)   # the figures' captions, not **Contents**
 
 
-def test_report_keeps_the_figures_just_drawn_and_redraws_after_the_run_changes(tiny_run, tmp_path, drawing_counter):
+def test_report_keeps_the_figures_just_drawn_and_redraws_after_the_run_changes(figured, tmp_path, drawing_counter):
     import os
     run = tmp_path / "run"
-    shutil.copytree(tiny_run, run)
-    assert main(["figures", str(run)]) == 0
-    assert sorted(drawing_counter) == sorted(file for file, _ in FIGURES.values())
+    shutil.copytree(figured[0], run)          # `handreach figures RUN` just drew every figure
+    assert sorted(figured[1]) == sorted(file for file, _ in FIGURES.values())
     drawn = {p.name: p.stat().st_mtime_ns for p in (run / "figures").iterdir()}
-    del drawing_counter[:]
     # The report on the run's default pairs (evaluation.n, those Fig. 8 was searched among): nothing drawn.
     first = write_report(run)[0].read_text()
     assert drawing_counter == []
