@@ -38,7 +38,7 @@ def figured(tiny_run, tmp_path_factory):
     """The tiny run with its figures just drawn by ``handreach figures``, and the names of the
     files that command saved. Every figure of a run is drawn once here for the tests below:
     ``reported`` and test_report_keeps_the_figures_just_drawn_... start from copies (their times
-    kept, so the figures stay newer than the checkpoint)."""
+    kept, so the figures stay newer than the run's files: up_to_date)."""
     run = tmp_path_factory.mktemp("figured") / "run"
     shutil.copytree(tiny_run, run)
     with pytest.MonkeyPatch.context() as patch:
