@@ -157,6 +157,23 @@ def test_the_128_unit_torque_change_config_is_its_screens_condition_and_its_conf
     assert all(r.config == shipped.replace("training", seed=r.seed) for r in runs)
 
 
+def test_the_trained_on_diagnostic_is_the_128_unit_confirmation_without_the_plateau_rule():
+    """experiments/gru_goal2_trained_on.toml: its control runs are the 128-unit confirmation's runs of
+    seeds 54, 56 and 58 (so --reuse-runs copies them in), its other condition the same with the
+    plateau rule off, trained to the 4,000-step budget."""
+    shipped = Config.load(ROOT / "configs" / "gru128-torque-change-cascade.toml")
+    plan = load_plan(ROOT / "experiments" / "gru_goal2_trained_on.toml")
+    confirm = {(r.seed, r.config.to_toml()) for r in load_plan(ROOT / "experiments" / "gru_goal2_confirm128.toml").runs}
+    assert [(r.condition, r.seed) for r in plan.runs] == [("torque_change_100", s) for s in (54, 56, 58)] \
+        + [("to_budget", s) for s in (54, 56, 58)]
+    for r in plan.runs:
+        if r.condition == "torque_change_100":
+            assert (r.seed, r.config.to_toml()) in confirm
+        else:
+            assert r.config == shipped.replace("gradient", plateau_steps=0).replace("training", seed=r.seed)
+            assert r.config.gradient.steps == 4000
+
+
 def test_the_minimum_variance_screen_is_the_torque_change_config_with_noise_and_the_squared_hold():
     """experiments/gru_goal2_noise_screen.toml: the 64-unit torque-change config with the torque
     change off, signal-dependent noise 0.1 and the hold's squared distance weighted 1000 per m^2,
