@@ -174,6 +174,19 @@ def test_the_trained_on_diagnostic_is_the_128_unit_confirmation_without_the_plat
             assert r.config.gradient.steps == 4000
 
 
+def test_the_128_unit_budget_config_is_the_diagnostic_s_condition_and_its_confirmation():
+    """configs/gru128-torque-change-cascade-budget.toml is the 128-unit config with the plateau rule
+    off, and equals the to_budget runs of experiments/gru_goal2_trained_on.toml and every run of its
+    confirmation plan (seeds 60-69, untouched)."""
+    shipped = Config.load(ROOT / "configs" / "gru128-torque-change-cascade-budget.toml")
+    assert shipped == Config.load(ROOT / "configs" / "gru128-torque-change-cascade.toml").replace("gradient", plateau_steps=0)
+    diagnostic = load_plan(ROOT / "experiments" / "gru_goal2_trained_on.toml")
+    confirm = load_plan(ROOT / "experiments" / "gru_goal2_confirm128_budget.toml")
+    assert [r.seed for r in confirm.runs] == list(range(60, 70))
+    runs = [r for r in diagnostic.runs if r.condition == "to_budget"] + list(confirm.runs)
+    assert all(r.config == shipped.replace("training", seed=r.seed) for r in runs)
+
+
 def test_the_minimum_variance_screen_is_the_torque_change_config_with_noise_and_the_squared_hold():
     """experiments/gru_goal2_noise_screen.toml: the 64-unit torque-change config with the torque
     change off, signal-dependent noise 0.1 and the hold's squared distance weighted 1000 per m^2,
