@@ -145,16 +145,24 @@ def test_the_end_point_screens_change_one_setting_of_the_torque_change_config(na
         assert r.config == expected, (r.condition, r.seed)
 
 
-def test_the_128_unit_torque_change_config_is_its_screens_condition_and_its_confirmation():
+@pytest.mark.parametrize("name, parent, change, screen, condition, confirmation, seeds", [
+    ("gru128-torque-change-cascade", "gru-torque-change-cascade", dict(gru_size=128),
+     "gru_goal2_precision2_screen", "gru_128", "gru_goal2_confirm128", range(50, 60)),
+    ("gru128-torque-change-cascade-budget", "gru128-torque-change-cascade", dict(plateau_steps=0),
+     "gru_goal2_trained_on", "to_budget", "gru_goal2_confirm128_budget", range(60, 70))])
+def test_the_128_unit_configs_are_their_screens_condition_and_their_confirmation(name, parent, change, screen, condition,
+                                                                                confirmation, seeds):
     """configs/gru128-torque-change-cascade.toml is the 64-unit candidate with 128 units, and equals
-    the gru_128 runs of the second precision screen and every run of its confirmation (seeds 50-59)."""
-    shipped = Config.load(ROOT / "configs" / "gru128-torque-change-cascade.toml")
-    assert shipped == Config.load(ROOT / "configs" / "gru-torque-change-cascade.toml").replace("gradient", gru_size=128)
-    screen = load_plan(ROOT / "experiments" / "gru_goal2_precision2_screen.toml")
-    confirm = load_plan(ROOT / "experiments" / "gru_goal2_confirm128.toml")
-    assert [r.seed for r in confirm.runs] == list(range(50, 60))
-    runs = [r for r in screen.runs if r.condition == "gru_128"] + list(confirm.runs)
-    assert all(r.config == shipped.replace("training", seed=r.seed) for r in runs)
+    the gru_128 runs of the second precision screen and every run of its confirmation (seeds 50-59);
+    configs/gru128-torque-change-cascade-budget.toml is that config with the plateau rule off, and
+    equals the to_budget runs of the trained-on diagnostic and every run of its confirmation plan
+    (seeds 60-69, untouched)."""
+    shipped = Config.load(ROOT / "configs" / f"{name}.toml")
+    assert shipped == Config.load(ROOT / "configs" / f"{parent}.toml").replace("gradient", **change)
+    confirm = load_plan(ROOT / "experiments" / f"{confirmation}.toml")
+    assert [r.seed for r in confirm.runs] == list(seeds)
+    runs = [r for r in load_plan(ROOT / "experiments" / f"{screen}.toml").runs if r.condition == condition]
+    assert runs and all(r.config == shipped.replace("training", seed=r.seed) for r in runs + list(confirm.runs))
 
 
 def test_the_trained_on_diagnostic_is_the_128_unit_confirmation_without_the_plateau_rule():
@@ -172,19 +180,6 @@ def test_the_trained_on_diagnostic_is_the_128_unit_confirmation_without_the_plat
         else:
             assert r.config == shipped.replace("gradient", plateau_steps=0).replace("training", seed=r.seed)
             assert r.config.gradient.steps == 4000
-
-
-def test_the_128_unit_budget_config_is_the_diagnostic_s_condition_and_its_confirmation():
-    """configs/gru128-torque-change-cascade-budget.toml is the 128-unit config with the plateau rule
-    off, and equals the to_budget runs of experiments/gru_goal2_trained_on.toml and every run of its
-    confirmation plan (seeds 60-69, untouched)."""
-    shipped = Config.load(ROOT / "configs" / "gru128-torque-change-cascade-budget.toml")
-    assert shipped == Config.load(ROOT / "configs" / "gru128-torque-change-cascade.toml").replace("gradient", plateau_steps=0)
-    diagnostic = load_plan(ROOT / "experiments" / "gru_goal2_trained_on.toml")
-    confirm = load_plan(ROOT / "experiments" / "gru_goal2_confirm128_budget.toml")
-    assert [r.seed for r in confirm.runs] == list(range(60, 70))
-    runs = [r for r in diagnostic.runs if r.condition == "to_budget"] + list(confirm.runs)
-    assert all(r.config == shipped.replace("training", seed=r.seed) for r in runs)
 
 
 def test_the_minimum_variance_screen_is_the_torque_change_config_with_noise_and_the_squared_hold():
