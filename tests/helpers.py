@@ -95,3 +95,11 @@ def shared_folder(tmp_path_factory, name: str, make):
             make(folder)
             done.touch()
     return folder
+
+
+def without_figures(patch):
+    """``handreach experiment`` in this process writes its outputs without the figures (a
+    ``pytest.MonkeyPatch``: ``figures.figure_files`` answers "no figure"); the tests that compare
+    runs.csv and the tables need no figures, which are most of a plan's output time."""
+    from handreach.experiment import figures
+    patch.setattr(figures, "figure_files", lambda results, curves=None: {})

@@ -14,7 +14,7 @@ import pytest
 
 from handreach.cli import main
 from handreach.experiment.plan import load_plan, plan_from_dict
-from helpers import fails, shared_folder
+from helpers import fails, shared_folder, without_figures
 
 CMD = [sys.executable, "-m", "handreach.cli", "experiment"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -170,12 +170,6 @@ def test_a_plan_of_many_seeds_validates_each_condition_once(monkeypatch, tmp_pat
     assert run.config == Config().replace("learner", zeta=2.0).replace("training", seed=9999, trials=100)
     _, specs = prepare(plan, tmp_path / "out")
     assert specs[0]["pairs"] is specs[-1]["pairs"]       # one list of the pairs, not one per run
-
-
-def without_figures(patch: pytest.MonkeyPatch):
-    """``handreach experiment`` in this process writes its outputs without the figures (NO_FIGURES)."""
-    from handreach.experiment import figures
-    patch.setattr(figures, "figure_files", lambda results, curves=None: {})
 
 
 @pytest.fixture

@@ -5,6 +5,7 @@ import shutil
 import pytest
 
 from handreach.cli import main
+from helpers import without_figures
 
 # Two plans sharing one run under different condition names (the control, the defaults), each
 # with one run of its own; 200 trials, 4 evaluation pairs: a few seconds each.
@@ -29,9 +30,7 @@ n = {n}
 
 @pytest.fixture
 def no_figures(monkeypatch):
-    """The outputs without the figures (tests/test_experiment.py's NO_FIGURES): runs.csv is what is compared."""
-    from handreach.experiment import figures
-    monkeypatch.setattr(figures, "figure_files", lambda results, curves=None: {})
+    without_figures(monkeypatch)     # runs.csv is what is compared
 
 
 def _plan(tmp_path, name, control="control", other="zeta_3", zeta=3.0, n=4):

@@ -37,8 +37,9 @@ def run(args) -> int:
         raise HandreachError(f"--jobs {args.jobs}: must be at least 1")
     plan = load_plan(args.plan)
     if args.dry_run:
-        out, _ = check_run(plan, args.out, args.engine, args.jobs, args.address)   # all the run would check, no more
-        reused = {folder: source for folder, source, _ in reusable_runs(plan, out, args.reuse_runs)}
+        out, specs = check_run(plan, args.out, args.engine, args.jobs, args.address)   # all the run would check, no more
+        reused = {folder: source for folder, source, _ in reusable_runs(plan, out, args.reuse_runs, specs[0]["pairs"])} \
+            if args.reuse_runs else {}
         for r in plan.runs:
             if r.folder in reused:
                 print(f"{r.folder}  reused from {reused[r.folder]}")

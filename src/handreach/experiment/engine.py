@@ -280,7 +280,7 @@ def prepare(plan: Plan, out) -> tuple[Path, list]:
 REUSING = ".reusing-"   # a run folder being copied in by --reuse-runs; renamed into place when whole
 
 
-def reusable_runs(plan: Plan, out: Path, sources) -> list:
+def reusable_runs(plan: Plan, out: Path, sources, pairs: list) -> list:
     """The finished runs of other experiment folders (``--reuse-runs``) that this plan would make
     the same, as (run folder here, run folder there, the folder there), for the runs DIR does not
     have yet.
@@ -288,9 +288,9 @@ def reusable_runs(plan: Plan, out: Path, sources) -> list:
     The same means: the same config, seed included (compared whole, defaults and all), the same
     evaluation points, the same evaluation pairs and time step. Anything else is refused with
     one line before anything is copied: a run there made with other settings is simply not
-    reused, but a folder whose evaluation differs holds no run that can be."""
+    reused, but a folder whose evaluation differs holds no run that can be. ``pairs``: this plan's
+    evaluation pairs as its job specs hold them (``prepare``)."""
     from .plan import load_plan
-    ours = evaluation_pairs(plan, next(r.config for r in plan.runs if r.condition == plan.control))
     found, taken = [], set()
     for source in map(Path, sources):
         if not (source / PLAN_TEXT).is_file() or not (source / PLAN_JSON).is_file():
@@ -304,7 +304,7 @@ def reusable_runs(plan: Plan, out: Path, sources) -> list:
             raise HandreachError(f"--reuse-runs {source}: its evaluation points {other.points} are not this "
                                  f"plan's {plan.points}; only runs evaluated at the same points can be reused")
         theirs = evaluation_pairs(other, next(r.config for r in other.runs if r.condition == other.control))
-        if theirs.shape != ours.shape or not (theirs == ours).all():
+        if theirs.tolist() != pairs:
             raise HandreachError(f"--reuse-runs {source}: its evaluation pairs are not this plan's "
                                  f"([evaluation] n, pairs or the control's geometry differ); nothing reused")
         by_config = {r.config.to_toml(): r for r in other.runs}
@@ -357,7 +357,7 @@ def run_plan(plan: Plan, out, engine: str = "local", jobs: int = 1, address: str
     place on a terminal, stderr). ``reuse``: other experiment folders whose finished runs this
     plan would make the same are copied in first (``reusable_runs``)."""
     out, specs = check_run(plan, out, engine, jobs, address)
-    reused = reusable_runs(plan, out, reuse) if reuse else []
+    reused = reusable_runs(plan, out, reuse, specs[0]["pairs"]) if reuse else []
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
