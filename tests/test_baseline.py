@@ -30,9 +30,13 @@ def read_curve(path):
 
 
 @pytest.mark.parametrize("algo, steps, trained", [("sac", 1100, 1100), ("ppo", 300, 2048)])
-def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, algo, steps, trained):
+def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, monkeypatch, algo, steps, trained):
     out = tmp_path / algo
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(temp))     # where SB3's default logger makes its folder
     assert main(["baseline", "--algo", algo, "--steps", str(steps), "--out", str(out), *SMALL]) == 0
+    assert not [p.name for p in temp.iterdir() if p.name.startswith("SB3-")]   # no empty log folder left
     assert {p.name for p in out.iterdir()} == {"model.zip", "policy.npz", "config.toml", "baseline.json",
                                                "evaluation.json", "evaluation.reaches.csv", "learning.csv"}
     record = json.loads((out / "baseline.json").read_text())

@@ -233,11 +233,18 @@ def make_model(algo: str, config: Config, seed: int, start_radius: float | None 
     torch.set_num_threads(threads)
     env = make_env(config, settings.pop("n_envs"), seed, start_radius)
     try:
-        return cls("MlpLstmPolicy" if policy == "lstm" else "MlpPolicy", env, seed=seed, verbose=0, device="cpu",
-                   tensorboard_log=None if tensorboard is None else str(tensorboard), **extra, **settings)
+        model = cls("MlpLstmPolicy" if policy == "lstm" else "MlpPolicy", env, seed=seed, verbose=0, device="cpu",
+                    tensorboard_log=None if tensorboard is None else str(tensorboard), **extra, **settings)
     except (TypeError, ValueError, AssertionError) as exc:
         raise HandreachError(f"--set: {algo.upper()} refused the settings {settings}: "
                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    if tensorboard is None:
+        # SB3's own logger, made at each learn(), creates an empty folder in the system's temp
+        # folder (SB3-<date>) that nobody removes: one per training. A logger with no outputs
+        # writes nothing anywhere (the learning curve is ours, and SB3 prints nothing at verbose=0).
+        from stable_baselines3.common.logger import Logger
+        model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 # ---- the learning curve ----------------------------------------------------------
