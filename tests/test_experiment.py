@@ -266,6 +266,24 @@ def test_a_worker_killed_mid_run_is_resumed_and_counted_once(tmp_path, undisturb
     assert _runs_csv(out) == _runs_csv(undisturbed)
 
 
+@ALONE
+def test_on_an_empty_cache_one_worker_compiles_before_the_others_start(tmp_path, undisturbed, capsys, monkeypatch,
+                                                                       no_figures):
+    """A fresh machine's first plan (numba's cache empty: kernels_cached answering no) compiles
+    the kernels once, in one worker, says so, and then runs the same runs."""
+    from handreach.experiment import engine
+    assert engine.kernels_cached()              # the undisturbed plan's workers wrote the cache
+    _, specs = engine.check_run(load_plan(_plan(tmp_path)), tmp_path / "unused")
+    monkeypatch.setattr(engine, "kernels_cached", lambda: False)
+    assert engine._compile_first(specs, 2) == specs[0]["config"]
+    assert engine._compile_first(specs, 1) is None          # one worker: nothing to share
+    assert engine._compile_first(specs[:1], 2) is None      # one run: nothing to share
+    out = tmp_path / "out"
+    assert main(["experiment", str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]) == 0
+    assert capsys.readouterr().err.count("compiling the learning loop and the evaluation once, in one worker") == 1
+    assert _runs_csv(out) == _runs_csv(undisturbed)
+
+
 def _marked(tmp_path):
     """An environment whose processes (the driver, its pool workers, their resource tracker:
     all inherit it) can be found again in /proc, and the finder."""

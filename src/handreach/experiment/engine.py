@@ -497,11 +497,48 @@ class PlanProgress:
             self.shown = False
 
 
+def compile_kernels(config_text: str) -> None:
+    """What a paper-learner job compiles, compiled (or loaded from numba's cache) without a run:
+    the learning loop and the evaluation's reach, for that job's config (TOML text)."""
+    from ..analysis.evaluation import evaluate_learned
+    from ..learning.policy import Policy
+    from ..model.pairs import fig3_pairs
+    from ..learning.training import compile_learning_loop, fresh_checkpoint
+
+    config = Config.from_dict(tomllib.loads(config_text))
+    compile_learning_loop(config)
+    fresh = fresh_checkpoint(config)
+    evaluate_learned(Policy(config, fresh.w_in, fresh.w_out), fig3_pairs()[:1], config.task.eval_dt)  # one reach
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache holds the learning loop and the evaluation's reach (their index
+    files; any doubt answers no)."""
+    try:
+        from ..core import learner, metrics as metrics_kernels
+        return all(os.path.exists(kernel._cache._cache_file._index_path) for kernel in (learner.trials, metrics_kernels.reach_pairs))
+    except Exception:       # noqa: BLE001 - numba's private layout: a wrong answer only costs a compile
+        return False
+
+
+def _compile_first(todo, jobs) -> str | None:
+    """The config of the first paper-learner job, when two or more workers would otherwise
+    each compile the same kernels at once from an empty cache (a fresh machine or a changed
+    source): ~20 s of a core each on an idle machine, all of it repeated in every worker."""
+    if jobs < 2 or len(todo) < 2:
+        return None
+    papers = [s for s in todo if tomllib.loads(s["config"]).get("training", {}).get("learner", "paper") == "paper"]
+    if len(papers) < 2 or kernels_cached():
+        return None
+    return papers[0]["config"]
+
+
 def _run_local(todo, jobs, address, progress, total) -> dict:
     attempts = {s["run_dir"]: 0 for s in todo}
     timings = {}
     pending = list(todo)
     context = get_context("spawn")   # a fresh interpreter per worker: no state shared with numba
+    first_compile = _compile_first(todo, jobs)
     with _Stop() as stop:
         while pending:
             # The signal the workers are to pass on to their jobs (0: none), read by their watchdogs.
@@ -510,6 +547,15 @@ def _run_local(todo, jobs, address, progress, total) -> dict:
                                        initializer=worker_init, initargs=(os.getpid(), pass_on))
             futures = {}
             try:
+                if first_compile is not None:
+                    # One worker compiles, then every worker loads the cache it wrote.
+                    progress.say("compiling the learning loop and the evaluation once, in one worker "
+                                 "(numba caches them; about 20 s on an idle core), then the runs")
+                    compiling, first_compile = pool.submit(compile_kernels, first_compile), None
+                    while not compiling.done() and stop.signum is None:
+                        wait([compiling], timeout=0.5)
+                    if stop.signum is None:
+                        compiling.result()      # BrokenProcessPool if the worker died: a new pool below
                 queue = list(pending)
                 while (queue or futures) and stop.signum is None:
                     while queue and len(futures) < jobs:
