@@ -12,6 +12,7 @@ import shutil
 import socket
 import struct
 import subprocess
+import tempfile
 import time
 import urllib.parse
 import urllib.request
@@ -112,8 +113,12 @@ class Browser:
     """A headless Chromium with a fresh profile, and one page driven over the DevTools protocol."""
 
     def __init__(self, profile: Path):
+        # Chromium leaves its singleton socket's folder (org.chromium.Chromium.*) in TMPDIR: a
+        # TMPDIR of its own, removed at quit (short: a socket's path has at most 107 bytes).
+        self.temp = tempfile.mkdtemp(prefix="handreach-chromium-")
         self.process = subprocess.Popen([str(CHROMIUM), *FLAGS, f"--user-data-dir={profile}",
                                          "--remote-debugging-port=0", "about:blank"],
+                                        env=dict(os.environ, TMPDIR=self.temp),
                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             port = self._port(profile / "DevToolsActivePort")
@@ -169,6 +174,7 @@ class Browser:
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
+        shutil.rmtree(self.temp, ignore_errors=True)
 
 
 # Runs in the page after its load event: every <img> with whether it decoded.
