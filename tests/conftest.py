@@ -1,4 +1,6 @@
 """Shared fixtures: small trained runs, made once per test session."""
+import time
+
 import pytest
 
 from handreach.config import Config
@@ -61,3 +63,30 @@ def pytest_collection_modifyitems(config, items):
         group = _group(item)
         return next((i for i, name in enumerate(LONGEST_FIRST) if group.startswith(name)), len(LONGEST_FIRST))
     items.sort(key=rank)        # stable: the files' order within a rank
+
+
+# ---- each worker's time, said at the end of the run: is one core idle while the other works? --
+
+_STARTED = time.perf_counter()      # this process's start, near enough (conftest is imported first)
+_WORKER_SECONDS = {}
+
+
+def pytest_sessionfinish(session):
+    workeroutput = getattr(session.config, "workeroutput", None)     # set on pytest-xdist's workers
+    if workeroutput is not None:
+        workeroutput["handreach_seconds"] = time.perf_counter() - _STARTED
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    seconds = getattr(node, "workeroutput", {}).get("handreach_seconds")
+    if seconds is not None:
+        _WORKER_SECONDS[node.gateway.id] = seconds
+
+
+def pytest_terminal_summary(terminalreporter):
+    if len(_WORKER_SECONDS) > 1:
+        times = sorted(_WORKER_SECONDS.items())
+        idle = max(_WORKER_SECONDS.values()) - min(_WORKER_SECONDS.values())
+        terminalreporter.write_line("workers, start to end: " + ", ".join(f"{name} {s:.0f} s" for name, s in times)
+                                    + f" (the first to finish then idled {idle:.0f} s)")

@@ -515,8 +515,10 @@ def kernels_cached() -> bool:
     """Whether numba's cache holds the learning loop and the evaluation's reach (their index
     files; any doubt answers no)."""
     try:
-        from ..core import learner, metrics as metrics_kernels
-        return all(os.path.exists(kernel._cache._cache_file._index_path) for kernel in (learner.trials, metrics_kernels.reach_pairs))
+        from ..core import learner
+        from ..core import metrics as metrics_kernels
+        kernels = (learner.trials, metrics_kernels.reach_pairs)
+        return all(os.path.exists(kernel._cache._cache_file._index_path) for kernel in kernels)
     except Exception:       # noqa: BLE001 - numba's private layout: a wrong answer only costs a compile
         return False
 
