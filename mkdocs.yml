@@ -107,6 +107,9 @@ nav:
       - "Goal 2, a diagnostic: trained on to the budget": results/gradient/goal2-trained-on/index.md
       - "Goal 2 diagnostic: summary": results/gradient/goal2-trained-on/summary.md
       - "Goal 2 diagnostic: comparisons": results/gradient/goal2-trained-on/comparisons.md
+      - "Goal 2, third confirmation: trained to the budget": results/gradient/goal2-confirm128-budget/index.md
+      - "Goal 2 third confirmation: summary": results/gradient/goal2-confirm128-budget/summary.md
+      - "Goal 2 third confirmation: comparisons": results/gradient/goal2-confirm128-budget/comparisons.md
       - "Goal 2: the end point's precision (screens)": results/gradient/goal2-precision/index.md
       - "Goal 2 precision screen: summary": results/gradient/goal2-precision/summary.md
       - "Goal 2 precision screen: comparisons": results/gradient/goal2-precision/comparisons.md
