@@ -105,11 +105,14 @@ def test_a_signal_during_the_compile_raises_nothing_inside_it_and_stops_after_it
         return real(n_trials, *args)
 
     monkeypatch.setattr(training.learner_core, "run_trials", compile_hit_by_a_signal)
+    # The caller's handler: Python's default_int_handler, or SIG_IGN where the suite was started
+    # in the background of a shell without job control (which starts it with SIGINT ignored).
+    callers = signal.getsignal(signal.SIGINT)
     with pytest.raises(TrainingInterrupted) as stopped:
         train(tmp_path / "cut", _config(600), progress=False)
     assert compiled_to_the_end == [True]
     assert stopped.value.signum == signal.SIGINT and stopped.value.trials == 0
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # pytest's own, put back
+    assert signal.getsignal(signal.SIGINT) is callers        # put back
     monkeypatch.setattr(training.learner_core, "run_trials", real)
     assert int(_arrays(tmp_path / "cut")["learner.trials"]) == 0
     train(tmp_path / "cut", resume=True, progress=False)
