@@ -9,6 +9,16 @@ from handreach.learning.training import train
 SMALL_TRIALS = 3000
 
 
+@pytest.fixture(scope="session", autouse=True)
+def sb3_log_folder(tmp_path_factory):
+    """Where Stable-Baselines3's default logger makes its folder (``SB3_LOGDIR``): the tests that
+    call ``learn`` on an SB3 model of their own would otherwise leave an empty SB3-<date> folder in
+    the system's temp folder each time (handreach's own training sets a logger with no outputs)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
+        yield
+
+
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory):
     """A run folder trained for a few thousand trials (seconds): for commands that read a run."""

@@ -35,6 +35,7 @@ def test_baseline_trains_saves_and_evaluates(tmp_path, capsys, monkeypatch, algo
     temp = tmp_path / "temp"
     temp.mkdir()
     monkeypatch.setattr("tempfile.tempdir", str(temp))     # where SB3's default logger makes its folder
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)        # (conftest's sb3_log_folder, set for the other tests)
     assert main(["baseline", "--algo", algo, "--steps", str(steps), "--out", str(out), *SMALL]) == 0
     assert not [p.name for p in temp.iterdir() if p.name.startswith("SB3-")]   # no empty log folder left
     assert {p.name for p in out.iterdir()} == {"model.zip", "policy.npz", "config.toml", "baseline.json",
