@@ -503,11 +503,10 @@ def compile_kernels(config_text: str) -> None:
     from ..analysis.evaluation import evaluate_learned
     from ..learning.policy import Policy
     from ..model.pairs import fig3_pairs
-    from ..learning.training import compile_learning_loop, fresh_checkpoint
+    from ..learning.training import compile_learning_loop
 
     config = Config.from_dict(tomllib.loads(config_text))
-    compile_learning_loop(config)
-    fresh = fresh_checkpoint(config)
+    fresh = compile_learning_loop(config)
     evaluate_learned(Policy(config, fresh.w_in, fresh.w_out), fig3_pairs()[:1], config.task.eval_dt)  # one reach
 
 
@@ -529,7 +528,7 @@ def _compile_first(todo, jobs) -> str | None:
     source): ~20 s of a core each on an idle machine, all of it repeated in every worker."""
     if jobs < 2 or len(todo) < 2:
         return None
-    papers = [s for s in todo if tomllib.loads(s["config"]).get("training", {}).get("learner", "paper") == "paper"]
+    papers = [s for s in todo if s["learner"] == "paper"]
     if len(papers) < 2 or kernels_cached():
         return None
     return papers[0]["config"]

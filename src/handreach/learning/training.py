@@ -467,10 +467,12 @@ def _warm_up(ckpt: Checkpoint, hp, p, progress: bool) -> float:
     return time.perf_counter() - t0
 
 
-def compile_learning_loop(config: Config) -> None:
+def compile_learning_loop(config: Config) -> Checkpoint:
     """The trial loop ``train`` runs for ``config``, compiled (or loaded from numba's cache) on
-    fresh weights, changing nothing but the cache."""
-    _warm_up(fresh_checkpoint(config), config.params(), config.arm_params(), progress=False)
+    fresh weights, changing nothing but the cache; returns that fresh checkpoint."""
+    fresh = fresh_checkpoint(config)
+    _warm_up(fresh, config.params(), config.arm_params(), progress=False)
+    return fresh
 
 
 def _summary(config, ckpt, done, target, previous, t_start, core_seconds, compile_seconds, steps) -> dict:
