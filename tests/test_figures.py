@@ -14,6 +14,9 @@ from handreach.outputs.figures import data as fd
 from handreach.outputs.figures import draw
 from handreach.learning.policy import Policy
 
+# The print settings every figure is checked at: (style, width name or None for the screen).
+PRINT = [("default", None), ("paper", "single"), ("paper", "double")]
+
 POINTS = [(0.06, 0.06), (0.24, 0.06), (0.06, 0.24), (0.24, 0.24)]
 BASE = (-0.12, 0.0)
 
@@ -199,22 +202,25 @@ def test_print_width_and_dpi(tiny_run, tmp_path, width, dpi, pixels):
     assert (out / "fig4.pdf").read_bytes()[:5] == b"%PDF-"
 
 
+def outside_the_page(fig, slack=0.01):
+    """The bounds (inches) of everything drawn, if some of it lies outside the figure (would be
+    clipped), else None; ``fig`` drawn already."""
+    box = fig.get_tightbbox(fig.canvas.get_renderer())   # inches
+    w, h = fig.get_size_inches()
+    inside = box.x0 >= -slack and box.y0 >= -slack and box.x1 <= w + slack and box.y1 <= h + slack
+    return None if inside else (box.bounds, (w, h))
+
+
 @pytest.mark.filterwarnings("error::UserWarning")
-@pytest.mark.parametrize("width", [3.5, 7.2, None])
-def test_nothing_drawn_outside_the_page(drawn, width):
-    """Every label, legend and panel lies inside the figure at each print width (nothing clipped)."""
-    with draw.style("paper" if width else "default"):
-        for name, result in drawn[1].items():
-            if name == "animation":
-                continue
-            fig = getattr(draw, f"draw_{name}")(result["data"], width=width)
-            fig.canvas.draw()
-            box = fig.get_tightbbox(fig.canvas.get_renderer())   # inches
-            w, h = fig.get_size_inches()
-            slack = 0.01
-            assert box.x0 >= -slack and box.y0 >= -slack and box.x1 <= w + slack and box.y1 <= h + slack, \
-                (name, width, box.bounds, (w, h))
-            draw.plt.close(fig)
+@pytest.mark.parametrize("style, width", PRINT)
+def test_the_learning_figure_of_a_run_lies_inside_the_page(drawn, style, width):
+    """Every label, legend and panel inside the figure at each print width (nothing clipped); the
+    reach figures are checked so in test_figures_of_a_run_keep_labels_apart_..."""
+    with draw.style(style):
+        fig = draw.draw_learning(drawn[1]["learning"]["data"], width=WIDTHS.get(width))
+        draw.draw_as_saved(fig)
+        assert outside_the_page(fig) is None, (style, width)
+        draw.plt.close(fig)
 
 
 @pytest.mark.parametrize("args, words", [(["--width", "narrow"], ["--width 'narrow'", "single (3.5 in)",
@@ -486,9 +492,9 @@ def drawn_texts(fig) -> list:
 def overlapping_texts(fig, redraw=True) -> list:
     """Pairs of texts of ``fig`` (tick labels, axis labels, titles, legend entries) whose boxes on the
     rendered page overlap: labels that run together. ``redraw=False``: ``fig`` is drawn already
-    (``fig.canvas.draw()``), as it is on the page (the three checks of a figure need one draw)."""
+    as it is on the page (``draw.draw_as_saved``; the checks of a figure need one such draw)."""
     if redraw:
-        fig.canvas.draw()
+        draw.draw_as_saved(fig)
     renderer = fig.canvas.get_renderer()
     texts = [t for t in drawn_texts(fig) if t is not fig._suptitle]
     boxes = [t.get_window_extent(renderer) for t in texts]
@@ -532,7 +538,7 @@ def legend_covered_points(fig, tolerance=1.0, redraw=True) -> list:
     its legends, inside the panel: a point of it in page pixels, within the panel, more than
     ``tolerance`` px inside a legend's box (``redraw``: as in ``overlapping_texts``)."""
     if redraw:
-        fig.canvas.draw()
+        draw.draw_as_saved(fig)
     renderer = fig.canvas.get_renderer()
     covered = []
     for ax in fig.axes:
@@ -555,7 +561,7 @@ def lines_outside_their_axes(fig, tolerance=0.5, redraw=True) -> list:
     view (the axes' limits, in page px, ``tolerance`` px of slack): a curve cut off by its axis
     (``redraw``: as in ``overlapping_texts``)."""
     if redraw:
-        fig.canvas.draw()
+        draw.draw_as_saved(fig)
     renderer = fig.canvas.get_renderer()
     outside = []
     for ax in fig.axes:
@@ -614,16 +620,13 @@ def test_fig3_speed_axes_hold_the_tallest_curve_of_any_panel(drawn):
     draw.plt.close(fig)
 
 
-PRINT = [("default", None), ("paper", "single"), ("paper", "double")]
-
-
 @pytest.mark.parametrize("style, width", PRINT)
 def test_learning_figure_tick_labels_stay_apart_and_legends_cover_no_curve(style, width):
     for log_x in (False, True):
         with draw.style(style):
             fig = draw.draw_learning(long_learning_data(), width=WIDTHS.get(width),
                                      log_x=log_x)
-            fig.canvas.draw()                   # once, for both checks
+            draw.draw_as_saved(fig)             # once, for both checks
             assert overlapping_texts(fig, redraw=False) == [], (style, width, log_x)
             assert legend_covered_points(fig, redraw=False) == [], (style, width, log_x)
         ticks = [t.get_text() for t in _in_view(fig.axes[4].xaxis)]
@@ -641,18 +644,21 @@ def trained_data(trained):
     return data
 
 
+@pytest.mark.filterwarnings("error::UserWarning")
 @pytest.mark.parametrize("style, width", PRINT)
 @pytest.mark.parametrize("run", ["tiny", "trained"])
 def test_figures_of_a_run_keep_labels_apart_curves_inside_and_legends_off_the_data(drawn, trained_data, run, style,
                                                                                    width):
     """Every curve inside its panel's limits; no legend on a curve, a marker, a target's square or the
-    speed limit; no two labels run together; at each print width."""
+    speed limit; no two labels run together; every label, legend and panel inside the figure
+    (nothing clipped, and no layout warning); at each print width."""
     data = {name: drawn[1][name]["data"] for name in ("fig3", "fig4", "fig5", "fig6", "fig7", "fig8")} \
         if run == "tiny" else trained_data
     with draw.style(style):
         for name, values in data.items():
             fig = getattr(draw, f"draw_{name}")(values, width=WIDTHS.get(width))
-            fig.canvas.draw()                   # once, for the three checks
+            draw.draw_as_saved(fig)             # once, for the four checks
+            assert outside_the_page(fig) is None, (name, style, width)
             assert overlapping_texts(fig, redraw=False) == [], (name, style, width)
             assert lines_outside_their_axes(fig, redraw=False) == [], (name, style, width)
             assert legend_covered_points(fig, redraw=False) == [], (name, style, width)

@@ -21,7 +21,7 @@ from ...core import arm as arm_core
 from ...core import sensor as sensor_core
 from ...core import task as task_core
 from ...errors import HandreachError
-from ...analysis.evaluation import random_pairs, reach_row
+from ...analysis.evaluation import random_pairs
 from ...model.arm import arm_pose, elbow_position
 from ...model.pairs import FIG3_POINTS, fig3_pairs
 from ...learning.runs import LEARNING_COLUMNS, LEARNING_FILE, is_baseline, read_learning
@@ -182,15 +182,17 @@ def fig8_data(policy, n_pairs=None, seed=None, rows=None) -> dict:
     """A reach that is not straight and has several speed peaks, searched among random pairs.
 
     Pairs: ``evaluate.random_pairs`` with ``n_pairs`` and ``seed`` (defaults:
-    evaluation.n and evaluation.seed of the run's config). ``rows``, the rows of an
-    evaluation of exactly those pairs, saves reaching them again.
+    evaluation.n and evaluation.seed of the run's config), reached by the policy's
+    ``evaluate_rows`` (the paper learner's in compiled code: the rows of reaching them one by
+    one, tests/test_evaluate.py). ``rows``, the rows of an evaluation of exactly those pairs,
+    saves reaching them again.
     """
     config = policy.config
     n_pairs = config.evaluation.n if n_pairs is None else int(n_pairs)
     seed = config.evaluation.seed if seed is None else int(seed)
     if rows is None:
         pairs = random_pairs(config, n_pairs, seed)
-        rows = [reach_row(i, policy.reach(*_pair(row))) for i, row in enumerate(pairs)]
+        rows = policy.evaluate_rows(pairs)[1]
     chosen = pick_fig8(rows)
     data = dict(n_pairs=len(rows), seed=seed, found=chosen is not None, reach=None, metrics=None, row=chosen,
                 speed_limit=policy.config.reward_speed_limit, touch_size=_task(policy).touch_size)

@@ -48,8 +48,13 @@ def save(fig, path: Path, pdf: bool = False, dpi: int = DEFAULT_DPI) -> list[Pat
     """Write ``fig`` to ``path`` (PNG) and, if ``pdf``, beside it as PDF; closes the figure.
 
     The page is the figure's own size (no tight bounding box): constrained layout
-    keeps every label inside it, and the PNG is width x dpi pixels wide.
+    keeps every label inside it, and the PNG is width x dpi pixels wide. The figure is
+    drawn once before it is saved: constrained layout makes room for the tick labels
+    it sees, and a panel's ticks can change when the layout resizes it (the labels of
+    Fig. 3's speed axis gain a decimal at the double width, and its label ran 0.02 in
+    off the page); laid out again over the settled ticks, everything fits.
     """
+    fig.canvas.draw()   # the ticks settle; each savefig lays the figure out again over them
     written = []
     formats = ["png"] + (["pdf"] if pdf else [])
     for fmt in formats:
@@ -60,6 +65,12 @@ def save(fig, path: Path, pdf: bool = False, dpi: int = DEFAULT_DPI) -> list[Pat
         written.append(target)
     plt.close(fig)
     return written
+
+
+def draw_as_saved(fig):
+    """Draw ``fig`` as ``save`` writes it: once for its ticks to settle, once more laid out over them."""
+    fig.canvas.draw()
+    fig.canvas.draw()
 
 
 NARROW_WIDTH = 5.0   # in: below this, figures with many panels side by side stack them instead
