@@ -509,17 +509,11 @@ def ray_cluster(tmp_path_factory):
 
 
 @RAY_GROUP
-def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit(tmp_path, undisturbed, ray_cluster):
-    out = tmp_path / "out"
-    address, env = ray_cluster
-    result = subprocess.run(CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
-                                   "--address", address], env=env, capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert _runs_csv(out) == _runs_csv(undisturbed)
-
-
-@RAY_GROUP
-def test_a_ray_worker_killed_mid_run_is_retried_and_resumed(tmp_path, undisturbed, ray_cluster):
+def test_the_ray_engine_gives_the_local_runs_csv_bit_for_bit_and_retries_a_killed_worker(tmp_path, undisturbed,
+                                                                                       ray_cluster):
+    """The plan on a real Ray head, one of its workers killed in the middle of a run: Ray retries
+    the run, which resumes from its checkpoint; runs.csv is the local plan's byte for byte (the
+    other runs ran undisturbed on Ray, so one plan tests both)."""
     out = tmp_path / "out"
     address, env = ray_cluster
     proc = subprocess.Popen(CMD_NO_FIGURES + [str(_plan(tmp_path)), "--out", str(out), "--jobs", "2", "--engine", "ray",
@@ -790,14 +784,22 @@ def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_fold
 
 
 @RAY_GROUP
-def test_a_learner_plan_runs_on_ray_to_the_local_runs_csv_bit_for_bit(tmp_path, learner_plan, ray_cluster):
-    path, local = learner_plan
+def test_a_learner_plan_runs_on_ray_to_the_local_runs_bit_for_bit(tmp_path, learner_plan, ray_cluster):
+    """Every learner on Ray, one seed each (the local plan's seed 0; the seeds run alike): each
+    run's row of runs.csv is the local plan's byte for byte."""
+    _, local = learner_plan
     address, env = ray_cluster
+    path = tmp_path / "learners.toml"
+    path.write_text(LEARNER_PLAN.replace("seeds = [0, 1]", "seeds = [0]"))
     out = tmp_path / "ray"
     result = subprocess.run(CMD_NO_FIGURES + [str(path), "--out", str(out), "--jobs", "2", "--engine", "ray",
                                    "--address", address], env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
-    assert _runs_csv(out) == _runs_csv(local)
+    import csv
+    header, *local_rows = _runs_csv(local).decode().splitlines()
+    seed = header.split(",").index("seed")
+    seed0 = [row for row in local_rows if next(csv.reader([row]))[seed] == "0"]
+    assert len(seed0) == 3 and _runs_csv(out).decode().splitlines() == [header, *seed0]
 
 
 def test_a_learner_plan_with_evaluation_points_is_refused(tmp_path):
