@@ -16,7 +16,7 @@ import numpy as np
 from .compile import compiled, compiled_inline
 
 from . import rng as rng_core
-from .libm import exp
+from .libm import exp_fast, exp_in_range, exp_inline
 
 N_OUTPUTS = 3
 VALUE, MOTION1, MOTION2 = 0, 1, 2
@@ -24,7 +24,7 @@ VALUE, MOTION1, MOTION2 = 0, 1, 2
 
 @compiled_inline
 def sigmoid(u):
-    return 1.0 / (1.0 + exp(-u)) - 0.5   # libm.exp: math.exp's value, without its errno wrapper
+    return 1.0 / (1.0 + exp_inline(-u)) - 0.5   # libm.exp_inline: math.exp's value, without a call
 
 
 def init_weights(n_inputs, n_hidden, init_range, rng):
@@ -42,6 +42,22 @@ def init_weights(n_inputs, n_hidden, init_range, rng):
     w_in = low + (high - low) * u
     w_out = np.zeros((n_hidden + 1, N_OUTPUTS))
     return w_in, w_out
+
+
+@compiled_inline
+def sigmoid_layer(u, n):
+    """u[j] = sigmoid(u[j]) for j < n, the same doubles. Where every exp argument is in
+    the range of glibc's fast path (nearly always), a loop with no branch and no call
+    (``libm.exp_fast``), which LLVM vectorises; else ``sigmoid`` one by one."""
+    in_range = True
+    for j in range(n):
+        in_range &= exp_in_range(-u[j])
+    if in_range:
+        for j in range(n):
+            u[j] = 1.0 / (1.0 + exp_fast(-u[j])) - 0.5
+    else:
+        for j in range(n):
+            u[j] = sigmoid(u[j])
 
 
 @compiled
@@ -68,8 +84,7 @@ def forward_active(x, active, n_active, w_in, w_out, hidden, out):
         xi = x[i]
         for j in range(n_hidden):
             hidden[j] += w_in[i, j] * xi
-    for j in range(n_hidden):
-        hidden[j] = sigmoid(hidden[j])
+    sigmoid_layer(hidden, n_hidden)
     # The three output sums side by side: each still adds bias, then hidden 0, 1, ...
     # in order (the same bits), but as three independent chains the CPU overlaps them.
     u0 = w_out[n_hidden, VALUE]
