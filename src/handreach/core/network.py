@@ -79,7 +79,16 @@ def forward_active(x, active, n_active, w_in, w_out, hidden, out):
     n_hidden = hidden.shape[0]
     for j in range(n_hidden):
         hidden[j] = w_in[n_inputs, j]
-    for a in range(n_active):
+    # Two inputs per pass over the hidden sums: each sum still adds its inputs one at a
+    # time, in order (the same bits), with half the passes' loads, stores and set-up.
+    a = 0
+    while a + 1 < n_active:
+        i, k = active[a], active[a + 1]
+        xi, xk = x[i], x[k]
+        for j in range(n_hidden):
+            hidden[j] = (hidden[j] + w_in[i, j] * xi) + w_in[k, j] * xk
+        a += 2
+    if a < n_active:
         i = active[a]
         xi = x[i]
         for j in range(n_hidden):
