@@ -164,6 +164,11 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
         k0 = int((v - low) / spacing)
         first, stop = max(0, k0 - 1), min(n, k0 + 3)
     for k in range(first, stop):
+        # A triangle's field is 0 where |v - c_k| >= spacing: its |d| = |v - c_k| / spacing
+        # then rounds to 1 or more (rounding is monotonic), so the division is skipped there
+        # (the candidates on either side of the two fields, half of them), the result unchanged.
+        if shape == TRIANGLE and spacing > 0.0 and abs(v - (low + k * spacing)) >= spacing:
+            continue
         f = _field(v, low, spacing, k, shape)
         if f != 0.0:
             out[offset + k] = f
