@@ -130,10 +130,10 @@ def backprop(x, active, n_active, hidden, out, target, lr, w_in, w_out, delta_hi
     d0 = (target[0] - out[0]) * (0.5 + out[0]) * (0.5 - out[0])
     d1 = (target[1] - out[1]) * (0.5 + out[1]) * (0.5 - out[1])
     d2 = (target[2] - out[2]) * (0.5 + out[2]) * (0.5 - out[2])
+    # One pass per hidden unit: its row of w_out is read for the delta before it changes.
     for j in range(n_hidden):
         back = w_out[j, 0] * d0 + w_out[j, 1] * d1 + w_out[j, 2] * d2
         delta_hidden[j] = lr * back * (0.5 + hidden[j]) * (0.5 - hidden[j])
-    for j in range(n_hidden):
         hj = lr * hidden[j]
         w_out[j, 0] += hj * d0
         w_out[j, 1] += hj * d1
