@@ -1,5 +1,5 @@
-"""core.libm: ``exp_inline`` (glibc's exp written out) returns the C library's double for every
-argument, and the sigmoid layer built on it gives ``network.sigmoid``'s doubles."""
+"""core.libm: ``exp_fast`` (glibc's exp written out) returns the C library's double for every
+argument in its range, and the sigmoid layer built on it gives ``network.sigmoid``'s doubles."""
 import ctypes
 import ctypes.util
 import math
@@ -18,11 +18,11 @@ linux_glibc = pytest.mark.skipif(not sys.platform.startswith("linux") or libm.AD
 
 
 @njit
-def _both(xs, c_library, inline, fast):
+def _both(xs, c_library, fast, in_range):
     for k in range(xs.shape[0]):
         c_library[k] = libm.exp(xs[k])
-        inline[k] = libm.exp_inline(xs[k])
-        fast[k] = libm.exp_fast(xs[k]) if libm.exp_in_range(xs[k]) else c_library[k]
+        in_range[k] = libm.exp_in_range(xs[k])
+        fast[k] = libm.exp_fast(xs[k]) if in_range[k] else c_library[k]
 
 
 def _arguments():
@@ -39,20 +39,21 @@ def _arguments():
 
 
 @linux_glibc
-def test_exp_inline_is_the_c_library_exp():
+def test_exp_fast_is_the_c_library_exp():
     xs = _arguments()
-    c_library, inline, fast = np.empty_like(xs), np.empty_like(xs), np.empty_like(xs)
-    _both(xs, c_library, inline, fast)
-    c_bits = c_library.view(np.int64)
-    both_nan = np.isnan(c_library) & np.isnan(inline)
-    assert ((inline.view(np.int64) == c_bits) | both_nan).all()
-    assert ((fast.view(np.int64) == c_bits) | both_nan).all()
+    c_library, fast, in_range = np.empty_like(xs), np.empty_like(xs), np.empty(xs.size, np.bool_)
+    _both(xs, c_library, fast, in_range)
+    magnitude = np.abs(xs)
+    assert (in_range == ((magnitude >= 2.0**-54) & (magnitude < 512.0))).all()   # NaN: out of range
+    assert in_range.sum() > 2_000_000
+    both_nan = np.isnan(c_library) & np.isnan(fast)
+    assert ((fast.view(np.int64) == c_library.view(np.int64)) | both_nan).all()
     # and the C library's exp is Python's (the same libm): a check of the test itself
     sample = xs[:: 997]
     sample = sample[np.isfinite(sample) & (np.abs(sample) < 700)]
     expected = np.array([math.exp(x) for x in sample])
     got = np.empty_like(sample)
-    _both(sample, np.empty_like(sample), got, np.empty_like(sample))
+    _both(sample, got, np.empty_like(sample), np.empty(sample.size, np.bool_))
     assert (got.view(np.int64) == expected.view(np.int64)).all()
 
 

@@ -12,8 +12,8 @@ sigmoid, about a third less time per ``exp`` (23 of them a learning step).
 ``exp`` here is that function where the C library's ``exp`` can be found by ctypes, and
 ``math.exp`` otherwise (same values, numba's binding).
 
-``exp_inline`` is the same function written out for compiled code (see its docstring):
-the sigmoid's ``exp`` without a call.
+``exp_fast`` is the same function written out for compiled code, for the arguments of
+its fast path (``exp_in_range``): the hidden layer's sigmoids without a call.
 """
 import ctypes
 import ctypes.util
@@ -70,12 +70,13 @@ else:  # pragma: no cover - no C math library found
 # glibc's ``exp`` (since 2.28: sysdeps/ieee754/dbl-64/e_exp.c, from Arm's optimized-routines)
 # is, for 2**-54 <= |x| < 512, a table of 2**(k/128) and a polynomial: some 20 instructions.
 # Called, it costs a call, its errno wrapper and a barrier to the CPU's overlapping of the
-# 20 hidden units' sigmoids. ``exp_inline`` is that fast path in compiled code, operation for
+# 20 hidden units' sigmoids. ``exp_fast`` is that fast path in compiled code, operation for
 # operation as this machine's C library runs it (``__exp_fma``, the version glibc picks on an
 # x86-64 CPU with FMA; each fused multiply-add of its machine code is an ``fma`` here, every
-# other operation as written there), so it returns the C library's double for every
-# argument; outside that range it calls ``exp``. tests/test_libm.py compares it with the C
-# library on every table entry and millions of arguments, and checks the table and constants.
+# other operation as written there), so it returns the C library's double for every argument
+# in that range (``exp_in_range``); its caller calls ``exp`` for the others.
+# tests/test_libm.py compares it with the C library on every table entry and millions of
+# arguments, and checks the table and constants.
 # (On a CPU without FMA, where glibc would run its SSE2 version, whose last bit can differ,
 # ``fma`` is still the exact fused operation: the same bits as here on every machine.)
 
@@ -181,11 +182,3 @@ def exp_fast(x):
     scale = bits_float(EXP_SCALE_BITS[i] + (ki << (52 - EXP_TABLE_BITS)))
     return fma(scale, tmp, scale)
 
-
-@compiled_inline
-def exp_inline(x):
-    """e ** x (float64): ``exp``'s double for every ``x``, its fast path in line (see above);
-    glibc's special cases (|x| < 2**-54, |x| >= 512, inf, NaN) by calling ``exp``."""
-    if exp_in_range(x):
-        return exp_fast(x)
-    return exp(x)

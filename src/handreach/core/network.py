@@ -16,7 +16,7 @@ import numpy as np
 from .compile import compiled, compiled_inline
 
 from . import rng as rng_core
-from .libm import exp_fast, exp_in_range, exp_inline
+from .libm import exp, exp_fast, exp_in_range
 
 N_OUTPUTS = 3
 VALUE, MOTION1, MOTION2 = 0, 1, 2
@@ -24,7 +24,7 @@ VALUE, MOTION1, MOTION2 = 0, 1, 2
 
 @compiled_inline
 def sigmoid(u):
-    return 1.0 / (1.0 + exp_inline(-u)) - 0.5   # libm.exp_inline: math.exp's value, without a call
+    return 1.0 / (1.0 + exp(-u)) - 0.5   # libm.exp: math.exp's value, without its errno wrapper
 
 
 def init_weights(n_inputs, n_hidden, init_range, rng):
@@ -48,7 +48,9 @@ def init_weights(n_inputs, n_hidden, init_range, rng):
 def sigmoid_layer(u, n):
     """u[j] = sigmoid(u[j]) for j < n, the same doubles. Where every exp argument is in
     the range of glibc's fast path (nearly always), a loop with no branch and no call
-    (``libm.exp_fast``), which LLVM vectorises; else ``sigmoid`` one by one."""
+    (``libm.exp_fast``, glibc's exp written out), which LLVM vectorises; else ``sigmoid``
+    one by one. (The output layer's three sigmoids call ``exp``: an inline copy there
+    would cost the cold compile more than it saves.)"""
     in_range = True
     for j in range(n):
         in_range &= exp_in_range(-u[j])
