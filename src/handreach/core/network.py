@@ -16,7 +16,7 @@ import numpy as np
 from .compile import compiled, compiled_inline
 
 from . import rng as rng_core
-from .libm import exp
+from .libm import exp, exp_fast, exp_in_range
 
 N_OUTPUTS = 3
 VALUE, MOTION1, MOTION2 = 0, 1, 2
@@ -44,6 +44,24 @@ def init_weights(n_inputs, n_hidden, init_range, rng):
     return w_in, w_out
 
 
+@compiled_inline
+def sigmoid_layer(u, n):
+    """u[j] = sigmoid(u[j]) for j < n, the same doubles. Where every exp argument is in
+    the range of glibc's fast path (nearly always), a loop with no branch and no call
+    (``libm.exp_fast``, glibc's exp written out), which LLVM vectorises; else ``sigmoid``
+    one by one. (The output layer's three sigmoids call ``exp``: an inline copy there
+    would cost the cold compile more than it saves.)"""
+    in_range = True
+    for j in range(n):
+        in_range &= exp_in_range(-u[j])
+    if in_range:
+        for j in range(n):
+            u[j] = 1.0 / (1.0 + exp_fast(-u[j])) - 0.5
+    else:
+        for j in range(n):
+            u[j] = sigmoid(u[j])
+
+
 @compiled
 def nonzero_inputs(x, active):
     """Write the indices of the non-zero entries of ``x``, ascending, into ``active``; returns their count."""
@@ -63,13 +81,21 @@ def forward_active(x, active, n_active, w_in, w_out, hidden, out):
     n_hidden = hidden.shape[0]
     for j in range(n_hidden):
         hidden[j] = w_in[n_inputs, j]
-    for a in range(n_active):
+    # Two inputs per pass over the hidden sums: each sum still adds its inputs one at a
+    # time, in order (the same bits), with half the passes' loads, stores and set-up.
+    a = 0
+    while a + 1 < n_active:
+        i, k = active[a], active[a + 1]
+        xi, xk = x[i], x[k]
+        for j in range(n_hidden):
+            hidden[j] = (hidden[j] + w_in[i, j] * xi) + w_in[k, j] * xk
+        a += 2
+    if a < n_active:
         i = active[a]
         xi = x[i]
         for j in range(n_hidden):
             hidden[j] += w_in[i, j] * xi
-    for j in range(n_hidden):
-        hidden[j] = sigmoid(hidden[j])
+    sigmoid_layer(hidden, n_hidden)
     # The three output sums side by side: each still adds bias, then hidden 0, 1, ...
     # in order (the same bits), but as three independent chains the CPU overlaps them.
     u0 = w_out[n_hidden, VALUE]
@@ -106,10 +132,10 @@ def backprop(x, active, n_active, hidden, out, target, lr, w_in, w_out, delta_hi
     d0 = (target[0] - out[0]) * (0.5 + out[0]) * (0.5 - out[0])
     d1 = (target[1] - out[1]) * (0.5 + out[1]) * (0.5 - out[1])
     d2 = (target[2] - out[2]) * (0.5 + out[2]) * (0.5 - out[2])
+    # One pass per hidden unit: its row of w_out is read for the delta before it changes.
     for j in range(n_hidden):
         back = w_out[j, 0] * d0 + w_out[j, 1] * d1 + w_out[j, 2] * d2
         delta_hidden[j] = lr * back * (0.5 + hidden[j]) * (0.5 - hidden[j])
-    for j in range(n_hidden):
         hj = lr * hidden[j]
         w_out[j, 0] += hj * d0
         w_out[j, 1] += hj * d1
