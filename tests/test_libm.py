@@ -13,8 +13,19 @@ from numba import njit
 
 from handreach.core import libm, network
 
-linux_glibc = pytest.mark.skipif(not sys.platform.startswith("linux") or libm.ADDRESS is None,
-                                 reason="glibc's exp is the function written out")
+def _cpu_has_fma() -> bool:
+    try:
+        return any(line.startswith("flags") and " fma" in line for line in Path("/proc/cpuinfo").open())
+    except OSError:
+        return False
+
+
+# exp_fast is glibc's exp as glibc runs it on an x86-64 CPU with FMA (__exp_fma). Elsewhere the
+# C library's exp is another build (SSE2's can differ in the last bit), so the two are not compared
+# there; test_determinism's runs still pin the learner's bits.
+linux_glibc = pytest.mark.skipif(not sys.platform.startswith("linux") or libm.ADDRESS is None or not _cpu_has_fma(),
+                                 reason="exp_fast is glibc's exp as an x86-64 CPU with FMA runs it; this machine's "
+                                        "C library is not that build")
 
 
 @njit
@@ -86,6 +97,7 @@ def _layer(u, out_layer, out_one):
     network.sigmoid_layer(out_layer, u.shape[0])
 
 
+@linux_glibc
 @pytest.mark.parametrize("special", [None, 0.0, 600.0, -math.inf, math.nan])
 def test_sigmoid_layer_is_the_sigmoid(special):
     rng = np.random.default_rng(3)
@@ -96,5 +108,6 @@ def test_sigmoid_layer_is_the_sigmoid(special):
         layer, one = np.empty(20), np.empty(20)
         _layer(u, layer, one)
         assert ((layer.view(np.int64) == one.view(np.int64)) | (np.isnan(layer) & np.isnan(one))).all()
-        exact = 1.0 / (1.0 + np.exp(-u)) - 0.5
+        # the sigmoid itself, in Python with the same C library's exp (numpy's exp is its own)
+        exact = np.array([1.0 / (1.0 + math.exp(-x)) - 0.5 if x > -700 else -0.5 for x in u])
         assert ((one.view(np.int64) == exact.view(np.int64)) | np.isnan(u)).all()
