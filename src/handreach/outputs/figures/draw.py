@@ -54,7 +54,7 @@ def save(fig, path: Path, pdf: bool = False, dpi: int = DEFAULT_DPI) -> list[Pat
     Fig. 3's speed axis gain a decimal at the double width, and its label ran 0.02 in
     off the page); laid out again over the settled ticks, everything fits.
     """
-    fig.canvas.draw()   # the ticks settle; each savefig lays the figure out again over them
+    _lay_out(fig)   # the ticks settle; each savefig lays the figure out again over them
     written = []
     formats = ["png"] + (["pdf"] if pdf else [])
     for fmt in formats:
@@ -67,9 +67,18 @@ def save(fig, path: Path, pdf: bool = False, dpi: int = DEFAULT_DPI) -> list[Pat
     return written
 
 
+def _lay_out(fig):
+    """Constrained layout once, without drawing: the panels take their sizes, and their ticks
+    with them (the layout asks every axis for its tick labels' boxes)."""
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+
+
 def draw_as_saved(fig):
-    """Draw ``fig`` as ``save`` writes it: once for its ticks to settle, once more laid out over them."""
-    fig.canvas.draw()
+    """Draw ``fig`` as ``save`` writes it: laid out once for its ticks to settle, then drawn,
+    which lays it out again over them."""
+    _lay_out(fig)
     fig.canvas.draw()
 
 
