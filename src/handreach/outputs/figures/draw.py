@@ -49,7 +49,7 @@ def save(fig, path: Path, pdf: bool = False, dpi: int = DEFAULT_DPI) -> list[Pat
 
     The page is the figure's own size (no tight bounding box): constrained layout
     keeps every label inside it, and the PNG is width x dpi pixels wide. The figure is
-    drawn once before it is saved: constrained layout makes room for the tick labels
+    laid out once before it is saved: constrained layout makes room for the tick labels
     it sees, and a panel's ticks can change when the layout resizes it (the labels of
     Fig. 3's speed axis gain a decimal at the double width, and its label ran 0.02 in
     off the page); laid out again over the settled ticks, everything fits.
