@@ -132,9 +132,15 @@ def _visual_active(hand_x, hand_y, target_x, target_y, out, offset, active, n_ac
 @compiled_inline
 def _field(value, low, spacing, k, shape):
     """Output of receptive field ``k`` (centre low + k spacing) for a value already in range."""
-    d = (value - (low + k * spacing)) / spacing
+    offset = value - (low + k * spacing)
     if shape == TRIANGLE:
-        return max(0.0, 1.0 - abs(d))
+        # 0 where |offset| >= spacing: |d| = |offset| / spacing rounds to 1 or more there
+        # (rounding is monotonic), so the division is skipped, the result unchanged (most of
+        # the candidates the sparse localisation tries lie there).
+        if spacing > 0.0 and abs(offset) >= spacing:
+            return 0.0
+        return max(0.0, 1.0 - abs(offset / spacing))
+    d = offset / spacing
     return math.exp(-0.5 * d * d)
 
 
@@ -164,11 +170,6 @@ def _localize_active(value, low, high, n, shape, out, offset, active, n_active):
         k0 = int((v - low) / spacing)
         first, stop = max(0, k0 - 1), min(n, k0 + 3)
     for k in range(first, stop):
-        # A triangle's field is 0 where |v - c_k| >= spacing: its |d| = |v - c_k| / spacing
-        # then rounds to 1 or more (rounding is monotonic), so the division is skipped there
-        # (the candidates on either side of the two fields, half of them), the result unchanged.
-        if shape == TRIANGLE and spacing > 0.0 and abs(v - (low + k * spacing)) >= spacing:
-            continue
         f = _field(v, low, spacing, k, shape)
         if f != 0.0:
             out[offset + k] = f
