@@ -1,5 +1,12 @@
 """Shared fixtures: small trained runs, made once per test session."""
+import os
 import time
+
+# torch.compile's inductor compiles its C++ in a pool of subprocesses (one per core, each
+# importing torch) unless told otherwise; scripts/test.sh already runs a pytest worker per
+# core, so the pool only adds processes for no free core. Compiled in the worker itself, the
+# same code (tests/test_gradient_controller.py's compiled rollout, a cold compile of ~30 s of CPU).
+os.environ.setdefault("TORCHINDUCTOR_COMPILE_THREADS", "1")
 
 import pytest
 

@@ -146,7 +146,7 @@ def test_the_learner_the_rollout_and_the_env_code_the_same_state_and_time_alike(
     n = 20
     states, torques, values = np.zeros((n + 1, 4)), np.zeros((n, 2)), np.zeros(n)
     _, steps = rollout.rollout(*START, *TARGET, dt, n, w_in, w_out, CLOCK.rollout_params(dt), P,
-                               states, torques, values)
+                               states, torques, values, rollout.NO_NOISE)
     assert steps > K
     np.testing.assert_array_equal(states[K], state_learner)
     assert values[K] == pytest.approx(value_of(x_learner, w_in, w_out), rel=0, abs=1e-12)

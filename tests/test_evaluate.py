@@ -192,6 +192,24 @@ def test_noisy_evaluation_is_seeded_by_the_pair(tiny_run):
     assert np.array_equal(learning_only.reach(pairs[0][:2], pairs[0][2:]).states, a.states)
 
 
+def test_a_noisy_and_a_quiet_reach_share_one_compilation(tiny_run):
+    """Motor noise in evaluation is a run-time choice of the compiled reach, not a type: a noisy
+    evaluation or reach after a quiet one compiles nothing new (each specialisation of the
+    evaluation's kernel is a compile of tens of seconds)."""
+    from handreach.core import metrics as metrics_kernels, rollout
+    from handreach.learning.policy import Policy
+    from handreach.model.pairs import fig3_pairs
+    quiet = Policy.load(tiny_run)
+    noisy = Policy(quiet.config.replace("noise", signal_dependent=0.3, in_evaluation=True), quiet.w_in, quiet.w_out)
+    pair = fig3_pairs()[:1]
+    evaluation.evaluate_learned(quiet, pair, 0.01)
+    quiet.reach(pair[0, :2], pair[0, 2:], dt=0.01)
+    compiled = set(metrics_kernels.reach_pairs.signatures), set(rollout.rollout.signatures)
+    evaluation.evaluate_learned(noisy, pair, 0.01)
+    noisy.reach(pair[0, :2], pair[0, 2:], dt=0.01)
+    assert (set(metrics_kernels.reach_pairs.signatures), set(rollout.rollout.signatures)) == compiled
+
+
 def test_the_compiled_evaluation_trims_the_dwell_like_policy_reach(tiny_run):
     """Under a [stopping] dwell both paths measure the movement up to the dwell's first sample."""
     from handreach.model.pairs import fig3_pairs

@@ -274,10 +274,10 @@ def test_on_an_empty_cache_one_worker_compiles_before_the_others_start(tmp_path,
     from handreach.experiment import engine
     assert engine.kernels_cached()              # the undisturbed plan's workers wrote the cache
     _, specs = engine.check_run(load_plan(_plan(tmp_path)), tmp_path / "unused")
-    monkeypatch.setattr(engine, "kernels_cached", lambda: False)
-    assert engine._compile_first(specs, 2) == specs[0]["config"]
-    assert engine._compile_first(specs, 1) is None          # one worker: nothing to share
-    assert engine._compile_first(specs[:1], 2) is None      # one run: nothing to share
+    monkeypatch.setattr(engine, "kernels_cached", lambda kind: False)
+    assert engine._compile_first(specs, 2) == [("paper", specs[0]["config"])]
+    assert engine._compile_first(specs, 1) == []            # one worker: nothing to share
+    assert engine._compile_first(specs[:1], 2) == []        # one run: nothing to share
     out = tmp_path / "out"
     assert main(["experiment", str(_plan(tmp_path)), "--out", str(out), "--jobs", "2"]) == 0
     assert capsys.readouterr().err.count("compiling the learning loop and the evaluation once, in one worker") == 1
@@ -781,6 +781,25 @@ def test_a_plan_takes_the_learner_as_a_factor_and_each_run_is_that_learners_fold
     assert (out / "report.html").is_file()
     # the plan's figures, drawn by the real command (the one plan in this file that draws them)
     assert (out / "figures" / "learning_curves.png").is_file() and list((out / "figures").glob("metric_*.png"))
+
+
+def test_on_an_empty_cache_the_environment_is_compiled_once_beside_the_learning_loop(tmp_path, monkeypatch):
+    """A plan of several learners on a fresh machine: one worker compiles the paper learner's
+    kernels and another the environment's, which every other learner's runs step (the suite's
+    first learner plan does so for real on a fresh checkout)."""
+    from handreach.core import env_step
+    from handreach.experiment import engine
+    path = tmp_path / "learners.toml"
+    path.write_text(LEARNER_PLAN)
+    _, specs = engine.check_run(load_plan(path), tmp_path / "unused")
+    first_ppo = next(s for s in specs if s["learner"] == "ppo")
+    monkeypatch.setattr(engine, "kernels_cached", lambda kind: False)
+    assert engine._compile_first(specs, 2) == [("paper", specs[0]["config"]), ("env", first_ppo["config"])]
+    monkeypatch.setattr(engine, "kernels_cached", lambda kind: kind == "paper")
+    assert engine._compile_first(specs, 2) == [("env", first_ppo["config"])]
+    assert engine._kernels("env") == (env_step.reset_arm, env_step.reset_arms, env_step.step_arms)
+    engine.compile_kernels(first_ppo["config"])
+    assert all(kernel.signatures for kernel in engine._kernels("env"))
 
 
 @RAY_GROUP

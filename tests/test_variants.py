@@ -353,7 +353,7 @@ def test_rollout_runs_the_stopping_rule_at_its_own_dt():
         cfg = BASE.replace("stopping", dwell=dwell)
         states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
         outcome, n = rollout.rollout(0.2, 0.2, 0.2, 0.2, dt, 400, w_in, w_out, cfg.rollout_params(dt), P,
-                                     states, torques, values)
+                                     states, torques, values, rollout.NO_NOISE)
         assert (outcome, n) == (task.REACHED, steps)
 
 
@@ -365,7 +365,7 @@ def test_rollout_runs_the_actuator():
         cfg = BASE.replace("actuator", time_constant=tau_m)
         states = np.zeros((3, 4)); torques = np.zeros((2, 2)); values = np.zeros(2)
         rollout.rollout(0.05, 0.05, 0.25, 0.25, 0.01, 2, w_in, w_out, cfg.rollout_params(0.01), P,
-                        states, torques, values)
+                        states, torques, values, rollout.NO_NOISE)
         moved.append(abs(states[1, 2]) + abs(states[1, 3]))
     assert 0.0 < moved[1] < moved[0]
 
@@ -424,7 +424,7 @@ def learn_and_reach(cfg):
     assert stats[learner.S_TRIALS] == 50
     states = np.zeros((401, 4)); torques = np.zeros((400, 2)); values = np.zeros(400)
     outcome, n = rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, w_in, w_out, cfg.rollout_params(0.01), P,
-                                 states, torques, values)
+                                 states, torques, values, rollout.NO_NOISE)
     assert 1 <= n <= 400
     return w_in, w_out, states
 
@@ -474,7 +474,7 @@ def test_learning_and_reaching_run_with_the_torque_seen():
     blind[65:85] = 0.0
     states2 = np.zeros((401, 4))
     rollout.rollout(0.05, 0.05, 0.2, 0.2, 0.01, 400, blind, w_out, SEEN.rollout_params(0.01), P,
-                    states2, np.zeros((400, 2)), np.zeros(400))
+                    states2, np.zeros((400, 2)), np.zeros(400), rollout.NO_NOISE)
     assert not np.array_equal(states[:3], states2[:3])
 
 

@@ -202,9 +202,8 @@ def evaluate_learned(policy, pairs: np.ndarray, dt: float, progress: bool = Fals
     params = policy.config.rollout_params(float(dt))
 
     def reach(lo, hi):
-        noise_rngs = None
+        noise_rngs = np.empty((hi - lo if noisy else 0, 4), np.uint64)
         if noisy:
-            noise_rngs = np.empty((hi - lo, 4), np.uint64)
             for k, pair in enumerate(pairs[lo:hi]):
                 noise_rngs[k] = noise_stream(policy.config, pair[:2], pair[2:])
         metrics_kernels.reach_pairs(pairs[lo:hi], float(dt), max_steps, policy.w_in, policy.w_out, params,

@@ -597,25 +597,24 @@ def movement_kernel(t, hand, speed, target_x, target_y, ms):
 
 
 @compiled
-def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, ms, metrics_out, outcomes_out, noise_rngs=None):
+def reach_pairs(pairs, dt, max_steps, w_in, w_out, params, p, ms, metrics_out, outcomes_out, noise_rngs):
     """Reach every (hand_x, hand_y, target_x, target_y) row of ``pairs`` greedily
     (``core.rollout.rollout``, as ``Policy.reach``) and measure it: fills
     ``metrics_out`` (n, N_METRICS) and ``outcomes_out`` (n,) with the core's outcome codes.
     ``params``: what ``Policy.reach`` hands the rollout (``Config.rollout_params(dt)``);
-    ``ms`` the ``MetricSettings`` of ``dt``; ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``analysis.evaluation.noise_stream``), or None."""
+    ``ms`` the ``MetricSettings`` of ``dt``; ``noise_rngs`` (n, 4) uint64: each pair's noise stream (``analysis.evaluation.noise_stream``), or (0, 4)
+    for reaches without noise (an array either way: one compiled specialisation)."""
     states = np.zeros((max_steps + 1, 4))
     torques = np.zeros((max_steps, 2))
     values = np.zeros(max_steps)
     hand = np.zeros((max_steps + 1, 2))
     speed = np.zeros(max_steps + 1)
     t = np.zeros(max_steps + 1)
+    no_noise = np.empty(0, np.uint64)
     for i in range(pairs.shape[0]):
-        if noise_rngs is None:
-            outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
-                                              w_in, w_out, params, p, states, torques, values)
-        else:
-            outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
-                                              w_in, w_out, params, p, states, torques, values, noise_rngs[i])
+        noise_rng = noise_rngs[i] if noise_rngs.shape[0] != 0 else no_noise
+        outcome, n = rollout_core.rollout(pairs[i, 0], pairs[i, 1], pairs[i, 2], pairs[i, 3], dt, max_steps,
+                                          w_in, w_out, params, p, states, torques, values, noise_rng)
         for k in range(n + 1):
             hand[k, 0], hand[k, 1] = arm_core.hand_position(states[k, 0], states[k, 1], p)
             vx, vy = arm_core.hand_velocity(states[k, 0], states[k, 1], states[k, 2], states[k, 3], p)

@@ -10,6 +10,9 @@ from .learner import make_buffers
 from .task import CONTINUE, TIMEOUT, clock_fraction, curriculum_end, held_fraction, motion_to_torque, plant_step
 
 
+NO_NOISE = np.empty(0, np.uint64)     # rollout's noise_rng for a reach without motor noise
+
+
 @compiled
 def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hidden, out, applied=None, held=0.0,
                     clock=0.0):
@@ -24,13 +27,15 @@ def network_outputs(state, target_x, target_y, w_in, w_out, sp, p, x, active, hi
 
 @compiled
 def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, params, p,
-            states, torques, values, noise_rng=None):
+            states, torques, values, noise_rng):
     """Reach greedily (rnd = 0) from rest at the start.
 
     ``params`` is a ``learner.Params`` (``Config.rollout_params(dt)``): the reach
     runs every variant the learner does (actuator filter, stopping rule), with
-    the same plant/task step (``task.plant_step``); without motor noise unless a
-    random stream ``noise_rng`` (4 uint64 words, advanced in place) is given.
+    the same plant/task step (``task.plant_step``); with motor noise drawn from
+    ``noise_rng`` when it holds a random stream (4 uint64 words, advanced in place),
+    without when it is empty (``NO_NOISE``). Always an array, never None, so that
+    one compiled specialisation serves both (each is a compile of tens of seconds).
     Fills ``states[0..n]`` (n + 1 rows), ``torques[0..n-1]`` (the commanded
     torques) and ``values[0..n-1]`` (V at each state acted on). Returns
     (outcome, n); outcome is TIMEOUT after ``max_steps`` steps.
@@ -39,12 +44,10 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     if w_in.shape[0] - 1 != sensor.n_inputs(tp.sensor):
         raise ValueError("rollout: the network's inputs differ from the sensor's (Config.n_inputs)")
     buf = make_buffers(w_in.shape[0] - 1, w_in.shape[1])     # scratch, actuator and dwell state, at rest
-    if noise_rng is None:
-        rng = np.zeros(4, np.uint64)                          # never drawn from: no noise
-        noisy = False
-    else:
-        rng = noise_rng
-        noisy = True
+    noisy = noise_rng.shape[0] != 0
+    if noisy and noise_rng.shape[0] != 4:
+        raise ValueError("rollout: noise_rng holds 4 words (a random stream) or none (NO_NOISE)")
+    rng = noise_rng if noisy else np.zeros(4, np.uint64)      # never drawn from without noise
     state = np.zeros(4)
     th1, th2 = arm_core.joint_angles(start_x, start_y, p)
     state[0], state[1] = th1, th2

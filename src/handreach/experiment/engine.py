@@ -498,40 +498,64 @@ class PlanProgress:
 
 
 def compile_kernels(config_text: str) -> None:
-    """What a paper-learner job compiles, compiled (or loaded from numba's cache) without a run:
-    the learning loop and the evaluation's reach, for that job's config (TOML text)."""
-    from ..analysis.evaluation import evaluate_learned
-    from ..learning.policy import Policy
-    from ..model.pairs import fig3_pairs
-    from ..learning.training import compile_learning_loop
-
+    """What a job compiles, compiled (or loaded from numba's cache) without a run, for that
+    job's config (TOML text): for the paper's learner the learning loop and the evaluation's
+    reach; for every other learner the environment's reset and step, single and vectorised
+    (what its training and its reaching curve run)."""
     config = Config.from_dict(tomllib.loads(config_text))
-    fresh = compile_learning_loop(config)
-    evaluate_learned(Policy(config, fresh.w_in, fresh.w_out), fig3_pairs()[:1], config.task.eval_dt)  # one reach
+    if config.training.learner == "paper":
+        from ..analysis.evaluation import evaluate_learned
+        from ..learning.policy import Policy
+        from ..learning.training import compile_learning_loop
+        from ..model.pairs import fig3_pairs
+        fresh = compile_learning_loop(config)
+        evaluate_learned(Policy(config, fresh.w_in, fresh.w_out), fig3_pairs()[:1], config.task.eval_dt)  # one reach
+        return
+    import numpy as np
+    from ..rl.hand_reach import HandReachEnv
+    from ..rl.vector import HandReachVectorEnv
+    for env in (HandReachEnv(config), HandReachVectorEnv(2, config)):
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape))
+        env.close()
 
 
-def kernels_cached() -> bool:
-    """Whether numba's cache holds the learning loop and the evaluation's reach (their index
-    files; any doubt answers no)."""
-    try:
+def _kernels(kind: str):
+    """The compiled functions a job of ``kind`` ("paper" or "env": every other learner) calls
+    from Python, each compiled with its callees."""
+    if kind == "paper":
         from ..core import learner
         from ..core import metrics as metrics_kernels
-        kernels = (learner.trials, metrics_kernels.reach_pairs)
-        return all(os.path.exists(kernel._cache._cache_file._index_path) for kernel in kernels)
+        return learner.trials, metrics_kernels.reach_pairs
+    from ..core import env_step
+    return env_step.reset_arm, env_step.reset_arms, env_step.step_arms
+
+
+def kernels_cached(kind: str = "paper") -> bool:
+    """Whether numba's cache holds what a job of ``kind`` compiles (``_kernels``: their index
+    files; any doubt answers no)."""
+    try:
+        return all(os.path.exists(kernel._cache._cache_file._index_path) for kernel in _kernels(kind))
     except Exception:       # noqa: BLE001 - numba's private layout: a wrong answer only costs a compile
         return False
 
 
-def _compile_first(todo, jobs) -> str | None:
-    """The config of the first paper-learner job, when two or more workers would otherwise
-    each compile the same kernels at once from an empty cache (a fresh machine or a changed
-    source): ~20 s of a core each on an idle machine, all of it repeated in every worker."""
+COMPILING = {"paper": "the learning loop and the evaluation", "env": "the environment's reset and step"}
+
+
+def _compile_first(todo, jobs) -> list[tuple[str, str]]:
+    """(kind, config) of the first job of each kind (``_kernels``) that two or more jobs share
+    and numba's cache lacks: on a fresh machine or a changed source, two workers would
+    otherwise each compile the same kernels at once (~20 s of a core each on an idle machine,
+    all of it repeated in every worker). Each is compiled once before the runs start, the
+    kinds side by side in different workers."""
     if jobs < 2 or len(todo) < 2:
-        return None
-    papers = [s for s in todo if s["learner"] == "paper"]
-    if len(papers) < 2 or kernels_cached():
-        return None
-    return papers[0]["config"]
+        return []
+    by_kind = {}
+    for spec in todo:
+        by_kind.setdefault("paper" if spec["learner"] == "paper" else "env", []).append(spec)
+    return [(kind, specs[0]["config"]) for kind, specs in by_kind.items()
+            if len(specs) >= 2 and not kernels_cached(kind)]
 
 
 def _run_local(todo, jobs, address, progress, total) -> dict:
@@ -548,15 +572,19 @@ def _run_local(todo, jobs, address, progress, total) -> dict:
                                        initializer=worker_init, initargs=(os.getpid(), pass_on))
             futures = {}
             try:
-                if first_compile is not None:
-                    # One worker compiles, then every worker loads the cache it wrote.
-                    progress.say("compiling the learning loop and the evaluation once, in one worker "
-                                 "(numba caches them; about 20 s on an idle core), then the runs")
-                    compiling, first_compile = pool.submit(compile_kernels, first_compile), None
-                    while not compiling.done() and stop.signum is None:
-                        wait([compiling], timeout=0.5)
+                if first_compile:
+                    # One worker compiles each kind, then every worker loads the cache they wrote.
+                    what = [COMPILING[kind] for kind, _ in first_compile]
+                    where = "in one worker" if len(what) == 1 else "in one worker and " + what.pop() + " in another"
+                    progress.say(f"compiling {what[0]} once, {where} (numba caches them; about 20 s on an idle "
+                                 f"core), then the runs")
+                    compiling = [pool.submit(compile_kernels, config) for _, config in first_compile]
+                    first_compile = []
+                    while not all(c.done() for c in compiling) and stop.signum is None:
+                        wait(compiling, timeout=0.5)
                     if stop.signum is None:
-                        compiling.result()      # BrokenProcessPool if the worker died: a new pool below
+                        for c in compiling:
+                            c.result()          # BrokenProcessPool if a worker died: a new pool below
                 queue = list(pending)
                 while (queue or futures) and stop.signum is None:
                     while queue and len(futures) < jobs:

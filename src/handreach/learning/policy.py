@@ -94,7 +94,7 @@ class Policy(Reacher):
         args = (float(start[0]), float(start[1]), float(target[0]), float(target[1]), dt, max_steps,
                 self.w_in, self.w_out, params, self.arm_params, states, torques, values)
         rng = noise_stream(self.config, start, target)
-        outcome, n = rollout_core.rollout(*args) if rng is None else rollout_core.rollout(*args, rng)
+        outcome, n = rollout_core.rollout(*args, rollout_core.NO_NOISE if rng is None else rng)
         k = task_core.movement_samples(outcome, n, params.stopping.dwell_steps)   # the dwell at rest is not movement
         return Reach.from_states(start, target, dt, OUTCOME_NAMES[outcome], states[:k].copy(),
                                  torques[:k - 1].copy(), values[:k - 1].copy(), self.arm_params)
