@@ -797,7 +797,7 @@ def test_on_an_empty_cache_the_environment_is_compiled_once_beside_the_learning_
     assert engine._compile_first(specs, 2) == [("paper", specs[0]["config"]), ("env", first_ppo["config"])]
     monkeypatch.setattr(engine, "kernels_cached", lambda kind: kind == "paper")
     assert engine._compile_first(specs, 2) == [("env", first_ppo["config"])]
-    assert engine._kernels("env") == (env_step.reset_arm, env_step.reset_arms, env_step.step_arms)
+    assert engine._kernels("env") == (env_step.reset_arm, env_step.reset_arms, env_step.step_arms, env_step.place_arm)
     engine.compile_kernels(first_ppo["config"])
     assert all(kernel.signatures for kernel in engine._kernels("env"))
 

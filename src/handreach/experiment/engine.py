@@ -512,12 +512,17 @@ def compile_kernels(config_text: str) -> None:
         evaluate_learned(Policy(config, fresh.w_in, fresh.w_out), fig3_pairs()[:1], config.task.eval_dt)  # one reach
         return
     import numpy as np
+    from ..model.pairs import fig3_pairs
     from ..rl.hand_reach import HandReachEnv
     from ..rl.vector import HandReachVectorEnv
     for env in (HandReachEnv(config), HandReachVectorEnv(2, config)):
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))
         env.close()
+    try:        # a given pair (the reaching curve's): a geometry without it compiles this at its first use
+        HandReachEnv(config).reset(options={"start": fig3_pairs()[0, :2], "target": fig3_pairs()[0, 2:]})
+    except HandreachError:
+        pass
 
 
 def _kernels(kind: str):
@@ -528,7 +533,7 @@ def _kernels(kind: str):
         from ..core import metrics as metrics_kernels
         return learner.trials, metrics_kernels.reach_pairs
     from ..core import env_step
-    return env_step.reset_arm, env_step.reset_arms, env_step.step_arms
+    return env_step.reset_arm, env_step.reset_arms, env_step.step_arms, env_step.place_arm
 
 
 def kernels_cached(kind: str = "paper") -> bool:
