@@ -519,7 +519,7 @@ def compile_kernels(config_text: str) -> None:
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))
         env.close()
-    try:        # a given pair (the reaching curve's): a geometry without it compiles this at its first use
+    try:        # a given pair (the reaching curve's); where the geometry refuses it, its first use compiles it
         HandReachEnv(config).reset(options={"start": fig3_pairs()[0, :2], "target": fig3_pairs()[0, 2:]})
     except HandreachError:
         pass
