@@ -27,13 +27,11 @@ import argparse
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from machine import DEFAULT_REFERENCE, cpu_name
+from machine import DEFAULT_REFERENCE, cpu_name, timed
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,19 +45,6 @@ minimal_loop.train(int(sys.argv[2]), 1, 1.0, 1.0, 0.5, 500, 0.02, 1.0, 0, 1.05)
 ONE_THREAD = {v: "1" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
-def timed(cmd, env, cwd) -> tuple[float, float]:
-    """(CPU s, wall s) of one child process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    _, err = proc.communicate()
-    if proc.returncode != 0:
-        sys.exit(f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n{err.decode()[-3000:]}")
-    return usage.ru_utime + usage.ru_stime, wall
-
-
 def handreach_pair(tree: Path, trials: int, tmp: Path) -> dict:
     """Cold then warm `handreach train` of ``tree`` on a fresh cache."""
     cache = Path(tempfile.mkdtemp(dir=tmp, prefix="cache-"))
@@ -69,7 +54,7 @@ def handreach_pair(tree: Path, trials: int, tmp: Path) -> dict:
         out = Path(tempfile.mkdtemp(dir=tmp, prefix="run-")) / "run"
         cmd = [sys.executable, "-m", "handreach", "train", "--out", str(out), "--trials", str(trials),
                "--n-eval", "0", "--quiet"]
-        result[kind] = timed(cmd, env, tmp)
+        result[kind] = timed(cmd, env, tmp)[:2]
     result["files"] = sum(1 for p in cache.rglob("*.nbc"))
     return result
 
@@ -79,7 +64,7 @@ def reference_pair(path: Path, trials: int, tmp: Path) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), **ONE_THREAD)
     env.pop("PYTHONPATH", None)
     cmd = [sys.executable, "-c", REFERENCE_CODE, str(path.parent), str(trials)]
-    result = {kind: timed(cmd, env, tmp) for kind in ("cold", "warm")}
+    result = {kind: timed(cmd, env, tmp)[:2] for kind in ("cold", "warm")}
     result["files"] = sum(1 for p in cache.rglob("*.nbc"))
     return result
 

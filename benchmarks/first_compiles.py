@@ -21,15 +21,12 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import resource
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from machine import cpu_name
+from machine import cpu_name, timed
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,25 +59,14 @@ if __name__ == "__main__":      # the pool's spawned workers import this module 
 """
 
 
-def children_cpu() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
 def run(code: str, tree: Path, *args: str) -> tuple[float, float, str]:
     """(CPU s, wall s, stdout) of ``python code`` on ``tree``'s source with an empty numba
-    cache; the CPU is the child's and its reaped children's (the pool's workers)."""
+    cache (``machine.timed``: the pool's workers counted)."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
         script = Path(tmp) / "bench.py"         # a file, so that spawned workers can import __main__
         script.write_text(code)
-        cpu0, t0 = children_cpu(), time.perf_counter()
-        proc = subprocess.run([sys.executable, str(script), *[a.replace("TMP", tmp) for a in args]], env=env,
-                              capture_output=True, text=True, check=False)
-        wall, cpu = time.perf_counter() - t0, children_cpu() - cpu0
-        if proc.returncode != 0:
-            sys.exit(f"{tree}: failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
-    return cpu, wall, proc.stdout
+        return timed([sys.executable, str(script), *[a.replace("TMP", tmp) for a in args]], env)
 
 
 def main() -> None:

@@ -15,7 +15,7 @@ from handreach.core import libm, network
 
 def _cpu_has_fma() -> bool:
     try:
-        return any(line.startswith("flags") and " fma" in line for line in Path("/proc/cpuinfo").open())
+        return any(line.startswith("flags") and "fma" in line.split() for line in Path("/proc/cpuinfo").open())
     except OSError:
         return False
 

@@ -515,14 +515,17 @@ def compile_kernels(config_text: str) -> None:
     from ..model.pairs import fig3_pairs
     from ..rl.hand_reach import HandReachEnv
     from ..rl.vector import HandReachVectorEnv
-    for env in (HandReachEnv(config), HandReachVectorEnv(2, config)):
+    single, vector = HandReachEnv(config), HandReachVectorEnv(2, config)
+    for env in (single, vector):
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))
-        env.close()
+    pair = fig3_pairs()[0]
     try:        # a given pair (the reaching curve's); where the geometry refuses it, its first use compiles it
-        HandReachEnv(config).reset(options={"start": fig3_pairs()[0, :2], "target": fig3_pairs()[0, 2:]})
+        single.reset(options={"start": pair[:2], "target": pair[2:]})
     except HandreachError:
         pass
+    single.close()
+    vector.close()
 
 
 def _kernels(kind: str):
@@ -580,7 +583,7 @@ def _run_local(todo, jobs, address, progress, total) -> dict:
                 if first_compile:
                     # One worker compiles each kind, then every worker loads the cache they wrote.
                     what = [COMPILING[kind] for kind, _ in first_compile]
-                    where = "in one worker" if len(what) == 1 else "in one worker and " + what.pop() + " in another"
+                    where = "in one worker" + (f" and {what[1]} in another" if len(what) > 1 else "")
                     progress.say(f"compiling {what[0]} once, {where} (numba caches them; about 20 s on an idle "
                                  f"core), then the runs")
                     compiling = [pool.submit(compile_kernels, config) for _, config in first_compile]
