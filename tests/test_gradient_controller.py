@@ -1,5 +1,6 @@
 """The controller trained through the arm: deterministic training, its folder read back as a
 baseline (algo 'gradient') and evaluated by the core, and bad input."""
+import functools
 import json
 from pathlib import Path
 
@@ -418,13 +419,20 @@ def _trainer_losses(config, until, compile_, state_at=None, tmp_path=None):
     return run()
 
 
-@pytest.mark.parametrize("kind", ["mlp", "gru"])
-def test_the_compiled_rollout_gives_the_eager_loss_and_resumes_to_its_own_bits(kind, tmp_path):
+# The GRU's own inductor compile is ~20 s of a core on an empty cache (eight more C++ kernels):
+# in the default run it goes through aot_eager, the same capture (dynamo's whole graph, AOT
+# autograd's forward and backward) of every branch it takes, run by eager kernels; inductor's
+# C++ is the MLP's case there, and the GRU's under `-m slow`.
+@pytest.mark.parametrize("kind, backend", [("mlp", "inductor"), ("gru", "aot_eager"),
+                                           pytest.param("gru", "inductor", marks=pytest.mark.slow)])
+def test_the_compiled_rollout_gives_the_eager_loss_and_resumes_to_its_own_bits(kind, backend, tmp_path, monkeypatch):
     """gradient.compile: the same losses as the eager rollout's to 1e-9 (relative) over 3 Adam steps,
     and the same weights to close tolerance; run twice, or saved and resumed, the same bits. The MLP
     on the default plant (the speed clip) with motor noise and its floor; the GRU with both clocks on
     the torque-seen actuator, signal-dependent noise alone and the squared distance.
     Most of its time is inductor's compile (a minute or so of CPU with an empty cache, seconds warm)."""
+    if backend != "inductor":
+        monkeypatch.setattr(torch, "compile", functools.partial(torch.compile, backend=backend))
     gradient = dict(steps=3, batch=4, hidden="8,8", horizon=0.08, hold=0.03, curve_rows=0)
     config = Config().replace(training={"seed": 2, "learner": "gradient"},
                               noise={"signal_dependent": 0.2, "constant": 0.01})
