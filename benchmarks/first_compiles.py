@@ -2,9 +2,10 @@
 in fresh interpreters with an empty ``NUMBA_CACHE_DIR`` of their own, in alternating rounds
 across the source trees given (a before and an after share the load of the moment):
 
-- noisy evaluation: compile the learning loop and evaluate one pair without motor noise, then
-  time (CPU s) the evaluation of one pair with ``[noise] in_evaluation``: what it compiles
-  beyond the quiet evaluation's kernels (nothing, when both share one specialisation);
+- the evaluation: compile the learning loop, then time (CPU s) the evaluation of one pair
+  without motor noise (the evaluation's own compile: the rollout, the movement measures), then
+  that of one pair with ``[noise] in_evaluation``: what it compiles beyond the quiet
+  evaluation's kernels (nothing, when both share one specialisation);
 - learner plan: ``handreach experiment`` of the test suite's plan of every learner (the paper's,
   PPO, the gradient learner; 2 seeds, 1,000 trials or a few steps each, ``--jobs 2``, figures
   drawn), wall s and CPU s of the driver and its workers: on an empty cache its workers compile
@@ -39,7 +40,9 @@ from handreach.learning.training import compile_learning_loop
 from handreach.model.pairs import fig3_pairs
 config = Config()
 fresh = compile_learning_loop(config)
+t = time.process_time()
 evaluate_learned(Policy(config, fresh.w_in, fresh.w_out), fig3_pairs()[:1], 0.01)
+print(time.process_time() - t)
 noisy = Policy(config.replace("noise", signal_dependent=0.3, in_evaluation=True), fresh.w_in, fresh.w_out)
 t = time.process_time()
 evaluate_learned(noisy, fig3_pairs()[:1], 0.01)
@@ -81,18 +84,19 @@ def main() -> None:
     for r in range(args.rounds):
         for tree in trees if r % 2 == 0 else trees[::-1]:
             _, _, out = run(NOISY_EVALUATION, tree)
-            noisy = float(out.split()[-1])
+            quiet, noisy = map(float, out.split()[-2:])
             cpu, wall, _ = run(LEARNER_PLAN, tree, str(tree / "tests"), "TMP")
-            seen[tree].append((noisy, wall, cpu))
-            print(f"round {r + 1}  {tree}: noisy evaluation after a quiet one {noisy:.2f} CPU s; "
-                  f"learner plan on an empty cache {wall:.1f} s wall, {cpu:.1f} CPU s")
+            seen[tree].append((quiet, noisy, wall, cpu))
+            print(f"round {r + 1}  {tree}: first evaluation {quiet:.2f} CPU s; noisy evaluation after a quiet "
+                  f"one {noisy:.2f} CPU s; learner plan on an empty cache {wall:.1f} s wall, {cpu:.1f} CPU s")
     print(f"load at the end {os.getloadavg()[0]:.1f}")
     if len(trees) > 1:      # the first tree is the baseline of the others
         first = [statistics.median(column) for column in zip(*seen[trees[0]])]
         for tree in trees[1:]:
             medians = [statistics.median(column) for column in zip(*seen[tree])]
-            print(f"{tree} against {trees[0]} (medians): noisy evaluation {medians[0]:.2f} against {first[0]:.2f} "
-                  f"CPU s; learner plan {medians[1] / first[1]:.3f}x wall, {medians[2] / first[2]:.3f}x CPU")
+            print(f"{tree} against {trees[0]} (medians): first evaluation {medians[0]:.2f} against {first[0]:.2f} "
+                  f"CPU s; noisy evaluation {medians[1]:.2f} against {first[1]:.2f} CPU s; learner plan "
+                  f"{medians[2] / first[2]:.3f}x wall, {medians[3] / first[3]:.3f}x CPU")
 
 
 if __name__ == "__main__":

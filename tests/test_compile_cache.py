@@ -134,3 +134,30 @@ for f in (learner.trials, learner.learning_step, sensor._localize_active, task.n
                          capture_output=True, text=True, check=True).stdout.split()
     counts = dict(zip(out[::2], map(int, out[1::2])))
     assert counts == dict.fromkeys(counts, 1), counts
+
+
+def test_no_compiled_function_assigns_an_array_to_a_slice():
+    """numba checks the shapes of an array assigned to a slice (``a[1:-1] = b``, ``a[i, :] = b``)
+    and compiles the mismatch's error message with it: unicode formatting, ~3 s of CPU in the
+    first function of a cold compile that has one (the evaluation's rollout and peak finder
+    had them: benchmarks/README.md, "first_compiles.py"). The compiled code copies element by
+    element; a constant assigned to a slice checks no shape."""
+    import ast
+    offenders = []
+    for pattern in compile_core.KERNEL_MODULES:
+        for path in sorted(compile_core.PACKAGE.glob(pattern)):
+            for function in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if not (isinstance(function, ast.FunctionDef) and function.decorator_list):
+                    continue
+                for node in ast.walk(function):
+                    if isinstance(node, ast.Assign):
+                        targets = node.targets
+                    elif isinstance(node, ast.AugAssign):
+                        targets = [node.target]
+                    else:
+                        continue
+                    sliced = any(isinstance(part, ast.Slice) for target in targets for sub in ast.walk(target)
+                                 if isinstance(sub, ast.Subscript) for part in ast.walk(sub.slice))
+                    if sliced and not isinstance(node.value, ast.Constant):
+                        offenders.append(f"{path.relative_to(compile_core.PACKAGE)}:{node.lineno} ({function.name})")
+    assert offenders == [], offenders

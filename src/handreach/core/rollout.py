@@ -51,7 +51,8 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
     state = np.zeros(4)
     th1, th2 = arm_core.joint_angles(start_x, start_y, p)
     state[0], state[1] = th1, th2
-    states[0, :] = state
+    for k in range(4):    # element by element: a slice assignment compiles numba's shape-mismatch message (~3 s)
+        states[0, k] = state[k]
     end = curriculum_end(params.stopping)
     for n in range(max_steps):
         # the state after n steps of dt: the clock the learner's trial shows at the same time
@@ -65,7 +66,8 @@ def rollout(start_x, start_y, target_x, target_y, dt, max_steps, w_in, w_out, pa
         # A greedy reach runs the stopping rule as at the end of its curriculum.
         outcome, _, _, _ = plant_step(state, tau1, tau2, dt, target_x, target_y, params, p, buf.applied, buf.dwell,
                                       buf.scratch, rng, noisy, end, tau1, tau2)
-        states[n + 1, :] = state
+        for k in range(4):
+            states[n + 1, k] = state[k]
         if outcome != CONTINUE:
             return outcome, n + 1
     return TIMEOUT, max_steps

@@ -99,11 +99,13 @@ def simulate_torques(state0, torques, dt, p):
     each held for one step ``dt`` [s]."""
     n = torques.shape[0]
     states = np.empty((n + 1, 4))
-    states[0, :] = state0
+    for j in range(4):      # element by element: a slice assignment compiles numba's shape-mismatch message
+        states[0, j] = state0[j]
     out = np.empty(4)
     for k in range(n):
         arm_core.rk4_step(states[k], torques[k, 0], torques[k, 1], dt, p, out)
-        states[k + 1, :] = out
+        for j in range(4):
+            states[k + 1, j] = out[j]
     return states
 
 
@@ -123,12 +125,16 @@ def simulate_commands(state0, commands, dt, hp, ap, p, full=False):
     state = state0.copy()
     applied = np.zeros(task_core.N_APPLIED)
     scratch = np.empty(4)
-    states[0, :] = state
-    applied_hist[0, :] = applied[:width]
+    for j in range(4):      # element by element: a slice assignment compiles numba's shape-mismatch message
+        states[0, j] = state[j]
+    for j in range(width):
+        applied_hist[0, j] = applied[j]
     for k in range(n):
         task_core.actuate(state, commands[k, 0], commands[k, 1], dt, hp, ap, p, applied, scratch)
-        states[k + 1, :] = state
-        applied_hist[k + 1, :] = applied[:width]
+        for j in range(4):
+            states[k + 1, j] = state[j]
+        for j in range(width):
+            applied_hist[k + 1, j] = applied[j]
     return states, applied_hist
 
 
