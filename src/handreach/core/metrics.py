@@ -119,7 +119,8 @@ def speed_peak_indices(speed, width, prominence_fraction):
     if not top > 0.0:
         return np.zeros(0, np.int64)
     padded = np.zeros(smoothed.size + 2)
-    for k in range(smoothed.size):    # element by element: a slice assignment compiles numba's shape-mismatch message (~3 s)
+    # element by element: a slice assignment compiles numba's shape-mismatch message (~3 s)
+    for k in range(smoothed.size):
         padded[k + 1] = smoothed[k]
     return peak_indices(padded, prominence_fraction * top) - 1
 
