@@ -31,7 +31,7 @@ from machine import cpu_name, timed
 
 ROOT = Path(__file__).resolve().parents[1]
 
-NOISY_EVALUATION = """
+EVALUATIONS = """
 import time
 from handreach.analysis.evaluation import evaluate_learned
 from handreach.config import Config
@@ -83,7 +83,7 @@ def main() -> None:
     seen = {tree: [] for tree in trees}
     for r in range(args.rounds):
         for tree in trees if r % 2 == 0 else trees[::-1]:
-            _, _, out = run(NOISY_EVALUATION, tree)
+            _, _, out = run(EVALUATIONS, tree)
             quiet, noisy = map(float, out.split()[-2:])
             cpu, wall, _ = run(LEARNER_PLAN, tree, str(tree / "tests"), "TMP")
             seen[tree].append((quiet, noisy, wall, cpu))
